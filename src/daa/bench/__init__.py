@@ -1,0 +1,1 @@
+"""Benchmarks against reference implementations (`daa bench NAME`). Never timed tests."""

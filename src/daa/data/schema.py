@@ -1,0 +1,275 @@
+"""The data schema: every stored feature's name, shape, dtype and unit, in one place.
+
+A frame holds the stereo global vision, both arms' end-effector state, the absolute
+action, the demonstrator's gaze and the dual-action label (see docs/dataset-format.md).
+Everything that reads or writes frames takes its keys and layouts from here.
+
+Conventions
+- World frame: metres, z up. Camera frames follow OpenCV: x right, y down, z forward.
+- Rotation 6D (Zhou et al. 2019): the first two columns of the rotation matrix R,
+  column after column: ``[R00, R10, R20, R01, R11, R21]``.
+- Arm state (10): ``x, y, z, r0..r5, gripper`` with gripper opening in [0, 1]
+  (0 closed, 1 fully open). The 20-D state is the left arm then the right arm.
+- Gaze (4): left x, y then right x, y, each in [0, 1] of the image width / height, the
+  origin at the top-left corner of the image; NaN where the tracker lost the eye.
+- Dual action: 0 = global action (reaching), 1 = local action (precise interaction).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from daa.errors import ConfigError, SchemaError, UnknownNameError
+
+DEFAULT_FPS = 10
+ARMS = ("left", "right")
+ARM_STATE_NAMES = ("x", "y", "z", "r0", "r1", "r2", "r3", "r4", "r5", "gripper")
+ARM_STATE_DIM = len(ARM_STATE_NAMES)  # 10
+STATE_DIM = ARM_STATE_DIM * len(ARMS)  # 20
+STATE_NAMES = tuple(f"{arm}.{n}" for arm in ARMS for n in ARM_STATE_NAMES)
+GAZE_NAMES = ("left.x", "left.y", "right.x", "right.y")
+GAZE_DIM = len(GAZE_NAMES)
+
+# Slices into one arm's 10-D state, and the offset of each arm in the 20-D state.
+POS = slice(0, 3)
+ROT6D = slice(3, 9)
+GRIPPER = 9
+ARM_OFFSET = {"left": 0, "right": ARM_STATE_DIM}
+
+# Feature keys. `gaze` and `dual_action` stay outside `observation.*` on purpose:
+# LeRobot treats every `observation.*` key as a normalised policy input.
+IMAGE_LEFT = "observation.images.left"
+IMAGE_RIGHT = "observation.images.right"
+DEPTH_LEFT = "observation.depth.left"
+STATE = "observation.state"
+ACTION = "action"
+GAZE = "gaze"
+DUAL_ACTION = "dual_action"
+CAMERA_KEYS = (IMAGE_LEFT, IMAGE_RIGHT)
+
+# LeRobot's bookkeeping columns, present in every data file.
+TIMESTAMP = "timestamp"
+FRAME_INDEX = "frame_index"
+EPISODE_INDEX = "episode_index"
+INDEX = "index"
+TASK_INDEX = "task_index"
+BOOKKEEPING = {
+    TIMESTAMP: ("float32", (1,)),
+    FRAME_INDEX: ("int64", (1,)),
+    EPISODE_INDEX: ("int64", (1,)),
+    INDEX: ("int64", (1,)),
+    TASK_INDEX: ("int64", (1,)),
+}
+
+Kind = Literal["video", "image", "depth", "numeric"]
+
+
+@dataclass(frozen=True)
+class Feature:
+    """One stored feature of a frame."""
+
+    key: str
+    """Column (or video) name in the LeRobot layout."""
+    kind: Kind
+    """`video` (lossy mp4), `image` (lossless, inside parquet), `depth` or `numeric`."""
+    dtype: str
+    """numpy dtype of one frame's value as the reader returns it."""
+    shape: tuple[int, ...]
+    """Shape of one frame's value (H, W, C for images, H, W for depth)."""
+    unit: str
+    """Physical unit or value range, for the docs and for `daa dataset info`."""
+    names: tuple[str, ...] | None = None
+    """Names of the vector entries (numeric features) or of the axes (images)."""
+
+    def lerobot_info(self) -> dict:
+        """The entry of this feature in LeRobot's `meta/info.json` `features`."""
+        if self.kind == "video":
+            return {"dtype": "video", "shape": list(self.shape), "names": ["height", "width", "channels"]}
+        if self.kind == "image":
+            return {"dtype": "image", "shape": list(self.shape), "names": ["height", "width", "channels"]}
+        if self.kind == "depth":
+            return {"dtype": self.dtype, "shape": list(self.shape), "names": ["height", "width"]}
+        return {"dtype": self.dtype, "shape": list(self.shape), "names": list(self.names or ())}
+
+    def validate(self, value: np.ndarray, where: str = "") -> np.ndarray:
+        """Return `value` as this feature's dtype, or raise SchemaError naming the fault."""
+        arr = np.asarray(value)
+        if arr.shape != self.shape:
+            raise SchemaError(where or None, f"{self.key}: shape {arr.shape}, expected {self.shape}")
+        want = np.dtype(self.dtype)
+        if arr.dtype != want:
+            if not np.can_cast(arr.dtype, want, casting="same_kind"):
+                raise SchemaError(where or None, f"{self.key}: dtype {arr.dtype}, expected {want}")
+            arr = arr.astype(want)
+        return arr
+
+
+@dataclass(frozen=True)
+class Schema:
+    """The features of one dataset: which cameras, at which resolution, with or without depth."""
+
+    image_height: int = 360
+    """Height of each global-vision frame in pixels (sim default 360, real 720)."""
+    image_width: int = 640
+    """Width of each global-vision frame in pixels (sim default 640, real 1280)."""
+    depth: bool = False
+    """Whether the dataset stores `observation.depth.left` (uint16 millimetres)."""
+    image_kind: Literal["video", "image"] = "video"
+    """How camera frames are stored: `video` (mp4, lossy) or `image` (PNG in parquet, lossless)."""
+    fps: int = DEFAULT_FPS
+    """Frames per second of every episode."""
+
+    def __post_init__(self):
+        if self.image_height <= 0 or self.image_width <= 0:
+            raise ConfigError(f"image size must be positive, got {self.image_height}x{self.image_width}")
+        if self.image_height % 2 or self.image_width % 2:
+            raise ConfigError(
+                f"image size must be even for video encoding, got {self.image_height}x{self.image_width}"
+            )
+        if self.image_kind not in ("video", "image"):
+            raise UnknownNameError("image kind", self.image_kind, ["video", "image"])
+        if self.fps <= 0:
+            raise ConfigError(f"fps must be positive, got {self.fps}")
+
+    @property
+    def features(self) -> dict[str, Feature]:
+        """Every feature of a frame, by key, in storage order."""
+        hw3 = (self.image_height, self.image_width, 3)
+        feats = [
+            Feature(IMAGE_LEFT, self.image_kind, "uint8", hw3, "RGB 0..255"),
+            Feature(IMAGE_RIGHT, self.image_kind, "uint8", hw3, "RGB 0..255"),
+        ]
+        if self.depth:
+            feats.append(
+                Feature(DEPTH_LEFT, "depth", "uint16", hw3[:2], "millimetres along the optical axis, 0 = no depth")
+            )
+        feats += [
+            Feature(STATE, "numeric", "float32", (STATE_DIM,), "m, 6D rotation, gripper [0,1]", STATE_NAMES),
+            Feature(ACTION, "numeric", "float32", (STATE_DIM,), "absolute target state for t+1", STATE_NAMES),
+            Feature(GAZE, "numeric", "float32", (GAZE_DIM,), "[0,1] of width/height, NaN = lost", GAZE_NAMES),
+            Feature(DUAL_ACTION, "numeric", "int64", (1,), "0 global, 1 local", ("local",)),
+        ]
+        return {f.key: f for f in feats}
+
+    @property
+    def camera_keys(self) -> tuple[str, ...]:
+        return CAMERA_KEYS
+
+    @property
+    def numeric_keys(self) -> tuple[str, ...]:
+        return tuple(k for k, f in self.features.items() if f.kind == "numeric")
+
+    def validate_frame(self, frame: dict[str, np.ndarray], where: str = "") -> dict[str, np.ndarray]:
+        """Check one frame against the schema; return it with values cast to the stored dtypes."""
+        feats = self.features
+        missing = [k for k in feats if k not in frame]
+        if missing:
+            raise SchemaError(where or None, f"frame lacks {', '.join(missing)}")
+        extra = [k for k in frame if k not in feats]
+        if extra:
+            raise SchemaError(where or None, f"frame has unknown keys {', '.join(extra)}")
+        out = {k: feats[k].validate(frame[k], where) for k in feats}
+        dual = int(out[DUAL_ACTION][0])
+        if dual not in (0, 1):
+            raise SchemaError(where or None, f"{DUAL_ACTION} must be 0 or 1, got {dual}")
+        return out
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+# --- Calibration and metadata ------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class CameraIntrinsics:
+    """Pinhole intrinsics of one camera, in pixels, for the stored image size."""
+
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    width: int
+    height: int
+
+    def matrix(self) -> np.ndarray:
+        """The 3x3 camera matrix K."""
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+    def scaled(self, width: int, height: int) -> CameraIntrinsics:
+        """The intrinsics of the same camera rendered (or resized) to another image size."""
+        sx, sy = width / self.width, height / self.height
+        return CameraIntrinsics(self.fx * sx, self.fy * sy, self.cx * sx, self.cy * sy, width, height)
+
+
+@dataclass(frozen=True)
+class StereoCalibration:
+    """A rectified stereo pair: both cameras share intrinsics and differ by `baseline` along x.
+
+    `world_from_left` / `world_from_right` are 4x4 homogeneous transforms taking points in
+    the (OpenCV-convention) camera frame to the world frame.
+    """
+
+    left: CameraIntrinsics
+    right: CameraIntrinsics
+    baseline: float
+    """Distance between the optical centres in metres (ZED-mini: 0.063)."""
+    world_from_left: tuple[tuple[float, ...], ...]
+    world_from_right: tuple[tuple[float, ...], ...]
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @staticmethod
+    def from_dict(d: dict) -> StereoCalibration:
+        return StereoCalibration(
+            left=CameraIntrinsics(**d["left"]),
+            right=CameraIntrinsics(**d["right"]),
+            baseline=float(d["baseline"]),
+            world_from_left=tuple(tuple(float(v) for v in row) for row in d["world_from_left"]),
+            world_from_right=tuple(tuple(float(v) for v in row) for row in d["world_from_right"]),
+        )
+
+
+LIGHTINGS = ("easy", "medium", "difficult")
+BACKGROUNDS = ("green", "yellow", "complex", "gray")
+OBJECT_SETS = ("train", "novel")
+SOURCES = ("sim", "real")
+
+
+@dataclass(frozen=True)
+class EpisodeMeta:
+    """What an episode is, beside its frames: stored per episode in `meta/episodes`."""
+
+    task_group: str
+    """The paper's task group (grasp, place, pick, bottle, move-bowl, thread, ...)."""
+    object_set: str = "train"
+    """`train` objects or `novel` ones (shapes or colours never in training data)."""
+    lighting: str = "easy"
+    """Lighting condition: easy, medium or difficult."""
+    background: str = "green"
+    """Tablecloth: green (default), yellow, complex or gray."""
+    success: bool = True
+    """Whether the demonstration (or rollout) succeeded."""
+    source: str = "sim"
+    """`sim` for the simulator, `real` for a real-robot recording."""
+    seed: int | None = None
+    """The seed that regenerates this episode in the simulator, if any."""
+    extra: dict = field(default_factory=dict)
+    """Anything else worth keeping (object names, label provenance, ...); JSON-serialisable."""
+
+    def __post_init__(self):
+        for kind, value, valid in (
+            ("lighting", self.lighting, LIGHTINGS),
+            ("background", self.background, BACKGROUNDS),
+            ("object set", self.object_set, OBJECT_SETS),
+            ("source", self.source, SOURCES),
+        ):
+            if value not in valid:
+                raise UnknownNameError(kind, value, valid)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
