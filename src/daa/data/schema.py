@@ -87,9 +87,17 @@ class Feature:
     def lerobot_info(self) -> dict:
         """The entry of this feature in LeRobot's `meta/info.json` `features`."""
         if self.kind == "video":
-            return {"dtype": "video", "shape": list(self.shape), "names": ["height", "width", "channels"]}
+            return {
+                "dtype": "video",
+                "shape": list(self.shape),
+                "names": ["height", "width", "channels"],
+            }
         if self.kind == "image":
-            return {"dtype": "image", "shape": list(self.shape), "names": ["height", "width", "channels"]}
+            return {
+                "dtype": "image",
+                "shape": list(self.shape),
+                "names": ["height", "width", "channels"],
+            }
         if self.kind == "depth":
             return {"dtype": self.dtype, "shape": list(self.shape), "names": ["height", "width"]}
         return {"dtype": self.dtype, "shape": list(self.shape), "names": list(self.names or ())}
@@ -98,7 +106,9 @@ class Feature:
         """Return `value` as this feature's dtype, or raise SchemaError naming the fault."""
         arr = np.asarray(value)
         if arr.shape != self.shape:
-            raise SchemaError(where or None, f"{self.key}: shape {arr.shape}, expected {self.shape}")
+            raise SchemaError(
+                where or None, f"{self.key}: shape {arr.shape}, expected {self.shape}"
+            )
         want = np.dtype(self.dtype)
         if arr.dtype != want:
             if not np.can_cast(arr.dtype, want, casting="same_kind"):
@@ -124,7 +134,9 @@ class Schema:
 
     def __post_init__(self):
         if self.image_height <= 0 or self.image_width <= 0:
-            raise ConfigError(f"image size must be positive, got {self.image_height}x{self.image_width}")
+            raise ConfigError(
+                f"image size must be positive, got {self.image_height}x{self.image_width}"
+            )
         if self.image_height % 2 or self.image_width % 2:
             raise ConfigError(
                 f"image size must be even for video encoding, got {self.image_height}x{self.image_width}"
@@ -144,12 +156,39 @@ class Schema:
         ]
         if self.depth:
             feats.append(
-                Feature(DEPTH_LEFT, "depth", "uint16", hw3[:2], "millimetres along the optical axis, 0 = no depth")
+                Feature(
+                    DEPTH_LEFT,
+                    "depth",
+                    "uint16",
+                    hw3[:2],
+                    "millimetres along the optical axis, 0 = no depth",
+                )
             )
         feats += [
-            Feature(STATE, "numeric", "float32", (STATE_DIM,), "m, 6D rotation, gripper [0,1]", STATE_NAMES),
-            Feature(ACTION, "numeric", "float32", (STATE_DIM,), "absolute target state for t+1", STATE_NAMES),
-            Feature(GAZE, "numeric", "float32", (GAZE_DIM,), "[0,1] of width/height, NaN = lost", GAZE_NAMES),
+            Feature(
+                STATE,
+                "numeric",
+                "float32",
+                (STATE_DIM,),
+                "m, 6D rotation, gripper [0,1]",
+                STATE_NAMES,
+            ),
+            Feature(
+                ACTION,
+                "numeric",
+                "float32",
+                (STATE_DIM,),
+                "absolute target state for t+1",
+                STATE_NAMES,
+            ),
+            Feature(
+                GAZE,
+                "numeric",
+                "float32",
+                (GAZE_DIM,),
+                "[0,1] of width/height, NaN = lost",
+                GAZE_NAMES,
+            ),
             Feature(DUAL_ACTION, "numeric", "int64", (1,), "0 global, 1 local", ("local",)),
         ]
         return {f.key: f for f in feats}
@@ -162,7 +201,9 @@ class Schema:
     def numeric_keys(self) -> tuple[str, ...]:
         return tuple(k for k, f in self.features.items() if f.kind == "numeric")
 
-    def validate_frame(self, frame: dict[str, np.ndarray], where: str = "") -> dict[str, np.ndarray]:
+    def validate_frame(
+        self, frame: dict[str, np.ndarray], where: str = ""
+    ) -> dict[str, np.ndarray]:
         """Check one frame against the schema; return it with values cast to the stored dtypes."""
         feats = self.features
         missing = [k for k in feats if k not in frame]
@@ -202,7 +243,9 @@ class CameraIntrinsics:
     def scaled(self, width: int, height: int) -> CameraIntrinsics:
         """The intrinsics of the same camera rendered (or resized) to another image size."""
         sx, sy = width / self.width, height / self.height
-        return CameraIntrinsics(self.fx * sx, self.fy * sy, self.cx * sx, self.cy * sy, width, height)
+        return CameraIntrinsics(
+            self.fx * sx, self.fy * sy, self.cx * sx, self.cy * sy, width, height
+        )
 
 
 @dataclass(frozen=True)
