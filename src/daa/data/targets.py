@@ -1,0 +1,153 @@
+"""Training targets derived from an episode's numeric arrays (DESIGN.md §3), never stored.
+
+For frame t of an episode of T frames with states s(0..T-1):
+- global action: the states s(t+1) ... s(t+H) (H = 20) up to and including the first
+  local-action frame after t, where global-action (ballistic reaching) hands over to
+  local action; entries beyond it, or beyond the episode's end, are masked out;
+- local action: s(t+1) - s(t), the reactive delta;
+- goal: the episode's last state;
+- gaze cell: the cell of the 18x32 grid (row-major) that holds the left gaze.
+
+The last frame has no next state in `observation.state`; its next state is the stored
+`action` of that frame (the absolute target for t+1), so every frame has at least one
+valid global step and a defined delta.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from daa.data.schema import STATE_DIM
+
+GLOBAL_HORIZON = 20
+"""Steps of the global-action trajectory (the paper: up to 20 steps ahead)."""
+GAZE_GRID = (18, 32)
+"""Rows, columns of the gaze predictor's output map (stride 8 on 144x256)."""
+
+
+def next_states(states: np.ndarray, last_action: np.ndarray | None = None) -> np.ndarray:
+    """s(t+1) for every t: states[1:], then the last frame's action (or its own state).
+
+    states: (T, 20); last_action: (20,) or None -> (T, 20).
+    """
+    tail = states[-1:] if last_action is None else np.asarray(last_action, states.dtype)[None]
+    return np.concatenate([states[1:], tail], axis=0)
+
+
+def first_local_after(dual: np.ndarray) -> np.ndarray:
+    """For each t, the index of the first local-action frame strictly after t, or T if none.
+
+    dual: (T,) 0/1 -> (T,) int64.
+    """
+    dual = np.asarray(dual).reshape(-1)
+    n = len(dual)
+    out = np.full(n, n, dtype=np.int64)
+    nxt = n
+    for t in range(n - 1, -1, -1):
+        out[t] = nxt
+        if dual[t] == 1:
+            nxt = t
+    return out
+
+
+def global_action(
+    states: np.ndarray,
+    dual: np.ndarray,
+    last_action: np.ndarray | None = None,
+    horizon: int = GLOBAL_HORIZON,
+    frames: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The global-action trajectory and its mask for the frames `frames` (default: all).
+
+    states: (T, 20), dual: (T,) -> trajectory (N, horizon, 20) float32, mask (N, horizon) bool.
+    Step k (0-based) of frame t is s(t+1+k); it is valid while t+1+k <= the first local
+    frame after t and t+1+k <= T (T meaning the last frame's action). Masked steps repeat
+    the last valid state, so an unmasked loss on them stays finite and small.
+    """
+    states = np.asarray(states, dtype=np.float32)
+    n = len(states)
+    frames = np.arange(n) if frames is None else np.asarray(frames, dtype=np.int64)
+    future = next_states(states, last_action)  # future[j] = s(j+1), j = 0..T-1
+    stop = np.minimum(first_local_after(dual)[frames], n)  # last valid absolute index
+    k = np.arange(horizon)
+    absolute = frames[:, None] + 1 + k[None, :]  # (N, H) index of s(t+1+k)
+    mask = absolute <= stop[:, None]
+    clipped = np.minimum(absolute, stop[:, None]) - 1  # index into future = s(idx+1)
+    return future[clipped].astype(np.float32), mask
+
+
+def local_action(states: np.ndarray, last_action: np.ndarray | None = None) -> np.ndarray:
+    """s(t+1) - s(t) for every frame: (T, 20) -> (T, 20) float32."""
+    states = np.asarray(states, dtype=np.float32)
+    return (next_states(states, last_action) - states).astype(np.float32)
+
+
+def goal(states: np.ndarray) -> np.ndarray:
+    """The episode's last state: (T, 20) -> (20,)."""
+    return np.asarray(states[-1], dtype=np.float32).copy()
+
+
+def gaze_cell(gaze_xy: np.ndarray, grid: tuple[int, int] = GAZE_GRID) -> tuple[np.ndarray, np.ndarray]:
+    """Row-major grid cell of each gaze point and whether the point is valid.
+
+    gaze_xy: (..., 2) x, y in [0, 1] (NaN = lost) -> cell (...) int64, valid (...) bool.
+    Points on the far edge (x or y == 1) fall in the last cell; lost points get cell 0.
+    """
+    gaze_xy = np.asarray(gaze_xy, dtype=np.float64)
+    rows, cols = grid
+    valid = np.isfinite(gaze_xy).all(axis=-1)
+    xy = np.where(valid[..., None], np.clip(gaze_xy, 0.0, 1.0), 0.0)
+    col = np.minimum((xy[..., 0] * cols).astype(np.int64), cols - 1)
+    row = np.minimum((xy[..., 1] * rows).astype(np.int64), rows - 1)
+    return np.where(valid, row * cols + col, 0), valid
+
+
+def fill_gaze(gaze: np.ndarray) -> np.ndarray:
+    """Replace lost gaze samples (NaN) by the last valid one, else the next, else the centre.
+
+    gaze: (T, 4) -> (T, 4) float32. Each eye (x, y pair) is filled on its own; a lost right
+    eye with a valid left one takes the left eye's point. Used to centre fovea crops and as
+    the policy's gaze input; the gaze loss still sees the original validity.
+    """
+    g = np.array(gaze, dtype=np.float32).reshape(-1, 4)
+    for eye in (slice(0, 2), slice(2, 4)):
+        pts = g[:, eye]
+        ok = np.isfinite(pts).all(axis=1)
+        if not ok.any():
+            continue
+        idx = np.where(ok, np.arange(len(pts)), -1)
+        idx = np.maximum.accumulate(idx)  # last valid at or before t
+        first = int(np.argmax(ok))
+        idx[idx < 0] = first  # before the first valid sample: the next valid one
+        g[:, eye] = pts[idx]
+    right_lost = ~np.isfinite(g[:, 2:]).all(axis=1)
+    g[right_lost, 2:] = g[right_lost, :2]
+    g[~np.isfinite(g)] = 0.5
+    return g
+
+
+def episode_targets(
+    states: np.ndarray,
+    dual: np.ndarray,
+    gaze: np.ndarray,
+    last_action: np.ndarray | None = None,
+    horizon: int = GLOBAL_HORIZON,
+) -> dict[str, np.ndarray]:
+    """Every target of every frame of one episode, as arrays keyed like the policy's loss.
+
+    states (T, 20), dual (T,), gaze (T, 4) -> goal (T, 20), global (T, H, 20),
+    global_mask (T, H), local (T, 20), dual_action (T,), gaze_cell (T,), gaze_valid (T,).
+    """
+    states = np.asarray(states, dtype=np.float32).reshape(-1, STATE_DIM)
+    dual = np.asarray(dual).reshape(-1).astype(np.int64)
+    traj, mask = global_action(states, dual, last_action, horizon)
+    cell, valid = gaze_cell(np.asarray(gaze, dtype=np.float32).reshape(-1, 4)[:, :2])
+    return {
+        "goal": np.broadcast_to(goal(states), states.shape).copy(),
+        "global": traj,
+        "global_mask": mask,
+        "local": local_action(states, last_action),
+        "dual_action": dual,
+        "gaze_cell": cell,
+        "gaze_valid": valid,
+    }

@@ -1,0 +1,331 @@
+"""Training views: every frame's model inputs decoded and cropped once, memory-mapped after.
+
+Decoding full-resolution video for every sample starves the GPU. A view store holds, for
+every frame of a dataset:
+- `global.npy`      (N, 144, 256, 3) uint8, the left global view for the gaze predictor;
+- `fovea_left.npy`, `fovea_right.npy` (N, S', S', 3) uint8, square crops centred on the
+  recorded gaze (lost samples filled, see `targets.fill_gaze`) with a margin: the crop
+  covers side_frac * width * (1 + margin) pixels and is resized to S' = size * (1 + margin),
+  so a window of `size` pixels at any offset inside it is exactly the fovea the model sees
+  at test time, centred up to margin / 2 of a side away (the training-time jitter);
+- the numeric columns and the per-frame target indices (`next_state`, `last_future`,
+  `episode_end`) from which `daa.data.loader` assembles the targets without a loop.
+
+The store lives in `<dataset>/views/<key>/` (or `<views_dir>/<dataset name>-<key>/`), where
+the key hashes the content of the dataset's `meta/` files and the view settings: it is
+built once with a progress bar, reused by every later run, and rebuilt only when the
+dataset or the settings change. Writes go to a temporary folder renamed at the end, so a
+store is either complete or absent.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from tqdm import tqdm
+
+from daa.data.schema import ACTION, DUAL_ACTION, GAZE, IMAGE_LEFT, IMAGE_RIGHT, STATE, STATE_DIM
+from daa.data.targets import fill_gaze, first_local_after, next_states
+from daa.errors import DatasetError
+
+FORMAT = 1
+"""Version of the store layout; part of the key, so a layout change rebuilds."""
+IMAGE_ARRAYS = ("global", "fovea_left", "fovea_right")
+NUMERIC_ARRAYS = (
+    "state", "action", "gaze", "gaze_filled", "dual_action", "episode", "frame",
+    "next_state", "last_future", "episode_end",
+)
+
+
+@dataclass(frozen=True)
+class ViewSettings:
+    """What a view store holds; every field is part of its key."""
+
+    global_height: int = 144
+    """Height of the stored left global view (the gaze predictor's input)."""
+    global_width: int = 256
+    """Width of the stored left global view."""
+    side_frac: float = 0.2
+    """Fovea side as a fraction of the image width (FoveaConfig.side_frac)."""
+    size: int = 256
+    """Fovea side in pixels as the policy sees it (FoveaConfig.size)."""
+    margin: float = 0.25
+    """Extra fraction of the fovea side stored around it, room for the jitter."""
+    chunk: int = 64
+    """Frames decoded at once while building (memory bound, not part of the content)."""
+
+    @property
+    def stored_size(self) -> int:
+        """Side in pixels of a stored fovea crop: size * (1 + margin), rounded."""
+        return int(round(self.size * (1.0 + self.margin)))
+
+    def key_dict(self) -> dict:
+        d = asdict(self)
+        d.pop("chunk")
+        return d | {"format": FORMAT}
+
+
+# --- pure image ops -------------------------------------------------------------------------
+
+
+def to_chw_float(images: np.ndarray) -> torch.Tensor:
+    """(B, H, W, 3) uint8 -> (B, 3, H, W) float32 in [0, 255]."""
+    return torch.from_numpy(np.ascontiguousarray(images)).permute(0, 3, 1, 2).float()
+
+
+def resize_frames(images: np.ndarray, height: int, width: int) -> np.ndarray:
+    """Antialiased bilinear resize: (B, H, W, 3) uint8 -> (B, height, width, 3) uint8."""
+    x = F.interpolate(to_chw_float(images), size=(height, width), mode="bilinear",
+                      antialias=True, align_corners=False)
+    return x.round().clamp(0, 255).to(torch.uint8).permute(0, 2, 3, 1).numpy()
+
+
+def crop_squares(images: np.ndarray, centres: np.ndarray, side_px: float, out_px: int) -> np.ndarray:
+    """Square crops of `side_px` image pixels centred on `centres`, resized to `out_px`.
+
+    images: (B, H, W, 3) uint8; centres: (B, 2) x, y in [0, 1] of width / height ->
+    (B, out_px, out_px, 3) uint8. Bilinear; outside the image is black (zeros).
+    """
+    b, h, w, _ = images.shape
+    c = torch.as_tensor(centres, dtype=torch.float32).reshape(b, 2)
+    # Output pixel centres in image pixels, then grid_sample's [-1, 1] (align_corners=False).
+    steps = (torch.arange(out_px, dtype=torch.float32) + 0.5) / out_px * side_px - side_px / 2
+    xs = c[:, 0:1] * w + steps[None]  # (B, S)
+    ys = c[:, 1:2] * h + steps[None]
+    gx = (2 * xs / w - 1)[:, None, :].expand(b, out_px, out_px)
+    gy = (2 * ys / h - 1)[:, :, None].expand(b, out_px, out_px)
+    grid = torch.stack([gx, gy], dim=-1)
+    out = F.grid_sample(to_chw_float(images), grid, mode="bilinear", padding_mode="zeros",
+                        align_corners=False)
+    return out.round().clamp(0, 255).to(torch.uint8).permute(0, 2, 3, 1).numpy()
+
+
+# --- keys and locations ---------------------------------------------------------------------
+
+
+def dataset_fingerprint(root: str | Path) -> str:
+    """sha256 of every file under `<root>/meta/` (names and bytes)."""
+    meta = Path(root) / "meta"
+    if not meta.is_dir():
+        raise DatasetError(root, "not a dataset (no meta/ folder)")
+    h = hashlib.sha256()
+    for p in sorted(q for q in meta.rglob("*") if q.is_file()):
+        h.update(str(p.relative_to(meta)).encode() + b"\0")
+        h.update(p.read_bytes())
+    return h.hexdigest()
+
+
+def view_key(root: str | Path, settings: ViewSettings) -> str:
+    """The store's name: a hash of the dataset's meta files and the view settings."""
+    h = hashlib.sha256(dataset_fingerprint(root).encode())
+    h.update(json.dumps(settings.key_dict(), sort_keys=True).encode())
+    return h.hexdigest()[:16]
+
+
+def view_dir(root: str | Path, settings: ViewSettings, views_dir: str | Path | None = None) -> Path:
+    """Where the store for `root` and `settings` lives."""
+    key = view_key(root, settings)
+    if views_dir:
+        return Path(views_dir) / f"{Path(root).resolve().name}-{key}"
+    return Path(root) / "views" / key
+
+
+# --- building -------------------------------------------------------------------------------
+
+
+def episode_numeric(numeric: dict, where: str) -> dict[str, np.ndarray]:
+    """The numeric columns a store needs from `ds.numeric(ep)`, checked and reshaped."""
+    missing = [k for k in (STATE, ACTION, GAZE, DUAL_ACTION) if k not in numeric]
+    if missing:
+        raise DatasetError(where, f"lacks {', '.join(missing)}, needed for training")
+    state = np.asarray(numeric[STATE], dtype=np.float32).reshape(-1, STATE_DIM)
+    out = {
+        "state": state,
+        "action": np.asarray(numeric[ACTION], dtype=np.float32).reshape(-1, STATE_DIM),
+        "gaze": np.asarray(numeric[GAZE], dtype=np.float32).reshape(-1, 4),
+        "dual_action": np.asarray(numeric[DUAL_ACTION]).reshape(-1).astype(np.int64),
+    }
+    if any(len(v) != len(state) for v in out.values()) or len(state) == 0:
+        raise DatasetError(where, "numeric columns have different (or zero) lengths")
+    return out
+
+
+def build_views(
+    ds,
+    settings: ViewSettings,
+    views_dir: str | Path | None = None,
+    progress: bool = True,
+) -> Path:
+    """The store of `ds` (a `DaaDataset`) for `settings`: reused when present, else built."""
+    root = Path(ds.root)
+    target = view_dir(root, settings, views_dir)
+    if (target / "view.json").is_file():
+        return target
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = target.parent / f"{target.name}.partial-{os.getpid()}"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir()
+    try:
+        _write_store(ds, settings, tmp, progress)
+        try:
+            tmp.rename(target)
+        except OSError:  # another process finished the same store first
+            if not (target / "view.json").is_file():
+                raise
+            shutil.rmtree(tmp, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return target
+
+
+def _write_store(ds, settings: ViewSettings, out: Path, progress: bool) -> None:
+    episodes = list(range(ds.num_episodes))
+    if not episodes:
+        raise DatasetError(ds.root, "dataset has no episodes")
+    numerics = [episode_numeric(ds.numeric(ep), f"{ds.root} episode {ep}") for ep in episodes]
+    lengths = np.array([len(n["state"]) for n in numerics], dtype=np.int64)
+    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64)
+    total = int(lengths.sum())
+
+    arrays: dict[str, np.ndarray] = {}
+    for name, key in (("state", "state"), ("action", "action"), ("gaze", "gaze"),
+                      ("dual_action", "dual_action")):
+        arrays[name] = np.concatenate([n[key] for n in numerics])
+    arrays["gaze_filled"] = np.concatenate([fill_gaze(n["gaze"]) for n in numerics])
+    arrays["episode"] = np.repeat(np.arange(len(episodes), dtype=np.int64), lengths)
+    arrays["frame"] = np.concatenate([np.arange(n, dtype=np.int64) for n in lengths])
+    arrays["next_state"] = np.concatenate(
+        [next_states(n["state"], n["action"][-1]) for n in numerics]
+    )
+    # Global index (into next_state) of the last valid global-action step of each frame.
+    arrays["last_future"] = np.concatenate(
+        [s + np.minimum(first_local_after(n["dual_action"]), len(n["state"])) - 1
+         for s, n in zip(starts, numerics, strict=True)]
+    )
+    arrays["episode_end"] = np.repeat(starts + lengths - 1, lengths)
+    for name in NUMERIC_ARRAYS:
+        np.save(out / f"{name}.npy", arrays[name])
+
+    s = settings
+    side_px = s.side_frac * ds.schema.image_width * s.stored_size / s.size
+    img = {
+        "global": np.lib.format.open_memmap(
+            out / "global.npy", mode="w+", dtype=np.uint8,
+            shape=(total, s.global_height, s.global_width, 3)),
+        "fovea_left": np.lib.format.open_memmap(
+            out / "fovea_left.npy", mode="w+", dtype=np.uint8,
+            shape=(total, s.stored_size, s.stored_size, 3)),
+        "fovea_right": np.lib.format.open_memmap(
+            out / "fovea_right.npy", mode="w+", dtype=np.uint8,
+            shape=(total, s.stored_size, s.stored_size, 3)),
+    }
+    bar = tqdm(total=total, desc="building training views", unit="frame", disable=not progress)
+    for ep, start, length in zip(episodes, starts, lengths, strict=True):
+        for a in range(0, int(length), s.chunk):
+            b = min(int(length), a + s.chunk)
+            frames = ds.episode(ep, start=a, stop=b, cameras=(IMAGE_LEFT, IMAGE_RIGHT))
+            left, right = _camera(frames, IMAGE_LEFT, ds, ep), _camera(frames, IMAGE_RIGHT, ds, ep)
+            if len(left) != b - a or len(right) != b - a:
+                raise DatasetError(ds.root, f"episode {ep}: decoded {len(left)} frames, expected {b - a}")
+            g = arrays["gaze_filled"][start + a:start + b]
+            img["global"][start + a:start + b] = resize_frames(left, s.global_height, s.global_width)
+            img["fovea_left"][start + a:start + b] = crop_squares(left, g[:, :2], side_px, s.stored_size)
+            img["fovea_right"][start + a:start + b] = crop_squares(right, g[:, 2:], side_px, s.stored_size)
+            bar.update(b - a)
+    bar.close()
+    for m in img.values():
+        m.flush()
+    del img
+
+    info = {
+        "format": FORMAT,
+        "settings": s.key_dict(),
+        "dataset": str(Path(ds.root).resolve()),
+        "fingerprint": dataset_fingerprint(ds.root),
+        "num_frames": total,
+        "image_width": ds.schema.image_width,
+        "image_height": ds.schema.image_height,
+        "episodes": [
+            {"index": ep, "start": int(st), "length": int(n), "task_index": _task_index(ds, ep),
+             "task": ds.episode_task(ep), "task_group": ds.episode_meta(ep).task_group}
+            for ep, st, n in zip(episodes, starts, lengths, strict=True)
+        ],
+        "tasks": list(ds.tasks),
+    }
+    (out / "view.json").write_text(json.dumps(info, indent=1) + "\n")
+
+
+def _camera(frames: dict, key: str, ds, ep: int) -> np.ndarray:
+    if key not in frames:
+        raise DatasetError(ds.root, f"episode {ep} lacks {key}, needed for training views")
+    arr = np.asarray(frames[key])
+    if arr.ndim != 4 or arr.shape[-1] != 3 or arr.dtype != np.uint8:
+        raise DatasetError(ds.root, f"episode {ep}: {key} has shape {arr.shape} {arr.dtype}, "
+                                    "expected (T, H, W, 3) uint8")
+    return arr
+
+
+def _task_index(ds, ep: int) -> int:
+    task = ds.episode_task(ep)
+    tasks = list(ds.tasks)
+    if task not in tasks:
+        raise DatasetError(ds.root, f"episode {ep}: task {task!r} is not in meta/tasks")
+    return tasks.index(task)
+
+
+# --- reading --------------------------------------------------------------------------------
+
+
+class ViewStore:
+    """A built store, memory-mapped read-only (cheap to open in every loader worker)."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        info_path = self.path / "view.json"
+        if not info_path.is_file():
+            raise DatasetError(self.path, "not a complete training-view store (no view.json)")
+        self.info = json.loads(info_path.read_text())
+        if self.info.get("format") != FORMAT:
+            raise DatasetError(info_path, f"view format {self.info.get('format')}, expected {FORMAT}")
+        k = dict(self.info["settings"])
+        k.pop("format", None)
+        self.settings = ViewSettings(**k)
+        self.num_frames = int(self.info["num_frames"])
+        self.episodes = self.info["episodes"]
+        self.tasks: list[str] = self.info["tasks"]
+        self.arrays: dict[str, np.ndarray] = {}
+        for name in NUMERIC_ARRAYS:
+            self.arrays[name] = np.load(self.path / f"{name}.npy", allow_pickle=False)
+        for name in IMAGE_ARRAYS:
+            self.arrays[name] = np.load(self.path / f"{name}.npy", mmap_mode="r", allow_pickle=False)
+        bad = [n for n, a in self.arrays.items() if len(a) != self.num_frames]
+        if bad:
+            raise DatasetError(self.path, f"arrays {', '.join(bad)} do not hold {self.num_frames} frames")
+        per_ep = np.array([e["task_index"] for e in self.episodes], dtype=np.int64)
+        self.frame_task = per_ep[self.arrays["episode"]]
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.arrays[name]
+
+    @property
+    def num_episodes(self) -> int:
+        return len(self.episodes)
+
+    def episode_frames(self, episodes: list[int] | np.ndarray) -> np.ndarray:
+        """Global frame indices of the given episodes, in order."""
+        parts = [np.arange(self.episodes[e]["start"], self.episodes[e]["start"] + self.episodes[e]["length"])
+                 for e in episodes]
+        return np.concatenate(parts).astype(np.int64) if parts else np.zeros(0, np.int64)
+
+    def task_index_of(self, i: int) -> int:
+        """Task index (into `tasks`) of global frame `i`."""
+        return int(self.frame_task[i])
