@@ -1,0 +1,260 @@
+"""Torch samples from a training-view store: jittered fovea, augmentation, targets, order.
+
+A sample of frame t holds the model inputs (the left global view, both fovea crops, the
+normalised state, the gaze at the crop centre, the task index for the language table) and
+the targets (goal, global trajectory + mask, local delta, dual-action label, gaze cell).
+Every random choice of a sample (jitter, colour, lighting) comes from a generator seeded
+by (seed, epoch, frame), so a sample does not depend on the worker that made it, on the
+number of workers or on where a run was resumed. `StepBatches` fixes the order: one
+permutation per epoch, cut into optimiser steps, each cut into one micro-batch per
+(process, accumulation step), so 2 processes and 1 process accumulating 2 micro-batches
+see the same samples.
+"""
+
+from __future__ import annotations
+
+import fnmatch
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Dataset, Sampler
+
+from daa.data.normalize import Normalizer
+from daa.data.targets import GAZE_GRID, GLOBAL_HORIZON, gaze_cell
+from daa.data.views import ViewStore
+from daa.errors import ConfigError, DatasetError
+
+# --- which episodes -------------------------------------------------------------------------
+
+
+def select_episodes(
+    store: ViewStore, tasks: Sequence[str] = (), task_groups: Sequence[str] = ()
+) -> list[int]:
+    """Episodes whose task matches one of `tasks` (exact or shell pattern, e.g. '*red nut*')
+    and whose task group is one of `task_groups`; empty filters select everything."""
+    eps = store.episodes
+    groups = sorted({e["task_group"] for e in eps})
+    for g in task_groups:
+        if g not in groups:
+            raise DatasetError(store.info.get("dataset"), f"no episode of task group {g!r}; "
+                               f"groups present: {', '.join(groups)}")
+    for t in tasks:
+        if not any(fnmatch.fnmatchcase(e["task"], t) for e in eps):
+            raise DatasetError(store.info.get("dataset"), f"no episode with task {t!r}; tasks "
+                               f"present: {'; '.join(sorted({e['task'] for e in eps}))}")
+    out = []
+    for i, e in enumerate(eps):
+        if task_groups and e["task_group"] not in task_groups:
+            continue
+        if tasks and not any(fnmatch.fnmatchcase(e["task"], t) for t in tasks):
+            continue
+        out.append(i)
+    if not out:
+        raise DatasetError(store.info.get("dataset"), "no episode matches both the task and task-group filters")
+    return out
+
+
+def split_episodes(episodes: Sequence[int], val_frac: float, seed: int) -> tuple[list[int], list[int]]:
+    """A train / validation split by episode, fixed by `seed` (95/5 in the paper).
+
+    At least one validation episode when `val_frac > 0` and there are two or more episodes;
+    never an empty training split.
+    """
+    eps = np.asarray(sorted(episodes), dtype=np.int64)
+    if len(eps) == 0:
+        raise DatasetError(None, "no episodes to split")
+    n_val = int(np.ceil(len(eps) * val_frac)) if val_frac > 0 else 0
+    n_val = min(max(n_val, 1 if val_frac > 0 and len(eps) > 1 else 0), len(eps) - 1)
+    perm = np.random.default_rng([seed, 0x5B1]).permutation(len(eps))
+    val = sorted(eps[perm[:n_val]].tolist())
+    train = sorted(eps[perm[n_val:]].tolist())
+    return train, val
+
+
+# --- samples --------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SampleSettings:
+    """How a sample is drawn from the store."""
+
+    jitter: float = 0.05
+    """Std of the fovea-centre shift as a fraction of the fovea side (clipped to the
+    store's margin); 0 = centred on the recorded gaze."""
+    color: float = 0.0
+    """Strength of brightness / contrast / saturation jitter; 0 disables."""
+    lighting: float = 0.0
+    """Strength of a global illumination gain and colour tint; 0 disables."""
+    horizon: int = GLOBAL_HORIZON
+    """Steps of the global-action target."""
+    seed: int = 0
+    """Seed of the per-sample generators."""
+
+
+class TrainingSamples(Dataset):
+    """Frames `frames` of the store at `store_path` as dicts of tensors (see module doc)."""
+
+    def __init__(self, store_path: str | Path, frames: np.ndarray, normalizer: Normalizer,
+                 settings: SampleSettings, grid: tuple[int, int] = GAZE_GRID):
+        self.store_path = Path(store_path)
+        self.frames = np.asarray(frames, dtype=np.int64)
+        self.normalizer = normalizer
+        self.settings = settings
+        self.grid = grid
+        self._store: ViewStore | None = None
+
+    def __getstate__(self):  # worker processes reopen the memory maps instead of copying
+        d = dict(self.__dict__)
+        d["_store"] = None
+        return d
+
+    @property
+    def store(self) -> ViewStore:
+        if self._store is None:
+            self._store = ViewStore(self.store_path)
+        return self._store
+
+    def __len__(self) -> int:
+        return len(self.frames)
+
+    def __getitem__(self, key: int | tuple[int, int]) -> dict[str, torch.Tensor]:
+        epoch, pos = key if isinstance(key, tuple) else (0, key)
+        i = int(self.frames[pos])
+        st, s = self.store, self.settings
+        rng = np.random.default_rng([s.seed, epoch, i])
+        v = st.settings
+        full, size = v.stored_size, v.size
+
+        # Fovea window: a `size` square inside the stored crop, shifted by the jitter.
+        room = (full - size) // 2
+        shift = np.zeros(2)
+        if s.jitter > 0 and room > 0:
+            shift = np.clip(np.round(rng.normal(0.0, s.jitter * size, 2)), -room, room)
+        ox, oy = int(room + shift[0]), int(room + shift[1])
+        fl = st["fovea_left"][i, oy:oy + size, ox:ox + size]
+        fr = st["fovea_right"][i, oy:oy + size, ox:ox + size]
+        gl = st["global"][i]
+        # The shift in image fractions: one output pixel is side_frac * W / size image pixels.
+        w, h = st.info["image_width"], st.info["image_height"]
+        dx = shift[0] * v.side_frac / size
+        dy = shift[1] * v.side_frac * w / (size * h)
+        gaze = st["gaze_filled"][i] + np.array([dx, dy, dx, dy], dtype=np.float32)
+
+        if s.color > 0 or s.lighting > 0:
+            gl, fl, fr = augment([gl, fl, fr], rng, s.color, s.lighting)
+
+        nrm = self.normalizer
+        k = i + np.arange(s.horizon)
+        last = int(st["last_future"][i])
+        mask = k <= last
+        traj = st["next_state"][np.minimum(k, last)]
+        state = st["state"][i]
+        raw_left = st["gaze"][i, :2]
+        cell, valid = gaze_cell(raw_left, self.grid)
+        return {
+            "global_image": _chw(gl),
+            "fovea_left": _chw(fl),
+            "fovea_right": _chw(fr),
+            "state": torch.from_numpy(nrm.normalize_state(state).astype(np.float32)),
+            "gaze": torch.from_numpy(np.clip(gaze, 0.0, 1.0).astype(np.float32)),
+            "gaze_xy": torch.from_numpy(np.nan_to_num(raw_left, nan=0.0).astype(np.float32)),
+            "gaze_valid": torch.tensor(bool(valid)),
+            "gaze_cell": torch.tensor(int(cell)),
+            "task_index": torch.tensor(int(st.task_index_of(i))),
+            "goal": torch.from_numpy(nrm.normalize_state(st["state"][st["episode_end"][i]]).astype(np.float32)),
+            "global": torch.from_numpy(nrm.normalize_state(traj).astype(np.float32)),
+            "global_mask": torch.from_numpy(mask),
+            "local": torch.from_numpy(nrm.normalize_delta(st["next_state"][i] - state).astype(np.float32)),
+            "dual_action": torch.tensor(int(st["dual_action"][i])),
+            "index": torch.tensor(i),
+        }
+
+
+def _chw(img: np.ndarray) -> torch.Tensor:
+    """(H, W, 3) uint8 -> (3, H, W) uint8 tensor (the trainer scales to [0, 1] on device)."""
+    return torch.from_numpy(np.array(img, dtype=np.uint8)).permute(2, 0, 1).contiguous()
+
+
+def augment(images: list[np.ndarray], rng: np.random.Generator, color: float, lighting: float) -> list[np.ndarray]:
+    """The same random lighting and colour change applied to every image of one sample.
+
+    lighting: a global gain exp(N(0, l)) and a per-channel tint exp(N(0, l / 2));
+    color: brightness shift, contrast and saturation factors uniform in 1 +- c.
+    Images are (H, W, 3) uint8 in and out.
+    """
+    gain = np.exp(rng.normal(0.0, lighting)) if lighting > 0 else 1.0
+    tint = np.exp(rng.normal(0.0, lighting / 2, 3)) if lighting > 0 else np.ones(3)
+    if color > 0:
+        bright, contrast, sat = rng.uniform(-color, color, 3)
+    else:
+        bright, contrast, sat = 0.0, 0.0, 0.0
+    out = []
+    for img in images:
+        x = img.astype(np.float32) * (gain * tint).astype(np.float32)
+        x = x + bright * 255.0
+        mean = x.mean()
+        x = (x - mean) * (1.0 + contrast) + mean
+        grey = x @ np.array([0.299, 0.587, 0.114], dtype=np.float32)
+        x = (x - grey[..., None]) * (1.0 + sat) + grey[..., None]
+        out.append(np.clip(np.round(x), 0, 255).astype(np.uint8))
+    return out
+
+
+# --- order ----------------------------------------------------------------------------------
+
+
+class StepBatches(Sampler):
+    """The micro-batches of one process for one epoch, from optimiser step `start_step` on.
+
+    Each epoch permutes the `n` samples (seeded by seed, epoch) and cuts the permutation
+    into steps of `global_batch` samples (dropping the rest); step s holds micro-batches
+    j = 0 .. world * accum - 1 of `global_batch / (world * accum)` samples; process `rank`
+    takes j = rank * accum .. rank * accum + accum - 1. Items are (epoch, position) pairs.
+    """
+
+    def __init__(self, n: int, global_batch: int, epoch: int, seed: int, rank: int = 0,
+                 world: int = 1, accum: int = 1, start_step: int = 0, shuffle: bool = True):
+        if global_batch % (world * accum):
+            raise ConfigError(f"batch of {global_batch} does not split into {world} processes x "
+                              f"{accum} accumulation steps")
+        self.n, self.global_batch, self.epoch, self.seed = n, global_batch, epoch, seed
+        self.rank, self.world, self.accum = rank, world, accum
+        self.start_step, self.shuffle = start_step, shuffle
+        self.micro = global_batch // (world * accum)
+
+    @staticmethod
+    def steps_per_epoch(n: int, global_batch: int) -> int:
+        return n // global_batch
+
+    def __len__(self) -> int:
+        return max(0, self.steps_per_epoch(self.n, self.global_batch) - self.start_step) * self.accum
+
+    def __iter__(self) -> Iterator[list[tuple[int, int]]]:
+        if self.shuffle:
+            order = np.random.default_rng([self.seed, self.epoch, 0x0DE]).permutation(self.n)
+        else:
+            order = np.arange(self.n)
+        for s in range(self.start_step, self.steps_per_epoch(self.n, self.global_batch)):
+            base = s * self.global_batch
+            for a in range(self.accum):
+                j = self.rank * self.accum + a
+                idx = order[base + j * self.micro: base + (j + 1) * self.micro]
+                yield [(self.epoch, int(p)) for p in idx]
+
+
+def eval_batches(n: int, batch: int, rank: int = 0, world: int = 1) -> list[list[tuple[int, int]]]:
+    """Validation micro-batches of one process: every sample once, in order, strided by rank."""
+    mine = np.arange(rank, n, world)
+    return [[(0, int(p)) for p in mine[a:a + batch]] for a in range(0, len(mine), batch)]
+
+
+def make_loader(samples: TrainingSamples, batches, num_workers: int = 0) -> DataLoader:
+    """A DataLoader over `batches` (a StepBatches or a list of index lists)."""
+    return DataLoader(
+        samples, batch_sampler=batches, num_workers=num_workers,
+        persistent_workers=False, pin_memory=torch.cuda.is_available(),
+        prefetch_factor=4 if num_workers > 0 else None,
+    )

@@ -1,0 +1,174 @@
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from daa.data.loader import (
+    SampleSettings,
+    StepBatches,
+    TrainingSamples,
+    augment,
+    eval_batches,
+    make_loader,
+    select_episodes,
+    split_episodes,
+)
+from daa.data.normalize import Normalizer
+from daa.data.schema import ACTION, DUAL_ACTION, GAZE, STATE, EpisodeMeta, Schema
+from daa.data.views import ViewSettings, ViewStore, build_views
+from daa.errors import ConfigError, DatasetError
+
+TASKS = ["grasp the red nut", "place the cup", "grasp the blue bolt"]
+GROUPS = ["grasp", "place", "grasp"]
+
+
+class FakeDataset:
+    """Three episodes of random frames with the reader's interface."""
+
+    def __init__(self, root, lengths=(6, 8, 10)):
+        self.root = root
+        (root / "meta").mkdir(parents=True)
+        (root / "meta" / "info.json").write_text(json.dumps({"lengths": list(lengths)}))
+        self.schema = Schema(image_height=32, image_width=64)
+        self.lengths, self.tasks = lengths, TASKS
+
+    @property
+    def num_episodes(self):
+        return len(self.lengths)
+
+    def numeric(self, ep):
+        rng = np.random.default_rng(ep)
+        n = self.lengths[ep]
+        state = rng.normal(size=(n, 20)).astype(np.float32)
+        gaze = rng.uniform(0.3, 0.7, (n, 4)).astype(np.float32)
+        return {STATE: state, ACTION: state + 0.1, GAZE: gaze, DUAL_ACTION: (np.arange(n) % 4 == 3)[:, None]}
+
+    def episode(self, ep, start=0, stop=None, cameras=()):
+        rng = np.random.default_rng(100 + ep)
+        frames = rng.integers(0, 256, (self.lengths[ep], 32, 64, 3), dtype=np.uint8)
+        return {k: frames[start:stop] for k in cameras}
+
+    def episode_task(self, ep):
+        return TASKS[ep]
+
+    def episode_meta(self, ep):
+        return EpisodeMeta(task_group=GROUPS[ep])
+
+
+@pytest.fixture(scope="module")
+def store_path(tmp_path_factory):
+    ds = FakeDataset(tmp_path_factory.mktemp("ds"))
+    return build_views(ds, ViewSettings(global_height=16, global_width=32, size=8, margin=0.5), progress=False)
+
+
+def samples(store_path, **kw):
+    store = ViewStore(store_path)
+    nrm = Normalizer.from_arrays(store["state"], store["next_state"] - store["state"])
+    frames = np.arange(store.num_frames)
+    return TrainingSamples(store_path, frames, nrm, SampleSettings(**kw))
+
+
+def test_select_episodes_filters_by_task_pattern_and_task_group(store_path):
+    store = ViewStore(store_path)
+    assert select_episodes(store) == [0, 1, 2]
+    assert select_episodes(store, task_groups=["grasp"]) == [0, 2]
+    assert select_episodes(store, tasks=["*blue*"]) == [2]
+    assert select_episodes(store, tasks=["place the cup"], task_groups=["place"]) == [1]
+    with pytest.raises(DatasetError, match="task group 'bottle'"):
+        select_episodes(store, task_groups=["bottle"])
+    with pytest.raises(DatasetError, match="no episode with task"):
+        select_episodes(store, tasks=["fold the shirt"])
+    with pytest.raises(DatasetError, match="both"):
+        select_episodes(store, tasks=["place the cup"], task_groups=["grasp"])
+
+
+def test_split_is_by_episode_fixed_by_seed_and_keeps_both_sides():
+    train, val = split_episodes(range(100), 0.05, seed=3)
+    assert len(val) == 5 and len(train) == 95 and not set(train) & set(val)
+    assert split_episodes(range(100), 0.05, seed=3) == (train, val)
+    assert split_episodes(range(100), 0.05, seed=4) != (train, val)
+    assert split_episodes([7, 8], 0.05, seed=0)[1] in ([7], [8])
+    assert split_episodes([7], 0.05, seed=0) == ([7], [])
+
+
+def test_sample_has_model_inputs_and_targets_with_the_right_shapes(store_path):
+    s = samples(store_path)[3]
+    assert s["global_image"].shape == (3, 16, 32) and s["global_image"].dtype == torch.uint8
+    assert s["fovea_left"].shape == (3, 8, 8) and s["fovea_right"].shape == (3, 8, 8)
+    assert s["state"].shape == (20,) and s["gaze"].shape == (4,)
+    assert s["global"].shape == (20, 20) and s["global_mask"].shape == (20,)
+    assert s["local"].shape == (20,) and s["goal"].shape == (20,)
+    assert s["dual_action"].item() == 1 and s["task_index"].item() == 0
+    # frame 3 of a 6-frame episode: s4, s5 and the last frame's action, then masked
+    assert s["global_mask"].tolist() == [True] * 3 + [False] * 17
+
+
+def test_targets_are_normalised_states_and_deltas(store_path):
+    ds = samples(store_path)
+    store = ds.store
+    s = ds[0]
+    raw = ds.normalizer.unnormalize_state(s["global"][0].numpy())
+    assert np.allclose(raw, store["state"][1], atol=1e-5)
+    delta = ds.normalizer.unnormalize_delta(s["local"].numpy())
+    assert np.allclose(delta, store["state"][1] - store["state"][0], atol=1e-5)
+    assert np.allclose(ds.normalizer.unnormalize_state(s["goal"].numpy()), store["state"][5], atol=1e-5)
+
+
+def test_without_jitter_the_fovea_is_the_centre_of_the_stored_crop(store_path):
+    ds = samples(store_path, jitter=0.0)
+    s = ds[2]
+    stored = ds.store["fovea_left"][2]  # 12 x 12, window 8 at offset 2
+    assert np.array_equal(s["fovea_left"].permute(1, 2, 0).numpy(), stored[2:10, 2:10])
+    assert np.allclose(s["gaze"].numpy(), ds.store["gaze_filled"][2])
+
+
+def test_jitter_moves_the_window_and_the_gaze_together_and_is_reproducible(store_path):
+    ds = samples(store_path, jitter=0.2)
+    shifted = [ds[(e, 4)] for e in range(8)]
+    gazes = np.stack([s["gaze"].numpy() for s in shifted])
+    assert np.ptp(gazes[:, 0]) > 0  # different epochs, different shifts
+    assert np.allclose(gazes[:, 0] - gazes[:, 2], gazes[0, 0] - gazes[0, 2])  # both eyes alike
+    again = ds[(3, 4)]
+    assert torch.equal(again["fovea_left"], shifted[3]["fovea_left"])
+    # the shift stays inside the margin: at most 2 px of 8, i.e. 2 * 0.2 / 8 of the width
+    assert np.all(np.abs(gazes[:, 0] - ds.store["gaze_filled"][4, 0]) <= 2 * 0.2 / 8 + 1e-6)
+
+
+def test_augment_applies_one_change_to_every_image_of_a_sample():
+    img = np.full((4, 4, 3), 100, np.uint8)
+    out = augment([img, img.copy()], np.random.default_rng(0), color=0.0, lighting=0.5)
+    assert np.array_equal(out[0], out[1]) and not np.array_equal(out[0], img)
+    assert augment([img], np.random.default_rng(0), 0.0, 0.0)[0].tolist() == img.tolist()
+
+
+def test_step_batches_give_the_same_samples_to_two_processes_as_to_one_accumulating_two():
+    one = list(StepBatches(40, 8, epoch=1, seed=0, world=1, accum=2))
+    r0 = list(StepBatches(40, 8, epoch=1, seed=0, rank=0, world=2))
+    r1 = list(StepBatches(40, 8, epoch=1, seed=0, rank=1, world=2))
+    assert one[0::2] == r0 and one[1::2] == r1
+    assert len(one) == 10 and all(len(b) == 4 for b in one)
+    flat = [p for b in one for _, p in b]
+    assert sorted(flat) == list(range(40))
+
+
+def test_step_batches_resume_from_a_step_and_change_order_each_epoch():
+    full = list(StepBatches(30, 5, epoch=0, seed=1))
+    assert list(StepBatches(30, 5, epoch=0, seed=1, start_step=4)) == full[4:]
+    assert list(StepBatches(30, 5, epoch=1, seed=1)) != full
+    with pytest.raises(ConfigError, match="split"):
+        StepBatches(30, 5, epoch=0, seed=0, world=2)
+
+
+def test_eval_batches_cover_every_sample_once_across_processes():
+    a, b = eval_batches(11, 4, 0, 2), eval_batches(11, 4, 1, 2)
+    got = sorted(p for batch in a + b for _, p in batch)
+    assert got == list(range(11))
+
+
+def test_worker_processes_give_the_same_batches_as_the_main_process(store_path):
+    ds = samples(store_path, jitter=0.1, color=0.2, lighting=0.2)
+    batches = StepBatches(len(ds), 4, epoch=0, seed=0)
+    a = [b["fovea_left"] for b in make_loader(ds, batches, 0)]
+    b = [b["fovea_left"] for b in make_loader(ds, batches, 2)]
+    assert len(a) == len(b) == 6 and all(torch.equal(x, y) for x, y in zip(a, b, strict=True))
