@@ -1,0 +1,47 @@
+"""`daa model summary --config tiny|small|paper|FILE.json`: parameter counts per part."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from daa.config import PRESETS, DaaConfig, preset
+
+
+def load_config(name_or_path: str, overrides: list[str] | None = None) -> DaaConfig:
+    """A preset by name, or a JSON config file; then `section.field=value` overrides."""
+    cfg = preset(name_or_path) if name_or_path in PRESETS else None
+    if cfg is None:
+        path = Path(name_or_path)
+        if path.suffix != ".json" and not path.exists():
+            preset(name_or_path)  # raises UnknownNameError listing the presets
+        cfg = DaaConfig.from_json(path)
+    return cfg.override(overrides or [])
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    model = subparsers.add_parser("model", help="inspect the DAA networks")
+    commands = model.add_subparsers(dest="model_command", metavar="COMMAND")
+    summary = commands.add_parser("summary", help="parameter counts per part (meta device)")
+    summary.add_argument("--config", default="paper", help="preset (tiny, small, paper) or JSON file")
+    summary.add_argument(
+        "--set", action="append", default=[], metavar="SECTION.FIELD=VALUE", help="override a field"
+    )
+    summary.set_defaults(func=run_summary)
+    model.set_defaults(func=lambda args: (model.print_help(), 2)[1])
+
+
+def run_summary(args: argparse.Namespace) -> int:
+    from daa.models.summary import paper_comparable, parameter_counts
+
+    cfg = load_config(args.config, args.set)
+    counts = parameter_counts(cfg)
+    width = max(len(k) for k in counts)
+    print(f"config {args.config}: parameters per part")
+    for name, n in counts.items():
+        if name == "total":
+            print("-" * (width + 16))
+        print(f"  {name:<{width}} {n:>12,d}  ({n / 1e6:7.2f}M)")
+    n = paper_comparable(counts)
+    print(f"  {'policy + language':<{width}} {n:>12,d}  ({n / 1e6:7.2f}M, the paper's 350M)")
+    return 0

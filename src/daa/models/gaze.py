@@ -1,0 +1,101 @@
+"""The gaze predictor: where would the demonstrator look, given the scene and the instruction?
+
+Left global view [B,3,144,256] -> EfficientNetV2 -> stride-8 map 18x32 (deeper stride-16
+and stride-32 maps are projected and added to it, so each cell sees beyond its own
+8x8 pixels) -> one token per cell with a 2-D sine-cosine position -> layers of
+self-attention over cells and cross-attention from cells (queries) to language tokens
+(keys, values) -> one logit per cell. Training is classification: cross-entropy against
+the cell holding the recorded left gaze, with frames where the eye was lost left out.
+The paper found this more robust than regressing coordinates with an MDN when several
+objects are in view. The right gaze follows from the left by stereo geometry
+(`daa.geometry.right_gaze_from_left`), so both eyes always look at the same thing.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from daa.config import GazeConfig
+from daa.geometry import cell_center, gaze_cell
+from daa.models.backbones import build_backbone
+from daa.models.language import LanguageEmbedding
+from daa.models.layers import decoder_layer, sincos_2d
+
+
+class GazePredictor(nn.Module):
+    """Logits over the grid cells of the left global view, conditioned on language."""
+
+    def __init__(self, cfg: GazeConfig, lang_dim: int):
+        super().__init__()
+        self.cfg = cfg
+        s = cfg.stride
+        strides = tuple(x for x in (s, 2 * s, 4 * s) if x <= 32)
+        self.backbone = build_backbone(
+            cfg.backbone, cfg.pretrained_path or None, None, strides=strides,
+            channel_multiplier=cfg.backbone_channels, depth_multiplier=cfg.backbone_depth,
+        )
+        self.lateral = nn.ModuleList(nn.Conv2d(c, cfg.width, 1) for c in self.backbone.channels)
+        self.lang_proj = nn.Linear(lang_dim, cfg.width)
+        self.layers = nn.ModuleList(
+            decoder_layer(cfg.width, cfg.heads, 4 * cfg.width, cfg.dropout) for _ in range(cfg.layers)
+        )
+        self.norm = nn.LayerNorm(cfg.width)
+        self.head = nn.Linear(cfg.width, 1)
+
+    @property
+    def cells(self) -> int:
+        return self.cfg.grid_rows * self.cfg.grid_cols
+
+    def forward(self, image: torch.Tensor, lang: LanguageEmbedding) -> torch.Tensor:
+        """image [B,3,H,W] float in [0,1] (H, W = cfg.image_height, image_width) ->
+        logits [B, rows*cols], row-major."""
+        rows, cols = self.cfg.grid_rows, self.cfg.grid_cols
+        feats = self.backbone(image)
+        x = 0
+        for lateral, f in zip(self.lateral, feats, strict=True):
+            f = lateral(f)
+            if f.shape[-2:] != (rows, cols):
+                f = F.interpolate(f, size=(rows, cols), mode="bilinear", align_corners=False)
+            x = x + f
+        tokens = x.flatten(2).transpose(1, 2)  # [B, rows*cols, width]
+        tokens = tokens + sincos_2d(rows, cols, self.cfg.width, tokens.device, tokens.dtype)
+        memory = self.lang_proj(lang.tokens.to(tokens.dtype))
+        pad = ~lang.mask
+        for layer in self.layers:
+            tokens = layer(tokens, memory, memory_key_padding_mask=pad)
+        return self.head(self.norm(tokens)).squeeze(-1)
+
+    def loss(self, logits: torch.Tensor, gaze_xy: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
+        """Cross-entropy against the cell of the recorded left gaze [B,2]; frames with
+        `valid` False or a NaN gaze are left out (zero loss, still differentiable, when
+        none is left)."""
+        target = gaze_cell(gaze_xy, self.cfg.grid_rows, self.cfg.grid_cols)
+        keep = valid.bool() & (target >= 0)
+        if not keep.any():
+            return logits.sum() * 0.0
+        return F.cross_entropy(logits[keep], target[keep])
+
+    @torch.no_grad()
+    def predict(
+        self,
+        image: torch.Tensor,
+        lang: LanguageEmbedding,
+        sample: bool | None = None,
+        generator: torch.Generator | None = None,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """(prob [B,rows,cols], gaze_xy [B,2] at the chosen cell's centre).
+
+        `sample` None follows `cfg.sample`; True draws the cell from the distribution,
+        False takes the arg-max."""
+        if sample is None:
+            sample = self.cfg.sample == "sample"
+        logits = self(image, lang)
+        prob = torch.softmax(logits.float(), dim=-1)
+        if sample:
+            index = torch.multinomial(prob.cpu(), 1, generator=generator).squeeze(-1).to(prob.device)
+        else:
+            index = prob.argmax(-1)
+        xy = cell_center(index, self.cfg.grid_rows, self.cfg.grid_cols)
+        return prob.view(-1, self.cfg.grid_rows, self.cfg.grid_cols), xy

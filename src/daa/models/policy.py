@@ -1,0 +1,226 @@
+"""The policy predictor: foveated vision + arm states + gaze + language -> dual action.
+
+    fovea L/R [B,3,S,S] --FiLM-EfficientNetV2(pooled language)--> [B,C,S/32,S/32] each
+        -> 1x1 projection + 2-D sine-cosine position -> visual tokens
+    [goal token, visual L, visual R, state L, state R, gaze, language tokens] + type embeddings
+        -> Transformer encoder
+            goal token  -> MDN head: the episode's goal state as a K-component mixture
+        -> Transformer decoder, learned queries (H global steps + 1 local)
+            global queries -> future states s(t+1..t+H) [B,H,20] and per-step validity logits
+            local query    -> delta s(t+1) - s(t) [B,20]
+
+Contract with the caller (training normaliser, controller):
+- States, goals and trajectories are normalised by the caller, except the 6D rotation
+  entries (`rotation_mask()`), which are passed as they are (already in [-1, 1]): the
+  model predicts absolute states as the current state plus a correction and puts their
+  rotation parts back on SO(3) by Gram-Schmidt (`orthonormalize_state`), which only means
+  something on raw 6D values. The local delta is a difference and is not orthonormalised;
+  the controller orthonormalises s + delta.
+- The global action has no fixed length: the validity logit of each of the H steps says
+  whether that step belongs to it (trained by binary cross-entropy against the target's
+  mask). The controller executes the leading valid steps (`global_length`).
+- Global losses count only global-action frames (dual_action == 0) and their valid steps;
+  the local loss counts every frame, so the local head is a usable one-step policy
+  anywhere (and the whole policy of the No-dual ablation, `dual_action=False`).
+- `vision="global"` (No-gaze ablation) changes nothing here: the caller passes resized
+  whole left / right frames (`daa.models.fovea.resize_global`) in place of the crops.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from daa.config import PolicyConfig
+from daa.data.schema import ARM_OFFSET, ARM_STATE_DIM, GAZE_DIM, ROT6D, STATE_DIM
+from daa.geometry import orthonormalize_state
+from daa.models.backbones import build_backbone
+from daa.models.language import LanguageEmbedding
+from daa.models.layers import decoder_layer, encoder_layer, sincos_2d
+from daa.models.mdn import LOG_STD_MAX, LOG_STD_MIN, mdn_nll
+
+# Token types of the encoder input, in sequence order.
+TOKEN_TYPES = ("goal", "vision.left", "vision.right", "state.left", "state.right", "gaze", "language")
+
+
+def rotation_mask() -> torch.Tensor:
+    """[20] bool, True at the 6D rotation entries the normaliser must leave unscaled."""
+    mask = torch.zeros(STATE_DIM, dtype=torch.bool)
+    for offset in ARM_OFFSET.values():
+        mask[offset + ROT6D.start : offset + ROT6D.stop] = True
+    return mask
+
+
+@dataclass
+class MixtureParams:
+    """A diagonal Gaussian mixture over the 20-D state (see `daa.models.mdn`)."""
+
+    logits: torch.Tensor
+    """[B, K] unnormalised component log-weights."""
+    mean: torch.Tensor
+    """[B, K, 20] component means (rotation parts orthonormal)."""
+    log_std: torch.Tensor
+    """[B, K, 20] component log standard deviations, clamped to [-7, 5]."""
+
+
+@dataclass
+class PolicyOutput:
+    """What the policy predicts for one frame."""
+
+    goal: MixtureParams
+    """The episode's final state as a Gaussian mixture."""
+    global_traj: torch.Tensor | None
+    """[B, H, 20] absolute future states s(t+1..t+H); None when dual_action is off."""
+    global_valid_logits: torch.Tensor | None
+    """[B, H] logit that step h belongs to the global action; None when dual_action is off."""
+    local: torch.Tensor
+    """[B, 20] the reactive delta s(t+1) - s(t)."""
+
+
+def global_length(valid_logits: torch.Tensor, threshold: float = 0.5) -> torch.Tensor:
+    """[B, H] validity logits -> [B] number of leading steps with p(valid) > threshold,
+    at least 1 (the controller always has a next target)."""
+    ok = torch.sigmoid(valid_logits) > threshold
+    leading = torch.cumprod(ok.long(), dim=-1).sum(-1)
+    return leading.clamp_min(1)
+
+
+class PolicyPredictor(nn.Module):
+    """The DAA policy network (see the module docstring for the data flow and contract)."""
+
+    def __init__(self, cfg: PolicyConfig, lang_dim: int):
+        super().__init__()
+        self.cfg = cfg
+        w, k = cfg.width, cfg.mdn_components
+        self.backbone = build_backbone(
+            cfg.backbone, cfg.pretrained_path or None, film_dim=lang_dim, strides=(32,),
+            channel_multiplier=cfg.backbone_channels, depth_multiplier=cfg.backbone_depth,
+        )
+        self.vision_proj = nn.Conv2d(self.backbone.channels[0], w, 1)
+        self.state_proj = nn.Linear(ARM_STATE_DIM, w)
+        self.gaze_proj = nn.Linear(GAZE_DIM, w)
+        self.gaze_lost = nn.Parameter(torch.zeros(w))
+        self.lang_proj = nn.Linear(lang_dim, w)
+        self.goal_token = nn.Parameter(torch.zeros(w))
+        self.type_embed = nn.Embedding(len(TOKEN_TYPES), w)
+        self.encoder = nn.ModuleList(
+            encoder_layer(w, cfg.heads, cfg.ffn, cfg.dropout) for _ in range(cfg.enc_layers)
+        )
+        self.encoder_norm = nn.LayerNorm(w)
+        self.goal_head = nn.Linear(w, k * (1 + 2 * STATE_DIM))
+        n_queries = cfg.horizon + 1 if cfg.dual_action else 1
+        self.queries = nn.Parameter(torch.randn(n_queries, w) * 0.02)
+        self.decoder = nn.ModuleList(
+            decoder_layer(w, cfg.heads, cfg.ffn, cfg.dropout) for _ in range(cfg.dec_layers)
+        )
+        self.decoder_norm = nn.LayerNorm(w)
+        self.local_head = nn.Linear(w, STATE_DIM)
+        if cfg.dual_action:
+            self.global_head = nn.Linear(w, STATE_DIM)
+            self.valid_head = nn.Linear(w, 1)
+        # Small output heads: predictions start near "stay where you are".
+        for head in (self.goal_head, self.local_head, getattr(self, "global_head", None)):
+            if head is not None:
+                head.weight.data.mul_(0.1)
+                head.bias.data.zero_()
+
+    # --- encoder input ------------------------------------------------------------------
+
+    def _vision_tokens(self, fovea_left, fovea_right, pooled) -> tuple[torch.Tensor, torch.Tensor]:
+        b = fovea_left.shape[0]
+        both = torch.cat([fovea_left, fovea_right])  # one backbone pass for both eyes
+        fmap = self.vision_proj(self.backbone(both, torch.cat([pooled, pooled]))[0])
+        rows, cols = fmap.shape[-2:]
+        tokens = fmap.flatten(2).transpose(1, 2)  # [2B, rows*cols, w]
+        tokens = tokens + sincos_2d(rows, cols, self.cfg.width, tokens.device, tokens.dtype)
+        return tokens[:b], tokens[b:]
+
+    def encode(
+        self, fovea_left, fovea_right, state, gaze, lang: LanguageEmbedding
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Encoder output [B, N, w] and its padding mask [B, N] (True = padding)."""
+        b, dev = state.shape[0], state.device
+        pooled = lang.pooled.to(state.dtype)
+        vis_l, vis_r = self._vision_tokens(fovea_left, fovea_right, pooled)
+        arms = self.state_proj(state.view(b, 2, ARM_STATE_DIM))  # [B, 2, w]
+        lost = torch.isnan(gaze).any(-1, keepdim=True)  # [B, 1]
+        gaze_tok = self.gaze_proj(torch.nan_to_num(gaze, nan=0.5)) + lost * self.gaze_lost
+        lang_tok = self.lang_proj(lang.tokens.to(state.dtype))
+        parts = [
+            self.goal_token.expand(b, 1, -1), vis_l, vis_r, arms[:, :1], arms[:, 1:],
+            gaze_tok[:, None], lang_tok,
+        ]
+        types = torch.cat(
+            [torch.full((p.shape[1],), i, device=dev, dtype=torch.long) for i, p in enumerate(parts)]
+        )
+        x = torch.cat(parts, dim=1) + self.type_embed(types)
+        pad = torch.cat([torch.zeros(b, x.shape[1] - lang_tok.shape[1], dtype=torch.bool, device=dev),
+                         ~lang.mask.to(dev)], dim=1)
+        for layer in self.encoder:
+            x = layer(x, src_key_padding_mask=pad)
+        return self.encoder_norm(x), pad
+
+    # --- forward ------------------------------------------------------------------------
+
+    def forward(
+        self,
+        fovea_left: torch.Tensor,
+        fovea_right: torch.Tensor,
+        state: torch.Tensor,
+        gaze: torch.Tensor,
+        lang: LanguageEmbedding,
+    ) -> PolicyOutput:
+        """fovea_left/right [B,3,S,S] float in [0,1]; state [B,20] (normalised, raw 6D);
+        gaze [B,4] in [0,1] (NaN = lost); lang: B instructions -> PolicyOutput."""
+        cfg, b = self.cfg, state.shape[0]
+        memory, pad = self.encode(fovea_left, fovea_right, state, gaze, lang)
+
+        k = cfg.mdn_components
+        g = self.goal_head(memory[:, 0])
+        logits = g[:, :k]
+        mean_raw, log_std = g[:, k:].view(b, k, 2, STATE_DIM).unbind(2)
+        goal = MixtureParams(
+            logits,
+            orthonormalize_state(state[:, None] + mean_raw),
+            log_std.clamp(LOG_STD_MIN, LOG_STD_MAX),
+        )
+
+        q = self.queries.expand(b, -1, -1)
+        for layer in self.decoder:
+            q = layer(q, memory, memory_key_padding_mask=pad)
+        q = self.decoder_norm(q)
+        local = self.local_head(q[:, -1])
+        global_traj = valid = None
+        if cfg.dual_action:
+            steps = q[:, : cfg.horizon]
+            global_traj = orthonormalize_state(state[:, None] + self.global_head(steps))
+            valid = self.valid_head(steps).squeeze(-1)
+        return PolicyOutput(goal, global_traj, valid, local)
+
+    def loss(self, out: PolicyOutput, targets: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """Named losses and their weighted sum "total".
+
+        targets: "goal" [B,20], "local" [B,20], and with dual_action on "global" [B,H,20]
+        (anything, even NaN, where masked), "global_mask" [B,H] bool, "dual_action" [B]
+        (0 global, 1 local)."""
+        cfg = self.cfg
+        losses = {
+            "goal": mdn_nll(out.goal.logits, out.goal.mean, out.goal.log_std, targets["goal"]),
+            "local": F.mse_loss(out.local, targets["local"]),
+        }
+        total = cfg.goal_weight * losses["goal"] + cfg.local_weight * losses["local"]
+        if cfg.dual_action:
+            is_global = targets["dual_action"].view(-1) == 0
+            mask = targets["global_mask"].bool() & is_global[:, None]  # [B, H]
+            diff = torch.where(mask[..., None], out.global_traj - targets["global"], 0.0)
+            per_step = diff.pow(2).mean(-1)  # [B, H]
+            losses["global"] = per_step.sum() / mask.sum().clamp_min(1)
+            losses["valid"] = F.binary_cross_entropy_with_logits(
+                out.global_valid_logits, mask.to(out.global_valid_logits.dtype)
+            )
+            total = total + cfg.global_weight * losses["global"] + cfg.valid_weight * losses["valid"]
+        losses["total"] = total
+        return losses
