@@ -1,0 +1,303 @@
+"""The dual-action annotator: per-frame EfficientNetV2 + a 3-layer Transformer over time.
+
+The paper labelled about 6,000 of 224k episodes by hand and trained this network to label
+the rest; the same network picks the mode online at test time (Appendix A). Each frame's
+image (the fovea crop around the gaze, the low-resolution global view, or both) goes
+through a small EfficientNetV2, is pooled to one vector and becomes one token; a
+Transformer encoder over the episode's tokens gives one logit of "local action" per frame.
+
+Two attention patterns share the same weights:
+- `offline`: every frame sees the whole episode (labelling recorded data);
+- `causal`: frame t sees frames t-window+1 .. t only (online use). Because every layer
+  looks back at most `window` frames, `AnnotatorStream` reproduces the causal outputs
+  exactly, one frame at a time, by caching each layer's keys and values of the last
+  `window` frames.
+
+Positions are the absolute frame index since the episode's start (sine-cosine), so a
+clip cut from the middle of an episode and the streaming step both know where they are.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from daa.errors import ConfigError, UnknownNameError
+from daa.models.backbones import build_backbone
+
+ANNOTATOR_INPUTS = ("fovea", "global", "both")
+ATTENTION_MODES = ("offline", "causal")
+ANNOTATOR_PRESETS = ("tiny", "small", "paper")
+
+
+@dataclass
+class AnnotatorConfig:
+    """The annotator network and the images it reads (saved in its checkpoint)."""
+
+    inputs: str = "fovea"
+    """Per-frame images: `fovea` (left crop around the gaze), `global` (resized left view)
+    or `both` (one backbone each, features summed)."""
+    backbone: str = "tf_efficientnetv2_b0"
+    """timm EfficientNetV2 name (built with pretrained=False)."""
+    backbone_channels: float = 0.25
+    """Channel multiplier of the backbone (below 1: narrow CPU-sized networks)."""
+    backbone_depth: float = 0.34
+    """Depth (blocks per stage) multiplier of the backbone."""
+    pretrained_path: str = ""
+    """Local safetensors file of timm weights for the backbone(s); empty = random init."""
+    fovea_size: int = 64
+    """Side in pixels of the fovea crop as the annotator sees it."""
+    side_frac: float = 0.2
+    """Side of the fovea crop as a fraction of the image width (as FoveaConfig.side_frac)."""
+    global_height: int = 72
+    """Height of the global view as the annotator sees it."""
+    global_width: int = 128
+    """Width of the global view as the annotator sees it."""
+    use_gaze: bool = True
+    """Add an embedding of the left gaze (x, y) to each frame's token: where the fovea is."""
+    width: int = 64
+    """Token width of the temporal Transformer."""
+    heads: int = 2
+    """Attention heads."""
+    layers: int = 3
+    """Transformer encoder layers over time (3 in the paper)."""
+    ffn: int = 128
+    """Feed-forward width inside each layer."""
+    dropout: float = 0.1
+    """Dropout on tokens and inside the layers (training only)."""
+    window: int = 32
+    """Frames a causal-mode frame attends to, itself included (the streaming memory)."""
+    clip_frames: int = 128
+    """Longest clip of an episode seen in one training sample (bounds memory); inference
+    runs on whole episodes."""
+
+    def __post_init__(self):
+        if self.inputs not in ANNOTATOR_INPUTS:
+            raise UnknownNameError("annotator inputs", self.inputs, ANNOTATOR_INPUTS)
+        for name in ("fovea_size", "global_height", "global_width", "width", "heads", "layers",
+                     "ffn", "window", "clip_frames", "backbone_channels", "backbone_depth"):
+            if getattr(self, name) <= 0:
+                raise ConfigError(f"annotator.{name} must be positive, got {getattr(self, name)!r}")
+        if self.width % self.heads:
+            raise ConfigError(f"annotator.width ({self.width}) must be divisible by "
+                              f"annotator.heads ({self.heads})")
+        if self.width % 2:
+            raise ConfigError(f"annotator.width must be even (sine-cosine time), got {self.width}")
+        if not 0.0 <= self.dropout <= 0.9:
+            raise ConfigError(f"annotator.dropout must be in [0, 0.9], got {self.dropout!r}")
+        if not 0.0 < self.side_frac <= 1.0:
+            raise ConfigError(f"annotator.side_frac must be in (0, 1], got {self.side_frac!r}")
+
+    @property
+    def uses_fovea(self) -> bool:
+        return self.inputs in ("fovea", "both")
+
+    @property
+    def uses_global(self) -> bool:
+        return self.inputs in ("global", "both")
+
+
+def annotator_preset(name: str) -> AnnotatorConfig:
+    """`tiny` (tests, CPU demo), `small` (CPU measurement) or `paper` (full EfficientNetV2-S)."""
+    if name == "tiny":
+        return AnnotatorConfig(fovea_size=32, global_height=36, global_width=64, width=32,
+                               heads=2, ffn=64, dropout=0.0, window=16, clip_frames=64)
+    if name == "small":
+        return AnnotatorConfig()
+    if name == "paper":
+        return AnnotatorConfig(backbone="efficientnetv2_s", backbone_channels=1.0,
+                               backbone_depth=1.0, fovea_size=256, global_height=144,
+                               global_width=256, width=256, heads=8, ffn=1024, window=64,
+                               clip_frames=256)
+    raise UnknownNameError("annotator preset", name, ANNOTATOR_PRESETS)
+
+
+def sincos_time(frames: torch.Tensor, dim: int) -> torch.Tensor:
+    """Sine-cosine encoding of frame indices: [...] int -> [..., dim] float."""
+    half = dim // 2
+    freq = torch.exp(-math.log(10000.0) * torch.arange(half, device=frames.device) / half)
+    angle = frames.to(torch.float32)[..., None] * freq
+    return torch.cat([angle.sin(), angle.cos()], dim=-1)
+
+
+def attention_mask(frames: torch.Tensor, valid: torch.Tensor, mode: str, window: int) -> torch.Tensor:
+    """Which key frame each query frame may attend to: [B, T] -> [B, 1, T, T] bool.
+
+    frames: absolute frame index of each token, valid: False on padding. Offline: every
+    valid key. Causal: valid keys with query - window < key <= query (by frame index).
+    """
+    if mode not in ATTENTION_MODES:
+        raise UnknownNameError("attention mode", mode, ATTENTION_MODES)
+    allowed = valid[:, None, :].expand(-1, frames.shape[1], -1)
+    if mode == "causal":
+        lag = frames[:, :, None] - frames[:, None, :]  # query - key
+        allowed = allowed & (lag >= 0) & (lag < window)
+    # A padded query may see nothing; let it see itself so softmax stays finite.
+    eye = torch.eye(frames.shape[1], dtype=torch.bool, device=frames.device)[None]
+    return (allowed | (eye & ~valid[:, :, None]))[:, None]
+
+
+class TimeBlock(nn.Module):
+    """Pre-norm Transformer layer over time, with a one-frame step for streaming."""
+
+    def __init__(self, width: int, heads: int, ffn: int, dropout: float):
+        super().__init__()
+        self.heads = heads
+        self.ln1 = nn.LayerNorm(width)
+        self.qkv = nn.Linear(width, 3 * width)
+        self.proj = nn.Linear(width, width)
+        self.ln2 = nn.LayerNorm(width)
+        self.mlp = nn.Sequential(nn.Linear(width, ffn), nn.GELU(), nn.Linear(ffn, width))
+        self.drop = nn.Dropout(dropout)
+        self.p_attn = dropout
+
+    def _split(self, x: torch.Tensor) -> torch.Tensor:
+        b, t, c = x.shape  # -> [B, heads, T, C / heads]
+        return x.view(b, t, self.heads, c // self.heads).transpose(1, 2)
+
+    def _attend(self, x: torch.Tensor, q, k, v, mask) -> torch.Tensor:
+        p = self.p_attn if self.training else 0.0
+        y = F.scaled_dot_product_attention(q, k, v, attn_mask=mask, dropout_p=p)
+        b, _, t, _ = y.shape
+        x = x + self.drop(self.proj(y.transpose(1, 2).reshape(b, t, -1)))
+        return x + self.drop(self.mlp(self.ln2(x)))
+
+    def forward(self, x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        # x [B, T, C], mask [B, 1, T, T] bool
+        q, k, v = (self._split(a) for a in self.qkv(self.ln1(x)).chunk(3, dim=-1))
+        return self._attend(x, q, k, v, mask)
+
+    def step(self, x: torch.Tensor, cache: dict, window: int) -> torch.Tensor:
+        """One new frame x [B, 1, C] against the cached keys/values of the last frames."""
+        q, k, v = (self._split(a) for a in self.qkv(self.ln1(x)).chunk(3, dim=-1))
+        if "k" in cache:
+            k = torch.cat([cache["k"], k], dim=2)[:, :, -window:]
+            v = torch.cat([cache["v"], v], dim=2)[:, :, -window:]
+        cache["k"], cache["v"] = k, v
+        return self._attend(x, q, k, v, None)
+
+
+class Annotator(nn.Module):
+    """Images of an episode -> per-frame logit of local action.
+
+    `forward(fovea [B,T,3,S,S] | None, global_view [B,T,3,h,w] | None, gaze [B,T,2] | None,
+    frames [B,T] int, valid [B,T] bool, mode) -> logits [B,T]`. Images are uint8 0..255 or
+    float in [0, 1], at any size (resized to the configured one).
+    """
+
+    def __init__(self, cfg: AnnotatorConfig):
+        super().__init__()
+        self.cfg = cfg
+
+        def backbone():
+            return build_backbone(cfg.backbone, cfg.pretrained_path or None,
+                                  channel_multiplier=cfg.backbone_channels,
+                                  depth_multiplier=cfg.backbone_depth)
+
+        self.fovea_net = backbone() if cfg.uses_fovea else None
+        self.global_net = backbone() if cfg.uses_global else None
+        self.fovea_proj = nn.Linear(self.fovea_net.channels[-1], cfg.width) if cfg.uses_fovea else None
+        self.global_proj = (nn.Linear(self.global_net.channels[-1], cfg.width)
+                            if cfg.uses_global else None)
+        self.gaze_proj = nn.Linear(2, cfg.width) if cfg.use_gaze else None
+        self.drop = nn.Dropout(cfg.dropout)
+        self.blocks = nn.ModuleList(
+            TimeBlock(cfg.width, cfg.heads, cfg.ffn, cfg.dropout) for _ in range(cfg.layers)
+        )
+        self.ln_f = nn.LayerNorm(cfg.width)
+        self.head = nn.Linear(cfg.width, 1)
+
+    @staticmethod
+    def _images(x: torch.Tensor, height: int, width: int) -> torch.Tensor:
+        """[N, 3, H, W] uint8 or float -> float in [0, 1] at height x width."""
+        x = x.float() / 255.0 if x.dtype == torch.uint8 else x.float()
+        if x.shape[-2:] != (height, width):
+            x = F.interpolate(x, size=(height, width), mode="bilinear", antialias=True,
+                              align_corners=False)
+        return x
+
+    def frame_tokens(self, fovea=None, global_view=None, gaze=None) -> torch.Tensor:
+        """Per-frame tokens before time encoding: images [B, T, 3, H, W] -> [B, T, width]."""
+        cfg, parts = self.cfg, []
+        for net, proj, imgs, size, name in (
+            (self.fovea_net, self.fovea_proj, fovea, (cfg.fovea_size, cfg.fovea_size), "fovea"),
+            (self.global_net, self.global_proj, global_view,
+             (cfg.global_height, cfg.global_width), "global_view"),
+        ):
+            if net is None:
+                continue
+            if imgs is None:
+                raise ConfigError(f"annotator with inputs={cfg.inputs!r} needs {name} images")
+            b, t = imgs.shape[:2]
+            x = self._images(imgs.reshape(b * t, *imgs.shape[2:]), *size)
+            feat = net(x)[-1].mean(dim=(2, 3))  # [B*T, C] global average pool
+            parts.append(proj(feat).view(b, t, -1))
+        tokens = torch.stack(parts).sum(0)
+        if self.gaze_proj is not None:
+            if gaze is None:
+                raise ConfigError("annotator with use_gaze=True needs the gaze [B, T, 2]")
+            tokens = tokens + self.gaze_proj(gaze.to(tokens.dtype) - 0.5)
+        return tokens
+
+    def temporal(self, tokens: torch.Tensor, frames: torch.Tensor, valid: torch.Tensor,
+                 mode: str) -> torch.Tensor:
+        """Frame tokens [B, T, width] -> logits [B, T] with `offline` or `causal` attention."""
+        x = self.drop(tokens + sincos_time(frames, self.cfg.width))
+        mask = attention_mask(frames, valid, mode, self.cfg.window)
+        for block in self.blocks:
+            x = block(x, mask)
+        return self.head(self.ln_f(x)).squeeze(-1)
+
+    def forward(self, fovea=None, global_view=None, gaze=None, frames=None, valid=None,
+                mode: str = "offline") -> torch.Tensor:
+        tokens = self.frame_tokens(fovea, global_view, gaze)
+        b, t = tokens.shape[:2]
+        if frames is None:
+            frames = torch.arange(t, device=tokens.device).expand(b, t)
+        if valid is None:
+            valid = torch.ones(b, t, dtype=torch.bool, device=tokens.device)
+        return self.temporal(tokens, frames, valid, mode)
+
+
+class AnnotatorStream:
+    """Causal mode one frame at a time: the online mode source of the controller.
+
+    Keeps each layer's keys and values of the last `window` frames, so `step` costs one
+    frame's backbone pass plus `layers` attention rows, and its outputs equal
+    `Annotator(..., mode="causal")` on the whole episode (in eval mode).
+    `reset()` starts a new episode; `step(...)` returns p(local) of the new frame.
+    """
+
+    def __init__(self, model: Annotator):
+        self.model = model
+        self.reset()
+
+    def reset(self) -> None:
+        self.t = 0
+        self.caches: list[dict] = [{} for _ in self.model.blocks]
+
+    @torch.no_grad()
+    def step_logit(self, fovea=None, global_view=None, gaze=None) -> torch.Tensor:
+        """One frame per stream: images [B, 3, H, W], gaze [B, 2] -> logits [B]."""
+        m = self.model
+        m.eval()
+        add_t = (lambda a: None if a is None else a[:, None])
+        tokens = m.frame_tokens(add_t(fovea), add_t(global_view), add_t(gaze))  # [B, 1, C]
+        frames = torch.full(tokens.shape[:2], self.t, device=tokens.device)
+        x = tokens + sincos_time(frames, m.cfg.width)
+        for block, cache in zip(m.blocks, self.caches, strict=True):
+            x = block.step(x, cache, m.cfg.window)
+        self.t += 1
+        return m.head(m.ln_f(x))[:, 0, 0]
+
+    def step(self, fovea=None, global_view=None, gaze=None) -> torch.Tensor:
+        """p(local action) [B] of the new frame."""
+        return torch.sigmoid(self.step_logit(fovea, global_view, gaze))
+
+
+def count_parameters(model: nn.Module) -> int:
+    return sum(p.numel() for p in model.parameters())
