@@ -1,0 +1,1 @@
+"""Evaluation: the dual-action controller, rollouts in the simulator, metrics and reports."""

@@ -1,0 +1,81 @@
+import json
+
+import pytest
+
+from daa.errors import DatasetError
+from daa.eval.metrics import EpisodeResult
+from daa.eval.report import render_report
+from daa.eval.results import load_results, save_results
+
+
+def _synthetic_results() -> list[EpisodeResult]:
+    out = []
+    seed = 0
+    for agent, p_success in (("daa", 3), ("expert", 1)):
+        for task, group in (("grasp_cube", "grasp"), ("place_plate", "place")):
+            for exp, key, values in (
+                ("default", None, ("easy",)),
+                ("lighting", "lighting", ("easy", "medium", "difficult")),
+                ("background", "background", ("green", "yellow", "complex", "gray")),
+            ):
+                for value in values:
+                    for _ in range(4):
+                        seed += 1
+                        kw = {key: value} if key else {}
+                        out.append(
+                            EpisodeResult(
+                                agent=agent, task=task, task_group=group, seed=seed,
+                                success=(seed % (p_success + 1)) == 0, steps=20,
+                                local_steps=5, experiment=exp, latency_s=0.2, **kw,
+                            )
+                        )
+    return out
+
+
+def test_report_from_synthetic_results_has_tables_charts_and_headline(tmp_path):
+    results = _synthetic_results()
+    save_results(tmp_path, results, {"run": "runs/x", "episodes_per_task": 4})
+    path = render_report(tmp_path)
+    text = path.read_text()
+    daa = [r for r in results if r.agent == "daa"]
+    wins = sum(r.success for r in daa)
+    assert f"**{wins} of {len(daa)}**" in text
+    assert "scripted expert" in text
+    for section in ("Per task group", "Robustness to lighting", "Robustness to the tablecloth"):
+        assert section in text
+    assert "| difficult |" in text and "| gray |" in text
+    for fig in ("task_group", "lighting", "background"):
+        png = tmp_path / "figures" / f"{fig}.png"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert f"figures/{fig}.png" in text
+    assert "objects" not in [p.stem for p in (tmp_path / "figures").iterdir()]
+
+
+def test_report_links_videos_of_successes_and_failures(tmp_path):
+    results = _synthetic_results()[:6]
+    for i, r in enumerate(results):
+        r.video = f"videos/ep{i}.mp4"
+    save_results(tmp_path, results, {})
+    text = render_report(tmp_path).read_text()
+    assert "successes" in text and "failures" in text
+    assert "(videos/ep0.mp4)" in text
+
+
+def test_results_round_trip_with_summary(tmp_path):
+    results = _synthetic_results()
+    save_results(tmp_path, results, {"seed_base": 7})
+    doc = json.loads((tmp_path / "results.json").read_text())
+    assert doc["summary"]["daa"]["overall"]["trials"] == len(results) // 2
+    back, meta = load_results(tmp_path)
+    assert back == results and meta == {"seed_base": 7}
+
+
+def test_report_without_results_names_the_missing_file(tmp_path):
+    with pytest.raises(DatasetError, match="results.json"):
+        render_report(tmp_path)
+
+
+def test_corrupt_results_file_is_a_dataset_error(tmp_path):
+    (tmp_path / "results.json").write_text("{not json")
+    with pytest.raises(DatasetError, match="cannot read"):
+        load_results(tmp_path)
