@@ -1,0 +1,209 @@
+"""The LeRobot v3.0 on-disk layout: paths, `meta/info.json`, and atomic file writes.
+
+One episode is one data parquet file and one mp4 per camera (v3.0 allows many files per
+chunk), so a new episode never rewrites a file another episode lives in. The commit point
+of an episode is the atomic replacement of `meta/info.json`: readers trust only the first
+`total_episodes` rows of `meta/episodes`, and every file an uncommitted episode left behind
+is an orphan that the next writer removes (see docs/dataset-format.md, "Crash safety").
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from daa.data.schema import BOOKKEEPING, Schema, StereoCalibration
+from daa.errors import CodebaseVersionError, CorruptFileError, MissingFileError, SchemaError
+
+CODEBASE_VERSION = "v3.0"
+CHUNKS_SIZE = 1000
+"""Files per chunk folder, as in LeRobot."""
+INFO_PATH = "meta/info.json"
+STATS_PATH = "meta/stats.json"
+TASKS_PATH = "meta/tasks.parquet"
+EPISODES_DIR = "meta/episodes"
+DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
+VIDEO_PATH = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
+EPISODES_PATH = EPISODES_DIR + "/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
+LOCK_NAME = ".daa-writer.lock"
+DAA_KEY = "daa"
+"""Key of our extra metadata in info.json (LeRobot ignores unknown keys)."""
+TMP_PREFIX = ".tmp-"
+
+
+def chunk_file(index: int) -> tuple[int, int]:
+    """(chunk_index, file_index) of file number `index` (an episode, or a meta file)."""
+    return index // CHUNKS_SIZE, index % CHUNKS_SIZE
+
+
+def data_path(root: Path, ep: int) -> Path:
+    c, f = chunk_file(ep)
+    return root / DATA_PATH.format(chunk_index=c, file_index=f)
+
+
+def video_path(root: Path, key: str, ep: int) -> Path:
+    c, f = chunk_file(ep)
+    return root / VIDEO_PATH.format(video_key=key, chunk_index=c, file_index=f)
+
+
+def episodes_path(root: Path, meta_file: int) -> Path:
+    c, f = chunk_file(meta_file)
+    return root / EPISODES_PATH.format(chunk_index=c, file_index=f)
+
+
+def tmp_path(path: Path) -> Path:
+    """A sibling temp name that LeRobot's `*.parquet` / `*.mp4` globs never match."""
+    return path.with_name(f"{TMP_PREFIX}{path.name}.{os.getpid()}")
+
+
+def fsync_dir(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def commit_file(tmp: Path, final: Path) -> None:
+    """fsync `tmp`, then rename it onto `final` (atomic on POSIX) and fsync the folder."""
+    with open(tmp, "rb+") as f:
+        os.fsync(f.fileno())
+    os.replace(tmp, final)
+    fsync_dir(final.parent)
+
+
+def write_bytes_atomic(path: Path, data: bytes) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = tmp_path(path)
+    tmp.write_bytes(data)
+    commit_file(tmp, path)
+
+
+def write_json_atomic(path: Path, obj) -> None:
+    write_bytes_atomic(path, (json.dumps(obj, indent=2, allow_nan=False) + "\n").encode())
+
+
+def write_parquet_atomic(path: Path, table: pa.Table, **kwargs) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = tmp_path(path)
+    pq.write_table(table, tmp, **kwargs)
+    commit_file(tmp, path)
+
+
+def read_json(path: Path) -> dict:
+    if not path.exists():
+        raise MissingFileError(path, "file not found")
+    try:
+        return json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise CorruptFileError(path, f"invalid JSON ({e})") from e
+
+
+def read_parquet(path: Path, columns: list[str] | None = None) -> pa.Table:
+    """Read a parquet file, turning every failure into a typed error naming the file."""
+    if not path.exists():
+        raise MissingFileError(path, "file not found")
+    try:
+        return pq.read_table(path, columns=columns)
+    except (pa.ArrowInvalid, pa.ArrowException, OSError) as e:
+        raise CorruptFileError(path, f"cannot read parquet ({e})") from e
+    except KeyError as e:  # a column that is not there
+        raise SchemaError(path, f"missing column {e}") from e
+
+
+# --- info.json ---------------------------------------------------------------------------
+
+
+def build_info(
+    schema: Schema,
+    total_episodes: int,
+    total_frames: int,
+    total_tasks: int,
+    robot_type: str,
+    calibration: StereoCalibration | None,
+    video_info: dict[str, dict],
+) -> dict:
+    """`meta/info.json` as LeRobot 0.6 writes it, plus our settings under the `daa` key."""
+    features = {}
+    for key, feat in schema.features.items():
+        entry = feat.lerobot_info()
+        if feat.kind == "video" and key in video_info:
+            entry["info"] = video_info[key]
+        features[key] = entry
+    for key, (dtype, shape) in BOOKKEEPING.items():
+        features[key] = {"dtype": dtype, "shape": list(shape), "names": None}
+    return {
+        "codebase_version": CODEBASE_VERSION,
+        "robot_type": robot_type,
+        "total_episodes": total_episodes,
+        "total_frames": total_frames,
+        "total_tasks": total_tasks,
+        "chunks_size": CHUNKS_SIZE,
+        "data_files_size_in_mb": 100,
+        "video_files_size_in_mb": 200,
+        "fps": schema.fps,
+        "splits": {"train": f"0:{total_episodes}"} if total_episodes else {},
+        "data_path": DATA_PATH,
+        "video_path": VIDEO_PATH if schema.image_kind == "video" else None,
+        "features": features,
+        DAA_KEY: {
+            "schema": schema.to_dict(),
+            "calibration": None if calibration is None else calibration.to_dict(),
+        },
+    }
+
+
+def load_info(root: Path) -> dict:
+    """Read and check `meta/info.json`: the codebase version and the required keys."""
+    path = root / INFO_PATH
+    info = read_json(path)
+    version = info.get("codebase_version")
+    if version != CODEBASE_VERSION:
+        raise CodebaseVersionError(path, f"codebase_version {version!r}, this reader supports {CODEBASE_VERSION}")
+    for key in ("fps", "features", "total_episodes", "total_frames", "data_path"):
+        if key not in info:
+            raise SchemaError(path, f"lacks key {key!r}")
+    return info
+
+
+def schema_from_info(info: dict, path: Path) -> Schema:
+    """Our Schema from info.json: the `daa` block if present, else inferred from LeRobot features."""
+    daa = info.get(DAA_KEY) or {}
+    if "schema" in daa:
+        try:
+            return Schema(**daa["schema"])
+        except TypeError as e:
+            raise SchemaError(path, f"bad daa.schema ({e})") from e
+    feats = info["features"]
+    from daa.data.schema import DEPTH_LEFT, IMAGE_LEFT
+
+    if IMAGE_LEFT not in feats:
+        raise SchemaError(path, f"no feature {IMAGE_LEFT!r}")
+    cam = feats[IMAGE_LEFT]
+    h, w = cam["shape"][:2]
+    return Schema(
+        image_height=int(h),
+        image_width=int(w),
+        depth=DEPTH_LEFT in feats,
+        image_kind="video" if cam["dtype"] == "video" else "image",
+        fps=int(info["fps"]),
+    )
+
+
+def check_features(schema: Schema, info: dict, path: Path) -> None:
+    """Every schema feature must be in info.json with the same dtype and shape."""
+    feats = info["features"]
+    for key, feat in schema.features.items():
+        if key not in feats:
+            raise SchemaError(path, f"missing feature {key!r}")
+        want = feat.lerobot_info()
+        got = feats[key]
+        if got.get("dtype") != want["dtype"] or list(got.get("shape", [])) != want["shape"]:
+            raise SchemaError(
+                path,
+                f"feature {key!r}: {got.get('dtype')} {got.get('shape')}, expected {want['dtype']} {want['shape']}",
+            )

@@ -1,0 +1,286 @@
+"""DaaDataset: random access to frames and episodes of a LeRobot v3.0 dataset.
+
+Only committed episodes are visible: the first `total_episodes` rows of `meta/episodes`
+(see daa.data.writer). Numeric columns of an episode's data file are read once and cached;
+video frames are decoded only for the cameras asked for, seeking to the nearest keyframe.
+Works on datasets written by LeRobot 0.6 too (concatenated files, `from_timestamp` offsets).
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+
+from daa.data import layout, stats, tables
+from daa.data.schema import (
+    BOOKKEEPING,
+    EPISODE_INDEX,
+    FRAME_INDEX,
+    TIMESTAMP,
+    EpisodeMeta,
+    Schema,
+    StereoCalibration,
+)
+from daa.data.video import VideoFile
+from daa.errors import (
+    CorruptFileError,
+    DatasetIndexError,
+    MissingFileError,
+    SchemaError,
+    TimestampError,
+)
+
+TOLERANCE_S = 1e-4
+"""Allowed drift of a stored timestamp from frame_index / fps (LeRobot's tolerance)."""
+ALL = None
+
+
+def read_episode_rows(root: Path, total_episodes: int) -> list[dict]:
+    """The first `total_episodes` rows of `meta/episodes`, ordered by episode index."""
+    folder = root / layout.EPISODES_DIR
+    paths = sorted(folder.glob("*/*.parquet"))
+    if total_episodes and not paths:
+        raise MissingFileError(folder, "no episodes parquet file")
+    rows: list[dict] = []
+    for path in paths:
+        rows += layout.read_parquet(path).to_pylist()
+        if len(rows) >= total_episodes:
+            break
+    rows.sort(key=lambda r: r[EPISODE_INDEX])
+    rows = [r for r in rows if r[EPISODE_INDEX] < total_episodes]
+    if [r[EPISODE_INDEX] for r in rows] != list(range(total_episodes)):
+        raise CorruptFileError(folder, f"episodes table does not hold episodes 0..{total_episodes - 1}")
+    return rows
+
+
+def read_tasks(root: Path) -> list[str]:
+    path = root / layout.TASKS_PATH
+    if not path.exists():
+        return []
+    table = layout.read_parquet(path)
+    if "task" not in table.column_names or "task_index" not in table.column_names:
+        raise SchemaError(path, "needs columns task and task_index")
+    pairs = sorted(zip(table["task_index"].to_pylist(), table["task"].to_pylist(), strict=True))
+    if [i for i, _ in pairs] != list(range(len(pairs))):
+        raise CorruptFileError(path, "task_index is not 0..n-1")
+    return [t for _, t in pairs]
+
+
+class DaaDataset:
+    """A read-only view of a dataset folder. Raises typed DatasetError subclasses."""
+
+    def __init__(self, root: str | Path, cache_episodes: int = 8):
+        self.root = Path(root)
+        if not self.root.is_dir():
+            raise MissingFileError(self.root, "dataset folder not found")
+        self.info = layout.load_info(self.root)
+        info_path = self.root / layout.INFO_PATH
+        self.schema: Schema = layout.schema_from_info(self.info, info_path)
+        layout.check_features(self.schema, self.info, info_path)
+        daa = self.info.get(layout.DAA_KEY) or {}
+        cal = daa.get("calibration")
+        self.calibration = None if cal is None else StereoCalibration.from_dict(cal)
+        self.fps: int = int(self.info["fps"])
+        self.robot_type: str | None = self.info.get("robot_type")
+        self.num_episodes: int = int(self.info["total_episodes"])
+        self._rows = read_episode_rows(self.root, self.num_episodes)
+        self.tasks: list[str] = read_tasks(self.root)
+        self._from = np.array([r["dataset_from_index"] for r in self._rows], dtype=np.int64)
+        self._to = np.array([r["dataset_to_index"] for r in self._rows], dtype=np.int64)
+        self.num_frames: int = int(self._to[-1]) if self.num_episodes else 0
+        if self.num_frames != int(self.info["total_frames"]):
+            raise CorruptFileError(info_path, f"total_frames {self.info['total_frames']} but episodes sum to {self.num_frames}")
+        self._cache: OrderedDict[int, dict[str, np.ndarray]] = OrderedDict()
+        self._cache_size = cache_episodes
+        self._videos: OrderedDict[tuple[int, str], VideoFile] = OrderedDict()
+        self._stats = None
+
+    # --- metadata ------------------------------------------------------------------------
+
+    def __len__(self) -> int:
+        return self.num_frames
+
+    @property
+    def camera_keys(self) -> tuple[str, ...]:
+        return self.schema.camera_keys
+
+    @property
+    def episodes(self) -> list[dict]:
+        """One dict per episode: index, task, length, frame range, EpisodeMeta fields."""
+        out = []
+        for r in self._rows:
+            meta = self.episode_meta(r[EPISODE_INDEX])
+            out.append({"episode_index": r[EPISODE_INDEX], "task": r["tasks"][0], "length": r["length"],
+                        "dataset_from_index": r["dataset_from_index"], "dataset_to_index": r["dataset_to_index"],
+                        **meta.to_dict()})
+        return out
+
+    def episode_row(self, ep: int) -> dict:
+        """The raw `meta/episodes` row of an episode (file pointers, stats columns, ...)."""
+        return self._rows[self._check_ep(ep)]
+
+    def episode_meta(self, ep: int) -> EpisodeMeta:
+        from daa.data.writer import meta_from_row
+
+        row = self._rows[self._check_ep(ep)]
+        if "task_group" not in row:  # a dataset LeRobot wrote: no daa metadata
+            return EpisodeMeta(task_group="unknown", source="real")
+        return meta_from_row(row)
+
+    def episode_task(self, ep: int) -> str:
+        return self._rows[self._check_ep(ep)]["tasks"][0]
+
+    def episode_length(self, ep: int) -> int:
+        return int(self._rows[self._check_ep(ep)]["length"])
+
+    @property
+    def stats(self) -> dict[str, dict[str, np.ndarray]]:
+        if self._stats is None:
+            path = self.root / layout.STATS_PATH
+            self._stats = stats.from_json(layout.read_json(path)) if path.exists() else {}
+        return self._stats
+
+    # --- frames --------------------------------------------------------------------------
+
+    def numeric(self, ep: int) -> dict[str, np.ndarray]:
+        """All parquet columns of an episode as arrays (T, ...), no video decode. Cached."""
+        ep = self._check_ep(ep)
+        if ep in self._cache:
+            self._cache.move_to_end(ep)
+            return self._cache[ep]
+        row = self._rows[ep]
+        path = self.root / self.info["data_path"].format(
+            chunk_index=row["data/chunk_index"], file_index=row["data/file_index"])
+        feats = {k: f for k, f in self.schema.features.items() if f.kind not in ("video", "image")}
+        want = list(feats) + list(BOOKKEEPING)
+        table = layout.read_parquet(path)
+        missing = [k for k in want if k not in table.column_names]
+        if missing:
+            raise SchemaError(path, f"missing column(s) {', '.join(missing)}")
+        table = self._slice_episode(table, ep, path)
+        out: dict[str, np.ndarray] = {}
+        try:
+            for key, feat in feats.items():
+                out[key] = tables.from_arrow(feat, table[key])
+            for key, (dtype, _) in BOOKKEEPING.items():
+                out[key] = table[key].to_numpy().astype(dtype)
+        except (pa.ArrowException, ValueError) as e:
+            raise SchemaError(path, f"column does not match the schema ({e})") from e
+        self._check_timestamps(out, ep, path)
+        # Lossless images stay encoded until a camera is asked for.
+        out.update({f"_png:{k}": table[k] for k, f in self.schema.features.items() if f.kind == "image"})
+        self._cache[ep] = out
+        if len(self._cache) > self._cache_size:
+            self._cache.popitem(last=False)
+        return out
+
+    def _slice_episode(self, table: pa.Table, ep: int, path: Path) -> pa.Table:
+        """The rows of episode `ep` in a (possibly concatenated) data file."""
+        if EPISODE_INDEX not in table.column_names:
+            raise SchemaError(path, f"missing column {EPISODE_INDEX}")
+        idx = table[EPISODE_INDEX].to_numpy()
+        rows = np.flatnonzero(idx == ep)
+        length = self.episode_length(ep)
+        if len(rows) != length:
+            raise CorruptFileError(path, f"episode {ep} has {len(rows)} rows, meta says {length}")
+        if len(rows) == table.num_rows:
+            return table
+        return table.slice(int(rows[0]), length)
+
+    def _check_timestamps(self, cols: dict[str, np.ndarray], ep: int, path: Path) -> None:
+        expected = cols[FRAME_INDEX] / self.fps
+        drift = np.abs(cols[TIMESTAMP].astype(np.float64) - expected)
+        if len(drift) and drift.max() > TOLERANCE_S + 1e-6 * expected.max():
+            i = int(drift.argmax())
+            raise TimestampError(path, f"episode {ep} frame {i}: timestamp {cols[TIMESTAMP][i]:.6f} s drifts "
+                                 f"{drift[i]:.6f} s from frame_index/fps ({expected[i]:.6f} s)")
+        if not np.array_equal(cols[FRAME_INDEX], np.arange(len(drift))):
+            raise TimestampError(path, f"episode {ep}: frame_index is not 0..{len(drift) - 1}")
+
+    def _video(self, ep: int, key: str) -> VideoFile:
+        cache_key = (ep, key)
+        if cache_key in self._videos:
+            self._videos.move_to_end(cache_key)
+            return self._videos[cache_key]
+        row = self._rows[ep]
+        path = self.root / self.info["video_path"].format(
+            video_key=key, chunk_index=row[f"videos/{key}/chunk_index"], file_index=row[f"videos/{key}/file_index"])
+        video = VideoFile(path, self.fps)
+        self._videos[cache_key] = video
+        if len(self._videos) > 2 * self._cache_size:
+            self._videos.popitem(last=False)[1].close()
+        return video
+
+    def _camera(self, ep: int, key: str, frame_idx: np.ndarray, cols: dict) -> np.ndarray:
+        feat = self.schema.features[key]
+        if feat.kind == "image":
+            column = cols[f"_png:{key}"]
+            return tables.from_arrow(feat, column.take(pa.array(frame_idx)))
+        row = self._rows[ep]
+        offset = int(round(float(row.get(f"videos/{key}/from_timestamp", 0.0)) * self.fps))
+        frames = self._video(ep, key).read(frame_idx + offset)
+        if frames.shape[1:] != feat.shape:
+            raise SchemaError(self._video(ep, key).path, f"frames {frames.shape[1:]}, expected {feat.shape}")
+        return frames
+
+    def _cameras(self, cameras) -> tuple[str, ...]:
+        if cameras is ALL:
+            return self.camera_keys
+        cameras = (cameras,) if isinstance(cameras, str) else tuple(cameras)
+        bad = [c for c in cameras if c not in self.camera_keys]
+        if bad:
+            raise SchemaError(self.root, f"unknown camera {bad[0]!r}; cameras: {', '.join(self.camera_keys)}")
+        return cameras
+
+    def locate(self, index: int) -> tuple[int, int]:
+        """(episode, frame in episode) of a global frame index."""
+        if not 0 <= index < self.num_frames:
+            raise DatasetIndexError(self.root, f"frame index {index} outside 0..{self.num_frames - 1}")
+        ep = int(np.searchsorted(self._to, index, side="right"))
+        return ep, int(index - self._from[ep])
+
+    def frame(self, index: int, cameras: Sequence[str] | None = ALL) -> dict[str, np.ndarray]:
+        """One frame by global index: every numeric feature, plus the cameras asked for."""
+        ep, t = self.locate(int(index))
+        out = self.episode(ep, t, t + 1, cameras=cameras)
+        return {k: v[0] for k, v in out.items()}
+
+    def episode(self, ep: int, start: int = 0, stop: int | None = None,
+                cameras: Sequence[str] | None = ALL) -> dict[str, np.ndarray]:
+        """Frames start..stop of an episode, stacked (T, ...) like write_episode's input."""
+        cols = self.numeric(ep)
+        length = self.episode_length(ep)
+        stop = length if stop is None else stop
+        if not (0 <= start < stop <= length):
+            raise DatasetIndexError(self.root, f"episode {ep}: slice {start}:{stop} outside 0:{length}")
+        out = {k: v[start:stop] for k, v in cols.items() if not k.startswith("_png:")}
+        idx = np.arange(start, stop)
+        for key in self._cameras(cameras):
+            out[key] = self._camera(ep, key, idx, cols)
+        return out
+
+    def iter_episodes(self, cameras: Sequence[str] | None = ALL) -> Iterator[dict[str, np.ndarray]]:
+        for ep in range(self.num_episodes):
+            yield self.episode(ep, cameras=cameras)
+
+    def close(self) -> None:
+        for v in self._videos.values():
+            v.close()
+        self._videos.clear()
+        self._cache.clear()
+
+    def __enter__(self) -> DaaDataset:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def _check_ep(self, ep: int) -> int:
+        if not 0 <= int(ep) < self.num_episodes:
+            raise DatasetIndexError(self.root, f"episode {ep} outside 0..{self.num_episodes - 1}")
+        return int(ep)
+

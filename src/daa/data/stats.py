@@ -1,0 +1,118 @@
+"""Per-feature statistics in the shape of LeRobot 0.6's `stats.json`.
+
+Each feature gets min, max, mean, std, count and the quantiles q01, q10, q50, q90, q99.
+Vectors reduce over time (one value per entry); images reduce over time and pixels, per
+channel, on sub-sampled frames scaled to [0, 1], with LeRobot's (3, 1, 1) shape. Values are
+NaN-aware: a lost gaze sample is left out instead of poisoning the statistics. Datasets merge
+episode statistics as LeRobot does: count-weighted means and quantiles, pooled variance.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+QUANTILES = {"q01": 0.01, "q10": 0.10, "q50": 0.50, "q90": 0.90, "q99": 0.99}
+MAX_IMAGE_SAMPLES = 16
+"""Frames per episode that image statistics look at."""
+
+
+def sample_indices(length: int, max_samples: int = MAX_IMAGE_SAMPLES) -> np.ndarray:
+    """Evenly spread frame indices used for image statistics."""
+    n = min(length, max_samples)
+    return np.round(np.linspace(0, length - 1, n)).astype(int) if n else np.zeros(0, int)
+
+
+def _reduce(x: np.ndarray, axis) -> dict[str, np.ndarray]:
+    """NaN-aware stats of x over `axis`; an all-NaN entry gives NaN (dropped when merging)."""
+    x = x.astype(np.float64)
+    valid = np.isfinite(x)
+    with np.errstate(all="ignore"):
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            out = {
+                "min": np.nanmin(x, axis=axis),
+                "max": np.nanmax(x, axis=axis),
+                "mean": np.nanmean(x, axis=axis),
+                "std": np.nanstd(x, axis=axis),
+            }
+            qs = np.nanquantile(x, list(QUANTILES.values()), axis=axis)
+    for name, q in zip(QUANTILES, qs, strict=True):
+        out[name] = q
+    out["valid"] = valid.sum(axis=axis)
+    return out
+
+
+def feature_stats(values: np.ndarray, is_image: bool = False) -> dict[str, np.ndarray]:
+    """Statistics of one feature over an episode: values (T, ...) as stored.
+
+    Images (T, H, W, 3) uint8 are sub-sampled in time and space, scaled to [0, 1] and reduced
+    per channel to shape (3, 1, 1); vectors (T, D) reduce to (D,); scalars (T,) to (1,).
+    """
+    t = len(values)
+    if is_image:
+        frames = values[sample_indices(t)]
+        h, w = frames.shape[1:3]
+        step = max(1, min(h, w) // 150)  # LeRobot's ~150 px working size
+        frames = frames[:, ::step, ::step].astype(np.float64) / 255.0
+        s = _reduce(frames, axis=(0, 1, 2))
+        out = {k: v.reshape(3, 1, 1) for k, v in s.items() if k != "valid"}
+        out["valid"] = s["valid"].reshape(3, 1, 1)
+    else:
+        x = values.reshape(t, -1)
+        out = _reduce(x, axis=0)
+    out["count"] = np.array([t], dtype=np.int64)
+    return out
+
+
+def aggregate(stats_list: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    """Merge per-episode stats of one feature, weighting each entry by its valid count."""
+    if not stats_list:
+        return {}
+    counts = np.stack([np.broadcast_to(s.get("valid", s["count"]), s["mean"].shape) for s in stats_list]).astype(np.float64)
+    means = np.stack([s["mean"] for s in stats_list])
+    ok = np.isfinite(means) & (counts > 0)
+    w = np.where(ok, counts, 0.0)
+    total = w.sum(axis=0)
+    safe = np.where(total > 0, total, 1.0)
+
+    def wavg(key: str) -> np.ndarray:
+        v = np.where(ok, np.stack([s[key] for s in stats_list]), 0.0)
+        return np.where(total > 0, (v * w).sum(axis=0) / safe, np.nan)
+
+    mean = wavg("mean")
+    var_terms = np.stack([s["std"] ** 2 for s in stats_list]) + (means - mean) ** 2
+    var = np.where(total > 0, (np.where(ok, var_terms, 0.0) * w).sum(axis=0) / safe, np.nan)
+    mins = np.where(ok, np.stack([s["min"] for s in stats_list]), np.inf).min(axis=0)
+    maxs = np.where(ok, np.stack([s["max"] for s in stats_list]), -np.inf).max(axis=0)
+    out = {
+        "min": np.where(total > 0, mins, np.nan),
+        "max": np.where(total > 0, maxs, np.nan),
+        "mean": mean,
+        "std": np.sqrt(var),
+        "count": np.array([int(sum(int(s["count"][0]) for s in stats_list))], dtype=np.int64),
+    }
+    for q in QUANTILES:
+        out[q] = wavg(q)
+    out["valid"] = total.astype(np.int64)
+    return out
+
+
+def to_json(stats: dict[str, dict[str, np.ndarray]]) -> dict:
+    """stats.json content: lists of floats, NaN (no valid sample at all) written as 0."""
+    out = {}
+    for key, s in stats.items():
+        out[key] = {}
+        for name, v in s.items():
+            if name == "valid":
+                continue
+            arr = np.asarray(v)
+            if arr.dtype.kind == "f":
+                arr = np.nan_to_num(arr, nan=0.0, posinf=0.0, neginf=0.0)
+            out[key][name] = arr.tolist()
+    return out
+
+
+def from_json(d: dict) -> dict[str, dict[str, np.ndarray]]:
+    return {k: {n: np.asarray(v) for n, v in s.items()} for k, s in d.items()}

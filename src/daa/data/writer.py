@@ -1,0 +1,318 @@
+"""DatasetWriter: append whole episodes to a LeRobot v3.0 dataset, crash-safely.
+
+An episode is written as new files under temp names, fsynced and renamed into place; then
+the tasks, the episodes table and stats.json are replaced atomically, and last
+`meta/info.json` (whose `total_episodes` is the commit point). A writer killed at any moment
+leaves the committed episodes readable; the next writer removes what the dead one left.
+One writer at a time: an exclusive `flock` on `.daa-writer.lock` in the dataset root.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+
+from daa.data import layout, stats, tables
+from daa.data.schema import (
+    BOOKKEEPING,
+    DUAL_ACTION,
+    EPISODE_INDEX,
+    FRAME_INDEX,
+    INDEX,
+    TASK_INDEX,
+    TIMESTAMP,
+    EpisodeMeta,
+    Schema,
+    StereoCalibration,
+)
+from daa.data.video import VideoCodec, encode_video
+from daa.errors import SchemaError, WriterLockedError
+
+META_COLUMNS = ("task_group", "object_set", "lighting", "background", "success", "source", "seed", "extra")
+"""EpisodeMeta fields stored as columns of `meta/episodes` (`extra` as a JSON string)."""
+
+
+def meta_to_row(meta: EpisodeMeta) -> dict:
+    d = meta.to_dict()
+    d["extra"] = json.dumps(d["extra"], sort_keys=True)
+    return d
+
+
+def meta_from_row(row: dict) -> EpisodeMeta:
+    kw = {k: row[k] for k in META_COLUMNS if k in row and row[k] is not None}
+    if "extra" in kw:
+        kw["extra"] = json.loads(kw["extra"])
+    return EpisodeMeta(**kw)
+
+
+def validate_frames(schema: Schema, frames: dict[str, np.ndarray], where: str = "") -> dict[str, np.ndarray]:
+    """Check stacked frames (T, ...) against the schema; return them in the stored dtypes."""
+    feats = schema.features
+    missing = [k for k in feats if k not in frames]
+    if missing:
+        raise SchemaError(where or None, f"episode lacks {', '.join(missing)}")
+    extra = [k for k in frames if k not in feats and k not in BOOKKEEPING]
+    if extra:
+        raise SchemaError(where or None, f"episode has unknown keys {', '.join(extra)}")
+    out, length = {}, None
+    for key, feat in feats.items():
+        arr = np.asarray(frames[key])
+        if key == DUAL_ACTION and arr.ndim == 1:
+            arr = arr[:, None]
+        if arr.ndim != len(feat.shape) + 1 or arr.shape[1:] != feat.shape:
+            raise SchemaError(where or None, f"{key}: shape {arr.shape}, expected (T, {', '.join(map(str, feat.shape))})")
+        want = np.dtype(feat.dtype)
+        if arr.dtype != want:
+            if not np.can_cast(arr.dtype, want, casting="same_kind") and not (
+                arr.dtype.kind in "iub" and want.kind in "iu"
+            ):
+                raise SchemaError(where or None, f"{key}: dtype {arr.dtype}, expected {want}")
+            arr = arr.astype(want)
+        if length is None:
+            length = len(arr)
+        elif len(arr) != length:
+            raise SchemaError(where or None, f"{key}: {len(arr)} frames, other features have {length}")
+        out[key] = arr
+    if not length:
+        raise SchemaError(where or None, "an episode needs at least one frame")
+    bad = np.setdiff1d(np.unique(out[DUAL_ACTION]), [0, 1])
+    if len(bad):
+        raise SchemaError(where or None, f"{DUAL_ACTION} must be 0 or 1, got {bad[0]}")
+    for key in schema.numeric_keys:
+        if key != "gaze" and out[key].dtype.kind == "f" and not np.isfinite(out[key]).all():
+            raise SchemaError(where or None, f"{key}: non-finite values (only gaze may be NaN)")
+    return out
+
+
+class DatasetWriter:
+    """Open-or-create a dataset at `root` and append episodes to it."""
+
+    def __init__(
+        self,
+        root: str | Path,
+        schema: Schema,
+        calibration: StereoCalibration | None = None,
+        robot_type: str = "dual_ur5e",
+        codec: VideoCodec | None = None,
+    ):
+        self.root = Path(root)
+        self.schema, self.calibration, self.robot_type = schema, calibration, robot_type
+        self.codec = codec or VideoCodec()
+        self.root.mkdir(parents=True, exist_ok=True)
+        self._lock = open(self.root / layout.LOCK_NAME, "a+")  # noqa: SIM115 (held until close)
+        try:
+            fcntl.flock(self._lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError as e:
+            self._lock.close()
+            raise WriterLockedError(self.root, "another writer has this dataset open") from e
+        try:
+            self._open_existing()
+        except BaseException:
+            self.close()
+            raise
+
+    # --- opening and recovery ------------------------------------------------------------
+
+    def _open_existing(self) -> None:
+        self._rows: list[dict] = []  # committed episodes-table rows, in order
+        self._tasks: list[str] = []
+        self._ep_stats: dict[str, dict] = {}  # running aggregate per feature
+        self._video_info: dict[str, dict] = {}
+        info_path = self.root / layout.INFO_PATH
+        if info_path.exists():
+            info = layout.load_info(self.root)
+            stored = layout.schema_from_info(info, info_path)
+            if stored != self.schema:
+                raise SchemaError(info_path, f"dataset schema {stored} differs from the writer's {self.schema}")
+            cal = (info.get(layout.DAA_KEY) or {}).get("calibration")
+            if cal is not None:
+                stored_cal = StereoCalibration.from_dict(cal)
+                if self.calibration is not None and self.calibration != stored_cal:
+                    raise SchemaError(info_path, "calibration differs from the dataset's")
+                self.calibration = stored_cal
+            self.robot_type = info.get("robot_type") or self.robot_type
+            n = int(info["total_episodes"])
+            from daa.data.reader import read_episode_rows, read_tasks
+
+            self._rows = read_episode_rows(self.root, n)
+            self._tasks = read_tasks(self.root)
+            used = max((r[TASK_INDEX] for r in self._rows), default=-1)
+            self._tasks = self._tasks[: used + 1]
+            self._video_info = {k: f["info"] for k, f in info["features"].items() if "info" in f}
+        self._remove_orphans()
+        self._ep_stats = {}
+        for row in self._rows:
+            self._merge_stats(row_stats(row))
+        if self._rows or info_path.exists():
+            self._commit_meta(rewrite_all=True)
+
+    def _remove_orphans(self) -> None:
+        """Delete files of uncommitted episodes and temp files a dead writer left."""
+        n = len(self._rows)
+        keep = {layout.data_path(self.root, e) for e in range(n)}
+        keep |= {layout.video_path(self.root, k, e) for k in self.schema.camera_keys for e in range(n)}
+        keep |= {layout.episodes_path(self.root, m) for m in range((n + layout.CHUNKS_SIZE - 1) // layout.CHUNKS_SIZE)}
+        for sub in ("data", "videos", layout.EPISODES_DIR):
+            folder = self.root / sub
+            if not folder.exists():
+                continue
+            for path in sorted(folder.rglob("*")):
+                if path.is_file() and path not in keep:
+                    path.unlink()
+        for path in (self.root / "meta").glob(f"{layout.TMP_PREFIX}*") if (self.root / "meta").exists() else []:
+            path.unlink()
+
+    # --- public API ----------------------------------------------------------------------
+
+    @property
+    def num_episodes(self) -> int:
+        return len(self._rows)
+
+    @property
+    def num_frames(self) -> int:
+        return int(self._rows[-1]["dataset_to_index"]) if self._rows else 0
+
+    def episode_metas(self) -> list[EpisodeMeta]:
+        return [meta_from_row(r) for r in self._rows]
+
+    def write_episode(self, frames: dict[str, np.ndarray], task: str, meta: EpisodeMeta) -> int:
+        """Append one episode; it becomes visible to readers only when this returns."""
+        if self._lock.closed:
+            raise WriterLockedError(self.root, "writer is closed")
+        if not isinstance(task, str) or not task.strip():
+            raise SchemaError(None, f"task must be a non-empty string, got {task!r}")
+        if not isinstance(meta, EpisodeMeta):
+            raise SchemaError(None, f"meta must be an EpisodeMeta, got {type(meta).__name__}")
+        ep = self.num_episodes
+        frames = validate_frames(self.schema, frames, where=f"episode {ep}")
+        length = len(frames[DUAL_ACTION])
+        start = self.num_frames
+        if task not in self._tasks:
+            self._tasks.append(task)
+        task_index = self._tasks.index(task)
+        feats = self.schema.features
+
+        # 1. data parquet and videos, under temp names, then renamed in.
+        columns = {k: tables.to_arrow(f, frames[k]) for k, f in feats.items() if f.kind != "video"}
+        frame_index = np.arange(length, dtype=np.int64)
+        columns[TIMESTAMP] = pa.array((frame_index / self.schema.fps).astype(np.float32))
+        columns[FRAME_INDEX] = pa.array(frame_index)
+        columns[EPISODE_INDEX] = pa.array(np.full(length, ep, np.int64))
+        columns[INDEX] = pa.array(start + frame_index)
+        columns[TASK_INDEX] = pa.array(np.full(length, task_index, np.int64))
+        table = pa.table(columns).replace_schema_metadata(tables.hf_metadata(self.schema))
+        layout.write_parquet_atomic(layout.data_path(self.root, ep), table, compression="zstd")
+        for key, feat in feats.items():
+            if feat.kind != "video":
+                continue
+            path = layout.video_path(self.root, key, ep)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = layout.tmp_path(path)
+            encode_video(tmp, frames[key], self.schema.fps, self.codec)
+            layout.commit_file(tmp, path)
+            h, w = feat.shape[:2]
+            self._video_info[key] = self.codec.info(h, w, self.schema.fps)
+
+        # 2. the episode's row: bookkeeping, file pointers, metadata, statistics.
+        c, f = layout.chunk_file(ep)
+        row = {EPISODE_INDEX: ep, "tasks": [task], "length": length,
+               "data/chunk_index": c, "data/file_index": f,
+               "dataset_from_index": start, "dataset_to_index": start + length}
+        for key, feat in feats.items():
+            if feat.kind == "video":
+                row[f"videos/{key}/chunk_index"] = c
+                row[f"videos/{key}/file_index"] = f
+                row[f"videos/{key}/from_timestamp"] = 0.0
+                row[f"videos/{key}/to_timestamp"] = length / self.schema.fps
+        row.update(meta_to_row(meta))
+        row[TASK_INDEX] = task_index
+        ep_stats = {k: stats.feature_stats(frames[k], is_image=feats[k].kind in ("video", "image")) for k in feats}
+        ep_stats[TIMESTAMP] = stats.feature_stats(frame_index / self.schema.fps)
+        ep_stats[FRAME_INDEX] = stats.feature_stats(frame_index)
+        ep_stats[EPISODE_INDEX] = stats.feature_stats(np.full(length, ep))
+        ep_stats[INDEX] = stats.feature_stats(start + frame_index)
+        ep_stats[TASK_INDEX] = stats.feature_stats(np.full(length, task_index))
+        for key, s in ep_stats.items():
+            for name, value in s.items():
+                if name == "valid" and value.ndim > 1:
+                    continue
+                row[f"stats/{key}/{name}"] = value.tolist()
+        mc, mf = layout.chunk_file(ep // layout.CHUNKS_SIZE)
+        row["meta/episodes/chunk_index"], row["meta/episodes/file_index"] = mc, mf
+        self._rows.append(row)
+        self._merge_stats(ep_stats)
+
+        # 3. meta files; info.json last is the commit.
+        try:
+            self._commit_meta()
+        except BaseException:
+            self._rows.pop()
+            raise
+        return ep
+
+    def close(self) -> None:
+        """Release the lock. Metadata is already final after every episode."""
+        if not self._lock.closed:
+            fcntl.flock(self._lock.fileno(), fcntl.LOCK_UN)
+            self._lock.close()
+
+    def __enter__(self) -> DatasetWriter:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # --- internals -----------------------------------------------------------------------
+
+    def _merge_stats(self, ep_stats: dict[str, dict]) -> None:
+        for key, s in ep_stats.items():
+            prev = self._ep_stats.get(key)
+            self._ep_stats[key] = s if prev is None else stats.aggregate([prev, s])
+
+    def _commit_meta(self, rewrite_all: bool = False) -> None:
+        if self._tasks:
+            layout.write_parquet_atomic(self.root / layout.TASKS_PATH, tables.tasks_table(self._tasks))
+        per_file = layout.CHUNKS_SIZE
+        n_files = (len(self._rows) + per_file - 1) // per_file
+        files = range(n_files) if rewrite_all else range(max(0, n_files - 1), n_files)
+        for m in files:
+            rows = self._rows[m * per_file : (m + 1) * per_file]
+            layout.write_parquet_atomic(layout.episodes_path(self.root, m), pa.Table.from_pylist(rows))
+        layout.write_json_atomic(self.root / layout.STATS_PATH, stats.to_json(self._ep_stats))
+        info = layout.build_info(
+            self.schema, len(self._rows), self.num_frames, len(self._tasks), self.robot_type,
+            self.calibration, self._video_info,
+        )
+        info[layout.DAA_KEY]["codec"] = {"name": self.codec.name, "gop": self.codec.gop, "crf": self.codec.crf}
+        layout.write_json_atomic(self.root / layout.INFO_PATH, info)
+
+
+def row_stats(row: dict) -> dict[str, dict[str, np.ndarray]]:
+    """The per-episode statistics stored in an episodes-table row's `stats/...` columns."""
+    out: dict[str, dict[str, np.ndarray]] = {}
+    for col, value in row.items():
+        if col.startswith("stats/") and value is not None:
+            key, name = col[len("stats/") :].rsplit("/", 1)
+            out.setdefault(key, {})[name] = np.asarray(value, dtype=np.float64 if name != "count" else np.int64)
+    for s in out.values():
+        if "valid" not in s and "mean" in s:
+            s["valid"] = np.where(np.isfinite(s["mean"]), s["count"][0], 0)
+    return out
+
+
+def remove_dataset(root: str | Path) -> None:
+    """Delete a dataset folder (for tests and `--overwrite`), refusing while a writer holds it."""
+    root = Path(root)
+    if not root.exists():
+        return
+    with open(root / layout.LOCK_NAME, "a+") as lock:
+        try:
+            fcntl.flock(lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError as e:
+            raise WriterLockedError(root, "another writer has this dataset open") from e
+        shutil.rmtree(root)
