@@ -1,0 +1,309 @@
+"""The dual-action controller: gaze -> stereo gaze -> mode -> global trajectory or local delta.
+
+This is how a trained DAA policy acts, on the simulator and on a real robot alike. Each
+control step the controller
+
+1. asks the policy where to look in the left global view (`Policy.gaze`);
+2. finds the right gaze by triangulation, x_r = x_l - f B / Z, with Z the depth at the
+   left gaze (the depth image, a robot-supplied depth, or stereo matching of the pair);
+3. decides the mode: p(local) from a `ModeSource` (the online dual-action annotator)
+   when one is given, else the paper's rule "an end effector is inside the fovea";
+4. in **global** mode executes the predicted trajectory open-loop, one state per step,
+   and asks the policy for a new one (`Policy.plan`) only when it runs out or the mode
+   changed; in **local** mode asks the policy every step and applies its delta.
+
+The inference state (the trajectory being executed and the position in it, the current
+mode, the language embedding of the instruction) lives here, not in the network, so the
+policy stays a pure function of one observation. The interfaces are small protocols so
+that tests drive the controller with a scripted fake policy and a real robot plugs in
+through `RobotInterface` the way the simulator does.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from daa.data.schema import (
+    ARM_OFFSET,
+    ARMS,
+    DEPTH_LEFT,
+    GRIPPER,
+    IMAGE_LEFT,
+    IMAGE_RIGHT,
+    STATE,
+    StereoCalibration,
+)
+from daa.errors import ConfigError
+from daa.eval.depth import depth_from_map, depth_from_stereo
+from daa.geometry import (
+    inside_fovea,
+    invert_transform,
+    normalize_pixels,
+    orthonormalize_state,
+    project_points,
+    right_gaze_from_left,
+)
+
+GLOBAL, LOCAL = 0, 1
+MODE_NAMES = {GLOBAL: "global", LOCAL: "local"}
+
+
+@dataclass
+class Plan:
+    """One answer of the policy, in absolute (de-normalised) units."""
+
+    local_delta: np.ndarray
+    """(20,) the reactive action s(t+1) - s(t)."""
+    trajectory: np.ndarray | None = None
+    """(H, 20) absolute future states s(t+1..t+H); None for a policy without a global head."""
+    length: int = 0
+    """Leading steps of `trajectory` that belong to the global action (at least 1 if any)."""
+
+
+@runtime_checkable
+class Policy(Protocol):
+    """What the controller needs from a policy (the trained DAA, the expert, a baseline).
+
+    Contract: `gaze` is called exactly once per control step, before `plan`; `plan` is
+    called at most once per step, with the gaze the controller settled on.
+    """
+
+    def encode(self, instruction: str) -> Any:
+        """The language context of an instruction, computed once per episode."""
+        ...
+
+    def gaze(self, obs: dict[str, np.ndarray], lang: Any) -> np.ndarray:
+        """(2,) left gaze in [0, 1] (NaN = nowhere in particular)."""
+        ...
+
+    def plan(self, obs: dict[str, np.ndarray], gaze: np.ndarray, lang: Any) -> Plan:
+        """The dual action for this observation and 4-D gaze (left x, y, right x, y)."""
+        ...
+
+
+@runtime_checkable
+class ModeSource(Protocol):
+    """An online mode classifier (the streaming dual-action annotator).
+
+    `step(frame)` gets the frame in the dataset's keys: `observation.images.left`,
+    `observation.images.right` (H x W x 3 uint8), `observation.state` (20,) and `gaze`
+    (4,) (the gaze the controller uses this step), and returns p(local) in [0, 1].
+    """
+
+    def reset(self) -> None: ...
+
+    def step(self, frame: dict[str, np.ndarray]) -> float: ...
+
+
+@runtime_checkable
+class RobotInterface(Protocol):
+    """A robot the controller can drive: the simulator adapter or a real dual-arm robot."""
+
+    calibration: StereoCalibration
+    """The stereo head camera's calibration (for triangulation and the fovea rule)."""
+
+    def observe(self) -> dict[str, np.ndarray]:
+        """The current frame: both images, the 20-D state, optionally `observation.depth.left`."""
+        ...
+
+    def act(self, target_state: np.ndarray) -> None:
+        """Move towards the absolute 20-D target state (one 10 Hz control step)."""
+        ...
+
+
+@dataclass
+class ControllerConfig:
+    """How the controller turns predictions into motion."""
+
+    side_frac: float = 0.2
+    """Fovea side as a fraction of the image width; must match the policy's training."""
+    mode_threshold: float = 0.5
+    """A mode source's p(local) at or above this selects local mode."""
+    fallback_depth: float = 0.8
+    """Depth (m) used for the right gaze where none can be measured at the left gaze."""
+    stereo_matching: bool = True
+    """Without a depth image or robot depth, estimate depth by matching the stereo pair."""
+    max_horizon: int = 0
+    """Execute at most this many steps of a global trajectory before re-planning (0 = all)."""
+
+    def __post_init__(self):
+        if not 0 < self.side_frac <= 1:
+            raise ConfigError(f"controller side_frac must be in (0, 1], got {self.side_frac}")
+        if not 0 <= self.mode_threshold <= 1:
+            raise ConfigError(f"controller mode_threshold must be in [0, 1], got {self.mode_threshold}")
+        if self.fallback_depth <= 0:
+            raise ConfigError(f"controller fallback_depth must be positive, got {self.fallback_depth}")
+        if self.max_horizon < 0:
+            raise ConfigError(f"controller max_horizon must be >= 0, got {self.max_horizon}")
+
+
+@dataclass
+class StepInfo:
+    """What the controller did in one step (for logging, metrics and video overlays)."""
+
+    target: np.ndarray
+    """(20,) absolute target state sent to the robot."""
+    gaze: np.ndarray
+    """(4,) the gaze used: left x, y, right x, y."""
+    mode: int
+    """GLOBAL (0) or LOCAL (1)."""
+    replanned: bool
+    """Whether the policy predictor was queried this step."""
+    latency_s: float
+    """Wall time of this step's inference (gaze, mode, policy), seconds."""
+    p_local: float | None = None
+    """The mode source's p(local), or None under the fovea rule."""
+
+
+def end_effectors_in_fovea(
+    state: np.ndarray, gaze_left: np.ndarray, calibration: StereoCalibration, side_frac: float
+) -> bool:
+    """The paper's switching rule: is either end effector's left-image projection in the fovea?"""
+    K = calibration.left.matrix()
+    cam_from_world = invert_transform(np.asarray(calibration.world_from_left, dtype=np.float64))
+    points = np.stack([np.asarray(state, np.float64)[ARM_OFFSET[a] : ARM_OFFSET[a] + 3] for a in ARMS])
+    uv, z = project_points(points, cam_from_world, K)
+    xy = normalize_pixels(uv, calibration.left.width, calibration.left.height)
+    aspect = calibration.left.width / calibration.left.height
+    inside = inside_fovea(xy, np.asarray(gaze_left, np.float64)[None], side_frac, aspect) & (z > 0)
+    return bool(np.any(inside))
+
+
+class DualActionController:
+    """Holds one episode's inference state and turns observations into target states."""
+
+    def __init__(
+        self,
+        policy: Policy,
+        calibration: StereoCalibration,
+        config: ControllerConfig | None = None,
+        mode_source: ModeSource | None = None,
+        depth_fn: Callable[[np.ndarray], float] | None = None,
+    ):
+        self.policy, self.calibration = policy, calibration
+        self.config = config or ControllerConfig()
+        self.mode_source = mode_source
+        self.depth_fn = depth_fn
+        """Optional robot-supplied depth (m) at a normalised left-image point."""
+        self.lang: Any = None
+        self.trajectory: np.ndarray | None = None
+        self.cursor = 0
+        self.mode: int | None = None
+        self.instruction = ""
+
+    def reset(self, instruction: str) -> None:
+        """Start an episode: encode the instruction once, forget the previous plan and mode."""
+        self.instruction = instruction
+        self.lang = self.policy.encode(instruction)
+        self.trajectory, self.cursor, self.mode = None, 0, None
+        if self.mode_source is not None:
+            self.mode_source.reset()
+
+    # --- the pieces of one step ----------------------------------------------------------
+
+    def _depth(self, obs: dict[str, np.ndarray], left_xy: np.ndarray) -> float:
+        if DEPTH_LEFT in obs:
+            return depth_from_map(obs[DEPTH_LEFT], left_xy)
+        if self.depth_fn is not None:
+            return float(self.depth_fn(left_xy))
+        if self.config.stereo_matching and IMAGE_RIGHT in obs:
+            cal = self.calibration
+            fx = cal.left.fx * obs[IMAGE_LEFT].shape[1] / cal.left.width
+            return depth_from_stereo(obs[IMAGE_LEFT], obs[IMAGE_RIGHT], left_xy, fx, cal.baseline)
+        return float("nan")
+
+    def stereo_gaze(self, obs: dict[str, np.ndarray], left_xy: np.ndarray) -> np.ndarray:
+        """(4,) left and right gaze from the left gaze, by triangulation at the measured depth."""
+        left_xy = np.asarray(left_xy, np.float64).reshape(2)
+        if not np.all(np.isfinite(left_xy)):
+            return np.full(4, np.nan)
+        cal = self.calibration
+        z = self._depth(obs, left_xy)
+        right = right_gaze_from_left(
+            left_xy, np.asarray(z), cal.left.fx, cal.baseline, cal.left.width, self.config.fallback_depth
+        )
+        return np.concatenate([left_xy, right]).astype(np.float64)
+
+    def decide_mode(self, obs: dict[str, np.ndarray], gaze: np.ndarray) -> tuple[int, float | None]:
+        """(mode, p_local): from the mode source when there is one, else the fovea rule."""
+        if self.mode_source is not None:
+            frame = {k: obs[k] for k in (IMAGE_LEFT, IMAGE_RIGHT, STATE) if k in obs}
+            frame["gaze"] = gaze.astype(np.float32)
+            p = float(self.mode_source.step(frame))
+            return (LOCAL if p >= self.config.mode_threshold else GLOBAL), p
+        inside = end_effectors_in_fovea(obs[STATE], gaze[:2], self.calibration, self.config.side_frac)
+        return (LOCAL if inside else GLOBAL), None
+
+    def _new_trajectory(self, plan: Plan) -> bool:
+        """Take the plan's global trajectory; False when the policy has none."""
+        if plan.trajectory is None or plan.length <= 0:
+            self.trajectory = None
+            return False
+        n = int(plan.length)
+        if self.config.max_horizon:
+            n = min(n, self.config.max_horizon)
+        self.trajectory = np.asarray(plan.trajectory, np.float64)[:n]
+        self.cursor = 0
+        return True
+
+    # --- one step -------------------------------------------------------------------------
+
+    def step(self, obs: dict[str, np.ndarray]) -> StepInfo:
+        """The target state for this observation (and what led to it)."""
+        if self.lang is None and self.instruction == "":
+            self.reset("")
+        t0 = time.perf_counter()
+        state = np.asarray(obs[STATE], np.float64)
+        gaze = self.stereo_gaze(obs, self.policy.gaze(obs, self.lang))
+        mode, p_local = self.decide_mode(obs, gaze)
+        changed = mode != self.mode
+        self.mode = mode
+        replanned = False
+        target = None
+        if mode == GLOBAL:
+            exhausted = self.trajectory is None or self.cursor >= len(self.trajectory)
+            if exhausted or changed:
+                plan = self.policy.plan(obs, gaze, self.lang)
+                replanned = True
+                if not self._new_trajectory(plan):  # no global head (No-dual): act locally
+                    target = state + np.asarray(plan.local_delta, np.float64)
+            if target is None:
+                target = self.trajectory[self.cursor]
+                self.cursor += 1
+        else:
+            plan = self.policy.plan(obs, gaze, self.lang)
+            replanned = True
+            self.trajectory = None  # a later global phase starts from a fresh plan
+            target = state + np.asarray(plan.local_delta, np.float64)
+        target = np.asarray(orthonormalize_state(np.asarray(target, np.float64)))
+        for arm in ARMS:
+            g = ARM_OFFSET[arm] + GRIPPER
+            target[g] = np.clip(target[g], 0.0, 1.0)
+        return StepInfo(
+            target.astype(np.float32), gaze, mode, replanned, time.perf_counter() - t0, p_local
+        )
+
+    def drive(
+        self,
+        robot: RobotInterface,
+        instruction: str,
+        max_steps: int,
+        on_step: Callable[[dict[str, np.ndarray], StepInfo], bool] | None = None,
+    ) -> list[StepInfo]:
+        """Run one episode on `robot`: observe, step, act, until `max_steps` or `on_step`
+        returns True (e.g. the task succeeded). Returns every step's info."""
+        self.reset(instruction)
+        infos = []
+        for _ in range(max_steps):
+            obs = robot.observe()
+            info = self.step(obs)
+            infos.append(info)
+            robot.act(info.target)
+            if on_step is not None and on_step(obs, info):
+                break
+        return infos
