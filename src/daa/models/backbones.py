@@ -99,7 +99,7 @@ class Backbone(nn.Module):
 
     def load_timm_weights(self, path: str | Path) -> None:
         """Load a safetensors file of timm weights; keys beyond the truncation are ignored."""
-        from safetensors import SafetensorsError
+        from safetensors import SafetensorError
         from safetensors.torch import load_file
 
         path = Path(path)
@@ -107,7 +107,7 @@ class Backbone(nn.Module):
             raise CheckpointError(f"{path}: backbone weights not found")
         try:
             weights = load_file(str(path))
-        except (SafetensorsError, OSError) as e:
+        except (SafetensorError, OSError) as e:
             raise CheckpointError(f"{path}: not a readable safetensors file ({e})") from e
         own = self.timm_state_dict()
         missing = [k for k in own if k not in weights]

@@ -10,12 +10,13 @@
             local query    -> delta s(t+1) - s(t) [B,20]
 
 Contract with the caller (training normaliser, controller):
-- States, goals and trajectories are normalised by the caller, except the 6D rotation
-  entries (`rotation_mask()`), which are passed as they are (already in [-1, 1]): the
-  model predicts absolute states as the current state plus a correction and puts their
-  rotation parts back on SO(3) by Gram-Schmidt (`orthonormalize_state`), which only means
-  something on raw 6D values. The local delta is a difference and is not orthonormalised;
-  the controller orthonormalises s + delta.
+- States, goals and trajectories come normalised by the caller's statistics, which the
+  policy also holds (`set_state_stats(mean, std)`, saved in its state dict; identity by
+  default). Absolute states are predicted as the current state plus a correction, then
+  de-normalised, their 6D rotation parts put back on SO(3) by Gram-Schmidt
+  (`orthonormalize_state`) and normalised again, so every predicted rotation is valid
+  whatever the normaliser does. The local delta is a difference and is not
+  orthonormalised; the controller orthonormalises s + delta.
 - The global action has no fixed length: the validity logit of each of the H steps says
   whether that step belongs to it (trained by binary cross-entropy against the target's
   mask). The controller executes the leading valid steps (`global_length`).
@@ -47,7 +48,7 @@ TOKEN_TYPES = ("goal", "vision.left", "vision.right", "state.left", "state.right
 
 
 def rotation_mask() -> torch.Tensor:
-    """[20] bool, True at the 6D rotation entries the normaliser must leave unscaled."""
+    """[20] bool, True at the 6D rotation entries of the state."""
     mask = torch.zeros(STATE_DIM, dtype=torch.bool)
     for offset in ARM_OFFSET.values():
         mask[offset + ROT6D.start : offset + ROT6D.stop] = True
@@ -121,11 +122,28 @@ class PolicyPredictor(nn.Module):
         if cfg.dual_action:
             self.global_head = nn.Linear(w, STATE_DIM)
             self.valid_head = nn.Linear(w, 1)
+        self.register_buffer("state_mean", torch.zeros(STATE_DIM))
+        self.register_buffer("state_std", torch.ones(STATE_DIM))
         # Small output heads: predictions start near "stay where you are".
         for head in (self.goal_head, self.local_head, getattr(self, "global_head", None)):
             if head is not None:
                 head.weight.data.mul_(0.1)
                 head.bias.data.zero_()
+
+    def set_state_stats(self, mean, std) -> None:
+        """The normaliser's state statistics [20] (z = (s - mean) / std), so predicted
+        rotations can be orthonormalised in the state's own units."""
+        mean = torch.as_tensor(mean, dtype=torch.float32).reshape(STATE_DIM)
+        std = torch.as_tensor(std, dtype=torch.float32).reshape(STATE_DIM)
+        if not bool((std > 0).all()):
+            raise ValueError("state std must be positive")
+        self.state_mean.copy_(mean)
+        self.state_std.copy_(std)
+
+    def _valid_states(self, z: torch.Tensor) -> torch.Tensor:
+        """Normalised states [..., 20] -> the same with orthonormal rotation parts."""
+        mean, std = self.state_mean.to(z.dtype), self.state_std.to(z.dtype)
+        return (orthonormalize_state(z * std + mean) - mean) / std
 
     # --- encoder input ------------------------------------------------------------------
 
@@ -173,7 +191,7 @@ class PolicyPredictor(nn.Module):
         gaze: torch.Tensor,
         lang: LanguageEmbedding,
     ) -> PolicyOutput:
-        """fovea_left/right [B,3,S,S] float in [0,1]; state [B,20] (normalised, raw 6D);
+        """fovea_left/right [B,3,S,S] float in [0,1]; state [B,20] (normalised);
         gaze [B,4] in [0,1] (NaN = lost); lang: B instructions -> PolicyOutput."""
         cfg, b = self.cfg, state.shape[0]
         memory, pad = self.encode(fovea_left, fovea_right, state, gaze, lang)
@@ -184,7 +202,7 @@ class PolicyPredictor(nn.Module):
         mean_raw, log_std = g[:, k:].view(b, k, 2, STATE_DIM).unbind(2)
         goal = MixtureParams(
             logits,
-            orthonormalize_state(state[:, None] + mean_raw),
+            self._valid_states(state[:, None] + mean_raw),
             log_std.clamp(LOG_STD_MIN, LOG_STD_MAX),
         )
 
@@ -196,7 +214,7 @@ class PolicyPredictor(nn.Module):
         global_traj = valid = None
         if cfg.dual_action:
             steps = q[:, : cfg.horizon]
-            global_traj = orthonormalize_state(state[:, None] + self.global_head(steps))
+            global_traj = self._valid_states(state[:, None] + self.global_head(steps))
             valid = self.valid_head(steps).squeeze(-1)
         return PolicyOutput(goal, global_traj, valid, local)
 

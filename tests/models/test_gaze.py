@@ -1,0 +1,57 @@
+import pytest
+import torch
+import torch.nn.functional as F
+
+from daa.models import build_gaze
+
+
+@pytest.fixture
+def gaze(cfg):
+    return build_gaze(cfg).eval()
+
+
+def test_logits_cover_the_grid(gaze, lang):
+    logits = gaze(torch.rand(4, 3, 144, 256), lang)
+    assert logits.shape == (4, 18 * 32)
+
+
+def test_loss_leaves_out_frames_without_gaze(gaze):
+    logits = torch.randn(3, 576)
+    xy = torch.tensor([[0.01, 0.01], [float("nan"), float("nan")], [0.99, 0.99]])
+    valid = torch.tensor([True, True, False])
+    assert torch.isclose(gaze.loss(logits, xy, valid), F.cross_entropy(logits[:1], torch.tensor([0])))
+    none = gaze.loss(logits.requires_grad_(), xy, torch.zeros(3, dtype=torch.bool))
+    assert none.item() == 0.0
+    none.backward()
+
+
+def test_argmax_prediction_is_the_centre_of_the_best_cell(gaze, lang, monkeypatch):
+    logits = torch.zeros(4, 576)
+    logits[:, 2 * 32 + 5] = 10.0  # row 2, col 5
+    monkeypatch.setattr(gaze, "forward", lambda image, lang: logits)
+    prob, xy = gaze.predict(torch.rand(4, 3, 144, 256), lang, sample=False)
+    assert prob.shape == (4, 18, 32)
+    assert torch.allclose(prob.sum((1, 2)), torch.ones(4))
+    assert torch.allclose(xy, torch.tensor([5.5 / 32, 2.5 / 18]).expand(4, 2))
+
+
+def test_sampling_is_reproducible_with_a_generator(gaze, lang):
+    image = torch.rand(4, 3, 144, 256)
+    _, a = gaze.predict(image, lang, sample=True, generator=torch.Generator().manual_seed(1))
+    _, b = gaze.predict(image, lang, sample=True, generator=torch.Generator().manual_seed(1))
+    assert torch.equal(a, b)
+
+
+def test_a_gradient_reaches_every_gaze_parameter(cfg, lang):
+    model = build_gaze(cfg).train()
+    logits = model(torch.rand(4, 3, 144, 256), lang)
+    model.loss(logits, torch.rand(4, 2), torch.ones(4, dtype=torch.bool)).backward()
+    dead = [n for n, p in model.named_parameters() if p.grad is None or not p.grad.abs().sum() > 0]
+    assert dead == []
+
+
+def test_language_changes_the_prediction(cfg, lang):
+    model = build_gaze(cfg).eval()
+    image = torch.rand(1, 3, 144, 256).expand(4, -1, -1, -1)
+    logits = model(image, lang)
+    assert not torch.allclose(logits[0], logits[1])

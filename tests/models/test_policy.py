@@ -1,0 +1,123 @@
+import pytest
+import torch
+
+from daa.geometry import matrix_from_rot6d, orthonormalize_state
+from daa.models import build_policy
+from daa.models.policy import global_length, rotation_mask
+
+B, H = 4, 20
+
+
+def _state(b=B):
+    s = torch.randn(b, 20) * 0.3
+    return orthonormalize_state(s)
+
+
+def _inputs(cfg, lang, b=B, size=None):
+    s = size or cfg.fovea.size
+    gaze = torch.rand(b, 4)
+    gaze[0] = float("nan")  # a lost eye
+    return torch.rand(b, 3, s, s), torch.rand(b, 3, s, s), _state(b), gaze, lang
+
+
+def _targets(b=B):
+    mask = torch.zeros(b, H, dtype=torch.bool)
+    mask[0, :5] = True
+    mask[1, :] = True
+    mask[2, :1] = True
+    glob = torch.randn(b, H, 20)
+    glob[~mask] = float("nan")  # masked steps may hold anything
+    return {
+        "goal": torch.randn(b, 20),
+        "global": glob,
+        "global_mask": mask,
+        "local": torch.randn(b, 20),
+        "dual_action": torch.tensor([0, 0, 1, 1][:b]),
+    }
+
+
+def test_outputs_have_the_documented_shapes(cfg, lang):
+    policy = build_policy(cfg).eval()
+    out = policy(*_inputs(cfg, lang))
+    k = cfg.policy.mdn_components
+    assert out.goal.logits.shape == (B, k)
+    assert out.goal.mean.shape == out.goal.log_std.shape == (B, k, 20)
+    assert out.global_traj.shape == (B, H, 20)
+    assert out.global_valid_logits.shape == (B, H)
+    assert out.local.shape == (B, 20)
+    assert torch.isfinite(out.global_traj).all() and torch.isfinite(out.local).all()
+
+
+def test_predicted_rotations_are_orthonormal_in_the_state_units(cfg, lang):
+    policy = build_policy(cfg).eval()
+    mean, std = torch.randn(20) * 0.1, torch.rand(20) + 0.5
+    policy.set_state_stats(mean, std)
+    inputs = list(_inputs(cfg, lang))
+    inputs[2] = (inputs[2] - mean) / std
+    out = policy(*inputs)
+    raw = out.global_traj * std + mean
+    for arm in (slice(3, 9), slice(13, 19)):
+        R = matrix_from_rot6d(raw[..., arm])
+        eye = torch.eye(3).expand_as(R)
+        assert torch.allclose(R.transpose(-1, -2) @ R, eye, atol=1e-4)
+        assert torch.allclose(raw[..., arm], R.transpose(-1, -2)[..., :2, :].reshape(*R.shape[:-2], 6), atol=1e-4)
+    goal_raw = out.goal.mean * std + mean
+    assert torch.allclose(orthonormalize_state(goal_raw), goal_raw, atol=1e-4)
+
+
+def test_every_loss_is_finite_and_a_gradient_reaches_every_parameter(cfg, lang):
+    policy = build_policy(cfg).train()
+    losses = policy.loss(policy(*_inputs(cfg, lang)), _targets())
+    assert set(losses) == {"goal", "global", "valid", "local", "total"}
+    assert all(torch.isfinite(v) for v in losses.values())
+    losses["total"].backward()
+    dead = [n for n, p in policy.named_parameters() if p.grad is None or not p.grad.abs().sum() > 0]
+    assert dead == []
+
+
+def test_global_loss_counts_only_valid_steps_of_global_frames(cfg, lang):
+    policy = build_policy(cfg).eval()
+    out = policy(*_inputs(cfg, lang))
+    targets = _targets()
+    targets["global"] = torch.where(targets["global_mask"][..., None], out.global_traj.detach(), 1e3)
+    targets["global"][2:] = -1e3  # local frames: their steps do not count
+    assert policy.loss(out, targets)["global"].item() == pytest.approx(0.0, abs=1e-10)
+    targets["global"][1, 7] += 1.0  # a valid step of a global frame
+    assert policy.loss(out, targets)["global"].item() > 0
+
+
+def test_no_dual_ablation_has_only_the_local_head(cfg, lang):
+    cfg = cfg.override(["policy.dual_action=false"])
+    policy = build_policy(cfg).train()
+    out = policy(*_inputs(cfg, lang))
+    assert out.global_traj is None and out.global_valid_logits is None
+    assert out.local.shape == (B, 20)
+    t = _targets()
+    losses = policy.loss(out, {"goal": t["goal"], "local": t["local"]})
+    assert set(losses) == {"goal", "local", "total"}
+    losses["total"].backward()
+
+
+def test_global_vision_ablation_takes_resized_whole_frames(cfg, lang):
+    cfg = cfg.override(["policy.vision=global"])
+    policy = build_policy(cfg).eval()
+    out = policy(*_inputs(cfg, lang, size=96))
+    assert out.local.shape == (B, 20)
+
+
+def test_global_length_counts_leading_valid_steps():
+    logits = torch.tensor([[5.0, 5.0, -5.0, 5.0], [-5.0, 5.0, 5.0, 5.0], [5.0, 5.0, 5.0, 5.0]])
+    assert global_length(logits).tolist() == [2, 1, 4]
+
+
+def test_rotation_mask_marks_both_arms_6d_entries():
+    mask = rotation_mask()
+    assert mask.sum() == 12 and mask[3:9].all() and mask[13:19].all() and not mask[[0, 9, 10, 19]].any()
+
+
+def test_instruction_changes_the_action(cfg, lang):
+    policy = build_policy(cfg).eval()
+    a, b, s, g, _ = _inputs(cfg, lang)
+    same = [x[:1].expand(B, *x.shape[1:]) for x in (a, b, s, g)]
+    out = policy(*same, lang)
+    assert not torch.allclose(out.local[0], out.local[1])
