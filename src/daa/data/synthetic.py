@@ -3,7 +3,7 @@
 For tests and the interim main job. The images move, so a video round trip is meaningful;
 the state is a valid 20-D arm state (unit 6D rotations, gripper in [0, 1]); the gaze follows
 the first shape (NaN now and then, as when a tracker loses the eye); the dual-action label
-is 1 while the first shape is near the image centre.
+is 1 while the first shape is near the image centre and in the last 40% of the episode.
 """
 
 from __future__ import annotations
@@ -80,7 +80,7 @@ def make_episode(schema: Schema, length: int, rng: np.random.Generator) -> dict[
     gaze[:, 2] = (centres[:, 0, 0] - shift) / w
     gaze[:, 3] = gaze[:, 1]
     gaze[rng.random(t) < 0.05] = np.nan
-    near = np.hypot(centres[:, 0, 0] / w - 0.5, centres[:, 0, 1] / h - 0.5) < 0.25
+    near = (np.hypot(centres[:, 0, 0] / w - 0.5, centres[:, 0, 1] / h - 0.5) < 0.25) | (time > 0.6)
     frames = {
         IMAGE_LEFT: left,
         IMAGE_RIGHT: right,

@@ -1,0 +1,75 @@
+"""`daa dataset info|validate|show`: thin wrappers over daa.data."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def _info(args) -> int:
+    from daa.data.reader import DaaDataset
+    from daa.data.summary import format_summary
+
+    with DaaDataset(args.path) as ds:
+        print(format_summary(ds))
+    return 0
+
+
+def _validate(args) -> int:
+    from daa.data.validate import validate_dataset
+
+    problems = validate_dataset(args.path, decode_video=not args.no_video, progress=sys.stderr.isatty())
+    for p in problems:
+        print(p)
+    print(f"{args.path}: {'valid' if not problems else f'{len(problems)} problem(s)'}")
+    return 1 if problems else 0
+
+
+def _show(args) -> int:
+    from daa.data.reader import DaaDataset
+    from daa.data.show import render_episode
+
+    with DaaDataset(args.path) as ds:
+        out = render_episode(ds, args.episode, args.out, max_frames=args.frames)
+    print(f"wrote {out}")
+    return 0
+
+
+def _sample(args) -> int:
+    from daa.data.schema import Schema
+    from daa.data.synthetic import write_sample_dataset
+
+    schema = Schema(image_height=args.height, image_width=args.width, image_kind=args.image_kind)
+    write_sample_dataset(args.path, episodes=args.episodes, length=args.length, schema=schema, progress=True)
+    print(f"wrote {args.path}")
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("dataset", help="inspect, check and render a dataset")
+    sub = parser.add_subparsers(dest="dataset_command", metavar="ACTION", required=True)
+
+    p = sub.add_parser("info", help="episodes, frames, hours, instructions, per-task-group table")
+    p.add_argument("path")
+    p.set_defaults(func=_info)
+
+    p = sub.add_parser("validate", help="full integrity check; exit 1 listing every problem")
+    p.add_argument("path")
+    p.add_argument("--no-video", action="store_true", help="skip decoding every video frame")
+    p.set_defaults(func=_validate)
+
+    p = sub.add_parser("show", help="an episode as a PNG contact sheet or mp4, gaze and label drawn")
+    p.add_argument("path")
+    p.add_argument("--episode", type=int, default=0)
+    p.add_argument("--out", required=True, help="output file, .png or .mp4")
+    p.add_argument("--frames", type=int, default=24, help="frames in a contact sheet")
+    p.set_defaults(func=_show)
+
+    p = sub.add_parser("sample", help="write a synthetic sample dataset (moving shapes)")
+    p.add_argument("path")
+    p.add_argument("--episodes", type=int, default=4)
+    p.add_argument("--length", type=int, default=20)
+    p.add_argument("--height", type=int, default=90)
+    p.add_argument("--width", type=int, default=160)
+    p.add_argument("--image-kind", choices=("video", "image"), default="video")
+    p.set_defaults(func=_sample)

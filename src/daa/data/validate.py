@@ -1,0 +1,107 @@
+"""Full integrity check of a dataset: every problem found, one line each."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from daa.data import layout
+from daa.data.reader import DaaDataset
+from daa.data.schema import EPISODE_INDEX, INDEX, TASK_INDEX
+from daa.data.video import VideoFile
+from daa.errors import DaaError
+
+
+def validate_dataset(root: str | Path, decode_video: bool = True, progress: bool = False) -> list[str]:
+    """Problems of the dataset at `root` (empty when valid). Decodes every video frame."""
+    root = Path(root)
+    try:
+        ds = DaaDataset(root)
+    except DaaError as e:
+        return [str(e)]
+    problems: list[str] = []
+    expect_from = 0
+    for ep in tqdm(range(ds.num_episodes), desc="validate", disable=not progress):
+        row = ds.episode_row(ep)
+        length = int(row["length"])
+        where = f"{root / layout.EPISODES_DIR}: episode {ep}"
+        if row["dataset_from_index"] != expect_from or row["dataset_to_index"] != expect_from + length:
+            problems.append(f"{where}: frame range {row['dataset_from_index']}:{row['dataset_to_index']}, "
+                            f"expected {expect_from}:{expect_from + length}")
+        expect_from = int(row["dataset_to_index"])
+        task = row["tasks"][0] if row.get("tasks") else None
+        if task not in ds.tasks:
+            problems.append(f"{where}: task {task!r} not in {layout.TASKS_PATH}")
+        try:
+            cols = ds.numeric(ep)
+        except DaaError as e:
+            problems.append(str(e))
+            continue
+        if not np.array_equal(cols[INDEX], np.arange(row["dataset_from_index"], row["dataset_from_index"] + length)):
+            problems.append(f"{where}: index column is not {row['dataset_from_index']}..")
+        if (cols[EPISODE_INDEX] != ep).any():
+            problems.append(f"{where}: episode_index column is not {ep}")
+        if task in ds.tasks and (cols[TASK_INDEX] != ds.tasks.index(task)).any():
+            problems.append(f"{where}: task_index column does not match task {task!r}")
+        gaze = cols["gaze"]
+        finite = gaze[np.isfinite(gaze)]
+        if finite.size and (finite.min() < -0.5 or finite.max() > 1.5):
+            problems.append(f"{where}: gaze outside [0, 1] ({finite.min():.2f}..{finite.max():.2f})")
+        for key in ds.camera_keys:
+            feat = ds.schema.features[key]
+            try:
+                if feat.kind == "video":
+                    problems += _check_video(ds, ep, key, length, decode_video)
+                else:
+                    ds.episode(ep, cameras=(key,))
+            except DaaError as e:
+                problems.append(str(e))
+    if not (root / layout.STATS_PATH).exists():
+        problems.append(f"{root / layout.STATS_PATH}: file not found")
+    else:
+        try:
+            missing = [k for k in ds.schema.features if k not in ds.stats]
+            if missing:
+                problems.append(f"{root / layout.STATS_PATH}: no stats for {', '.join(missing)}")
+        except DaaError as e:
+            problems.append(str(e))
+    problems += [f"{p}: orphan file (not in meta; the next writer removes it)" for p in _orphans(ds)]
+    ds.close()
+    return problems
+
+
+def _check_video(ds: DaaDataset, ep: int, key: str, length: int, decode: bool) -> list[str]:
+    row = ds.episode_row(ep)
+    path = ds.root / ds.info["video_path"].format(
+        video_key=key, chunk_index=row[f"videos/{key}/chunk_index"], file_index=row[f"videos/{key}/file_index"])
+    with VideoFile(path, ds.fps) as video:
+        if not decode:
+            return []
+        offset = int(round(float(row.get(f"videos/{key}/from_timestamp", 0.0)) * ds.fps))
+        frames = video.read(range(offset, offset + length))
+    want = ds.schema.features[key].shape
+    if frames.shape[1:] != want:
+        return [f"{path}: frames {frames.shape[1:]}, expected {want}"]
+    return []
+
+
+def _orphans(ds: DaaDataset) -> list[Path]:
+    used = set()
+    for ep in range(ds.num_episodes):
+        row = ds.episode_row(ep)
+        used.add(ds.root / ds.info["data_path"].format(chunk_index=row["data/chunk_index"], file_index=row["data/file_index"]))
+        for key in ds.camera_keys:
+            if f"videos/{key}/chunk_index" in row:
+                used.add(ds.root / ds.info["video_path"].format(
+                    video_key=key, chunk_index=row[f"videos/{key}/chunk_index"], file_index=row[f"videos/{key}/file_index"]))
+        if "meta/episodes/chunk_index" in row:
+            used.add(layout.episodes_path(ds.root, 0).parent.parent / "chunk-{:03d}/file-{:03d}.parquet".format(
+                row["meta/episodes/chunk_index"], row["meta/episodes/file_index"]))
+    out = []
+    for sub in ("data", "videos", layout.EPISODES_DIR):
+        folder = ds.root / sub
+        if folder.exists():
+            out += [p for p in sorted(folder.rglob("*")) if p.is_file() and p not in used]
+    return out
