@@ -79,7 +79,9 @@ def make_episode(schema: Schema, length: int, rng: np.random.Generator) -> dict[
     gaze[:, 1] = centres[:, 0, 1] / h
     gaze[:, 2] = (centres[:, 0, 0] - shift) / w
     gaze[:, 3] = gaze[:, 1]
-    gaze[rng.random(t) < 0.05] = np.nan
+    lost = rng.random(t) < 0.05
+    lost[t // 2] = t >= 5  # always one lost sample in a long enough episode
+    gaze[lost] = np.nan
     near = (np.hypot(centres[:, 0, 0] / w - 0.5, centres[:, 0, 1] / h - 0.5) < 0.25) | (time > 0.6)
     frames = {
         IMAGE_LEFT: left,

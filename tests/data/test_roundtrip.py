@@ -1,0 +1,132 @@
+"""Round trip of every feature through DatasetWriter and DaaDataset."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from daa.data.reader import DaaDataset
+from daa.data.schema import (
+    CAMERA_KEYS,
+    DEPTH_LEFT,
+    EpisodeMeta,
+    Schema,
+)
+from daa.data.synthetic import make_episode
+from daa.data.writer import DatasetWriter
+
+VIDEO_MEAN_ABS_TOL = 4.0
+"""Mean absolute pixel error (0..255) allowed after H.264 at crf 18."""
+VIDEO_MIN_PSNR_DB = 26.0
+"""Lowest PSNR allowed at these tiny 32x48 test images (single pixels at the edges of saturated shapes may be far off:
+4:2:0 chroma sub-sampling halves the colour resolution)."""
+
+
+def test_numeric_features_round_trip_bit_exact_including_nan_gaze(tmp_path, tiny_schema, write_eps):
+    written = write_eps(tmp_path / "ds", tiny_schema, [7, 12, 5])
+    ds = DaaDataset(tmp_path / "ds")
+    assert ds.num_episodes == 3 and ds.num_frames == 24 and len(ds) == 24
+    for ep, frames in enumerate(written):
+        got = ds.episode(ep, cameras=())
+        for key in tiny_schema.numeric_keys:
+            assert got[key].dtype == frames[key].dtype
+            np.testing.assert_array_equal(got[key], frames[key])
+        assert not any(k in got for k in CAMERA_KEYS)
+    assert any(np.isnan(f["gaze"]).any() for f in written)
+
+
+def test_video_frames_round_trip_within_tolerance(tmp_path, tiny_schema, write_eps):
+    written = write_eps(tmp_path / "ds", tiny_schema, [15, 9])
+    ds = DaaDataset(tmp_path / "ds")
+    for ep, frames in enumerate(written):
+        got = ds.episode(ep)
+        for key in CAMERA_KEYS:
+            assert got[key].shape == frames[key].shape and got[key].dtype == np.uint8
+            err = got[key].astype(float) - frames[key]
+            psnr = 10 * np.log10(255.0**2 / np.mean(err**2))
+            assert np.abs(err).mean() < VIDEO_MEAN_ABS_TOL and psnr > VIDEO_MIN_PSNR_DB
+
+
+def test_random_frame_access_matches_sequential_decode(tmp_path, tiny_schema, write_eps):
+    write_eps(tmp_path / "ds", tiny_schema, [25, 30])
+    ds = DaaDataset(tmp_path / "ds")
+    full = {ep: ds.episode(ep) for ep in range(2)}
+    rng = np.random.default_rng(3)
+    for i in rng.permutation(len(ds))[:20]:
+        ep, t = ds.locate(int(i))
+        one = DaaDataset(tmp_path / "ds").frame(int(i))
+        for key, value in one.items():
+            np.testing.assert_array_equal(value, full[ep][key][t], err_msg=key)
+        assert one["index"] == i
+
+
+def test_frame_decodes_only_the_cameras_asked_for(tmp_path, tiny_schema, write_eps):
+    write_eps(tmp_path / "ds", tiny_schema, [4])
+    ds = DaaDataset(tmp_path / "ds")
+    f = ds.frame(2, cameras=("observation.images.right",))
+    assert "observation.images.right" in f and "observation.images.left" not in f
+    assert ds._videos.keys() == {(0, "observation.images.right")}
+
+
+def test_image_kind_and_depth_round_trip_bit_exact(tmp_path):
+    schema = Schema(image_height=16, image_width=24, image_kind="image", depth=True)
+    rng = np.random.default_rng(0)
+    frames = make_episode(schema, 6, rng)
+    frames[DEPTH_LEFT] = rng.integers(0, 65535, frames[DEPTH_LEFT].shape, dtype=np.uint16)
+    with DatasetWriter(tmp_path / "ds", schema) as w:
+        w.write_episode(frames, "t", EpisodeMeta(task_group="grasp"))
+    got = DaaDataset(tmp_path / "ds").episode(0)
+    for key in schema.features:
+        np.testing.assert_array_equal(got[key], frames[key], err_msg=key)
+    assert not (tmp_path / "ds" / "videos").exists()
+
+
+def test_tasks_metadata_and_bookkeeping_are_stored(tmp_path, tiny_schema, write_eps):
+    write_eps(tmp_path / "ds", tiny_schema, [3, 4, 5], tasks=["b", "a", "b"])
+    ds = DaaDataset(tmp_path / "ds")
+    assert ds.tasks == ["b", "a"]
+    assert [ds.episode_task(e) for e in range(3)] == ["b", "a", "b"]
+    assert ds.episode_meta(1) == EpisodeMeta(task_group="place", seed=1)
+    assert [r["length"] for r in ds.episodes] == [3, 4, 5]
+    ep = ds.episode(2, cameras=())
+    np.testing.assert_array_equal(ep["index"], np.arange(7, 12))
+    np.testing.assert_allclose(ep["timestamp"], np.arange(5) / ds.fps, atol=1e-6)
+    assert (ep["task_index"] == 0).all() and (ep["episode_index"] == 2).all()
+
+
+def test_reopening_appends_and_keeps_earlier_episodes(tmp_path, tiny_schema, write_eps):
+    first = write_eps(tmp_path / "ds", tiny_schema, [4, 5])
+    with DatasetWriter(tmp_path / "ds", tiny_schema) as w:
+        assert w.num_episodes == 2
+        assert [m.seed for m in w.episode_metas()] == [0, 1]
+        extra = make_episode(tiny_schema, 6, np.random.default_rng(9))
+        assert w.write_episode(extra, "new task", EpisodeMeta(task_group="pick")) == 2
+    ds = DaaDataset(tmp_path / "ds")
+    assert ds.num_episodes == 3 and ds.tasks == ["task 0", "task 1", "new task"]
+    np.testing.assert_array_equal(ds.episode(0, cameras=())["action"], first[0]["action"])
+    np.testing.assert_array_equal(ds.episode(2, cameras=())["index"], np.arange(9, 15))
+
+
+def test_stats_are_nan_aware_and_match_the_whole_dataset(tmp_path, tiny_schema, write_eps):
+    written = write_eps(tmp_path / "ds", tiny_schema, [10, 20, 7])
+    s = DaaDataset(tmp_path / "ds").stats
+    state = np.concatenate([f["observation.state"] for f in written]).astype(np.float64)
+    np.testing.assert_allclose(s["observation.state"]["mean"], state.mean(0), rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(s["observation.state"]["std"], state.std(0), rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(s["observation.state"]["min"], state.min(0))
+    gaze = np.concatenate([f["gaze"] for f in written]).astype(np.float64)
+    np.testing.assert_allclose(s["gaze"]["mean"], np.nanmean(gaze, 0), rtol=1e-6)
+    assert s["gaze"]["count"].tolist() == [37]
+    for key in ("q01", "q10", "q50", "q90", "q99"):
+        assert np.isfinite(s["gaze"][key]).all()
+    img = s["observation.images.left"]
+    assert np.asarray(img["mean"]).shape == (3, 1, 1) and 0 <= img["min"].min() <= img["max"].max() <= 1
+
+
+@pytest.mark.parametrize("bad", ["", None])
+def test_empty_task_is_refused(tmp_path, tiny_schema, bad):
+    from daa.errors import SchemaError
+
+    frames = make_episode(tiny_schema, 3, np.random.default_rng(0))
+    with DatasetWriter(tmp_path / "ds", tiny_schema) as w, pytest.raises(SchemaError):
+        w.write_episode(frames, bad, EpisodeMeta(task_group="grasp"))
