@@ -1,0 +1,125 @@
+"""Policies the controller can drive: the trained DAA networks and the scripted expert.
+
+`DaaPolicy` wraps a training run's gaze predictor, policy predictor, normaliser and
+language encoder behind the controller's `Policy` protocol. It builds the network inputs
+with the same image functions the training views use (`daa.data.views.resize_frames`,
+`crop_squares`), so the model sees at test time what it saw in training.
+
+`ExpertPolicy` puts the simulator's scripted expert behind the same protocol (a plan of
+one step: its next action), so the expert's reference row goes through the very same
+controller, runner and metrics as the learned policy. Baselines plug in the same way.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from daa.data.schema import IMAGE_LEFT, IMAGE_RIGHT, STATE
+from daa.data.views import crop_squares, resize_frames
+from daa.errors import CheckpointError
+from daa.eval.controller import Plan
+
+
+def _chw(images: np.ndarray, device: torch.device) -> torch.Tensor:
+    """(B, H, W, 3) uint8 -> (B, 3, H, W) float in [0, 1] on `device`."""
+    return torch.from_numpy(np.ascontiguousarray(images)).to(device).permute(0, 3, 1, 2).float() / 255.0
+
+
+class DaaPolicy:
+    """The trained gaze + policy predictors of one run, as a controller `Policy`."""
+
+    name = "daa"
+
+    def __init__(self, cfg, gaze_model, policy_model, normalizer, language, device: str = "cpu"):
+        if gaze_model is None or policy_model is None:
+            missing = "gaze" if gaze_model is None else "policy"
+            raise CheckpointError(f"the run has no trained {missing} model; train with `daa train all`")
+        self.cfg, self.gaze_model, self.policy_model = cfg, gaze_model, policy_model
+        self.normalizer, self.language = normalizer, language
+        self.device = torch.device(device)
+        self.last_prob: np.ndarray | None = None
+        """The gaze distribution [rows, cols] of the last step, for drawing."""
+
+    @staticmethod
+    def from_run(run_dir: str | Path, device: str = "cpu") -> DaaPolicy:
+        from daa.train.checkpoint import load_models
+
+        cfg, gaze, policy, normalizer, language = load_models(run_dir, device)
+        return DaaPolicy(cfg, gaze, policy, normalizer, language, device)
+
+    @property
+    def side_frac(self) -> float:
+        return self.cfg.fovea.side_frac
+
+    def encode(self, instruction: str) -> Any:
+        return self.language.encode([instruction]).to(self.device)
+
+    @torch.no_grad()
+    def gaze(self, obs: dict[str, np.ndarray], lang: Any) -> np.ndarray:
+        g = self.cfg.gaze
+        small = resize_frames(obs[IMAGE_LEFT][None], g.image_height, g.image_width)
+        prob, xy = self.gaze_model.predict(_chw(small, self.device), lang)
+        self.last_prob = prob[0].float().cpu().numpy()
+        return xy[0].double().cpu().numpy()
+
+    @torch.no_grad()
+    def plan(self, obs: dict[str, np.ndarray], gaze: np.ndarray, lang: Any) -> Plan:
+        cfg, nrm = self.cfg, self.normalizer
+        left, right = obs[IMAGE_LEFT][None], obs[IMAGE_RIGHT][None]
+        size = cfg.fovea.size
+        g = np.clip(np.nan_to_num(np.asarray(gaze, np.float64), nan=0.5), 0.0, 1.0)
+        if cfg.policy.vision == "global":
+            fl, fr = resize_frames(left, size, size), resize_frames(right, size, size)
+        else:
+            side_px = cfg.fovea.side_frac * left.shape[2]
+            fl = crop_squares(left, g[None, :2], side_px, size)
+            fr = crop_squares(right, g[None, 2:], side_px, size)
+        state = np.asarray(obs[STATE], np.float32)[None]
+        z = torch.from_numpy(nrm.normalize_state(state).astype(np.float32)).to(self.device)
+        out = self.policy_model(
+            _chw(fl, self.device), _chw(fr, self.device), z,
+            torch.from_numpy(g[None].astype(np.float32)).to(self.device), lang,
+        )
+        local = nrm.unnormalize_delta(out.local[0].float().cpu().numpy().astype(np.float64))
+        if out.global_traj is None:
+            return Plan(local)
+        from daa.models.policy import global_length
+
+        traj = nrm.unnormalize_state(out.global_traj[0].float().cpu().numpy().astype(np.float64))
+        length = int(global_length(out.global_valid_logits.float())[0])
+        return Plan(local, traj, length)
+
+
+class ExpertPolicy:
+    """The simulator's scripted expert as a controller `Policy` (the reference row).
+
+    Relies on the controller calling `gaze` exactly once per step: that call advances the
+    expert by one step and remembers its action, which `plan` then returns both as a
+    one-step trajectory and as the equivalent local delta, so either mode executes it.
+    """
+
+    name = "expert"
+
+    def __init__(self, env, rng: np.random.Generator):
+        from daa.sim.experts import make_expert
+
+        self.env, self.rng = env, rng
+        self.expert = make_expert(env, rng)
+        self._action: np.ndarray | None = None
+
+    def encode(self, instruction: str) -> Any:
+        return instruction
+
+    def gaze(self, obs: dict[str, np.ndarray], lang: Any) -> np.ndarray:
+        action, gaze, _label = self.expert.act(obs)
+        self._action = np.asarray(action, np.float64)
+        return np.asarray(gaze, np.float64)[:2]
+
+    def plan(self, obs: dict[str, np.ndarray], gaze: np.ndarray, lang: Any) -> Plan:
+        action = self._action
+        state = np.asarray(obs[STATE], np.float64)
+        return Plan(action - state, action[None], 1)

@@ -1,0 +1,299 @@
+"""The rollout runner: every (agent, episode) of an evaluation in the simulator, in parallel.
+
+`evaluate(agents, specs, config, out_dir)` runs each agent (the trained DAA policy, the
+scripted expert, later baselines) on the same episodes through the same
+`DualActionController`, in `workers` processes (spawned, each loading the policy once and
+keeping one environment per scene variation), with a progress bar; it returns the
+`EpisodeResult`s, writes `results.json` and optionally the rollout videos. An episode
+that crashes counts as a failure, with the error kept in its result (never dropped).
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import traceback
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from daa.data.schema import ARM_OFFSET, ARMS, IMAGE_LEFT, STATE
+from daa.errors import ConfigError, DaaError
+from daa.eval.controller import ControllerConfig, DualActionController, ModeSource
+from daa.eval.experiments import EpisodeSpec
+from daa.eval.metrics import EpisodeResult, rate_of
+from daa.eval.results import save_results
+
+AGENT_KINDS = ("daa", "expert")
+
+
+@dataclass(frozen=True)
+class AgentSpec:
+    """Who acts, described so a worker process can build it."""
+
+    name: str
+    """Row label in the results (`daa`, `expert`, `daa-no-dual`, ...)."""
+    kind: str = "daa"
+    """`daa` (a trained run) or `expert` (the scripted expert)."""
+    run_dir: str = ""
+    """Training run folder (kind `daa`)."""
+    annotator: str = ""
+    """Annotator checkpoint used as the online mode source; empty = the fovea rule."""
+
+    def __post_init__(self):
+        if self.kind not in AGENT_KINDS:
+            raise ConfigError(f"unknown agent kind {self.kind!r}; valid: {', '.join(AGENT_KINDS)}")
+        if self.kind == "daa" and not self.run_dir:
+            raise ConfigError(f"agent {self.name!r} needs a training run folder")
+
+
+@dataclass
+class RunnerConfig:
+    """How episodes are run and recorded."""
+
+    height: int = 360
+    """Rendered image height; use the training data's resolution."""
+    width: int = 640
+    """Rendered image width."""
+    max_steps: int = 80
+    """Control steps (10 Hz) before an episode counts as failed."""
+    workers: int = 1
+    """Worker processes (1 = run in this process)."""
+    videos_per_task: int = 2
+    """Episodes per agent, task and experiment recorded as mp4 (0 = none, -1 = all)."""
+    video_scale: float = 0.5
+    """Size of the video frames relative to the rendered images."""
+    device: str = "cpu"
+    """Torch device of the policy."""
+    torch_threads: int = 0
+    """Torch threads per worker (0 = the CPU count shared among workers)."""
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    """Controller settings (side_frac is taken from the trained run when there is one)."""
+
+    def __post_init__(self):
+        if self.workers < 1:
+            raise ConfigError(f"workers must be >= 1, got {self.workers}")
+        if self.max_steps < 1:
+            raise ConfigError(f"max_steps must be >= 1, got {self.max_steps}")
+
+
+# --- one episode ----------------------------------------------------------------------------
+
+
+def _eef_xy(env, state: np.ndarray) -> np.ndarray:
+    pos = np.stack([state[ARM_OFFSET[a] : ARM_OFFSET[a] + 3] for a in ARMS])
+    left_xy, _ = env.unwrapped.project(pos)
+    return left_xy
+
+
+def run_episode(
+    env,
+    agent: AgentSpec,
+    spec: EpisodeSpec,
+    policy,
+    config: RunnerConfig,
+    video_path: Path | None = None,
+    mode_source: ModeSource | None = None,
+) -> EpisodeResult:
+    """One episode of `spec` on `env` (made with the spec's options) driven by `policy`.
+
+    `policy` None means the scripted expert, built after the reset (it plans from the scene).
+    """
+    from daa.eval.draw import draw_overlay, write_video
+    from daa.eval.policies import ExpertPolicy
+
+    obs, _ = env.reset(seed=spec.seed)
+    u = env.unwrapped
+    if policy is None:
+        policy = ExpertPolicy(u, np.random.default_rng([spec.seed, 7]))
+    ctrl_cfg = config.controller
+    side = getattr(policy, "side_frac", None)
+    if side is not None and side != ctrl_cfg.side_frac:
+        ctrl_cfg = ControllerConfig(**{**asdict(ctrl_cfg), "side_frac": side})
+    ctrl = DualActionController(policy, u.calibration, ctrl_cfg, mode_source)
+    ctrl.reset(u.instruction)
+    result = EpisodeResult(
+        agent=agent.name, task=spec.task, task_group=u.task_group.name, seed=spec.seed,
+        success=False, steps=0, object_set=spec.object_set, lighting=spec.lighting,
+        background=spec.background, experiment=spec.experiment, instruction=u.instruction,
+    )
+    frames = []
+    try:
+        for t in range(config.max_steps):
+            info = ctrl.step(obs)
+            result.steps += 1
+            result.local_steps += info.mode
+            result.replans += int(info.replanned)
+            result.latency_s += info.latency_s
+            if video_path is not None:
+                frames.append(draw_overlay(
+                    obs[IMAGE_LEFT], info.gaze, info.mode, ctrl_cfg.side_frac, t, info.replanned,
+                    _eef_xy(env, obs[STATE]), scale=config.video_scale,
+                ))
+            obs, _, terminated, truncated, _ = env.step(info.target)
+            if terminated or truncated:
+                break
+        result.success = bool(u.success())
+    except DaaError as e:  # e.g. the policy drove the arm to an impossible pose
+        result.extra["error"] = f"{type(e).__name__}: {e}"
+    if video_path is not None and frames:
+        last = draw_overlay(obs[IMAGE_LEFT], np.full(4, np.nan), ctrl.mode or 0, ctrl_cfg.side_frac,
+                            result.steps, False, _eef_xy(env, obs[STATE]), result.success,
+                            config.video_scale)
+        frames += [last] * 5  # hold the final frame half a second
+        write_video(video_path, frames)
+    return result
+
+
+# --- workers ----------------------------------------------------------------------------------
+
+
+class _Worker:
+    """Per-process state: the loaded policies and one environment per scene variation."""
+
+    def __init__(self, agents: list[AgentSpec], config: RunnerConfig, out_dir: str, threads: int):
+        import torch
+
+        if threads > 0:
+            torch.set_num_threads(threads)
+        self.config, self.out_dir = config, Path(out_dir)
+        self.policies, self.modes = {}, {}
+        for a in agents:
+            if a.kind == "daa":
+                from daa.eval.policies import DaaPolicy
+
+                self.policies[a.name] = DaaPolicy.from_run(a.run_dir, config.device)
+            if a.annotator:
+                from daa.annotate.online import AnnotatorModeSource
+
+                self.modes[a.name] = AnnotatorModeSource.from_checkpoint(a.annotator, config.device)
+        self.envs: dict[tuple, object] = {}
+
+    def env(self, spec: EpisodeSpec):
+        key = (spec.task, spec.object_set, spec.lighting, spec.background)
+        if key not in self.envs:
+            from daa.sim import make
+
+            self.envs[key] = make(
+                spec.task, height=self.config.height, width=self.config.width,
+                max_steps=self.config.max_steps, **spec.sim_options(),
+            )
+        return self.envs[key]
+
+    def run(self, agent: AgentSpec, spec: EpisodeSpec, video: str) -> EpisodeResult:
+        try:
+            video_path = self.out_dir / video if video else None
+            r = run_episode(self.env(spec), agent, spec, self.policies.get(agent.name), self.config,
+                            video_path, self.modes.get(agent.name))
+            if video_path is not None and video_path.is_file():
+                r.video = video
+            return r
+        except Exception as e:  # a bug: keep the episode as a failure, with the traceback
+            r = EpisodeResult(agent=agent.name, task=spec.task, task_group=spec.task, seed=spec.seed,
+                              success=False, steps=0, object_set=spec.object_set,
+                              lighting=spec.lighting, background=spec.background,
+                              experiment=spec.experiment)
+            r.extra["error"] = f"{type(e).__name__}: {e}"
+            r.extra["traceback"] = traceback.format_exc(limit=8)
+            return r
+
+    def close(self):
+        for env in self.envs.values():
+            env.close()
+        self.envs.clear()
+
+
+_WORKER: _Worker | None = None  # only ever set inside a spawned worker process
+
+
+def _init_worker(agents, config, out_dir, threads):
+    global _WORKER
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    _WORKER = _Worker(agents, config, out_dir, threads)
+
+
+def _run_job(job):
+    agent, spec, video = job
+    return _WORKER.run(agent, spec, video)
+
+
+# --- the runner ---------------------------------------------------------------------------
+
+
+def _video_name(agent: AgentSpec, spec: EpisodeSpec) -> str:
+    var = f"{spec.object_set}-{spec.lighting}-{spec.background}"
+    return f"videos/{agent.name}/{spec.experiment}/{spec.task}-{var}-{spec.seed}.mp4"
+
+
+def jobs_of(agents: list[AgentSpec], specs: list[EpisodeSpec], videos_per_task: int) -> list[tuple]:
+    """(agent, spec, video path or "") for every run, agents interleaved episode by episode."""
+    jobs = []
+    for spec in specs:
+        for agent in agents:
+            record = videos_per_task < 0 or spec.index < videos_per_task
+            jobs.append((agent, spec, _video_name(agent, spec) if record else ""))
+    return jobs
+
+
+def evaluate(
+    agents: list[AgentSpec],
+    specs: list[EpisodeSpec],
+    config: RunnerConfig,
+    out_dir: str | Path,
+    meta: dict | None = None,
+    progress: bool = True,
+) -> list[EpisodeResult]:
+    """Run every agent on every episode; write `out_dir/results.json`; return the results."""
+    if not agents:
+        raise ConfigError("no agents to evaluate")
+    names = [a.name for a in agents]
+    if len(set(names)) != len(names):
+        raise ConfigError(f"agent names must be distinct, got {names}")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    jobs = jobs_of(agents, specs, config.videos_per_task)
+    workers = min(config.workers, len(jobs))
+    threads = config.torch_threads or max(1, (os.cpu_count() or 1) // workers)
+    results: list[EpisodeResult] = []
+    bar = tqdm(total=len(jobs), desc="evaluating", unit="episode", disable=not progress)
+
+    def collect(r: EpisodeResult):
+        results.append(r)
+        bar.update(1)
+        bar.set_postfix({a: f"{rate_of(x for x in results if x.agent == a).successes}/"
+                            f"{sum(1 for x in results if x.agent == a)}" for a in names})
+
+    try:
+        if workers == 1:
+            worker = _Worker(agents, config, str(out), config.torch_threads)
+            try:
+                for agent, spec, video in jobs:
+                    collect(worker.run(agent, spec, video))
+            finally:
+                worker.close()
+        else:
+            ctx = mp.get_context("spawn")
+            with ctx.Pool(workers, _init_worker, (agents, config, str(out), threads)) as pool:
+                for r in pool.imap_unordered(_run_job, jobs):
+                    collect(r)
+    finally:
+        bar.close()
+    order = {n: i for i, n in enumerate(names)}
+    results.sort(key=lambda r: (order[r.agent], r.experiment, r.task, r.object_set, r.lighting,
+                                r.background, r.seed))
+    full_meta = {
+        "agents": ", ".join(f"{a.name} ({a.kind}{': ' + a.run_dir if a.run_dir else ''})" for a in agents),
+        "episodes": len(specs),
+        "seeds": f"{min(s.seed for s in specs)}..{max(s.seed for s in specs)}" if specs else "",
+        "image size": f"{config.height}x{config.width}",
+        "max steps": config.max_steps,
+        "workers": workers,
+        **(meta or {}),
+    }
+    save_results(out, results, full_meta)
+    return results
+
+
+__all__ = ["AGENT_KINDS", "AgentSpec", "RunnerConfig", "evaluate", "jobs_of", "run_episode"]

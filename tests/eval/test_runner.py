@@ -1,0 +1,121 @@
+import types
+
+import numpy as np
+import pytest
+
+from daa.data.schema import IMAGE_LEFT, IMAGE_RIGHT, STATE, CameraIntrinsics, StereoCalibration
+from daa.errors import ConfigError, SimError, UnknownNameError
+from daa.eval.controller import Plan
+from daa.eval.experiments import EVAL_SEED_BASE, check_disjoint, episode_specs
+from daa.eval.runner import AgentSpec, RunnerConfig, jobs_of, run_episode
+
+W, H = 64, 36
+EYE = tuple(tuple(float(v) for v in row) for row in np.eye(4))
+CAL = StereoCalibration(*(CameraIntrinsics(50.0, 50.0, W / 2, H / 2, W, H),) * 2, 0.063, EYE, EYE)
+
+
+class FakeEnv:
+    """Succeeds once the left arm's x passes 0.05; the scene comes from the seed."""
+
+    def __init__(self, fail_at=None):
+        self.unwrapped = self
+        self.calibration = CAL
+        self.instruction = "push the cube"
+        self.task_group = types.SimpleNamespace(name="grasp")
+        self.state = None
+        self.fail_at = fail_at
+        self.t = 0
+
+    def _obs(self):
+        img = np.full((H, W, 3), 100, np.uint8)
+        return {IMAGE_LEFT: img, IMAGE_RIGHT: img, STATE: self.state.astype(np.float32)}
+
+    def reset(self, seed):
+        self.state = np.tile([0.0, 0.0, 1.0, 1, 0, 0, 0, 1, 0, 0.5], 2)
+        self.state[10] = 3.0  # right arm out of view
+        self.t = 0
+        return self._obs(), {}
+
+    def step(self, action):
+        self.t += 1
+        if self.fail_at is not None and self.t == self.fail_at:
+            raise SimError("arm out of reach")
+        self.state = np.asarray(action, np.float64)
+        done = self.success()
+        return self._obs(), float(done), done, self.t >= 50, {}
+
+    def success(self):
+        return bool(self.state[0] > 0.05)
+
+    def project(self, p):
+        p = np.asarray(p, float)
+        xy = np.stack([p[..., 0] / p[..., 2] * 50 / W + 0.5, p[..., 1] / p[..., 2] * 50 / H + 0.5], -1)
+        return xy, xy
+
+
+class Pusher:
+    """Looks away (global mode): a 4-step trajectory moving x by 0.02 per step."""
+
+    def encode(self, instruction):
+        return instruction
+
+    def gaze(self, obs, lang):
+        return np.array([0.05, 0.05])
+
+    def plan(self, obs, gaze, lang):
+        s = np.asarray(obs[STATE], np.float64)
+        traj = np.repeat(s[None], 4, 0)
+        traj[:, 0] += 0.02 * np.arange(1, 5)
+        return Plan(np.zeros(20), traj, 4)
+
+
+SPEC = episode_specs(["grasp"], 1)[0]
+
+
+def test_run_episode_counts_steps_modes_replans_and_success(tmp_path):
+    r = run_episode(FakeEnv(), AgentSpec("daa", "daa", run_dir="x"), SPEC, Pusher(), RunnerConfig())
+    assert r.success and r.steps == 3 and r.local_steps == 0 and r.replans == 1
+    assert r.latency_s > 0 and r.instruction == "push the cube" and r.task_group == "grasp"
+
+
+def test_run_episode_writes_an_overlay_video(tmp_path):
+    path = tmp_path / "v.mp4"
+    run_episode(FakeEnv(), AgentSpec("daa", "daa", run_dir="x"), SPEC, Pusher(), RunnerConfig(), path)
+    assert path.stat().st_size > 0 and path.with_suffix(".png").is_file()
+
+
+def test_a_crashing_episode_is_a_failure_with_its_error_kept():
+    r = run_episode(FakeEnv(fail_at=2), AgentSpec("daa", "daa", run_dir="x"), SPEC, Pusher(), RunnerConfig())
+    assert not r.success and "arm out of reach" in r.extra["error"]
+
+
+def test_experiments_expand_to_variations_on_shared_evaluation_seeds():
+    specs = episode_specs(["grasp", "place"], 3, ["lighting", "background"])
+    assert len(specs) == 2 * 3 * (3 + 4)
+    assert {s.lighting for s in specs if s.experiment == "lighting"} == {"easy", "medium", "difficult"}
+    assert {s.background for s in specs if s.experiment == "background"} == {"green", "yellow", "complex", "gray"}
+    assert {s.seed for s in specs} == {EVAL_SEED_BASE, EVAL_SEED_BASE + 1, EVAL_SEED_BASE + 2}
+
+
+def test_unknown_experiment_is_named():
+    with pytest.raises(UnknownNameError, match="weather"):
+        episode_specs(["grasp"], 1, ["weather"])
+
+
+def test_evaluation_seeds_used_for_training_are_refused():
+    specs = episode_specs(["grasp"], 2, seed_base=10)
+    with pytest.raises(ConfigError, match="11"):
+        check_disjoint(specs, {0, 1, 11})
+    check_disjoint(specs, {0, 1, 2})
+
+
+def test_jobs_interleave_agents_and_record_the_first_episodes_per_task():
+    agents = [AgentSpec("daa", "daa", run_dir="r"), AgentSpec("expert", "expert")]
+    jobs = jobs_of(agents, episode_specs(["grasp"], 3), videos_per_task=1)
+    assert [j[0].name for j in jobs] == ["daa", "expert"] * 3
+    assert [bool(j[2]) for j in jobs] == [True, True, False, False, False, False]
+
+
+def test_agent_spec_needs_a_run_for_the_trained_policy():
+    with pytest.raises(ConfigError, match="run folder"):
+        AgentSpec("daa", "daa")
