@@ -1,0 +1,182 @@
+"""`daa bench model`: control-step latency, training-step time and the FLOPs foveation saves.
+
+- Control step (batch 1, inference): full-resolution left/right frames -> resize to the
+  gaze input -> gaze predictor (arg-max) -> right gaze by stereo geometry -> both fovea
+  crops -> policy predictor. The language embedding is cached in real use, so a fixed
+  one is fed here.
+- Training step (batch 8): forward, losses, backward and an AdamW step, for the gaze
+  predictor and the policy predictor, on random inputs of the right shapes.
+- FLOPs (torch.utils.flop_counter on the meta device, so nothing is allocated or run):
+  the policy's FiLM EfficientNetV2 on a fovea crop against the same network on the whole
+  frame (the paper: 256x256 instead of 1280x720).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+from pathlib import Path
+
+import torch
+from tqdm import tqdm
+
+from daa.config import DaaConfig, preset
+from daa.geometry import right_gaze_from_left
+from daa.models.backbones import build_backbone
+from daa.models.fovea import crop_fovea_pair, resize_global
+from daa.models.gaze import GazePredictor
+from daa.models.language import LanguageEmbedding
+from daa.models.policy import PolicyPredictor
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--presets", nargs="+", default=["tiny", "small"], help="presets to time")
+    parser.add_argument("--image", default="360x640", help="full frame HxW for the control step")
+    parser.add_argument("--repeats", type=int, default=10, help="timed repetitions (median kept)")
+    parser.add_argument("--batch", type=int, default=8, help="training-step batch size")
+    parser.add_argument("--threads", type=int, default=0, help="torch CPU threads (0 = default)")
+    parser.add_argument("--device", default="cpu", help="torch device")
+    parser.add_argument("--flops-backbone", default="efficientnetv2_s", help="backbone for FLOPs")
+    parser.add_argument("--json", type=Path, default=None, help="also write the results here")
+
+
+def _lang(cfg: DaaConfig, b: int, device) -> LanguageEmbedding:
+    lc = cfg.language
+    mask = torch.zeros(b, lc.max_tokens, dtype=torch.bool, device=device)
+    mask[:, :8] = True
+    return LanguageEmbedding(
+        torch.randn(b, lc.max_tokens, lc.dim, device=device), mask, torch.randn(b, lc.dim, device=device)
+    )
+
+
+def _sync(device: torch.device) -> None:
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+
+
+def _median_time(fn, repeats: int, device: torch.device, warmup: int = 2) -> float:
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(repeats):
+        _sync(device)
+        t0 = time.perf_counter()
+        fn()
+        _sync(device)
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def control_step_seconds(cfg: DaaConfig, height: int, width: int, repeats: int, device) -> float:
+    """Median seconds of one gaze -> fovea -> policy step at batch 1."""
+    gaze = GazePredictor(cfg.gaze, cfg.language.dim).to(device).eval()
+    policy = PolicyPredictor(cfg.policy, cfg.language.dim).to(device).eval()
+    left = torch.randint(0, 256, (1, 3, height, width), dtype=torch.uint8, device=device)
+    right = torch.randint(0, 256, (1, 3, height, width), dtype=torch.uint8, device=device)
+    state, lang = torch.randn(1, 20, device=device), _lang(cfg, 1, device)
+    fx, baseline = 0.9 * width, 0.063
+
+    @torch.inference_mode()
+    def step():
+        small = resize_global(left, cfg.gaze.image_height, cfg.gaze.image_width)
+        _, left_xy = gaze.predict(small, lang, sample=False)
+        right_xy = right_gaze_from_left(
+            left_xy, torch.full((1,), float("nan"), device=device), fx, baseline, width, fallback_depth=0.6
+        )
+        g = torch.cat([left_xy, right_xy], dim=-1)
+        if cfg.policy.vision == "foveated":
+            fl, fr = crop_fovea_pair(left, right, g, cfg.fovea.side_frac, cfg.fovea.size)
+        else:
+            fl = resize_global(left, cfg.fovea.size, cfg.fovea.size)
+            fr = resize_global(right, cfg.fovea.size, cfg.fovea.size)
+        return policy(fl, fr, state, g, lang)
+
+    return _median_time(step, repeats, device)
+
+
+def train_step_seconds(cfg: DaaConfig, batch: int, repeats: int, device) -> dict[str, float]:
+    """Median seconds of one optimisation step of each network at `batch`."""
+    gaze = GazePredictor(cfg.gaze, cfg.language.dim).to(device).train()
+    policy = PolicyPredictor(cfg.policy, cfg.language.dim).to(device).train()
+    lang = _lang(cfg, batch, device)
+    s, h = cfg.fovea.size, cfg.policy.horizon
+    image = torch.rand(batch, 3, cfg.gaze.image_height, cfg.gaze.image_width, device=device)
+    gaze_xy, valid = torch.rand(batch, 2, device=device), torch.ones(batch, dtype=torch.bool, device=device)
+    fl, fr = torch.rand(batch, 3, s, s, device=device), torch.rand(batch, 3, s, s, device=device)
+    state, g4 = torch.randn(batch, 20, device=device), torch.rand(batch, 4, device=device)
+    targets = {
+        "goal": torch.randn(batch, 20, device=device),
+        "global": torch.randn(batch, h, 20, device=device),
+        "global_mask": torch.rand(batch, h, device=device) > 0.3,
+        "local": torch.randn(batch, 20, device=device),
+        "dual_action": torch.randint(0, 2, (batch,), device=device),
+    }
+    opt_g = torch.optim.AdamW(gaze.parameters(), lr=1e-4)
+    opt_p = torch.optim.AdamW(policy.parameters(), lr=1e-4)
+
+    def gaze_step():
+        opt_g.zero_grad(set_to_none=True)
+        gaze.loss(gaze(image, lang), gaze_xy, valid).backward()
+        opt_g.step()
+
+    def policy_step():
+        opt_p.zero_grad(set_to_none=True)
+        policy.loss(policy(fl, fr, state, g4, lang), targets)["total"].backward()
+        opt_p.step()
+
+    return {
+        "gaze_train_step_s": _median_time(gaze_step, repeats, device),
+        "policy_train_step_s": _median_time(policy_step, repeats, device),
+    }
+
+
+def vision_flops(backbone: str, film_dim: int, fovea: int, height: int, width: int) -> dict[str, float]:
+    """GFLOPs of the FiLM backbone on one fovea crop and on one whole frame (meta device)."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    out = {}
+    with torch.device("meta"):
+        net = build_backbone(backbone, film_dim=film_dim)
+        cond = torch.empty(1, film_dim)
+        for key, shape in (("fovea", (1, 3, fovea, fovea)), ("whole", (1, 3, height, width))):
+            with FlopCounterMode(display=False) as counter:
+                net(torch.empty(shape), cond)
+            out[key] = counter.get_total_flops() / 1e9
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    from daa.errors import ConfigError
+
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    try:
+        height, width = (int(v) for v in args.image.lower().split("x"))
+    except ValueError as e:
+        raise ConfigError(f"--image must be HxW, e.g. 360x640, got {args.image!r}") from e
+    device = torch.device(args.device)
+    results: dict[str, dict] = {}
+    for name in tqdm(args.presets, desc="presets", unit="preset"):
+        cfg = preset(name)
+        torch.manual_seed(0)
+        row = {"control_step_s": control_step_seconds(cfg, height, width, args.repeats, device)}
+        row.update(train_step_seconds(cfg, args.batch, args.repeats, device))
+        results[name] = row
+    paper = preset("paper")
+    flops = vision_flops(args.flops_backbone, paper.language.dim, paper.fovea.size, 720, 1280)
+
+    print(f"device {device}, torch threads {torch.get_num_threads()}, frame {height}x{width}, "
+          f"training batch {args.batch}, median of {args.repeats}")
+    print("| preset | control step (batch 1) | gaze train step | policy train step |")
+    print("|---|---|---|---|")
+    for name, r in results.items():
+        print(f"| {name} | {r['control_step_s'] * 1e3:.1f} ms | {r['gaze_train_step_s'] * 1e3:.0f} ms "
+              f"| {r['policy_train_step_s'] * 1e3:.0f} ms |")
+    print(f"\nFiLM {args.flops_backbone} per eye: fovea {paper.fovea.size}x{paper.fovea.size} "
+          f"{flops['fovea']:.2f} GFLOPs vs whole 720x1280 {flops['whole']:.2f} GFLOPs "
+          f"({flops['whole'] / flops['fovea']:.1f}x)")
+    if args.json:
+        args.json.write_text(json.dumps({"presets": results, "vision_gflops": flops}, indent=2) + "\n")
+    return 0
