@@ -1,0 +1,1 @@
+"""Automated dual-action annotation: train on a labelled fraction, label the rest, score it."""

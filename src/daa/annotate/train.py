@@ -1,0 +1,226 @@
+"""Training the annotator on the small labelled fraction of a dataset.
+
+Only the `labelled_split` episodes (default 3%, at least one) are trained on; their labels
+stand in for the paper's ~6,000 hand-labelled episodes, and every other episode's label is
+kept as ground truth for `daa annotate-eval`. Each optimiser step draws `batch_episodes`
+clips, picked and cut by generators seeded by (seed, step), so a run resumed from its
+last checkpoint continues with exactly the samples it would have seen. The loss is the
+binary cross-entropy of the local class under both attention patterns (offline and causal)
+with the same weights, because one network labels recorded data and drives the robot.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch.utils.data import DataLoader
+from tqdm import tqdm
+
+from daa.annotate import checkpoint as ckpt
+from daa.annotate.sequences import (
+    DEFAULT_LABEL_FRAC,
+    EpisodeSequences,
+    collate_episodes,
+    labelled_split,
+    view_settings,
+)
+from daa.errors import CheckpointError, ConfigError, TrainingError
+from daa.models.annotator import Annotator, AnnotatorConfig
+
+
+@dataclass
+class AnnotatorTrainConfig:
+    """Optimisation of the annotator (saved in its checkpoint)."""
+
+    label_frac: float = DEFAULT_LABEL_FRAC
+    """Fraction of episodes whose labels are used for training (at least one episode)."""
+    label_seed: int = 0
+    """Seed of the choice of labelled episodes."""
+    steps: int = 400
+    """Optimiser steps."""
+    batch_episodes: int = 4
+    """Clips per step (episodes drawn with replacement from the labelled ones)."""
+    lr: float = 1e-3
+    """Peak learning rate (after a linear warm-up, cosine decay to lr_min)."""
+    lr_min: float = 1e-5
+    """Final learning rate."""
+    warmup_steps: int = 20
+    """Linear warm-up steps."""
+    weight_decay: float = 0.01
+    """AdamW weight decay."""
+    grad_clip: float = 1.0
+    """Gradient-norm clip; 0 disables."""
+    causal_weight: float = 1.0
+    """Weight of the causal-attention loss beside the offline one (0: offline only)."""
+    jitter: float = 0.05
+    """Std of the per-frame fovea shift, as a fraction of the fovea side."""
+    seed: int = 0
+    """Seed of initialisation and sampling."""
+    num_workers: int = 0
+    """DataLoader worker processes."""
+    checkpoint_every: int = 100
+    """Steps between checkpoints (and one at the end)."""
+
+    def __post_init__(self):
+        if not 0.0 < self.label_frac <= 1.0:
+            raise ConfigError(f"train.label_frac must be in (0, 1], got {self.label_frac!r}")
+        for name in ("steps", "batch_episodes", "checkpoint_every"):
+            if getattr(self, name) <= 0:
+                raise ConfigError(f"train.{name} must be positive, got {getattr(self, name)!r}")
+        for name in ("lr_min", "warmup_steps", "weight_decay", "grad_clip", "causal_weight",
+                     "jitter", "num_workers"):
+            if getattr(self, name) < 0:
+                raise ConfigError(f"train.{name} must be >= 0, got {getattr(self, name)!r}")
+        if not 0 < self.lr or self.lr_min > self.lr:
+            raise ConfigError(f"train.lr must be positive and >= lr_min, got {self.lr!r}")
+
+
+def learning_rate(step: int, cfg: AnnotatorTrainConfig) -> float:
+    """Linear warm-up from lr_min to lr, then cosine decay to lr_min at the last step."""
+    if step < cfg.warmup_steps:
+        return cfg.lr_min + (cfg.lr - cfg.lr_min) * (step + 1) / cfg.warmup_steps
+    span = max(1, cfg.steps - cfg.warmup_steps)
+    frac = min(1.0, (step - cfg.warmup_steps) / span)
+    return cfg.lr_min + 0.5 * (cfg.lr - cfg.lr_min) * (1.0 + math.cos(math.pi * frac))
+
+
+def annotator_loss(model: Annotator, batch: dict, causal_weight: float) -> tuple[torch.Tensor, dict]:
+    """BCE of the local class, offline (+ causal_weight x causal), over valid frames."""
+    tokens = model.frame_tokens(batch.get("fovea"), batch.get("global_view"), batch.get("gaze"))
+    valid, labels = batch["valid"], batch["labels"]
+    logs, total = {}, 0.0
+    modes = [("offline", 1.0)] + ([("causal", causal_weight)] if causal_weight > 0 else [])
+    for mode, weight in modes:
+        logits = model.temporal(tokens, batch["frames"], valid, mode)
+        loss = F.binary_cross_entropy_with_logits(logits[valid], labels[valid])
+        acc = ((logits[valid] > 0).float() == labels[valid]).float().mean()
+        total = total + weight * loss
+        logs[f"loss_{mode}"], logs[f"acc_{mode}"] = float(loss), float(acc)
+    return total, logs
+
+
+def pick_device(name: str = "auto") -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
+def train_annotator(
+    data: str | Path,
+    out: str | Path,
+    cfg: AnnotatorConfig,
+    tcfg: AnnotatorTrainConfig,
+    views_dir: str | Path | None = None,
+    device: str = "auto",
+    resume: bool = True,
+    progress: bool = True,
+) -> Path:
+    """Train on the labelled episodes of the dataset at `data`; checkpoint folder `out`.
+
+    With `resume` and a checkpoint in `out`, training continues from its step (the
+    configs must match the saved ones). Returns `out`.
+    """
+    from daa.data.reader import DaaDataset
+    from daa.data.views import build_views, dataset_fingerprint
+
+    out = Path(out)
+    dev = pick_device(device)
+    with DaaDataset(data) as ds:
+        store_path = build_views(ds, view_settings(cfg), views_dir, progress=progress)
+        n = ds.num_episodes
+    labelled, unlabelled = labelled_split(n, tcfg.label_frac, tcfg.label_seed)
+
+    torch.manual_seed(tcfg.seed)
+    model = Annotator(cfg).to(dev)
+    opt = torch.optim.AdamW(model.parameters(), lr=tcfg.lr, weight_decay=tcfg.weight_decay)
+    start = 0
+    history: list[dict] = []
+    if resume and (out / ckpt.RESUME_META).is_file():
+        start, history = _resume(out, model, opt, cfg, tcfg, dev)
+
+    samples = EpisodeSequences(store_path, labelled, cfg, train=True, jitter=tcfg.jitter,
+                               seed=tcfg.seed)
+    batches = [[(s, int(p)) for p in np.random.default_rng([tcfg.seed, s, 0xB47]).integers(
+        0, len(labelled), tcfg.batch_episodes)] for s in range(start, tcfg.steps)]
+    loader = DataLoader(samples, batch_sampler=batches, collate_fn=collate_episodes,
+                        num_workers=tcfg.num_workers)
+    meta = {
+        "train": asdict(tcfg),
+        "dataset": str(Path(data).resolve()),
+        "fingerprint": dataset_fingerprint(data),
+        "labelled_episodes": labelled,
+        "unlabelled_episodes": unlabelled,
+    }
+    model.train()
+    bar = tqdm(total=tcfg.steps, initial=start, desc="training annotator", unit="step",
+               disable=not progress)
+    log_path = out / "log.jsonl"
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    step = start
+    for step, batch in enumerate(loader, start=start):
+        batch = {k: v.to(dev) for k, v in batch.items()}
+        for group in opt.param_groups:
+            group["lr"] = learning_rate(step, tcfg)
+        loss, logs = annotator_loss(model, batch, tcfg.causal_weight)
+        if not torch.isfinite(loss):
+            raise TrainingError(f"annotator loss is {float(loss)} at step {step}")
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        if tcfg.grad_clip > 0:
+            torch.nn.utils.clip_grad_norm_(model.parameters(), tcfg.grad_clip)
+        opt.step()
+        logs = {"step": step + 1, "lr": opt.param_groups[0]["lr"], "loss": float(loss), **logs,
+                "seconds": round(time.perf_counter() - t0, 2)}
+        history.append(logs)
+        with log_path.open("a") as f:
+            f.write(json.dumps(logs) + "\n")
+        bar.set_postfix(loss=f"{logs['loss']:.3f}", acc=f"{logs['acc_offline']:.3f}")
+        bar.update(1)
+        if (step + 1) % tcfg.checkpoint_every == 0 or step + 1 == tcfg.steps:
+            _save(out, model, opt, step + 1, meta, history)
+            model.train()
+    bar.close()
+    if start >= tcfg.steps and not (out / ckpt.META).is_file():
+        _save(out, model, opt, start, meta, history)
+    return out
+
+
+def _save(out: Path, model: Annotator, opt, step: int, meta: dict, history: list[dict]) -> None:
+    ckpt.save_annotator(out, model, {**meta, "step": step, "final_loss": history[-1] if history else None})
+    tensors, groups = ckpt.optimizer_tensors(opt)
+    ckpt.save_tensors(out / ckpt.RESUME_WEIGHTS, tensors)
+    ckpt.save_json(out / ckpt.RESUME_META, {"step": step, **groups})
+
+
+def _resume(out: Path, model, opt, cfg, tcfg, dev) -> tuple[int, list[dict]]:
+    meta = ckpt.read_json(out / ckpt.META)
+    if meta.get("annotator") != asdict(cfg):
+        raise CheckpointError(f"{out / ckpt.META}: saved annotator config differs from this "
+                              "run's; use another --out or the same config")
+    saved = dict(meta.get("train", {}))
+    mine = asdict(tcfg)
+    differ = [k for k in mine if k not in ("steps", "checkpoint_every", "num_workers")
+              and saved.get(k) != mine[k]]
+    if differ:
+        raise CheckpointError(f"{out / ckpt.META}: saved train.{differ[0]}={saved.get(differ[0])!r}, "
+                              f"this run has {mine[differ[0]]!r}")
+    weights = ckpt.read_tensors(out / ckpt.WEIGHTS)
+    model.load_state_dict(weights)
+    res = ckpt.read_json(out / ckpt.RESUME_META)
+    ckpt.load_optimizer(opt, {k: v.to(dev) if k.endswith(("exp_avg", "exp_avg_sq")) else v
+                              for k, v in ckpt.read_tensors(out / ckpt.RESUME_WEIGHTS).items()}, res)
+    history = []
+    log_path = out / "log.jsonl"
+    if log_path.is_file():
+        history = [json.loads(x) for x in log_path.read_text().splitlines() if x.strip()]
+        history = [h for h in history if h["step"] <= int(res["step"])]
+        log_path.write_text("".join(json.dumps(h) + "\n" for h in history))
+    return int(res["step"]), history
