@@ -78,7 +78,7 @@ class AnnotatorTrainConfig:
                      "jitter", "num_workers"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"train.{name} must be >= 0, got {getattr(self, name)!r}")
-        if not 0 < self.lr or self.lr_min > self.lr:
+        if self.lr <= 0 or self.lr_min > self.lr:
             raise ConfigError(f"train.lr must be positive and >= lr_min, got {self.lr!r}")
 
 

@@ -285,8 +285,7 @@ class AnnotatorStream:
         """One frame per stream: images [B, 3, H, W], gaze [B, 2] -> logits [B]."""
         m = self.model
         m.eval()
-        add_t = (lambda a: None if a is None else a[:, None])
-        tokens = m.frame_tokens(add_t(fovea), add_t(global_view), add_t(gaze))  # [B, 1, C]
+        tokens = m.frame_tokens(_add_time(fovea), _add_time(global_view), _add_time(gaze))
         frames = torch.full(tokens.shape[:2], self.t, device=tokens.device)
         x = tokens + sincos_time(frames, m.cfg.width)
         for block, cache in zip(m.blocks, self.caches, strict=True):
@@ -297,6 +296,11 @@ class AnnotatorStream:
     def step(self, fovea=None, global_view=None, gaze=None) -> torch.Tensor:
         """p(local action) [B] of the new frame."""
         return torch.sigmoid(self.step_logit(fovea, global_view, gaze))
+
+
+def _add_time(x: torch.Tensor | None) -> torch.Tensor | None:
+    """[B, ...] -> [B, 1, ...] (one frame as a sequence of length 1)."""
+    return None if x is None else x[:, None]
 
 
 def count_parameters(model: nn.Module) -> int:
