@@ -230,6 +230,8 @@ class DaaDataset:
     def _cameras(self, cameras) -> tuple[str, ...]:
         if cameras is ALL:
             return self.camera_keys
+        if not cameras:
+            return ()
         cameras = (cameras,) if isinstance(cameras, str) else tuple(cameras)
         bad = [c for c in cameras if c not in self.camera_keys]
         if bad:
@@ -246,8 +248,11 @@ class DaaDataset:
     def frame(self, index: int, cameras: Sequence[str] | None = ALL) -> dict[str, np.ndarray]:
         """One frame by global index: every numeric feature, plus the cameras asked for."""
         ep, t = self.locate(int(index))
-        out = self.episode(ep, t, t + 1, cameras=cameras)
-        return {k: v[0] for k, v in out.items()}
+        cols = self.numeric(ep)
+        out = {k: v[t] for k, v in cols.items() if not k.startswith("_png:")}
+        for key in self._cameras(cameras):
+            out[key] = self._camera(ep, key, np.array([t]), cols)[0]
+        return out
 
     def episode(self, ep: int, start: int = 0, stop: int | None = None,
                 cameras: Sequence[str] | None = ALL) -> dict[str, np.ndarray]:

@@ -1,0 +1,142 @@
+"""`daa bench dataset`: write speed and random-access read speed, beside LeRobot's reader.
+
+Writes a synthetic dataset of 360x640 stereo episodes (H.264, and AV1 for the codec
+comparison), then times random frame reads: (a) state/action only, (b) state/action plus
+one camera, (c) plus both cameras. Where `.venv-lerobot` exists, LeRobot 0.6 reads the same
+H.264 dataset in a subprocess: (a) via its `hf_dataset` rows, (c) via `__getitem__`, which
+decodes every camera. Not a test: numbers depend on the machine; see docs/benchmarks.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from daa.data.reader import DaaDataset
+from daa.data.schema import ACTION, IMAGE_LEFT, STATE, EpisodeMeta, Schema
+from daa.data.synthetic import make_episode
+from daa.data.video import VideoCodec
+from daa.data.writer import DatasetWriter
+
+REPO = Path(__file__).resolve().parents[3]
+LEROBOT_PYTHON = REPO / ".venv-lerobot" / "bin" / "python"
+
+LEROBOT_SCRIPT = """
+import json, sys, time
+import numpy as np
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+root, idx = sys.argv[1], json.loads(sys.argv[2])
+ds = LeRobotDataset("bench/daa", root=root, video_backend="pyav")
+hf = ds.hf_dataset.with_format(None).select_columns(["observation.state", "action"])
+t = time.perf_counter()
+for i in idx:
+    row = hf[i]; np.asarray(row["observation.state"]); np.asarray(row["action"])
+a = len(idx) / (time.perf_counter() - t)
+n = max(1, len(idx) // 4)
+t = time.perf_counter()
+for i in idx[:n]:
+    ds[i]
+c = n / (time.perf_counter() - t)
+print(json.dumps({"state_action_fps": a, "all_cameras_fps": c}))
+"""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--episodes", type=int, default=6, help="episodes in the bench dataset")
+    parser.add_argument("--length", type=int, default=60, help="frames per episode")
+    parser.add_argument("--height", type=int, default=360)
+    parser.add_argument("--width", type=int, default=640)
+    parser.add_argument("--reads", type=int, default=200, help="random frame reads per measurement")
+    parser.add_argument("--no-av1", action="store_true", help="skip the AV1 comparison")
+    parser.add_argument("--no-lerobot", action="store_true", help="skip LeRobot's reader")
+    parser.add_argument("--workdir", type=Path, default=None, help="where to write (default: a temp dir)")
+    parser.add_argument("--json", type=Path, default=None, help="also write the results here")
+
+
+def _write(root: Path, schema: Schema, codec: VideoCodec, episodes: list[dict]) -> float:
+    """Write the episodes; return frames per second (validation, encoding, fsync, meta)."""
+    shutil.rmtree(root, ignore_errors=True)
+    t = time.perf_counter()
+    with DatasetWriter(root, schema, codec=codec) as w:
+        for i, frames in enumerate(tqdm(episodes, desc=f"write {codec.name}", leave=False)):
+            w.write_episode(frames, f"bench task {i % 3}", EpisodeMeta(task_group="grasp", seed=i))
+    return sum(len(f[STATE]) for f in episodes) / (time.perf_counter() - t)
+
+
+def _reads(root: Path, idx: list[int], cameras: tuple[str, ...]) -> float:
+    ds = DaaDataset(root)
+    t = time.perf_counter()
+    for i in idx:
+        f = ds.frame(i, cameras=cameras)
+        _ = f[STATE], f[ACTION]
+    fps = len(idx) / (time.perf_counter() - t)
+    ds.close()
+    return fps
+
+
+def _lerobot(root: Path, idx: list[int]) -> dict | None:
+    proc = subprocess.run([str(LEROBOT_PYTHON), "-c", LEROBOT_SCRIPT, str(root), json.dumps(idx)],
+                          capture_output=True, text=True, timeout=1800)
+    if proc.returncode != 0:
+        print("lerobot reader failed:", proc.stderr.strip().splitlines()[-1:])
+        return None
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def run(args: argparse.Namespace) -> int:
+    os.environ.setdefault("SVT_LOG", "1")  # SVT-AV1's banner to errors only
+    schema = Schema(image_height=args.height, image_width=args.width)
+    work = args.workdir or Path(tempfile.mkdtemp(prefix="daa-bench-dataset-"))
+    work.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(0)
+    episodes = [make_episode(schema, args.length, rng) for _ in tqdm(range(args.episodes), desc="synthesise", leave=False)]
+    total = args.episodes * args.length
+    idx = np.random.default_rng(1).integers(0, total, args.reads).tolist()
+    codecs = [VideoCodec()] + ([] if args.no_av1 else [VideoCodec(name="libsvtav1", crf=30, preset="12", gop=10)])
+    results: dict = {"frames": total, "image": f"{args.width}x{args.height}", "reads": args.reads, "codecs": {}}
+    for codec in codecs:
+        root = work / codec.name
+        r = {"write_fps": _write(root, schema, codec, episodes)}
+        r["read_state_action_fps"] = _reads(root, idx, ())
+        r["read_one_camera_fps"] = _reads(root, idx, (IMAGE_LEFT,))
+        r["read_two_cameras_fps"] = _reads(root, idx[: max(1, args.reads // 2)], schema.camera_keys)
+        ds = DaaDataset(root)
+        t = time.perf_counter()
+        n = sum(len(ds.episode(e, cameras=(IMAGE_LEFT,))[IMAGE_LEFT]) for e in range(ds.num_episodes))
+        r["sequential_one_camera_fps"] = n / (time.perf_counter() - t)
+        sizes = sum(p.stat().st_size for p in (root / "videos").rglob("*.mp4"))
+        r["video_bytes_per_frame"] = sizes / total / 2
+        results["codecs"][codec.name] = r
+    if not args.no_lerobot and LEROBOT_PYTHON.exists():
+        results["lerobot"] = _lerobot(work / codecs[0].name, idx)
+    _print(results)
+    if args.json:
+        args.json.write_text(json.dumps(results, indent=2))
+    if args.workdir is None:
+        shutil.rmtree(work, ignore_errors=True)
+    return 0
+
+
+def _print(results: dict) -> None:
+    print(f"dataset bench: {results['frames']} frames of 2 x {results['image']}, {results['reads']} random reads")
+    print(f"{'':34}" + "".join(f"{name:>14}" for name in results["codecs"]))
+    keys = ["write_fps", "read_state_action_fps", "read_one_camera_fps", "read_two_cameras_fps",
+            "sequential_one_camera_fps", "video_bytes_per_frame"]
+    for key in keys:
+        print(f"{key:34}" + "".join(f"{r[key]:>14.1f}" for r in results["codecs"].values()))
+    lr = results.get("lerobot")
+    if lr:
+        ours = results["codecs"]["libx264"]
+        print(f"lerobot 0.6 reader, same H.264 dataset: state/action {lr['state_action_fps']:.1f} fps "
+              f"(daa x{ours['read_state_action_fps'] / lr['state_action_fps']:.1f}); "
+              f"__getitem__ with both cameras {lr['all_cameras_fps']:.1f} fps "
+              f"(daa x{ours['read_two_cameras_fps'] / lr['all_cameras_fps']:.1f})")
