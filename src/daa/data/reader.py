@@ -8,6 +8,7 @@ Works on datasets written by LeRobot 0.6 too (concatenated files, `from_timestam
 
 from __future__ import annotations
 
+import json
 from collections import OrderedDict
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -118,6 +119,14 @@ class DaaDataset:
                         "dataset_from_index": r["dataset_from_index"], "dataset_to_index": r["dataset_to_index"],
                         **meta.to_dict()})
         return out
+
+    def episodes_table(self) -> pa.Table:
+        """`episodes` as a pyarrow Table (one row per episode)."""
+        return pa.Table.from_pylist([{**r, "extra": json.dumps(r["extra"])} for r in self.episodes])
+
+    def tasks_table(self) -> pa.Table:
+        """task_index and task of every instruction."""
+        return pa.table({"task_index": pa.array(range(len(self.tasks)), pa.int64()), "task": self.tasks})
 
     def episode_row(self, ep: int) -> dict:
         """The raw `meta/episodes` row of an episode (file pointers, stats columns, ...)."""

@@ -100,7 +100,10 @@ def _orphans(ds: DaaDataset) -> list[Path]:
             used.add(layout.episodes_path(ds.root, 0).parent.parent / "chunk-{:03d}/file-{:03d}.parquet".format(
                 row["meta/episodes/chunk_index"], row["meta/episodes/file_index"]))
     out = []
-    for sub in ("data", "videos", layout.EPISODES_DIR):
+    subs = ["data", "videos"]
+    if ds.num_episodes and "meta/episodes/chunk_index" in ds.episode_row(0):
+        subs.append(layout.EPISODES_DIR)
+    for sub in subs:
         folder = ds.root / sub
         if folder.exists():
             out += [p for p in sorted(folder.rglob("*")) if p.is_file() and p not in used]
