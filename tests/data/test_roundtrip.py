@@ -130,3 +130,12 @@ def test_empty_task_is_refused(tmp_path, tiny_schema, bad):
     frames = make_episode(tiny_schema, 3, np.random.default_rng(0))
     with DatasetWriter(tmp_path / "ds", tiny_schema) as w, pytest.raises(SchemaError):
         w.write_episode(frames, bad, EpisodeMeta(task_group="grasp"))
+
+
+def test_round_trip_report_of_the_main_job_passes(tmp_path):
+    from daa.data.roundtrip import round_trip
+
+    result = round_trip(tmp_path / "demo", episodes=2, length=6)
+    assert result.numeric_exact and result.problems == [] and result.frames == 12
+    assert result.video_psnr_db > 26 and "round trip PASSED" in result.report()
+    assert round_trip(tmp_path / "demo", episodes=1, length=4).episodes == 1  # overwrites
