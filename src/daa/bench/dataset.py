@@ -1,8 +1,9 @@
 """`daa bench dataset`: write speed and random-access read speed, beside LeRobot's reader.
 
-Writes a synthetic dataset of 360x640 stereo episodes (H.264, and AV1 for the codec
-comparison), then times random frame reads: (a) state/action only, (b) state/action plus
-one camera, (c) plus both cameras. Where `.venv-lerobot` exists, LeRobot 0.6 reads the same
+Writes a synthetic dataset of 360x640 stereo episodes (textured, so the codecs have work),
+then times random frame reads: (a) state/action only, (b) state/action plus
+one camera, (c) plus both cameras; H.264 with `tune=fastdecode` (daa's default), plain H.264, and AV1
+(SVT-AV1 preset 12, crf 30, LeRobot's settings). Where `.venv-lerobot` exists, LeRobot 0.6 reads the same
 H.264 dataset in a subprocess: (a) via its `hf_dataset` rows, (c) via `__getitem__`, which
 decodes every camera. Not a test: numbers depend on the machine; see docs/benchmarks.md.
 """
@@ -67,7 +68,7 @@ def _write(root: Path, schema: Schema, codec: VideoCodec, episodes: list[dict]) 
     shutil.rmtree(root, ignore_errors=True)
     t = time.perf_counter()
     with DatasetWriter(root, schema, codec=codec) as w:
-        for i, frames in enumerate(tqdm(episodes, desc=f"write {codec.name}", leave=False)):
+        for i, frames in enumerate(tqdm(episodes, desc=f"write {root.name}", leave=False)):
             w.write_episode(frames, f"bench task {i % 3}", EpisodeMeta(task_group="grasp", seed=i))
     return sum(len(f[STATE]) for f in episodes) / (time.perf_counter() - t)
 
@@ -98,13 +99,16 @@ def run(args: argparse.Namespace) -> int:
     work = args.workdir or Path(tempfile.mkdtemp(prefix="daa-bench-dataset-"))
     work.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(0)
-    episodes = [make_episode(schema, args.length, rng) for _ in tqdm(range(args.episodes), desc="synthesise", leave=False)]
+    episodes = [make_episode(schema, args.length, rng, texture=30) for _ in tqdm(range(args.episodes), desc="synthesise", leave=False)]
     total = args.episodes * args.length
     idx = np.random.default_rng(1).integers(0, total, args.reads).tolist()
-    codecs = [VideoCodec()] + ([] if args.no_av1 else [VideoCodec(name="libsvtav1", crf=30, preset="12", gop=10)])
+    codecs = {"h264-fastdecode": VideoCodec()}
+    if not args.no_av1:
+        codecs["h264"] = VideoCodec(tune="")
+        codecs["av1"] = VideoCodec(name="libsvtav1", crf=30, preset="12")  # LeRobot's defaults
     results: dict = {"frames": total, "image": f"{args.width}x{args.height}", "reads": args.reads, "codecs": {}}
-    for codec in codecs:
-        root = work / codec.name
+    for label, codec in codecs.items():
+        root = work / label
         r = {"write_fps": _write(root, schema, codec, episodes)}
         r["read_state_action_fps"] = _reads(root, idx, ())
         r["read_one_camera_fps"] = _reads(root, idx, (IMAGE_LEFT,))
@@ -115,9 +119,9 @@ def run(args: argparse.Namespace) -> int:
         r["sequential_one_camera_fps"] = n / (time.perf_counter() - t)
         sizes = sum(p.stat().st_size for p in (root / "videos").rglob("*.mp4"))
         r["video_bytes_per_frame"] = sizes / total / 2
-        results["codecs"][codec.name] = r
+        results["codecs"][label] = r
     if not args.no_lerobot and LEROBOT_PYTHON.exists():
-        results["lerobot"] = _lerobot(work / codecs[0].name, idx)
+        results["lerobot"] = _lerobot(work / "h264-fastdecode", idx)
     _print(results)
     if args.json:
         args.json.write_text(json.dumps(results, indent=2))
@@ -135,7 +139,7 @@ def _print(results: dict) -> None:
         print(f"{key:34}" + "".join(f"{r[key]:>14.1f}" for r in results["codecs"].values()))
     lr = results.get("lerobot")
     if lr:
-        ours = results["codecs"]["libx264"]
+        ours = results["codecs"]["h264-fastdecode"]
         print(f"lerobot 0.6 reader, same H.264 dataset: state/action {lr['state_action_fps']:.1f} fps "
               f"(daa x{ours['read_state_action_fps'] / lr['state_action_fps']:.1f}); "
               f"__getitem__ with both cameras {lr['all_cameras_fps']:.1f} fps "

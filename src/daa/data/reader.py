@@ -218,7 +218,8 @@ class DaaDataset:
         row = self._rows[ep]
         path = self.root / self.info["video_path"].format(
             video_key=key, chunk_index=row[f"videos/{key}/chunk_index"], file_index=row[f"videos/{key}/file_index"])
-        video = VideoFile(path, self.fps)
+        gop = (self.info["features"][key].get("info") or {}).get("video.g") or 10
+        video = VideoFile(path, self.fps, gop=int(gop))
         self._videos[cache_key] = video
         if len(self._videos) > 2 * self._cache_size:
             self._videos.popitem(last=False)[1].close()

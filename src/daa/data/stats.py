@@ -26,6 +26,13 @@ def _reduce(x: np.ndarray, axis) -> dict[str, np.ndarray]:
     """NaN-aware stats of x over `axis`; an all-NaN entry gives NaN (dropped when merging)."""
     x = x.astype(np.float64)
     valid = np.isfinite(x)
+    if valid.all():  # fast path: images, states, actions
+        out = {"min": x.min(axis=axis), "max": x.max(axis=axis), "mean": x.mean(axis=axis),
+               "std": x.std(axis=axis)}
+        qs = np.quantile(x, list(QUANTILES.values()), axis=axis)
+        out.update(zip(QUANTILES, qs, strict=True))
+        out["valid"] = valid.sum(axis=axis)
+        return out
     with np.errstate(all="ignore"):
         import warnings
 
@@ -44,6 +51,26 @@ def _reduce(x: np.ndarray, axis) -> dict[str, np.ndarray]:
     return out
 
 
+def _uint8_quantiles(channel: np.ndarray) -> np.ndarray:
+    """numpy's (linear) quantiles of uint8 values, exactly, from a 256-bin histogram."""
+    cdf = np.cumsum(np.bincount(channel, minlength=256))
+    pos = np.array(list(QUANTILES.values())) * (len(channel) - 1)
+    lo, hi = np.floor(pos).astype(int), np.ceil(pos).astype(int)
+    a, b = np.searchsorted(cdf, lo, side="right"), np.searchsorted(cdf, hi, side="right")
+    return a + (pos - lo) * (b - a)
+
+
+def _image_stats(frames: np.ndarray) -> dict[str, np.ndarray]:
+    """Per-channel stats of uint8 frames (..., 3) scaled to [0, 1]; each value shape (3,)."""
+    x = np.ascontiguousarray(frames.reshape(-1, 3).T)  # (3, N), channels contiguous
+    f = x.astype(np.float64) / 255.0
+    out = {"min": f.min(axis=1), "max": f.max(axis=1), "mean": f.mean(axis=1), "std": f.std(axis=1)}
+    qs = np.stack([_uint8_quantiles(c) for c in x]) / 255.0  # (3, 5)
+    out.update({name: qs[:, i] for i, name in enumerate(QUANTILES)})
+    out["valid"] = np.full(3, x.shape[1])
+    return out
+
+
 def feature_stats(values: np.ndarray, is_image: bool = False) -> dict[str, np.ndarray]:
     """Statistics of one feature over an episode: values (T, ...) as stored.
 
@@ -54,11 +81,8 @@ def feature_stats(values: np.ndarray, is_image: bool = False) -> dict[str, np.nd
     if is_image:
         frames = values[sample_indices(t)]
         h, w = frames.shape[1:3]
-        step = max(1, min(h, w) // 150)  # LeRobot's ~150 px working size
-        frames = frames[:, ::step, ::step].astype(np.float64) / 255.0
-        s = _reduce(frames, axis=(0, 1, 2))
-        out = {k: v.reshape(3, 1, 1) for k, v in s.items() if k != "valid"}
-        out["valid"] = s["valid"].reshape(3, 1, 1)
+        step = max(1, max(h, w) // 150)  # about LeRobot's 150 px working size
+        out = {k: v.reshape(3, 1, 1) for k, v in _image_stats(frames[:, ::step, ::step]).items()}
     else:
         x = values.reshape(t, -1)
         out = _reduce(x, axis=0)

@@ -40,8 +40,13 @@ def _rot6d(angle: np.ndarray) -> np.ndarray:
     return np.stack([c, s, z, -s, c, z], axis=1)
 
 
-def make_episode(schema: Schema, length: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
-    """A frames dict (T, ...) for every feature of `schema`, as DatasetWriter takes it."""
+def make_episode(schema: Schema, length: int, rng: np.random.Generator,
+                 texture: int = 0) -> dict[str, np.ndarray]:
+    """A frames dict (T, ...) for every feature of `schema`, as DatasetWriter takes it.
+
+    `texture` > 0 adds a drifting noise pattern of that amplitude (0..255) to the images,
+    like a rendered tablecloth, so video codecs have real work (benchmarks).
+    """
     h, w, t = schema.image_height, schema.image_width, length
     time = np.linspace(0.0, 1.0, t)
     # Shapes: centre paths (T, n, 2) in pixels.
@@ -63,6 +68,11 @@ def make_episode(schema: Schema, length: int, rng: np.random.Generator) -> dict[
                 (xx - cx) ** 2 + (yy - cy) ** 2 < radius**2)
             img[mask] = COLOURS[k]
         left[i] = img
+    if texture:
+        noise = rng.integers(-texture, texture + 1, (h + t, w + t, 3)).astype(np.int16)
+        noise = (noise + np.roll(noise, 1, 0) + np.roll(noise, 1, 1)) // 3
+        for i in range(t):
+            left[i] = np.clip(left[i] + noise[i : i + h, i : i + w], 0, 255).astype(np.uint8)
     shift = max(1, w // 40)  # the right camera sees the scene shifted by the disparity
     right = np.roll(left, -shift, axis=2)
 

@@ -1,9 +1,9 @@
 """Video encode and random-access decode with PyAV.
 
-Default codec: H.264 (libx264), yuv420p, no B-frames, a keyframe every `gop` frames. A
-random read seeks to the keyframe at or before the frame and decodes forward, so it costs at
-most `gop` frame decodes; H.264 decodes several times faster than AV1 (LeRobot's default),
-see docs/benchmarks.md. Frame i has pts i in a 1/fps time base, so its timestamp is i / fps.
+Default codec: H.264 (libx264, `tune=fastdecode`, crf 23), yuv420p, no B-frames, a keyframe
+every `gop` frames. A random read seeks to the keyframe at or before the frame and decodes
+forward, so it costs at most `gop` frame decodes; this decodes about twice as fast as AV1
+(LeRobot's default, decoded by dav1d) for about 2.4x the bytes, see docs/benchmarks.md. Frame i has pts i in a 1/fps time base, so its timestamp is i / fps.
 """
 
 from __future__ import annotations
@@ -26,12 +26,15 @@ class VideoCodec:
     """FFmpeg encoder: libx264 (default), libsvtav1 / libaom-av1 (AV1), libopenh264, mpeg4."""
     gop: int = 10
     """Keyframe interval in frames: a random read decodes at most this many frames."""
-    crf: int = 18
+    crf: int = 23
     """Constant rate factor (lower = better quality, bigger files)."""
     preset: str = "veryfast"
     """Encoder speed preset (libx264 names; a number for libsvtav1)."""
     pix_fmt: str = "yuv420p"
     """Pixel format of the stream."""
+    tune: str = "fastdecode"
+    """libx264 tuning: `fastdecode` (no CABAC, no deblocking) decodes about twice as fast as
+    plain H.264 or AV1 here, for bigger files; "" for none."""
 
     def __post_init__(self):
         if self.gop < 1:
@@ -40,8 +43,11 @@ class VideoCodec:
     def options(self) -> dict[str, str]:
         """Encoder options for PyAV's `add_stream`."""
         if self.name == "libx264":
-            return {"g": str(self.gop), "crf": str(self.crf), "preset": self.preset, "bf": "0",
+            opts = {"g": str(self.gop), "crf": str(self.crf), "preset": self.preset, "bf": "0",
                     "keyint_min": str(self.gop), "sc_threshold": "0"}
+            if self.tune:
+                opts["tune"] = self.tune
+            return opts
         if self.name == "libsvtav1":
             return {"g": str(self.gop), "crf": str(self.crf), "preset": "12" if not self.preset.isdigit() else self.preset}
         if self.name == "libaom-av1":
@@ -61,6 +67,7 @@ class VideoCodec:
             "video.channels": 3,
             "video.g": self.gop,
             "video.crf": self.crf,
+            "video.tune": self.tune if self.name == "libx264" else "",
             "has_audio": False,
             "is_depth_map": False,
         }
@@ -89,8 +96,8 @@ def encode_video(path: Path, frames: np.ndarray, fps: int, codec: VideoCodec | N
 class VideoFile:
     """An open mp4 that serves frames by index, seeking only when it must."""
 
-    def __init__(self, path: Path, fps: int, threads: bool = False):
-        self.path, self.fps = Path(path), fps
+    def __init__(self, path: Path, fps: int, gop: int = 10, threads: bool = False):
+        self.path, self.fps, self.gop = Path(path), fps, max(1, int(gop))
         if not self.path.exists():
             raise MissingFileError(self.path, "video file not found")
         try:
@@ -128,7 +135,7 @@ class VideoFile:
         try:
             for want in sorted(set(indices)):
                 # Decode forward when the frame is near ahead; seek otherwise.
-                if self._iter is None or self._next is None or not (self._next <= want < self._next + 2 * self._gop()):
+                if self._iter is None or self._next is None or not (self._next <= want < self._next + self.gop):
                     self._seek(want)
                 while True:
                     frame = next(self._iter, None)
@@ -159,5 +166,3 @@ class VideoFile:
     def num_frames(self) -> int:
         return int(self._stream.frames or 0)
 
-    def _gop(self) -> int:
-        return 16
