@@ -35,19 +35,32 @@ LEROBOT_SCRIPT = """
 import json, sys, time
 import numpy as np
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
-root, idx = sys.argv[1], json.loads(sys.argv[2])
+from lerobot.datasets.video_utils import decode_video_frames
+root, idx, repeats = sys.argv[1], json.loads(sys.argv[2]), int(sys.argv[3])
+key = "observation.images.left"
 ds = LeRobotDataset("bench/daa", root=root, video_backend="pyav")
-hf = ds.hf_dataset.with_format(None).select_columns(["observation.state", "action"])
-t = time.perf_counter()
-for i in idx:
-    row = hf[i]; np.asarray(row["observation.state"]); np.asarray(row["action"])
-a = len(idx) / (time.perf_counter() - t)
-n = max(1, len(idx) // 4)
-t = time.perf_counter()
-for i in idx[:n]:
-    ds[i]
-c = n / (time.perf_counter() - t)
-print(json.dumps({"state_action_fps": a, "all_cameras_fps": c}))
+hf = ds.hf_dataset.with_format(None).select_columns(["observation.state", "action", "episode_index", "timestamp"])
+eps = ds.meta.episodes
+def state_action():
+    for i in idx:
+        row = hf[i]; np.asarray(row["observation.state"]); np.asarray(row["action"])
+def one_camera():  # LeRobot's own decode call, one camera, as DatasetReader._query_videos does
+    for i in idx:
+        row = hf[i]; np.asarray(row["observation.state"]); np.asarray(row["action"])
+        ep = row["episode_index"]
+        ts = eps[ep][f"videos/{key}/from_timestamp"] + row["timestamp"]
+        decode_video_frames(root + "/" + str(ds.meta.get_video_file_path(ep, key)), [ts], 1e-4, "pyav")
+def both_cameras():
+    for i in idx[: max(1, len(idx) // 2)]:
+        ds[i]
+out = {}
+for name, fn, n in (("state_action_fps", state_action, len(idx)), ("one_camera_fps", one_camera, len(idx)),
+                    ("two_cameras_fps", both_cameras, max(1, len(idx) // 2))):
+    best = 0.0
+    for _ in range(repeats):
+        t = time.perf_counter(); fn(); best = max(best, n / (time.perf_counter() - t))
+    out[name] = best
+print(json.dumps(out))
 """
 
 
@@ -57,6 +70,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--height", type=int, default=360)
     parser.add_argument("--width", type=int, default=640)
     parser.add_argument("--reads", type=int, default=200, help="random frame reads per measurement")
+    parser.add_argument("--repeats", type=int, default=3, help="read measurements kept at their best")
     parser.add_argument("--no-av1", action="store_true", help="skip the AV1 comparison")
     parser.add_argument("--no-lerobot", action="store_true", help="skip LeRobot's reader")
     parser.add_argument("--workdir", type=Path, default=None, help="where to write (default: a temp dir)")
@@ -73,19 +87,31 @@ def _write(root: Path, schema: Schema, codec: VideoCodec, episodes: list[dict]) 
     return sum(len(f[STATE]) for f in episodes) / (time.perf_counter() - t)
 
 
-def _reads(root: Path, idx: list[int], cameras: tuple[str, ...]) -> float:
-    ds = DaaDataset(root)
+def _reads(ds: DaaDataset, idx: list[int], cameras: tuple[str, ...]) -> float:
+    """Random frame reads per second on an opened (metadata-warm) dataset."""
     t = time.perf_counter()
     for i in idx:
         f = ds.frame(i, cameras=cameras)
         _ = f[STATE], f[ACTION]
-    fps = len(idx) / (time.perf_counter() - t)
-    ds.close()
-    return fps
+    return len(idx) / (time.perf_counter() - t)
 
 
-def _lerobot(root: Path, idx: list[int]) -> dict | None:
-    proc = subprocess.run([str(LEROBOT_PYTHON), "-c", LEROBOT_SCRIPT, str(root), json.dumps(idx)],
+def _sequential(ds: DaaDataset) -> float:
+    t = time.perf_counter()
+    n = sum(len(ds.episode(e, cameras=(IMAGE_LEFT,))[IMAGE_LEFT]) for e in range(ds.num_episodes))
+    return n / (time.perf_counter() - t)
+
+
+def _open_warm(root: Path) -> DaaDataset:
+    """Open with every episode's numeric columns loaded, as LeRobot loads its table up front."""
+    ds = DaaDataset(root, cache_episodes=10**6)
+    for ep in range(ds.num_episodes):
+        ds.numeric(ep)
+    return ds
+
+
+def _lerobot(root: Path, idx: list[int], repeats: int) -> dict | None:
+    proc = subprocess.run([str(LEROBOT_PYTHON), "-c", LEROBOT_SCRIPT, str(root), json.dumps(idx), str(repeats)],
                           capture_output=True, text=True, timeout=1800)
     if proc.returncode != 0:
         print("lerobot reader failed:", proc.stderr.strip().splitlines()[-1:])
@@ -106,22 +132,29 @@ def run(args: argparse.Namespace) -> int:
     if not args.no_av1:
         codecs["h264"] = VideoCodec(tune="")
         codecs["av1"] = VideoCodec(name="libsvtav1", crf=30, preset="12")  # LeRobot's defaults
-    results: dict = {"frames": total, "image": f"{args.width}x{args.height}", "reads": args.reads, "codecs": {}}
+    results: dict = {"frames": total, "image": f"{args.width}x{args.height}", "reads": args.reads,
+                      "repeats": args.repeats, "codecs": {label: {} for label in codecs}}
     for label, codec in codecs.items():
         root = work / label
-        r = {"write_fps": _write(root, schema, codec, episodes)}
-        r["read_state_action_fps"] = _reads(root, idx, ())
-        r["read_one_camera_fps"] = _reads(root, idx, (IMAGE_LEFT,))
-        r["read_two_cameras_fps"] = _reads(root, idx[: max(1, args.reads // 2)], schema.camera_keys)
-        ds = DaaDataset(root)
-        t = time.perf_counter()
-        n = sum(len(ds.episode(e, cameras=(IMAGE_LEFT,))[IMAGE_LEFT]) for e in range(ds.num_episodes))
-        r["sequential_one_camera_fps"] = n / (time.perf_counter() - t)
-        sizes = sum(p.stat().st_size for p in (root / "videos").rglob("*.mp4"))
-        r["video_bytes_per_frame"] = sizes / total / 2
-        results["codecs"][label] = r
+        r = results["codecs"][label]
+        r["write_fps"] = _write(root, schema, codec, episodes)
+        r["video_bytes_per_frame"] = sum(p.stat().st_size for p in (root / "videos").rglob("*.mp4")) / total / 2
+    half = idx[: max(1, args.reads // 2)]
+    measures = {
+        "read_state_action_fps": lambda ds: _reads(ds, idx, ()),
+        "read_one_camera_fps": lambda ds: _reads(ds, idx, (IMAGE_LEFT,)),
+        "read_two_cameras_fps": lambda ds: _reads(ds, half, schema.camera_keys),
+        "sequential_one_camera_fps": _sequential,
+    }
+    # Interleave codecs and repeat, keeping the best: the machine is shared.
+    for _ in tqdm(range(args.repeats), desc="read repeats", leave=False):
+        for label in codecs:
+            with _open_warm(work / label) as ds:
+                for name, measure in measures.items():
+                    r = results["codecs"][label]
+                    r[name] = max(r.get(name, 0.0), measure(ds))
     if not args.no_lerobot and LEROBOT_PYTHON.exists():
-        results["lerobot"] = _lerobot(work / "h264-fastdecode", idx)
+        results["lerobot"] = _lerobot(work / "h264-fastdecode", idx, args.repeats)
     _print(results)
     if args.json:
         args.json.write_text(json.dumps(results, indent=2))
@@ -131,7 +164,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _print(results: dict) -> None:
-    print(f"dataset bench: {results['frames']} frames of 2 x {results['image']}, {results['reads']} random reads")
+    print(f"dataset bench: {results['frames']} frames of 2 x {results['image']}, {results['reads']} random reads, "
+          f"best of {results['repeats']}")
     print(f"{'':34}" + "".join(f"{name:>14}" for name in results["codecs"]))
     keys = ["write_fps", "read_state_action_fps", "read_one_camera_fps", "read_two_cameras_fps",
             "sequential_one_camera_fps", "video_bytes_per_frame"]
@@ -140,7 +174,7 @@ def _print(results: dict) -> None:
     lr = results.get("lerobot")
     if lr:
         ours = results["codecs"]["h264-fastdecode"]
-        print(f"lerobot 0.6 reader, same H.264 dataset: state/action {lr['state_action_fps']:.1f} fps "
-              f"(daa x{ours['read_state_action_fps'] / lr['state_action_fps']:.1f}); "
-              f"__getitem__ with both cameras {lr['all_cameras_fps']:.1f} fps "
-              f"(daa x{ours['read_two_cameras_fps'] / lr['all_cameras_fps']:.1f})")
+        print("lerobot 0.6 reader on the same h264-fastdecode dataset (pyav backend):")
+        for name, theirs in (("read_state_action_fps", "state_action_fps"), ("read_one_camera_fps", "one_camera_fps"),
+                             ("read_two_cameras_fps", "two_cameras_fps")):
+            print(f"  {name:32}{lr[theirs]:>14.1f}   daa/lerobot = {ours[name] / lr[theirs]:.2f}x")
