@@ -102,7 +102,7 @@ def annotator_loss(model: Annotator, batch: dict, causal_weight: float) -> tuple
         loss = F.binary_cross_entropy_with_logits(logits[valid], labels[valid])
         acc = ((logits[valid] > 0).float() == labels[valid]).float().mean()
         total = total + weight * loss
-        logs[f"loss_{mode}"], logs[f"acc_{mode}"] = float(loss), float(acc)
+        logs[f"loss_{mode}"], logs[f"acc_{mode}"] = float(loss.detach()), float(acc)
     return total, logs
 
 
@@ -177,7 +177,7 @@ def train_annotator(
         if tcfg.grad_clip > 0:
             torch.nn.utils.clip_grad_norm_(model.parameters(), tcfg.grad_clip)
         opt.step()
-        logs = {"step": step + 1, "lr": opt.param_groups[0]["lr"], "loss": float(loss), **logs,
+        logs = {"step": step + 1, "lr": opt.param_groups[0]["lr"], "loss": float(loss.detach()), **logs,
                 "seconds": round(time.perf_counter() - t0, 2)}
         history.append(logs)
         with log_path.open("a") as f:
