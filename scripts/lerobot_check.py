@@ -2,8 +2,9 @@
 
     .venv-lerobot/bin/python scripts/lerobot_check.py [--workdir DIR]
 
-1. daa writes a synthetic dataset; LeRobotDataset(repo_id, root=path) loads it and every
-   frame's state, action, gaze, dual-action label, task and images are compared.
+1. daa writes synthetic datasets (mp4 cameras; PNG cameras + uint16 depth);
+   LeRobotDataset(repo_id, root=path) loads them and every frame's state, action, gaze,
+   dual-action label, task, images (and depth) are compared.
 2. LeRobot writes a dataset with the same features; DaaDataset reads it and compares.
 Prints one line per check and exits 1 on any mismatch.
 """
@@ -19,17 +20,17 @@ from pathlib import Path
 import numpy as np
 
 from daa.data.reader import DaaDataset
-from daa.data.schema import ACTION, CAMERA_KEYS, DUAL_ACTION, GAZE, STATE, Schema
+from daa.data.schema import ACTION, CAMERA_KEYS, DEPTH_LEFT, DUAL_ACTION, GAZE, STATE, Schema
 from daa.data.synthetic import make_episode, write_sample_dataset
 
 NUMERIC = (STATE, ACTION, GAZE)
 IMAGE_TOL = 12.0  # mean absolute pixel error allowed after lossy video (0..255)
 
 
-def lerobot_reads_ours(root: Path, image_kind: str) -> list[str]:
+def lerobot_reads_ours(root: Path, image_kind: str, depth: bool = False) -> list[str]:
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    schema = Schema(image_height=64, image_width=96, image_kind=image_kind)
+    schema = Schema(image_height=64, image_width=96, image_kind=image_kind, depth=depth)
     write_sample_dataset(root, episodes=3, length=12, schema=schema, seed=1)
     ours = DaaDataset(root)
     theirs = LeRobotDataset("daa/check", root=root, video_backend="pyav")
@@ -42,6 +43,8 @@ def lerobot_reads_ours(root: Path, image_kind: str) -> list[str]:
         for key in NUMERIC:
             if not np.array_equal(a[key], b[key].numpy(), equal_nan=True):
                 problems.append(f"frame {i} {key} differs")
+        if depth and not np.array_equal(a[DEPTH_LEFT], b[DEPTH_LEFT].numpy()):
+            problems.append(f"frame {i} depth differs")
         if int(a[DUAL_ACTION][0]) != int(b[DUAL_ACTION]):
             problems.append(f"frame {i} dual_action differs")
         if b["task"] != ours.episode_task(int(a["episode_index"])):
@@ -52,7 +55,7 @@ def lerobot_reads_ours(root: Path, image_kind: str) -> list[str]:
             worst = max(worst, err)
             if err > 1.0:  # both decode the same stored frames
                 problems.append(f"frame {i} {key}: mean |diff| {err:.2f} between decoders")
-    print(f"[daa -> lerobot, {image_kind}] {ours.num_episodes} episodes, {ours.num_frames} frames; "
+    print(f"[daa -> lerobot, {image_kind}{' + depth' if depth else ''}] {ours.num_episodes} episodes, {ours.num_frames} frames; "
           f"numeric bit-exact: {not any('differs' in p for p in problems)}; "
           f"image max mean|diff| lerobot vs daa decode: {worst:.3f}")
     return problems
@@ -107,7 +110,7 @@ def main() -> int:
     shutil.rmtree(work, ignore_errors=True)
     work.mkdir(parents=True)
     problems = lerobot_reads_ours(work / "ours-video", "video")
-    problems += lerobot_reads_ours(work / "ours-image", "image")
+    problems += lerobot_reads_ours(work / "ours-image", "image", depth=True)
     problems += ours_reads_lerobot(work / "theirs")
     for p in problems[:20]:
         print("  MISMATCH", p)
