@@ -31,7 +31,7 @@ EPISODES = 5
 
 
 def train_cfg(**kw) -> AnnotatorTrainConfig:
-    base = dict(label_frac=0.4, steps=3, batch_episodes=2, warmup_steps=1, checkpoint_every=2)
+    base = dict(label_frac=0.4, steps=3, batch_episodes=2, warmup_frac=0.3, checkpoint_every=2)
     return AnnotatorTrainConfig(**(base | kw))
 
 
@@ -64,7 +64,7 @@ def test_resumed_training_ends_with_the_weights_of_an_uninterrupted_run(trained,
     straight, _ = load_annotator(ckpt)
     for (k, a), b in zip(resumed.state_dict().items(), straight.state_dict().values(), strict=True):
         torch.testing.assert_close(a, b, msg=k)
-    steps = [json.loads(x)["step"] for x in (tmp_path / "a" / "log.jsonl").read_text().splitlines()]
+    steps = [json.loads(x)["step"] for x in (tmp_path / "a" / "metrics.jsonl").read_text().splitlines()]
     assert steps == [1, 2, 3]
 
 

@@ -35,6 +35,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     help="override an annotator config field (JSON value), e.g. window=16")
     tr.add_argument("--views-dir", help="where training views are cached (default: in the dataset)")
     tr.add_argument("--device", default="auto")
+    tr.add_argument("--tensorboard", action="store_true", help="also log to OUT/tb")
     tr.add_argument("--no-resume", action="store_true", help="start over even if --out has a checkpoint")
     tr.set_defaults(func=run_train)
 
@@ -90,7 +91,7 @@ def run_train(args: argparse.Namespace) -> int:
                                 steps=args.steps, batch_episodes=args.batch, lr=args.lr,
                                 seed=args.seed, num_workers=args.workers)
     out = train_annotator(args.data, args.out, cfg, tcfg, args.views_dir, args.device,
-                          resume=not args.no_resume)
+                          resume=not args.no_resume, tensorboard=args.tensorboard)
     meta = json.loads((Path(out) / "annotator.json").read_text())
     print(f"annotator checkpoint {out} (step {meta['step']}, trained on "
           f"{len(meta['labelled_episodes'])} episode(s): {meta['labelled_episodes'][:10]})")

@@ -11,8 +11,6 @@ with the same weights, because one network labels recorded data and drives the r
 
 from __future__ import annotations
 
-import json
-import math
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -33,6 +31,8 @@ from daa.annotate.sequences import (
 )
 from daa.errors import CheckpointError, ConfigError, TrainingError
 from daa.models.annotator import Annotator, AnnotatorConfig
+from daa.train.metrics import RunLog
+from daa.train.schedule import lr_at
 
 
 @dataclass
@@ -51,8 +51,8 @@ class AnnotatorTrainConfig:
     """Peak learning rate (after a linear warm-up, cosine decay to lr_min)."""
     lr_min: float = 1e-5
     """Final learning rate."""
-    warmup_steps: int = 20
-    """Linear warm-up steps."""
+    warmup_frac: float = 0.05
+    """Fraction of the steps spent in the linear warm-up."""
     weight_decay: float = 0.01
     """AdamW weight decay."""
     grad_clip: float = 1.0
@@ -74,7 +74,7 @@ class AnnotatorTrainConfig:
         for name in ("steps", "batch_episodes", "checkpoint_every"):
             if getattr(self, name) <= 0:
                 raise ConfigError(f"train.{name} must be positive, got {getattr(self, name)!r}")
-        for name in ("lr_min", "warmup_steps", "weight_decay", "grad_clip", "causal_weight",
+        for name in ("lr_min", "warmup_frac", "weight_decay", "grad_clip", "causal_weight",
                      "jitter", "num_workers"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"train.{name} must be >= 0, got {getattr(self, name)!r}")
@@ -83,12 +83,8 @@ class AnnotatorTrainConfig:
 
 
 def learning_rate(step: int, cfg: AnnotatorTrainConfig) -> float:
-    """Linear warm-up from lr_min to lr, then cosine decay to lr_min at the last step."""
-    if step < cfg.warmup_steps:
-        return cfg.lr_min + (cfg.lr - cfg.lr_min) * (step + 1) / cfg.warmup_steps
-    span = max(1, cfg.steps - cfg.warmup_steps)
-    frac = min(1.0, (step - cfg.warmup_steps) / span)
-    return cfg.lr_min + 0.5 * (cfg.lr - cfg.lr_min) * (1.0 + math.cos(math.pi * frac))
+    """The policy's schedule (daa.train.schedule): linear warm-up, then cosine decay."""
+    return lr_at(step, cfg.steps, cfg.lr, cfg.lr_min, cfg.warmup_frac)
 
 
 def annotator_loss(model: Annotator, batch: dict, causal_weight: float) -> tuple[torch.Tensor, dict]:
@@ -121,11 +117,13 @@ def train_annotator(
     device: str = "auto",
     resume: bool = True,
     progress: bool = True,
+    tensorboard: bool = False,
 ) -> Path:
     """Train on the labelled episodes of the dataset at `data`; checkpoint folder `out`.
 
     With `resume` and a checkpoint in `out`, training continues from its step (the
-    configs must match the saved ones). Returns `out`.
+    configs must match the saved ones). Metrics go to `out/metrics.jsonl` (and TensorBoard
+    with `tensorboard`) through the policy trainer's `RunLog`. Returns `out`.
     """
     from daa.data.reader import DaaDataset
     from daa.data.views import build_views, dataset_fingerprint
@@ -161,8 +159,9 @@ def train_annotator(
     model.train()
     bar = tqdm(total=tcfg.steps, initial=start, desc="training annotator", unit="step",
                disable=not progress)
-    log_path = out / "log.jsonl"
     out.mkdir(parents=True, exist_ok=True)
+    log = RunLog(out, tensorboard=tensorboard)
+    log.truncate_after(start)
     t0 = time.perf_counter()
     step = start
     for step, batch in enumerate(loader, start=start):
@@ -177,24 +176,28 @@ def train_annotator(
         if tcfg.grad_clip > 0:
             torch.nn.utils.clip_grad_norm_(model.parameters(), tcfg.grad_clip)
         opt.step()
-        logs = {"step": step + 1, "lr": opt.param_groups[0]["lr"], "loss": float(loss.detach()), **logs,
-                "seconds": round(time.perf_counter() - t0, 2)}
-        history.append(logs)
-        with log_path.open("a") as f:
-            f.write(json.dumps(logs) + "\n")
-        bar.set_postfix(loss=f"{logs['loss']:.3f}", acc=f"{logs['acc_offline']:.3f}")
+        frames = int(batch["valid"].sum())
+        record = {"kind": "train", "step": step + 1, "lr": opt.param_groups[0]["lr"],
+                  "frames_per_s": frames / max(time.perf_counter() - t0, 1e-9),
+                  "loss": {"total": float(loss.detach()), **logs}}
+        t0 = time.perf_counter()
+        history.append(record)
+        log.write(record)
+        bar.set_postfix(loss=f"{record['loss']['total']:.3f}", acc=f"{logs['acc_offline']:.3f}")
         bar.update(1)
         if (step + 1) % tcfg.checkpoint_every == 0 or step + 1 == tcfg.steps:
             _save(out, model, opt, step + 1, meta, history)
             model.train()
     bar.close()
+    log.close()
     if start >= tcfg.steps and not (out / ckpt.META).is_file():
         _save(out, model, opt, start, meta, history)
     return out
 
 
 def _save(out: Path, model: Annotator, opt, step: int, meta: dict, history: list[dict]) -> None:
-    ckpt.save_annotator(out, model, {**meta, "step": step, "final_loss": history[-1] if history else None})
+    ckpt.save_annotator(out, model, {**meta, "step": step,
+                                     "last_loss": history[-1]["loss"] if history else None})
     tensors, groups = ckpt.optimizer_tensors(opt)
     ckpt.save_tensors(out / ckpt.RESUME_WEIGHTS, tensors)
     ckpt.save_json(out / ckpt.RESUME_META, {"step": step, **groups})
@@ -217,10 +220,4 @@ def _resume(out: Path, model, opt, cfg, tcfg, dev) -> tuple[int, list[dict]]:
     res = ckpt.read_json(out / ckpt.RESUME_META)
     ckpt.load_optimizer(opt, {k: v.to(dev) if k.endswith(("exp_avg", "exp_avg_sq")) else v
                               for k, v in ckpt.read_tensors(out / ckpt.RESUME_WEIGHTS).items()}, res)
-    history = []
-    log_path = out / "log.jsonl"
-    if log_path.is_file():
-        history = [json.loads(x) for x in log_path.read_text().splitlines() if x.strip()]
-        history = [h for h in history if h["step"] <= int(res["step"])]
-        log_path.write_text("".join(json.dumps(h) + "\n" for h in history))
-    return int(res["step"]), history
+    return int(res["step"]), []
