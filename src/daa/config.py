@@ -225,9 +225,25 @@ class TrainConfig:
     """DataLoader worker processes."""
     val_frac: float = 0.05
     """Fraction of episodes held out for validation (95/5 in the paper)."""
+    grad_accum: int = 1
+    """Micro-batches per optimisation step and process (batch_size must be a multiple);
+    the same samples and losses as that many processes."""
+    distributed: str = "ddp"
+    """Multi-process strategy under torchrun: `ddp` (DistributedDataParallel) or `fsdp`
+    (FSDP2 parameter sharding, for the paper preset on small GPUs)."""
+    checkpoint_every: int = 0
+    """Also checkpoint every this many steps inside an epoch; 0 = at epoch ends only."""
+    val_batches: int = 0
+    """Validation batches per process each epoch; 0 = the whole validation split."""
 
     def __post_init__(self):
-        _positive("train", epochs=self.epochs, batch_size=self.batch_size, lr=self.lr)
+        _positive("train", epochs=self.epochs, batch_size=self.batch_size, lr=self.lr,
+                  grad_accum=self.grad_accum)
+        if self.distributed not in ("ddp", "fsdp"):
+            raise UnknownNameError("distributed strategy", self.distributed, ("ddp", "fsdp"))
+        for name in ("checkpoint_every", "val_batches"):
+            if getattr(self, name) < 0:
+                raise ConfigError(f"train.{name} must be >= 0, got {getattr(self, name)!r}")
         if self.lr_min < 0 or self.lr_min > self.lr:
             raise ConfigError(f"train.lr_min must be in [0, lr={self.lr}], got {self.lr_min!r}")
         _fraction("train", "warmup_frac", self.warmup_frac)
@@ -252,8 +268,12 @@ class DataConfig:
     """Only episodes whose instruction is one of these; empty = every task."""
     task_groups: tuple[str, ...] = ()
     """Only episodes of these task groups; empty = every group."""
+    view_margin: float = 0.25
+    """Extra fraction of the fovea side kept around each stored training-view crop: the
+    room for the jitter (shifts are clipped to half of it)."""
 
     def __post_init__(self):
+        _fraction("data", "view_margin", self.view_margin, 0.0, 2.0)
         _fraction("data", "fovea_jitter", self.fovea_jitter, 0.0, 1.0)
         _fraction("data", "color_jitter", self.color_jitter, 0.0, 1.0)
         _fraction("data", "lighting_jitter", self.lighting_jitter, 0.0, 1.0)

@@ -92,6 +92,8 @@ class SampleSettings:
     """Steps of the global-action target."""
     seed: int = 0
     """Seed of the per-sample generators."""
+    whole: bool = False
+    """Give the whole frames (store built with `whole`) in place of the fovea crops."""
 
 
 class TrainingSamples(Dataset):
@@ -134,8 +136,12 @@ class TrainingSamples(Dataset):
         if s.jitter > 0 and room > 0:
             shift = np.clip(np.round(rng.normal(0.0, s.jitter * size, 2)), -room, room)
         ox, oy = int(room + shift[0]), int(room + shift[1])
-        fl = st["fovea_left"][i, oy:oy + size, ox:ox + size]
-        fr = st["fovea_right"][i, oy:oy + size, ox:ox + size]
+        if s.whole:  # No-gaze ablation: whole frames, nothing to shift
+            shift[:] = 0
+            fl, fr = st["whole_left"][i], st["whole_right"][i]
+        else:
+            fl = st["fovea_left"][i, oy:oy + size, ox:ox + size]
+            fr = st["fovea_right"][i, oy:oy + size, ox:ox + size]
         gl = st["global"][i]
         # The shift in image fractions: one output pixel is side_frac * W / size image pixels.
         w, h = st.info["image_width"], st.info["image_height"]

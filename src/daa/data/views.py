@@ -8,6 +8,8 @@ every frame of a dataset:
   covers side_frac * width * (1 + margin) pixels and is resized to S' = size * (1 + margin),
   so a window of `size` pixels at any offset inside it is exactly the fovea the model sees
   at test time, centred up to margin / 2 of a side away (the training-time jitter);
+- with `whole`, `whole_left.npy` / `whole_right.npy` (N, size, size, 3): both whole frames
+  resized, the policy's input in the No-gaze ablation (`policy.vision = "global"`);
 - the numeric columns and the per-frame target indices (`next_state`, `last_future`,
   `episode_end`) from which `daa.data.loader` assembles the targets without a loop.
 
@@ -39,6 +41,7 @@ from daa.errors import DatasetError
 FORMAT = 1
 """Version of the store layout; part of the key, so a layout change rebuilds."""
 IMAGE_ARRAYS = ("global", "fovea_left", "fovea_right")
+WHOLE_ARRAYS = ("whole_left", "whole_right")
 NUMERIC_ARRAYS = (
     "state", "action", "gaze", "gaze_filled", "dual_action", "episode", "frame",
     "next_state", "last_future", "episode_end",
@@ -59,6 +62,8 @@ class ViewSettings:
     """Fovea side in pixels as the policy sees it (FoveaConfig.size)."""
     margin: float = 0.25
     """Extra fraction of the fovea side stored around it, room for the jitter."""
+    whole: bool = False
+    """Also store both whole frames resized to size x size (the No-gaze ablation's input)."""
     chunk: int = 64
     """Frames decoded at once while building (memory bound, not part of the content)."""
 
@@ -228,6 +233,10 @@ def _write_store(ds, settings: ViewSettings, out: Path, progress: bool) -> None:
             out / "fovea_right.npy", mode="w+", dtype=np.uint8,
             shape=(total, s.stored_size, s.stored_size, 3)),
     }
+    if s.whole:
+        for name in WHOLE_ARRAYS:
+            img[name] = np.lib.format.open_memmap(
+                out / f"{name}.npy", mode="w+", dtype=np.uint8, shape=(total, s.size, s.size, 3))
     bar = tqdm(total=total, desc="building training views", unit="frame", disable=not progress)
     for ep, start, length in zip(episodes, starts, lengths, strict=True):
         for a in range(0, int(length), s.chunk):
@@ -240,6 +249,9 @@ def _write_store(ds, settings: ViewSettings, out: Path, progress: bool) -> None:
             img["global"][start + a:start + b] = resize_frames(left, s.global_height, s.global_width)
             img["fovea_left"][start + a:start + b] = crop_squares(left, g[:, :2], side_px, s.stored_size)
             img["fovea_right"][start + a:start + b] = crop_squares(right, g[:, 2:], side_px, s.stored_size)
+            if s.whole:
+                img["whole_left"][start + a:start + b] = resize_frames(left, s.size, s.size)
+                img["whole_right"][start + a:start + b] = resize_frames(right, s.size, s.size)
             bar.update(b - a)
     bar.close()
     for m in img.values():
@@ -305,7 +317,7 @@ class ViewStore:
         self.arrays: dict[str, np.ndarray] = {}
         for name in NUMERIC_ARRAYS:
             self.arrays[name] = np.load(self.path / f"{name}.npy", allow_pickle=False)
-        for name in IMAGE_ARRAYS:
+        for name in IMAGE_ARRAYS + (WHOLE_ARRAYS if self.settings.whole else ()):
             self.arrays[name] = np.load(self.path / f"{name}.npy", mmap_mode="r", allow_pickle=False)
         bad = [n for n, a in self.arrays.items() if len(a) != self.num_frames]
         if bad:

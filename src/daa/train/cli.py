@@ -1,0 +1,68 @@
+"""`daa train gaze|policy|all`: parse, validate, call `daa.train.train`."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+
+from daa.config import PRESETS, DaaConfig, preset
+from daa.errors import ConfigError
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "train", help="train the gaze predictor, the policy or both",
+        description="Train on a dataset; under torchrun every process runs this command.",
+    )
+    p.add_argument("part", choices=("gaze", "policy", "all"), help="which network(s) to train")
+    p.add_argument("--config", default="tiny",
+                   help=f"preset ({', '.join(PRESETS)}) or a config JSON file (default tiny)")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                   help="override one config field, e.g. --set train.batch_size=4 (repeatable)")
+    p.add_argument("--data", required=True, type=Path, help="dataset folder")
+    p.add_argument("--out", required=True, type=Path, help="run folder (created)")
+    p.add_argument("--tasks", nargs="+", default=None, metavar="TASK",
+                   help="only these instructions (exact, or shell patterns like '*red nut*')")
+    p.add_argument("--task-groups", nargs="+", default=None, metavar="GROUP",
+                   help="only these task groups (task-specific models)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out exactly")
+    p.add_argument("--epochs", type=int, default=None, help="override train.epochs")
+    p.add_argument("--max-steps", type=int, default=None,
+                   help="stop (with a checkpoint) after this many steps in total")
+    p.add_argument("--device", default=None, help="cpu, cuda or cuda:N (default: cuda if present)")
+    p.add_argument("--views-dir", type=Path, default=None,
+                   help="keep training views here instead of <data>/views")
+    p.add_argument("--workers", type=int, default=None, help="override train.num_workers")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.set_defaults(func=run)
+
+
+def load_config(name: str) -> DaaConfig:
+    if name in PRESETS:
+        return preset(name)
+    path = Path(name)
+    if not path.is_file():
+        raise ConfigError(f"--config {name!r} is neither a preset ({', '.join(PRESETS)}) nor a file")
+    return DaaConfig.from_json(path)
+
+
+def run(args: argparse.Namespace) -> int:
+    from daa.train.trainer import train
+
+    cfg = load_config(args.config).override(args.set)
+    if args.max_steps is not None and args.max_steps <= 0:
+        raise ConfigError(f"--max-steps must be positive, got {args.max_steps}")
+    result = train(
+        cfg, args.data, args.out, args.part, tasks=args.tasks, task_groups=args.task_groups,
+        resume=args.resume, epochs=args.epochs, max_steps=args.max_steps, device=args.device,
+        views_dir=args.views_dir, num_workers=args.workers, progress=not args.no_progress,
+    )
+    if int(os.environ.get("RANK", "0")) != 0:  # one summary line per torchrun job
+        return 0
+    print(json.dumps({"run": str(result.run_dir), "steps": result.steps, "stopped": result.stopped,
+                      "train_loss": result.train_loss.get("total"),
+                      "val_loss": (result.val_loss or {}).get("total"),
+                      "samples_per_s": round(result.samples_per_s, 2)}))
+    return 0

@@ -1,0 +1,99 @@
+"""What a run records: a metrics JSON-lines file, TensorBoard events and a plot of the curves.
+
+`metrics.jsonl` has one object per line: `{"kind": "train", "step", "epoch", "lr",
+"samples_per_s", "loss": {name: value}}` for every optimiser step and `{"kind": "val",
+...}` after every epoch. It is the record the plot and the resume test read.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+METRICS = "metrics.jsonl"
+PLOT = "curves.png"
+
+
+class RunLog:
+    """Appends metrics to `metrics.jsonl` and TensorBoard (main process only)."""
+
+    def __init__(self, run_dir: str | Path, enabled: bool = True, tensorboard: bool = True):
+        self.run = Path(run_dir)
+        self.enabled = enabled
+        self.tb = None
+        if enabled and tensorboard:
+            from torch.utils.tensorboard import SummaryWriter
+
+            self.tb = SummaryWriter(str(self.run / "tb"))
+
+    def truncate_after(self, step: int) -> None:
+        """Drop records past `step` (a run resumed from an earlier checkpoint rewrites them)."""
+        path = self.run / METRICS
+        if not self.enabled or not path.is_file():
+            return
+        keep = [line for line in path.read_text().splitlines()
+                if line.strip() and json.loads(line)["step"] <= step]
+        path.write_text("".join(line + "\n" for line in keep))
+
+    def write(self, record: dict) -> None:
+        if not self.enabled:
+            return
+        with open(self.run / METRICS, "a") as f:
+            f.write(json.dumps(record) + "\n")
+        if self.tb is not None:
+            kind, step = record["kind"], record["step"]
+            for name, value in record.get("loss", {}).items():
+                self.tb.add_scalar(f"{kind}/{name}", value, step)
+            for name in ("lr", "samples_per_s"):
+                if name in record:
+                    self.tb.add_scalar(f"{kind}/{name}", record[name], step)
+
+    def close(self) -> None:
+        if self.tb is not None:
+            self.tb.flush()
+            self.tb.close()
+            self.tb = None
+
+
+def read_metrics(run_dir: str | Path) -> list[dict]:
+    path = Path(run_dir) / METRICS
+    if not path.is_file():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def plot_curves(run_dir: str | Path) -> Path | None:
+    """`curves.png`: training losses per step and validation losses per epoch, log scale."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    records = read_metrics(run_dir)
+    if not records:
+        return None
+    train = [r for r in records if r["kind"] == "train"]
+    val = [r for r in records if r["kind"] == "val"]
+    names = sorted({k for r in records for k in r["loss"] if "/" not in k})
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for name in names:
+        pts = [(r["step"], r["loss"][name]) for r in train if name in r["loss"]]
+        if pts:
+            axes[0].plot(*zip(*pts, strict=True), label=f"train {name}", lw=0.8)
+        pts = [(r["step"], r["loss"][name]) for r in val if name in r["loss"]]
+        if pts:
+            axes[0].plot(*zip(*pts, strict=True), "o--", label=f"val {name}")
+    axes[0].set_xlabel("step")
+    axes[0].set_ylabel("loss")
+    axes[0].set_yscale("symlog", linthresh=1e-2)
+    axes[0].legend(fontsize=7)
+    pts = [(r["step"], r["lr"]) for r in train]
+    if pts:
+        axes[1].plot(*zip(*pts, strict=True))
+    axes[1].set_xlabel("step")
+    axes[1].set_ylabel("learning rate")
+    fig.tight_layout()
+    out = Path(run_dir) / PLOT
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out

@@ -1,0 +1,86 @@
+"""The losses glue: the trained networks in one module whose forward is the training loss.
+
+`TrainModule` holds the gaze predictor and/or the policy (`daa train gaze|policy|all`) and
+the language table (one embedding per task string of the dataset, encoded once, gathered
+by task index), takes a batch from `daa.data.loader` and returns every named loss and
+their sum. One module means one DDP/FSDP wrapper, one optimiser and one checkpoint for
+any choice of parts.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from daa.config import DaaConfig
+from daa.data.normalize import Normalizer
+from daa.models import build_gaze, build_policy
+from daa.models.language import LanguageEmbedding, build_language_encoder
+
+PART_CHOICES = {"gaze": ("gaze",), "policy": ("policy",), "all": ("gaze", "policy")}
+
+
+def build_models(cfg: DaaConfig, parts: tuple[str, ...]):
+    """(language encoder, gaze model or None, policy model or None) for `cfg`."""
+    language = build_language_encoder(cfg.language)
+    gaze = build_gaze(cfg) if "gaze" in parts else None
+    policy = build_policy(cfg) if "policy" in parts else None
+    return language, gaze, policy
+
+
+def images(x: torch.Tensor) -> torch.Tensor:
+    """uint8 [B,3,H,W] from the loader -> float in [0, 1]."""
+    return x.float().div_(255.0) if x.dtype == torch.uint8 else x
+
+
+class TrainModule(nn.Module):
+    """forward(batch) -> {"gaze", "policy", "policy/<term>", ..., "total"} losses."""
+
+    def __init__(self, gaze: nn.Module | None, policy: nn.Module | None, table: LanguageEmbedding,
+                 normalizer: Normalizer | None = None):
+        super().__init__()
+        self.gaze = gaze
+        self.policy = policy
+        if policy is not None and normalizer is not None:
+            policy.set_state_stats(normalizer.state_mean, normalizer.state_std)
+        self.register_buffer("lang_tokens", table.tokens.float(), persistent=False)
+        self.register_buffer("lang_mask", table.mask.bool(), persistent=False)
+        self.register_buffer("lang_pooled", table.pooled.float(), persistent=False)
+
+    @property
+    def parts(self) -> tuple[str, ...]:
+        return tuple(p for p in ("gaze", "policy") if getattr(self, p) is not None)
+
+    def language(self, task_index: torch.Tensor) -> LanguageEmbedding:
+        i = task_index.long().view(-1)
+        return LanguageEmbedding(self.lang_tokens[i], self.lang_mask[i], self.lang_pooled[i])
+
+    def forward(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        lang = self.language(batch["task_index"])
+        losses: dict[str, torch.Tensor] = {}
+        total = 0.0
+        if self.gaze is not None:
+            logits = self.gaze(images(batch["global_image"]), lang)
+            losses["gaze"] = self.gaze.loss(logits.float(), batch["gaze_xy"], batch["gaze_valid"])
+            total = total + losses["gaze"]
+        if self.policy is not None:
+            out = self.policy(images(batch["fovea_left"]), images(batch["fovea_right"]),
+                              batch["state"], batch["gaze"], lang)
+            out = _float(out)
+            terms = self.policy.loss(out, batch)
+            losses["policy"] = terms.pop("total")
+            losses |= {f"policy/{k}": v for k, v in terms.items()}
+            total = total + losses["policy"]
+        losses["total"] = total
+        return losses
+
+
+def _float(out):
+    """The policy output in float32, so the losses are computed outside low precision."""
+    from dataclasses import fields, is_dataclass, replace
+
+    if is_dataclass(out):
+        return replace(out, **{f.name: _float(getattr(out, f.name)) for f in fields(out)})
+    if isinstance(out, torch.Tensor) and out.is_floating_point():
+        return out.float()
+    return out

@@ -1,0 +1,388 @@
+"""The training run: views -> samples -> AdamW with warm-up + cosine -> checkpoints.
+
+`train(cfg, data_root, out_dir, part)` trains the gaze predictor, the policy or both
+(`part` = gaze | policy | all) and returns a `RunResult`. One process, or one of several
+launched by `torchrun` (DDP, or FSDP2 with `train.distributed = "fsdp"`): the global
+batch is `train.batch_size` x processes, each process runs `train.grad_accum`
+micro-batches per step. Exactness: every random choice is seeded by (seed, step,
+micro-batch) or (seed, epoch, frame), so an interrupted run resumed from its checkpoint
+logs the same losses as one never interrupted, and 2 processes the same as 1 process
+accumulating 2 micro-batches (on CPU; GPU kernels are not bit-deterministic).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from daa.config import DaaConfig
+from daa.data.loader import (
+    SampleSettings,
+    StepBatches,
+    TrainingSamples,
+    eval_batches,
+    make_loader,
+    select_episodes,
+    split_episodes,
+)
+from daa.data.normalize import Normalizer
+from daa.data.views import ViewSettings, ViewStore, build_views, view_dir
+from daa.errors import ConfigError, TrainingError, UnknownNameError
+from daa.models.language import build_language_encoder
+from daa.train import distributed as dist_
+from daa.train.checkpoint import checkpoint_dir, load_checkpoint, load_config, save_checkpoint
+from daa.train.metrics import RunLog, plot_curves
+from daa.train.modules import PART_CHOICES, TrainModule
+from daa.train.schedule import lr_at
+
+FORMAT = 1
+
+
+@dataclass
+class RunResult:
+    """What a finished (or stopped) run reports; also written to `<run>/run.json`."""
+
+    run_dir: Path
+    """The run folder (config, normaliser, checkpoint, metrics, plot, TensorBoard)."""
+    parts: tuple[str, ...]
+    """The trained networks: ("gaze",), ("policy",) or both."""
+    steps: int
+    """Optimiser steps done in total (including those before a resume)."""
+    epochs: float
+    """Epochs done (fractional when stopped by max_steps)."""
+    train_loss: dict[str, float]
+    """Losses of the last step."""
+    val_loss: dict[str, float] | None
+    """Losses of the last validation (None without a validation split)."""
+    samples_per_s: float
+    """Mean training throughput of this invocation (all processes together)."""
+    stopped: str
+    """`done` (all epochs), `max_steps`."""
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["run_dir"] = str(self.run_dir)
+        d["parts"] = list(self.parts)
+        return d
+
+
+def view_settings(cfg: DaaConfig) -> ViewSettings:
+    """The training-view store a configuration needs."""
+    return ViewSettings(
+        global_height=cfg.gaze.image_height, global_width=cfg.gaze.image_width,
+        side_frac=cfg.fovea.side_frac, size=cfg.fovea.size, margin=cfg.data.view_margin,
+        whole=cfg.policy.vision == "global",
+    )
+
+
+def _step_seed(seed: int, step: int, micro: int) -> int:
+    """Seed of dropout & co. for one micro-batch: equal for a sample whichever process runs it."""
+    return int(np.random.SeedSequence([seed, step, micro]).generate_state(1)[0])
+
+
+def _autocast(cfg: DaaConfig, device: torch.device):
+    """(autocast context factory, grad scaler or None) for the config and device."""
+    if not cfg.train.amp or device.type != "cuda":
+        return contextlib.nullcontext, None
+    if torch.cuda.is_bf16_supported():
+        return (lambda: torch.autocast("cuda", dtype=torch.bfloat16)), None
+    scaler = torch.amp.GradScaler("cuda")
+    return (lambda: torch.autocast("cuda", dtype=torch.float16)), scaler
+
+
+def _param_groups(module: TrainModule, cfg: DaaConfig) -> list[dict]:
+    """One group per (part, decayed or not): weight decay on matrices only, as nanoGPT."""
+    groups = []
+    for part in module.parts:
+        named = [(n, p) for n, p in getattr(module, part).named_parameters() if p.requires_grad]
+        decay = [p for _, p in named if p.dim() >= 2]
+        flat = [p for _, p in named if p.dim() < 2]
+        groups.append({"params": decay, "weight_decay": cfg.train.weight_decay, "part": part})
+        groups.append({"params": flat, "weight_decay": 0.0, "part": part})
+    return [g for g in groups if g["params"]]
+
+
+def _to(batch: dict[str, torch.Tensor], device: torch.device) -> dict[str, torch.Tensor]:
+    return {k: v.to(device, non_blocking=True) for k, v in batch.items()}
+
+
+def _prepare_run(cfg: DaaConfig, out: Path, resume: bool) -> tuple[DaaConfig, Path | None]:
+    ckpt = checkpoint_dir(out)
+    if resume:
+        if ckpt is None:
+            raise TrainingError(f"{out}: nothing to resume (no checkpoint)")
+        saved = load_config(out)
+        saved.train.epochs = cfg.train.epochs  # the one setting a resume may extend
+        return saved, ckpt
+    if ckpt is not None:
+        raise TrainingError(f"{out}: holds a checkpoint already; pass --resume or another --out")
+    return cfg, None
+
+
+def train(
+    cfg: DaaConfig,
+    data_root: str | Path,
+    out_dir: str | Path,
+    part: str = "all",
+    *,
+    tasks: list[str] | None = None,
+    task_groups: list[str] | None = None,
+    resume: bool = False,
+    epochs: int | None = None,
+    max_steps: int | None = None,
+    device: str | None = None,
+    views_dir: str | Path | None = None,
+    num_workers: int | None = None,
+    progress: bool = True,
+    tensorboard: bool = True,
+) -> RunResult:
+    """Train `part` (gaze | policy | all) of `cfg` on the dataset at `data_root` into `out_dir`.
+
+    `tasks` / `task_groups` override cfg.data's filters, `epochs` cfg.train.epochs (also
+    on resume, to extend a run); `max_steps` stops early (after a checkpoint) without
+    changing the schedule, which always spans the configured epochs.
+    """
+    from daa.data.reader import DaaDataset
+
+    if part not in PART_CHOICES:
+        raise UnknownNameError("training part", part, list(PART_CHOICES))
+    parts = PART_CHOICES[part]
+    cfg = DaaConfig.from_dict(cfg.to_dict())  # a private copy
+    if epochs is not None:
+        if epochs <= 0:
+            raise ConfigError(f"epochs must be positive, got {epochs}")
+        cfg.train.epochs = epochs
+    if tasks is not None:
+        cfg.data.tasks = tuple(tasks)
+    if task_groups is not None:
+        cfg.data.task_groups = tuple(task_groups)
+    out = Path(out_dir)
+    cfg, ckpt = _prepare_run(cfg, out, resume)
+    env = dist_.init(device)
+    try:
+        return _train(cfg, DaaDataset(data_root), out, parts, ckpt, env, max_steps, views_dir,
+                      num_workers, progress, tensorboard)
+    finally:
+        dist_.shutdown(env)
+
+
+def _train(cfg, ds, out, parts, ckpt, env, max_steps, views_dir, num_workers, progress, tensorboard):
+    tc = cfg.train
+    settings = view_settings(cfg)
+    if env.main:
+        out.mkdir(parents=True, exist_ok=True)
+        build_views(ds, settings, views_dir, progress=progress)
+    dist_.barrier(env)
+    store_path = view_dir(ds.root, settings, views_dir)
+    store = ViewStore(store_path)
+
+    # Which frames.
+    state = json.loads((ckpt / "trainer.json").read_text()) if ckpt else None
+    if state:
+        train_eps, val_eps = state["train_episodes"], state["val_episodes"]
+    else:
+        chosen = select_episodes(store, cfg.data.tasks, cfg.data.task_groups)
+        train_eps, val_eps = split_episodes(chosen, tc.val_frac, tc.seed)
+    train_frames, val_frames = store.episode_frames(train_eps), store.episode_frames(val_eps)
+    global_batch = tc.batch_size * env.world
+    if len(train_frames) < global_batch:
+        raise TrainingError(f"{ds.root}: the training split has {len(train_frames)} frames, "
+                            f"fewer than one batch of {global_batch}")
+    if tc.batch_size % tc.grad_accum:
+        raise ConfigError(f"train.batch_size ({tc.batch_size}) must be a multiple of "
+                          f"train.grad_accum ({tc.grad_accum})")
+    if "gaze" in parts and not np.isfinite(store["gaze"][train_frames, :2]).all(1).any():
+        raise TrainingError(f"{ds.root}: no valid left gaze in the training split; cannot train gaze")
+
+    if ckpt:
+        normalizer = Normalizer.load(out)
+    else:
+        s = store["state"][train_frames]
+        normalizer = Normalizer.from_arrays(s, store["next_state"][train_frames] - s)
+        if env.main:
+            normalizer.save(out)
+            cfg.to_json(out / "config.json")
+
+    # Models.
+    language = build_language_encoder(cfg.language)
+    table = language.encode(list(store.tasks))  # once per distinct task, by task index
+    torch.manual_seed(tc.seed)
+    gaze, policy = build_models_weights(cfg, parts)
+    module = TrainModule(gaze, policy, table, normalizer).to(env.device)
+    wrapped = dist_.wrap(module, env, tc.distributed)
+    optimizer = torch.optim.AdamW(_param_groups(module, cfg), lr=tc.lr_min, betas=(0.9, 0.999))
+    autocast, scaler = _autocast(cfg, env.device)
+
+    step, start_epoch, start_in_epoch = 0, 0, 0
+    log = RunLog(out, enabled=env.main, tensorboard=tensorboard)
+    if ckpt:
+        state = load_checkpoint(ckpt, wrapped, optimizer)
+        if state["global_batch"] != global_batch:
+            raise TrainingError(f"{ckpt}: saved with a global batch of {state['global_batch']}, "
+                                f"now {global_batch} (batch_size x processes); cannot resume exactly")
+        step, start_epoch, start_in_epoch = state["step"], state["epoch"], state["step_in_epoch"]
+        if scaler is not None and state.get("scaler"):
+            scaler.load_state_dict(state["scaler"])
+        log.truncate_after(step)
+
+    grid = (cfg.gaze.grid_rows, cfg.gaze.grid_cols)
+    samples = TrainingSamples(store_path, train_frames, normalizer, SampleSettings(
+        jitter=cfg.data.fovea_jitter, color=cfg.data.color_jitter,
+        lighting=cfg.data.lighting_jitter, horizon=cfg.policy.horizon, seed=tc.seed,
+        whole=cfg.policy.vision == "global"), grid)
+    val_samples = TrainingSamples(store_path, val_frames, normalizer, SampleSettings(
+        jitter=0.0, horizon=cfg.policy.horizon, seed=tc.seed, whole=cfg.policy.vision == "global"),
+        grid)
+    per_epoch = StepBatches.steps_per_epoch(len(train_frames), global_batch)
+    total = per_epoch * tc.epochs
+    workers = tc.num_workers if num_workers is None else num_workers
+    micro = tc.batch_size // tc.grad_accum
+
+    def trainer_state(epoch: int, in_epoch: int, last_val) -> dict:
+        return {
+            "format": FORMAT, "step": step, "epoch": epoch, "step_in_epoch": in_epoch,
+            "steps_per_epoch": per_epoch, "total_steps": total, "global_batch": global_batch,
+            "world": env.world, "grad_accum": tc.grad_accum, "parts": list(parts),
+            "data_order": {"sampler": "StepBatches", "seed": tc.seed, "epoch": epoch,
+                           "start_step": in_epoch},
+            "train_episodes": list(train_eps), "val_episodes": list(val_eps),
+            "view": str(store_path), "scaler": scaler.state_dict() if scaler else None,
+            "last_val": last_val,
+        }
+
+    def save(epoch: int, in_epoch: int, last_val) -> Path:
+        return save_checkpoint(out, wrapped, optimizer, trainer_state(epoch, in_epoch, last_val), env.main)
+
+    end = total if max_steps is None else min(total, max_steps)
+    bar = tqdm(total=end, initial=min(step, end), desc=f"train {'+'.join(parts)}", unit="step",
+               disable=not (progress and env.main), dynamic_ncols=True)
+    last_loss: dict[str, float] = {}
+    last_val = state.get("last_val") if state else None
+    stopped = "done"
+    t_start, n_samples, rate = time.perf_counter(), 0, 0.0
+    epoch = start_epoch
+    try:
+        for epoch in range(start_epoch, tc.epochs):
+            if step >= end:
+                break
+            first = start_in_epoch if epoch == start_epoch else 0
+            batches = StepBatches(len(train_frames), global_batch, epoch, tc.seed, env.rank,
+                                  env.world, tc.grad_accum, start_step=first)
+            loader = iter(make_loader(samples, batches, workers))
+            in_epoch = first
+            while in_epoch < per_epoch and step < end:
+                t0 = time.perf_counter()
+                wrapped.train()
+                lr = lr_at(step, total, tc.lr, tc.lr_min, tc.warmup_frac)
+                for g in optimizer.param_groups:
+                    g["lr"] = lr
+                sums: dict[str, torch.Tensor] = {}
+                for a in range(tc.grad_accum):
+                    batch = _to(next(loader), env.device)
+                    torch.manual_seed(_step_seed(tc.seed, step, env.rank * tc.grad_accum + a))
+                    sync = a == tc.grad_accum - 1 or not hasattr(wrapped, "no_sync")
+                    with (contextlib.nullcontext() if sync else wrapped.no_sync()), autocast():
+                        losses = wrapped(batch)
+                    loss = losses["total"] / tc.grad_accum
+                    (scaler.scale(loss) if scaler else loss).backward()
+                    for k, v in losses.items():
+                        sums[k] = sums.get(k, 0.0) + v.detach().float() / tc.grad_accum
+                names = sorted(sums)
+                vec = dist_.mean_over_processes(env, torch.stack([sums[k] for k in names]))
+                last_loss = {k: float(v) for k, v in zip(names, vec.tolist(), strict=True)}
+                if not math.isfinite(last_loss["total"]):
+                    good = checkpoint_dir(out)
+                    bad = ", ".join(f"{k}={v}" for k, v in last_loss.items() if not math.isfinite(v))
+                    raise TrainingError(
+                        f"non-finite loss at step {step} (epoch {epoch}): {bad}; stopped, last good "
+                        f"checkpoint: {good if good else 'none (failed before the first)'}")
+                if scaler:
+                    scaler.unscale_(optimizer)
+                if tc.grad_clip > 0:
+                    for p in module.parts:
+                        torch.nn.utils.clip_grad_norm_(getattr(module, p).parameters(), tc.grad_clip)
+                if scaler:
+                    scaler.step(optimizer)
+                    scaler.update()
+                else:
+                    optimizer.step()
+                optimizer.zero_grad(set_to_none=True)
+                step += 1
+                in_epoch += 1
+                dt = time.perf_counter() - t0
+                n_samples += global_batch
+                rate = global_batch / dt if rate == 0 else 0.9 * rate + 0.1 * global_batch / dt
+                log.write({"kind": "train", "step": step, "epoch": epoch, "lr": lr,
+                           "samples_per_s": global_batch / dt, "loss": last_loss})
+                bar.set_postfix(loss=f"{last_loss['total']:.4g}", lr=f"{lr:.2e}", sps=f"{rate:.1f}")
+                bar.update(1)
+                if tc.checkpoint_every and step % tc.checkpoint_every == 0 and in_epoch < per_epoch:
+                    save(epoch, in_epoch, last_val)
+            if in_epoch < per_epoch:  # stopped by max_steps inside the epoch
+                stopped = "max_steps"
+                save(epoch, in_epoch, last_val)
+                break
+            last_val = validate(wrapped, module, val_samples, env, micro, tc, autocast, workers)
+            if last_val is not None:
+                log.write({"kind": "val", "step": step, "epoch": epoch, "loss": last_val})
+            save(epoch + 1, 0, last_val)
+            if env.main:
+                plot_curves(out)
+        if stopped == "done" and step >= end and end < total:
+            stopped = "max_steps"
+    finally:
+        bar.close()
+        log.close()
+    elapsed = time.perf_counter() - t_start
+    result = RunResult(
+        run_dir=out, parts=parts, steps=step, epochs=step / per_epoch, train_loss=last_loss,
+        val_loss=last_val, samples_per_s=n_samples / elapsed if n_samples else 0.0, stopped=stopped,
+    )
+    if env.main:
+        plot_curves(out)
+        (out / "run.json").write_text(json.dumps(result.to_dict(), indent=1) + "\n")
+    return result
+
+
+def build_models_weights(cfg: DaaConfig, parts: tuple[str, ...]):
+    """The networks (gaze, policy), initialised from the current torch seed."""
+    from daa.models import build_gaze, build_policy
+
+    return (build_gaze(cfg) if "gaze" in parts else None,
+            build_policy(cfg) if "policy" in parts else None)
+
+
+@torch.no_grad()
+def validate(wrapped, module, samples: TrainingSamples, env, batch: int, tc, autocast, workers):
+    """Mean losses over the validation split (equal share per process), or None if empty."""
+    usable = (len(samples) // env.world) * env.world
+    if tc.val_batches:
+        usable = min(usable, tc.val_batches * batch * env.world)
+    if usable == 0:
+        return None
+    net = wrapped if tc.distributed == "fsdp" else module  # FSDP needs every rank in forward
+    net.eval()
+    sums: dict[str, torch.Tensor] = {}
+    count = 0
+    for b in make_loader(samples, eval_batches(usable, batch, env.rank, env.world), workers):
+        b = _to(b, env.device)
+        n = len(b["index"])
+        with autocast():
+            losses = net(b)
+        for k, v in losses.items():
+            sums[k] = sums.get(k, 0.0) + v.detach().float() * n
+        count += n
+    names = sorted(sums)
+    vec = dist_.sum_over_processes(env, torch.stack([sums[k] for k in names] + [torch.tensor(
+        float(count), device=env.device)]))
+    total = float(vec[-1])
+    return {k: float(v) / total for k, v in zip(names, vec[:-1].tolist(), strict=True)}

@@ -1,0 +1,117 @@
+import json
+import shutil
+
+import numpy as np
+import pytest
+import torch
+
+from daa.cli import main
+from daa.errors import DatasetError, TrainingError, UnknownNameError
+from daa.train import train
+from daa.train.metrics import read_metrics
+from daa.train.modules import TrainModule
+
+QUIET = {"progress": False, "tensorboard": False}
+
+
+def losses(run, kind="train"):
+    return [(r["step"], r["loss"]) for r in read_metrics(run) if r["kind"] == kind]
+
+
+def test_tiny_overfits_a_few_episodes(make_config, dataset, tmp_path):
+    cfg = make_config("train.val_frac=0.0", "data.color_jitter=0.0", "data.lighting_jitter=0.0")
+    result = train(cfg, dataset, tmp_path / "run", "all", epochs=3, **QUIET)
+    got = losses(tmp_path / "run")
+    per_epoch = len(got) // 3
+    first = np.mean([loss["total"] for _, loss in got[:per_epoch]])
+    last = np.mean([loss["total"] for _, loss in got[-per_epoch:]])
+    gaze_last = np.mean([loss["gaze"] for _, loss in got[-per_epoch:]])
+    assert result.stopped == "done" and result.steps == len(got)
+    assert last < 0.5 * first, (first, last)
+    assert gaze_last < 1.0  # ln(48 cells) = 3.9 at chance
+    run = tmp_path / "run"
+    for name in ("config.json", "normalizer.safetensors", "metrics.jsonl", "curves.png", "run.json"):
+        assert (run / name).is_file(), name
+    assert json.loads((run / "run.json").read_text())["steps"] == result.steps
+
+
+def test_resumed_run_logs_the_same_losses_as_an_uninterrupted_one(make_config, dataset, tmp_path):
+    cfg = make_config("train.checkpoint_every=2")
+    whole = train(cfg, dataset, tmp_path / "whole", "all", epochs=2, **QUIET)
+    part = train(cfg, dataset, tmp_path / "split", "all", epochs=2, max_steps=5, **QUIET)
+    assert part.stopped == "max_steps" and part.steps == 5
+    # a crash after the checkpoint leaves extra records; the resume drops them
+    with open(tmp_path / "split" / "metrics.jsonl", "a") as f:
+        f.write(json.dumps({"kind": "train", "step": 6, "loss": {"total": -1.0}}) + "\n")
+    resumed = train(cfg, dataset, tmp_path / "split", "all", epochs=2, resume=True, **QUIET)
+    assert resumed.steps == whole.steps
+    assert losses(tmp_path / "split") == losses(tmp_path / "whole")
+    assert losses(tmp_path / "split", "val") == losses(tmp_path / "whole", "val")
+
+
+def test_non_finite_loss_stops_with_a_clear_message_and_keeps_the_checkpoint(make_config, dataset, tmp_path, monkeypatch):
+    cfg = make_config()
+    run = tmp_path / "run"
+    train(cfg, dataset, run, "policy", max_steps=2, **QUIET)
+    before = (run / "checkpoint" / "policy.safetensors").read_bytes()
+    forward = TrainModule.forward
+
+    def poisoned(self, batch):
+        out = forward(self, batch)
+        out["total"] = out["total"] * torch.tensor(float("nan"))
+        return out
+
+    monkeypatch.setattr(TrainModule, "forward", poisoned)
+    with pytest.raises(TrainingError, match=r"non-finite loss at step 2 .*last good checkpoint: .*checkpoint"):
+        train(cfg, dataset, run, "policy", resume=True, **QUIET)
+    assert json.loads((run / "checkpoint" / "trainer.json").read_text())["step"] == 2
+    assert (run / "checkpoint" / "policy.safetensors").read_bytes() == before
+
+
+def test_task_group_filter_trains_a_task_specific_model(make_config, dataset, tmp_path):
+    cfg = make_config("train.val_frac=0.0")
+    result = train(cfg, dataset, tmp_path / "run", "gaze", task_groups=["grasp"], max_steps=1, **QUIET)
+    state = json.loads((tmp_path / "run" / "checkpoint" / "trainer.json").read_text())
+    assert result.parts == ("gaze",) and state["train_episodes"] == [0, 1]
+    assert not (tmp_path / "run" / "checkpoint" / "policy.safetensors").exists()
+
+
+def test_bad_inputs_give_typed_errors_naming_the_fault(make_config, dataset, tmp_path):
+    cfg = make_config()
+    with pytest.raises(DatasetError, match="nowhere"):
+        train(cfg, tmp_path / "nowhere", tmp_path / "a", **QUIET)
+    with pytest.raises(UnknownNameError, match="legs"):
+        train(cfg, dataset, tmp_path / "b", "legs", **QUIET)
+    with pytest.raises(TrainingError, match="nothing to resume"):
+        train(cfg, dataset, tmp_path / "c", resume=True, **QUIET)
+    with pytest.raises(DatasetError, match="no episode with task"):
+        train(cfg, dataset, tmp_path / "d", tasks=["fold the towel"], **QUIET)
+    with pytest.raises(TrainingError, match="fewer than one batch"):
+        train(make_config("train.batch_size=64"), dataset, tmp_path / "e", **QUIET)
+
+
+def test_an_existing_run_is_not_overwritten_without_resume(make_config, dataset, tmp_path):
+    cfg = make_config()
+    train(cfg, dataset, tmp_path / "run", "gaze", max_steps=1, **QUIET)
+    with pytest.raises(TrainingError, match="--resume"):
+        train(cfg, dataset, tmp_path / "run", "gaze", max_steps=1, **QUIET)
+
+
+def test_cli_reports_a_missing_dataset_in_one_line(tmp_path, capsys):
+    rc = main(["train", "all", "--data", str(tmp_path / "missing"), "--out", str(tmp_path / "run")])
+    err = capsys.readouterr().err
+    ours = [line for line in err.splitlines() if line.startswith("daa:")]
+    assert rc == 1 and len(ours) == 1 and "missing" in ours[0] and "Traceback" not in err
+
+
+def test_cli_trains_and_resumes(dataset, tmp_path, capsys):
+    run = tmp_path / "run"
+    args = ["train", "policy", "--config", "tiny", "--data", str(dataset), "--out", str(run),
+            "--no-progress"]
+    for item in ("language.encoder=hash", "language.dim=32", "fovea.size=32", "train.batch_size=4"):
+        args += ["--set", item]
+    assert main(args + ["--max-steps", "1"]) == 0
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["steps"] == 1
+    assert main(args + ["--max-steps", "2", "--resume"]) == 0
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["steps"] == 2
+    shutil.rmtree(run)
