@@ -1,0 +1,62 @@
+"""The simulator's options: one dataclass, every field documented, validated on creation."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+
+from daa.errors import ConfigError
+from daa.sim.variations import check_variation
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Options of `daa.sim.make(task, **options)`."""
+
+    object_set: str = "train"
+    """`train` objects, or `novel` ones (shapes or colours never in training data)."""
+    lighting: str = "easy"
+    """Lighting condition: easy, medium or difficult."""
+    background: str = "green"
+    """Tablecloth: green, yellow, complex or gray (gray is held out of training data)."""
+    height: int = 360
+    """Rendered image height per eye (pixels); 16:9 with `width` is the camera's aspect."""
+    width: int = 640
+    """Rendered image width per eye (pixels), up to 1280."""
+    depth: bool = True
+    """Whether observations include the left eye's depth (uint16 mm) from the colour pass."""
+    shadows: bool = False
+    """Render shadows (slower on CPU)."""
+    reflections: bool = False
+    """Render reflections (slower on CPU)."""
+    fovea_frac: float = 0.2
+    """Fovea window side as a fraction of the image width (the paper's 256 of 1280)."""
+    max_steps: int = 80
+    """Steps (10 Hz) after which an episode is truncated."""
+    mesh_faces: int = 1000
+    """Visual meshes are decimated to at most this many triangles each (0 = original meshes)."""
+    controller_kp: float = 700.0
+    """Stiffness of the arms' operational-space controller."""
+    settle_steps: int = 4
+    """Control steps after a reset (not part of the episode) that bring the arms to their
+    start poses while the objects come to rest."""
+
+    def __post_init__(self):
+        check_variation(self.lighting, self.background, self.object_set)
+        if not (16 <= self.width <= 1280 and 16 <= self.height <= 720):
+            raise ConfigError(f"image size {self.height}x{self.width} outside 16x16 .. 720x1280")
+        if not 0 < self.fovea_frac <= 1:
+            raise ConfigError(f"fovea_frac must be in (0, 1], got {self.fovea_frac}")
+        if self.max_steps <= 0:
+            raise ConfigError(f"max_steps must be positive, got {self.max_steps}")
+
+    @classmethod
+    def from_options(cls, **options) -> SimConfig:
+        """Build from keyword options; an unknown option is a ConfigError naming it."""
+        valid = {f.name for f in fields(cls)}
+        unknown = sorted(set(options) - valid)
+        if unknown:
+            raise ConfigError(f"unknown simulator option(s) {', '.join(unknown)}; valid: {', '.join(sorted(valid))}")
+        return cls(**options)
+
+    def to_dict(self) -> dict:
+        return asdict(self)

@@ -1,0 +1,211 @@
+"""Scripted experts: waypoint followers that also produce the gaze and the dual-action label.
+
+An expert plans its phases (approach, pre-grasp, grasp, lift, transport, release, ...)
+with randomised durations when the episode starts; each phase resolves its end pose from
+the objects' poses when it begins, and the arm moves there on a minimum-jerk profile with
+small human-like offsets. Each phase names what the eyes attend; the gaze looks at the
+attention target of the phase `lead_steps` ahead, so it leads the hand.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from daa import geometry
+from daa.data.schema import (
+    ACTION,
+    ARM_OFFSET,
+    ARMS,
+    DUAL_ACTION,
+    GAZE,
+    GRIPPER,
+)
+from daa.sim.gaze import GazeConfig, GazeModel, dual_action_label
+
+Pose = tuple[np.ndarray, np.ndarray, float]  # position (3,), rotation (3, 3), gripper opening
+
+
+@dataclass
+class Phase:
+    """One segment of an expert's plan."""
+
+    name: str
+    steps: int
+    """Control steps the segment lasts."""
+    attend: str
+    """Name of the attention target (a key of `Expert.attention_points()`)."""
+    targets: Callable[[], dict[str, Pose]]
+    """End poses of the arms that move in this phase, resolved when it begins."""
+    local: bool = False
+    """Informational: whether the phase is precise interaction (the label uses the fovea rule)."""
+
+
+@dataclass
+class _Motion:
+    start: dict[str, Pose]
+    end: dict[str, Pose]
+    steps: int
+    t: int = 0
+    wobble: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+def min_jerk(s: float) -> float:
+    """Minimum-jerk time scaling of s in [0, 1]: smooth start and stop, as human reaches."""
+    s = min(max(s, 0.0), 1.0)
+    return s**3 * (10 - 15 * s + 6 * s**2)
+
+
+def slerp_matrix(R0: np.ndarray, R1: np.ndarray, s: float) -> np.ndarray:
+    """Rotation a fraction `s` of the way from R0 to R1 (geodesic)."""
+    q0, q1 = geometry.quat_from_matrix(R0), geometry.quat_from_matrix(R1)
+    if np.dot(q0, q1) < 0:
+        q1 = -q1
+    dot = float(np.clip(np.dot(q0, q1), -1.0, 1.0))
+    if dot > 0.9995:
+        q = q0 + s * (q1 - q0)
+    else:
+        th = np.arccos(dot)
+        q = (np.sin((1 - s) * th) * q0 + np.sin(s * th) * q1) / np.sin(th)
+    return geometry.matrix_from_quat(q / np.linalg.norm(q))
+
+
+class Expert:
+    """Base scripted expert. Subclasses implement `plan()` and `attention_points()`."""
+
+    def __init__(self, env, rng: np.random.Generator, gaze: GazeConfig | None = None):
+        self.env = env.unwrapped
+        self.rng = rng
+        self.gaze = GazeModel(gaze or GazeConfig(), rng)
+        self.acting: tuple[str, ...] = ARMS if self.env.spec.arm is None else (self.env.spec.arm,)
+        state = self.env.state()
+        self.command: dict[str, Pose] = {}
+        for arm in ARMS:
+            o = ARM_OFFSET[arm]
+            self.command[arm] = (state[o : o + 3].astype(float), geometry.matrix_from_rot6d(state[o + 3 : o + 9]),
+                                 float(state[o + GRIPPER]))
+        self.phases: list[Phase] = self.plan()
+        self._starts = np.cumsum([0] + [p.steps for p in self.phases])
+        self._motion: _Motion | None = None
+        self._phase_index = -1
+        self.t = 0
+
+    # --- to override -----------------------------------------------------------------------
+
+    def plan(self) -> list[Phase]:
+        raise NotImplementedError
+
+    def attention_points(self) -> dict[str, np.ndarray]:
+        """Current world position of every attention target the phases name."""
+        raise NotImplementedError
+
+    # --- helpers for subclasses ------------------------------------------------------------
+
+    def duration(self, nominal: int, spread: float = 0.2) -> int:
+        """A phase length with human-like variation around `nominal` steps."""
+        return max(1, int(round(nominal * (1 + self.rng.uniform(-spread, spread)))))
+
+    def jitter(self, sigma: float = 0.002) -> np.ndarray:
+        """A small position offset (m) for a waypoint."""
+        return self.rng.normal(0.0, sigma, 3)
+
+    def hold(self, arm: str) -> Pose:
+        """The arm's current command, unchanged."""
+        return self.command[arm]
+
+    # --- running ---------------------------------------------------------------------------
+
+    @property
+    def done(self) -> bool:
+        return self.t >= self._starts[-1]
+
+    def _phase_at(self, t: int) -> Phase:
+        i = int(np.searchsorted(self._starts, t, side="right") - 1)
+        return self.phases[min(max(i, 0), len(self.phases) - 1)]
+
+    def _advance(self) -> None:
+        i = int(np.searchsorted(self._starts, self.t, side="right") - 1)
+        i = min(i, len(self.phases) - 1)
+        if i != self._phase_index:
+            self._phase_index = i
+            phase = self.phases[i]
+            end = phase.targets()
+            sigma = 0.0005 if phase.local else 0.004  # precise phases barely wobble
+            wobble = {arm: self.rng.normal(0.0, sigma, 3) for arm in end}
+            self._motion = _Motion(start={a: self.command[a] for a in end}, end=end, steps=phase.steps, wobble=wobble)
+
+    def act(self, obs=None) -> tuple[np.ndarray, np.ndarray, int]:
+        """(action (20,) float32, gaze (4,) float32, dual-action label) for this step."""
+        self._advance()
+        m = self._motion
+        m.t += 1
+        s = min_jerk(m.t / m.steps)
+        for arm, (p1, R1, g1) in m.end.items():
+            p0, R0, g0 = m.start[arm]
+            bump = np.sin(np.pi * s) * m.wobble[arm]  # a curved, not ruler-straight, path
+            self.command[arm] = (p0 + s * (p1 - p0) + bump, slerp_matrix(R0, R1, s), g0 + s * (g1 - g0))
+        action = np.zeros(20, np.float32)
+        for arm in ARMS:
+            p, R, g = self.command[arm]
+            o = ARM_OFFSET[arm]
+            action[o : o + 3] = p
+            action[o + 3 : o + 9] = geometry.rot6d_from_matrix(R)
+            action[o + GRIPPER] = g
+        attend = self._phase_at(self.t - 1 + self.gaze.config.lead_steps).attend
+        gaze = self.gaze.attend(attend, self.attention_points()[attend], self.env.project)
+        label = self.label(gaze)
+        self.t += 1
+        return action, gaze, label
+
+    def label(self, gaze: np.ndarray) -> int:
+        """The dual-action rule on the acting arms' current end-effector positions."""
+        eefs = self.env.end_effector_positions()[[ARMS.index(a) for a in self.acting]]
+        left_xy, _ = self.env.project(eefs)
+        cfg = self.env.config
+        return dual_action_label(left_xy, gaze, cfg.fovea_frac, cfg.width / cfg.height)
+
+
+def make_expert(env, rng: np.random.Generator) -> Expert:
+    """The scripted expert of the environment's task group."""
+    return env.unwrapped.task_group.make_expert(env.unwrapped, rng)
+
+
+def rollout(env, seed: int, gaze: GazeConfig | None = None) -> tuple[dict[str, np.ndarray], bool]:
+    """Run the expert for one episode on `env` from `reset(seed=seed)`; (frames, success).
+
+    The frames hold every schema feature for each step (the observation before the action).
+    """
+    obs, _ = env.reset(seed=seed)
+    expert = make_expert(env, np.random.default_rng([seed, 7]))
+    if gaze is not None:
+        expert.gaze = GazeModel(gaze, expert.rng)
+    rows: dict[str, list] = {}
+    success = False
+    while not expert.done:
+        action, g, label = expert.act(obs)
+        for k, v in obs.items():
+            rows.setdefault(k, []).append(v)
+        rows.setdefault(ACTION, []).append(action)
+        rows.setdefault(GAZE, []).append(g)
+        rows.setdefault(DUAL_ACTION, []).append(np.array([label], np.int64))
+        obs, _, terminated, truncated, info = env.step(action)
+        success = info["success"]
+        if truncated:
+            break
+    frames = {k: np.stack(v) for k, v in rows.items()}
+    return frames, bool(success)
+
+
+def run_expert_episode(task: str, seed: int, **options):
+    """One expert demonstration: (frames for `DatasetWriter.write_episode`, instruction, meta, success)."""
+    from daa.sim import make
+
+    env = make(task, **options)
+    try:
+        frames, success = rollout(env, seed)
+        meta = env.unwrapped.episode_meta()
+        return frames, env.unwrapped.instruction, meta, success
+    finally:
+        env.close()

@@ -1,0 +1,182 @@
+"""The robosuite scene: two UR5e arms side by side at a table, a stereo head camera, a task's objects.
+
+One robosuite environment class serves every task group: the group supplies the objects
+and their poses (`TaskGroup.build_objects`, `TaskGroup.initial_poses`) for the episode
+`spec` set before each (hard) reset, so every episode compiles its own model and a seed
+reproduces it, variations included. Both arms take absolute end-effector poses in the
+world frame (OSC_POSE, `input_type: absolute`) at 10 Hz; grippers take an opening target.
+
+Arm naming follows the robots' own point of view (they face +x): robot1 stands at +y and
+is the *left* arm, robot0 at -y the *right* arm. The left gripper is black, the right white.
+"""
+
+from __future__ import annotations
+
+import copy
+import xml.etree.ElementTree as ET
+from typing import TYPE_CHECKING, Any
+
+import mujoco
+import numpy as np
+from robosuite.controllers import load_composite_controller_config
+from robosuite.environments.manipulation.two_arm_env import TwoArmEnv
+from robosuite.models.arenas import TableArena
+from robosuite.models.tasks import ManipulationTask
+
+from daa.sim.camera import StereoRig, camera_elements
+from daa.sim.meshes import decimate_visual_meshes
+from daa.sim.variations import apply_lighting, apply_tablecloth
+
+if TYPE_CHECKING:
+    from daa.sim.tasks.base import EpisodeSpec, TaskGroup
+
+TABLE_SIZE = (0.8, 1.0, 0.05)
+TABLE_TOP_Z = 0.8
+ROBOT_FOR_ARM = {"left": 1, "right": 0}
+GRIPPER_COLOUR = {"left": (0.08, 0.08, 0.08, 1.0), "right": (0.95, 0.95, 0.95, 1.0)}
+GRIPPER_NAME = {"left": "left black gripper", "right": "right white gripper"}
+HOME = {"left": (-0.30, 0.36, 1.06), "right": (-0.30, -0.36, 1.06)}
+"""Start position (world, m) of each grip site; the gripper points down (R_DOWN)."""
+R_DOWN = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+"""Grip-site rotation pointing straight down; the fingers close along world y."""
+FINGER_CLOSED = 0.8  # Robotiq 85 finger joint angle (rad) when fully closed
+
+
+def controller_config(kp: float = 300.0) -> dict:
+    """UR5e OSC_POSE taking absolute world-frame poses (position + axis-angle)."""
+    cfg = copy.deepcopy(load_composite_controller_config(controller="BASIC", robot="UR5e"))
+    arm = cfg["body_parts"]["right"]
+    arm.update(input_type="absolute", input_ref_frame="world", kp=kp)
+    return cfg
+
+
+class TabletopScene(TwoArmEnv):
+    """robosuite environment for every daa task group (see the module docstring)."""
+
+    def __init__(self, task: TaskGroup, spec: EpisodeSpec, rig: StereoRig, mesh_faces: int, kp: float = 300.0):
+        self.task, self.spec, self.rig, self.mesh_faces = task, spec, rig, mesh_faces
+        self.objects: dict[str, Any] = {}
+        super().__init__(
+            robots=["UR5e", "UR5e"],
+            env_configuration="parallel",
+            controller_configs=controller_config(kp),
+            initialization_noise=None,
+            use_camera_obs=False,
+            has_renderer=False,
+            has_offscreen_renderer=False,
+            control_freq=10,
+            horizon=10_000,
+            ignore_done=True,
+            hard_reset=True,
+            renderer="mujoco",
+        )
+
+    # --- model -----------------------------------------------------------------------------
+
+    def _load_model(self):
+        super()._load_model()
+        for robot, offset in zip(self.robots, (-0.25, 0.25), strict=True):
+            xpos = np.array(robot.robot_model.base_xpos_offset["table"](TABLE_SIZE[0])) + (0, offset, 0)
+            robot.robot_model.set_base_xpos(xpos)
+        arena = TableArena(table_full_size=TABLE_SIZE, table_friction=(1.0, 5e-3, 1e-4),
+                           table_offset=(0, 0, TABLE_TOP_Z), has_legs=True)
+        arena.set_origin([0, 0, 0])
+        for cam in camera_elements(self.rig):
+            arena.worldbody.append(cam)
+        self.objects = self.task.build_objects(self.spec)
+        self.model = ManipulationTask(
+            mujoco_arena=arena,
+            mujoco_robots=[robot.robot_model for robot in self.robots],
+            mujoco_objects=list(self.objects.values()),
+        )
+
+    def _initialize_sim(self, xml_string=None):
+        xml = xml_string or self.model.get_xml()
+        root = ET.fromstring(decimate_visual_meshes(xml, self.mesh_faces))
+        apply_lighting(root, self.spec.lighting)
+        apply_tablecloth(root, self.spec.background)
+        super()._initialize_sim(ET.tostring(root, encoding="unicode"))
+        self._colour_grippers()
+
+    def _colour_grippers(self):
+        """Tell the grippers apart by colour: left black, right white (visual geoms only)."""
+        m = self.sim.model._model
+        for arm, robot in ROBOT_FOR_ARM.items():
+            prefix = f"gripper{robot}_"
+            for g in range(m.ngeom):
+                if m.geom(g).name.startswith(prefix) and m.geom_contype[g] == 0 and m.geom_conaffinity[g] == 0:
+                    m.geom_matid[g] = -1
+                    m.geom_rgba[g] = GRIPPER_COLOUR[arm]
+
+    def _setup_references(self):
+        super()._setup_references()
+        m = self.sim.model._model
+        self._site = {arm: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"gripper{r}_right_grip_site")
+                      for arm, r in ROBOT_FOR_ARM.items()}
+        self._finger_qpos = {arm: m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT,
+                                                                  f"gripper{r}_right_finger_joint")]
+                             for arm, r in ROBOT_FOR_ARM.items()}
+        self._finger_ctrl = {arm: [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"gripper{r}_right_finger_{i}")
+                                   for i in (1, 2)] for arm, r in ROBOT_FOR_ARM.items()}
+        self._gripper_target = {"left": 1.0, "right": 1.0}
+
+    def _reset_internal(self):
+        super()._reset_internal()
+        for name, (pos, quat) in self.task.initial_poses(self.spec).items():
+            obj = self.objects[name]
+            if obj.joints:
+                self.sim.data.set_joint_qpos(obj.joints[0], np.concatenate([pos, quat]))
+        self._gripper_target = {"left": 1.0, "right": 1.0}
+
+    def _setup_observables(self):
+        return {}  # daa reads the state itself; robosuite's per-substep observables cost time
+
+    def reward(self, action=None):
+        return float(self._check_success())
+
+    def _check_success(self):
+        return bool(self.task.success(self))
+
+    # --- control ---------------------------------------------------------------------------
+
+    def set_gripper_targets(self, left: float, right: float) -> None:
+        """Gripper opening targets in [0, 1] (1 open); applied on every physics substep."""
+        self._gripper_target = {"left": float(np.clip(left, 0, 1)), "right": float(np.clip(right, 0, 1))}
+
+    def _pre_action(self, action, policy_step=False):
+        super()._pre_action(action, policy_step)
+        ctrl = self.sim.data._data.ctrl
+        for arm, ids in self._finger_ctrl.items():
+            ctrl[ids] = FINGER_CLOSED * (1.0 - self._gripper_target[arm])
+
+    # --- state -----------------------------------------------------------------------------
+
+    @property
+    def mj_model(self) -> mujoco.MjModel:
+        return self.sim.model._model
+
+    @property
+    def mj_data(self) -> mujoco.MjData:
+        return self.sim.data._data
+
+    def eef_pose(self, arm: str) -> tuple[np.ndarray, np.ndarray]:
+        """(position (3,), rotation (3, 3)) of an arm's grip site in the world."""
+        d = self.mj_data
+        return d.site_xpos[self._site[arm]].copy(), d.site_xmat[self._site[arm]].reshape(3, 3).copy()
+
+    def gripper_opening(self, arm: str) -> float:
+        """Measured opening in [0, 1] (1 fully open) from the finger joint angle."""
+        q = self.mj_data.qpos[self._finger_qpos[arm]]
+        return float(np.clip(1.0 - q / FINGER_CLOSED, 0.0, 1.0))
+
+    def body_pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """(position, rotation) of a task object's root body."""
+        obj = self.objects[name]
+        bid = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_BODY, obj.root_body)
+        d = self.mj_data
+        return d.xpos[bid].copy(), d.xmat[bid].reshape(3, 3).copy()
+
+    def is_grasping(self, arm: str, name: str) -> bool:
+        """Whether the arm's gripper touches the object with both finger pads."""
+        robot = self.robots[ROBOT_FOR_ARM[arm]]
+        return bool(self._check_grasp(gripper=robot.gripper["right"], object_geoms=self.objects[name]))

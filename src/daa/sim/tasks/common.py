@@ -1,0 +1,69 @@
+"""Placement and grasp geometry shared by the task groups (pure functions)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from daa.sim.objects import SMALL_SHAPES, ObjectChoice
+from daa.sim.scene import R_DOWN, TABLE_TOP_Z
+
+# Where each arm works: x (towards the table's far side) and y ranges on its side (m).
+WORK_X = (-0.14, 0.08)
+WORK_Y = {"left": (0.06, 0.30), "right": (-0.30, -0.06)}
+
+
+
+def rot_z(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def wrap_yaw(yaw: float, period: float) -> float:
+    """The yaw equivalent to `yaw` modulo `period` closest to zero."""
+    return float((yaw + period / 2) % period - period / 2)
+
+
+def yaw_of(R: np.ndarray) -> float:
+    """Heading of a body's x axis in the world xy plane."""
+    return float(np.arctan2(R[1, 0], R[0, 0]))
+
+
+def place_on_side(rng: np.random.Generator, arm: str, half_height: float,
+                  x_range=WORK_X, y_range=None) -> np.ndarray:
+    """A resting position on the table in front of `arm`."""
+    y_lo, y_hi = y_range or WORK_Y[arm]
+    return np.array([rng.uniform(*x_range), rng.uniform(y_lo, y_hi), TABLE_TOP_Z + half_height + 0.001])
+
+
+def object_quat(obj: ObjectChoice, yaw: float) -> np.ndarray:
+    """Resting orientation (w, x, y, z): yawed; a capsule lies on its side."""
+    qz = np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
+    if SMALL_SHAPES[obj.shape][0] != "capsule":
+        return qz
+    qx = np.array([np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0])  # axis from z to -y
+    w1, x1, y1, z1 = qz
+    w2, x2, y2, z2 = qx
+    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+
+
+def grasp_rotation(R_object: np.ndarray, obj: ObjectChoice) -> np.ndarray:
+    """Top-down gripper rotation whose fingers close across the object's narrow side.
+
+    With R = rot_z(yaw) @ R_DOWN the fingers close along rot_z(yaw) @ (0, 1, 0).
+    """
+    kind = SMALL_SHAPES[obj.shape][0]
+    if kind in ("cylinder", "ball"):
+        return R_DOWN  # round: any yaw works, keep the wrist where it is
+    if kind == "capsule":
+        axis = R_object[:, 2]  # lying capsule: close across its axis
+        return rot_z(wrap_yaw(float(np.arctan2(axis[1], axis[0])), np.pi)) @ R_DOWN
+    if obj.shape == "cube":
+        return rot_z(wrap_yaw(yaw_of(R_object), np.pi / 2)) @ R_DOWN
+    return rot_z(wrap_yaw(yaw_of(R_object) + np.pi / 2, np.pi)) @ R_DOWN  # bar: close across local x
+
+
+def grasp_height(center_z: float) -> float:
+    """Grip-site height that puts the finger pads (centred ~1 cm above the site) on an
+    object centred at `center_z`, without the fingertips (~0.8 cm below, sweeping lower as they close) touching the table."""
+    return max(center_z - 0.004, TABLE_TOP_Z + 0.012)

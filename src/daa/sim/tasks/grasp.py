@@ -1,0 +1,108 @@
+"""grasp: one arm (either) grasps a small object (1-4 cm) and lifts it off the table.
+
+Outline shared by every task group: placement ranges, language templates, sample /
+build_objects / success, then the expert.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+from daa.sim.experts import Expert, Phase
+from daa.sim.objects import (
+    COLOURS,
+    NOVEL_SHAPES,
+    TRAIN_SHAPES,
+    build_small_object,
+    sample_small_object,
+)
+from daa.sim.scene import TABLE_TOP_Z
+from daa.sim.tasks.base import ARM_PHRASES, EpisodeSpec, TaskGroup, arm_phrase
+from daa.sim.tasks.common import grasp_height, grasp_rotation, object_quat, place_on_side
+
+LIFT_HEIGHT = 0.05
+"""How far (m) above its resting height the object must be for success."""
+
+TEMPLATES = (
+    "grasp the {obj} with the {arm}",
+    "pick up the {obj} using the {arm}",
+    "use the {arm} to lift the {obj}",
+    "lift the {obj} off the table with the {arm}",
+    "with the {arm}, grab the {obj}",
+)
+
+
+class Grasp(TaskGroup):
+    name = "grasp"
+    description = "one arm grasps and lifts a small object (cube, nut, candy, peg, ...)"
+
+    def sample(self, rng, lighting, background, object_set) -> EpisodeSpec:
+        arm = str(rng.choice(("left", "right")))
+        obj = sample_small_object(rng, object_set)
+        yaw = float(rng.uniform(-np.pi / 4, np.pi / 4))
+        pos = place_on_side(rng, arm, obj.half_height)
+        instruction = str(rng.choice(TEMPLATES)).format(
+            obj=obj.describe(with_size=bool(rng.random() < 0.4)), arm=arm_phrase(rng, arm)
+        )
+        return EpisodeSpec(
+            task=self.name, instruction=instruction, lighting=lighting, background=background,
+            object_set=object_set, arm=arm, objects={"object": obj},
+            poses={"object": (pos, object_quat(obj, yaw))}, extra={"yaw": yaw},
+        )
+
+    def build_objects(self, spec):
+        return {"object": build_small_object(spec.objects["object"], "object")}
+
+    def success(self, scene) -> bool:
+        obj = scene.spec.objects["object"]
+        z = scene.body_pose("object")[0][2]
+        return bool(z > TABLE_TOP_Z + obj.half_height + LIFT_HEIGHT and scene.is_grasping(scene.spec.arm, "object"))
+
+    def make_expert(self, env, rng):
+        return GraspExpert(env, rng)
+
+    def instructions(self) -> set[str]:
+        shapes = TRAIN_SHAPES + NOVEL_SHAPES
+        nouns = [f"{c} {s}" for c in COLOURS for s in shapes]
+        nouns += [f"{w} {n}" for w in ("small", "large") for n in nouns]
+        arms = [p for side in ARM_PHRASES.values() for p in side]
+        return {t.format(obj=o, arm=a) for t, o, a in itertools.product(TEMPLATES, nouns, arms)}
+
+
+class GraspExpert(Expert):
+    """Approach above the object, descend, close, lift."""
+
+    def attention_points(self):
+        pos = self.env.scene.body_pose("object")[0]
+        return {"object": pos, "lift": pos + np.array([0.0, 0.0, 0.04])}
+
+    def plan(self):
+        arm = self.env.spec.arm
+        obj = self.env.spec.objects["object"]
+
+        def grasp_pose(height: float, opening: float):
+            def targets():
+                pos, R = self.env.scene.body_pose("object")
+                goal = pos + self.jitter(0.0015)
+                goal[2] = grasp_height(pos[2]) + height
+                return {arm: (goal, grasp_rotation(R, obj), opening)}
+            return targets
+
+        def close():
+            p, R, _ = self.command[arm]
+            return {arm: (p, R, 0.0)}
+
+        def lift():
+            p, R, g = self.command[arm]
+            return {arm: (p + np.array([0.0, 0.0, 0.10]), R, g)}
+
+        return [
+            Phase("approach", self.duration(14), "object", grasp_pose(0.08, 1.0)),
+            Phase("pre-grasp", self.duration(7), "object", grasp_pose(0.0, 1.0), local=True),
+            Phase("settle", 3, "object", lambda: {arm: self.command[arm]}, local=True),
+            Phase("grasp", self.duration(4, 0.1), "object", close, local=True),
+            Phase("lift", self.duration(6), "lift", lift),
+            Phase("hold", 2, "lift", lambda: {arm: self.command[arm]}),
+        ]

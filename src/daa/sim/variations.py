@@ -1,0 +1,100 @@
+"""Scene variations for the robustness tests: lighting, tablecloth, object set.
+
+Each variation is a small edit of the scene's MJCF before it is compiled, so a variation
+is part of the episode's model and a seed reproduces it. Names come from the schema.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+
+from daa.data.schema import BACKGROUNDS, LIGHTINGS, OBJECT_SETS
+from daa.errors import UnknownNameError
+
+TRAIN_BACKGROUNDS = ("green", "yellow", "complex")
+"""Tablecloths used for training data by default; gray is held out."""
+
+
+@dataclass(frozen=True)
+class Lighting:
+    """One lighting condition: a key light plus the renderer's head light."""
+
+    diffuse: tuple[float, float, float]
+    """Key light colour and intensity (RGB, 0..1)."""
+    direction: tuple[float, float, float]
+    """Direction the key light shines (world, need not be normalised)."""
+    ambient: tuple[float, float, float]
+    """Head light ambient term: how much of the scene is lit without direct light."""
+    headlight: tuple[float, float, float]
+    """Head light diffuse term (light from the camera)."""
+
+
+LIGHTING = {
+    "easy": Lighting((0.8, 0.8, 0.8), (0.0, 0.2, -1.0), (0.35, 0.35, 0.35), (0.4, 0.4, 0.4)),
+    "medium": Lighting((0.75, 0.65, 0.5), (0.6, -0.5, -0.6), (0.2, 0.2, 0.2), (0.25, 0.25, 0.25)),
+    "difficult": Lighting((0.5, 0.55, 0.9), (-0.9, 0.7, -0.3), (0.08, 0.08, 0.1), (0.12, 0.12, 0.15)),
+}
+
+# Tablecloth textures: MuJoCo builtin textures (no image files). `mark`/`random` add noise.
+TABLECLOTH = {
+    "green": {"builtin": "flat", "rgb1": "0.22 0.45 0.25", "rgb2": "0.22 0.45 0.25"},
+    "yellow": {"builtin": "flat", "rgb1": "0.85 0.75 0.3", "rgb2": "0.85 0.75 0.3"},
+    "complex": {"builtin": "checker", "rgb1": "0.7 0.2 0.2", "rgb2": "0.2 0.3 0.7", "mark": "random",
+                "random": "0.15", "markrgb": "0.9 0.9 0.9"},
+    "gray": {"builtin": "flat", "rgb1": "0.5 0.5 0.5", "rgb2": "0.5 0.5 0.5"},
+}
+
+
+def check_variation(lighting: str, background: str, object_set: str) -> None:
+    """Raise UnknownNameError naming the first unknown variation value."""
+    for kind, value, valid in (
+        ("lighting", lighting, LIGHTINGS),
+        ("background", background, BACKGROUNDS),
+        ("object set", object_set, OBJECT_SETS),
+    ):
+        if value not in valid:
+            raise UnknownNameError(kind, value, valid)
+
+
+def _fmt(v: tuple[float, ...]) -> str:
+    return " ".join(f"{x:g}" for x in v)
+
+
+def apply_lighting(root: ET.Element, name: str) -> None:
+    """Replace the scene's lights by the named condition's key light and head light."""
+    if name not in LIGHTING:
+        raise UnknownNameError("lighting", name, LIGHTING)
+    light = LIGHTING[name]
+    worldbody = root.find("worldbody")
+    for old in list(worldbody.findall("light")):
+        worldbody.remove(old)
+    worldbody.insert(0, ET.Element(
+        "light", name="daa_key_light", pos="0 0 3", dir=_fmt(light.direction), directional="true",
+        diffuse=_fmt(light.diffuse), specular="0.2 0.2 0.2", castshadow="true",
+    ))
+    visual = root.find("visual")
+    if visual is None:
+        visual = ET.SubElement(root, "visual")
+    head = visual.find("headlight")
+    if head is None:
+        head = ET.SubElement(visual, "headlight")
+    head.set("ambient", _fmt(light.ambient))
+    head.set("diffuse", _fmt(light.headlight))
+    head.set("specular", "0.1 0.1 0.1")
+
+
+def apply_tablecloth(root: ET.Element, name: str, table_geom: str = "table_visual") -> None:
+    """Dress the table top's visual geom in the named tablecloth."""
+    if name not in TABLECLOTH:
+        raise UnknownNameError("background", name, TABLECLOTH)
+    asset = root.find("asset")
+    ET.SubElement(asset, "texture", name="daa_cloth", type="2d", width="256", height="256", **TABLECLOTH[name])
+    ET.SubElement(asset, "material", name="daa_cloth", texture="daa_cloth", texrepeat="6 6",
+                  specular="0.05", shininess="0.0", reflectance="0.0")
+    for geom in root.iter("geom"):
+        if geom.get("name") == table_geom:
+            geom.set("material", "daa_cloth")
+            geom.attrib.pop("rgba", None)
+            return
+    raise ValueError(f"scene has no geom {table_geom!r} to dress")
