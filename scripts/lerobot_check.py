@@ -5,7 +5,8 @@
 1. daa writes synthetic datasets (mp4 cameras; PNG cameras + uint16 depth);
    LeRobotDataset(repo_id, root=path) loads them and every frame's state, action, gaze,
    dual-action label, task, images (and depth) are compared.
-2. LeRobot writes a dataset with the same features; DaaDataset reads it and compares.
+2. LeRobot writes a dataset with the same features; DaaDataset reads it and compares;
+   DatasetWriter appends an episode to it and LeRobot loads the result.
 Prints one line per check and exits 1 on any mismatch.
 """
 
@@ -99,6 +100,25 @@ def ours_reads_lerobot(root: Path) -> list[str]:
     print(f"[lerobot -> daa] {ours.num_episodes} episodes, {ours.num_frames} frames, tasks {ours.tasks}; "
           f"numeric bit-exact: {not any('differs' in p for p in problems)}; "
           f"image mean|diff| vs source (AV1 lossy): {worst:.2f}")
+    # daa appends to LeRobot's dataset; LeRobot and daa both see the old and new episodes.
+    from daa.data.schema import EpisodeMeta
+    from daa.data.writer import DatasetWriter
+
+    extra = make_episode(schema, 6, rng)
+    with DatasetWriter(root, schema) as w:
+        w.write_episode(extra, "appended by daa", EpisodeMeta(task_group="grasp"))
+    again = DaaDataset(root)
+    theirs = LeRobotDataset("daa/lerobot", root=root, video_backend="pyav")
+    if theirs.num_episodes != 3 or len(theirs) != ours.num_frames + 6:
+        problems.append(f"after append lerobot sees {theirs.num_episodes} episodes / {len(theirs)} frames")
+    last = theirs[len(theirs) - 1]
+    if last["task"] != "appended by daa" or not np.array_equal(last[STATE].numpy(), extra[STATE][-1]):
+        problems.append("appended episode differs in lerobot")
+    for ep, (frames, _) in enumerate(written):
+        if not np.array_equal(again.episode(ep, cameras=())[STATE], frames[STATE]):
+            problems.append(f"episode {ep} changed by the append")
+    print(f"[daa appends to lerobot's] lerobot sees {theirs.num_episodes} episodes, {len(theirs)} frames; "
+          f"tasks {theirs.meta.tasks.index.tolist()}")
     return problems
 
 

@@ -141,22 +141,44 @@ class DatasetWriter:
 
             self._rows = read_episode_rows(self.root, n)
             self._tasks = read_tasks(self.root)
-            used = max((r[TASK_INDEX] for r in self._rows), default=-1)
+            index = {t: i for i, t in enumerate(self._tasks)}
+            used = max((index.get(t, -1) for r in self._rows for t in r["tasks"]), default=-1)
             self._tasks = self._tasks[: used + 1]
             self._video_info = {k: f["info"] for k, f in info["features"].items() if "info" in f}
-        self._remove_orphans()
         self._ep_stats = {}
         for row in self._rows:
             self._merge_stats(row_stats(row))
         if self._rows or info_path.exists():
-            self._commit_meta(rewrite_all=True)
+            self._commit_meta(rewrite_all=True)  # before removing anything: drops uncommitted rows
+        self._remove_orphans()
+
+    def _used_files(self) -> set[Path]:
+        """Every file a committed episode points to (LeRobot may share one file among many)."""
+        used = set()
+        for row in self._rows:
+            used.add(self.root / layout.DATA_PATH.format(
+                chunk_index=row["data/chunk_index"], file_index=row["data/file_index"]))
+            used.add(self.root / layout.EPISODES_PATH.format(
+                chunk_index=row["meta/episodes/chunk_index"], file_index=row["meta/episodes/file_index"]))
+            for key in self.schema.camera_keys:
+                if f"videos/{key}/chunk_index" in row:
+                    used.add(self.root / layout.VIDEO_PATH.format(
+                        video_key=key, chunk_index=row[f"videos/{key}/chunk_index"],
+                        file_index=row[f"videos/{key}/file_index"]))
+        return used
+
+    def _next_file(self) -> int:
+        """File number of a new episode's files: after every file in use (= the episode index
+        for datasets daa wrote, one file per episode)."""
+        numbers = [r["data/chunk_index"] * layout.CHUNKS_SIZE + r["data/file_index"] for r in self._rows]
+        for key in self.schema.camera_keys:
+            numbers += [r[f"videos/{key}/chunk_index"] * layout.CHUNKS_SIZE + r[f"videos/{key}/file_index"]
+                        for r in self._rows if f"videos/{key}/chunk_index" in r]
+        return max(numbers, default=-1) + 1
 
     def _remove_orphans(self) -> None:
         """Delete files of uncommitted episodes and temp files a dead writer left."""
-        n = len(self._rows)
-        keep = {layout.data_path(self.root, e) for e in range(n)}
-        keep |= {layout.video_path(self.root, k, e) for k in self.schema.camera_keys for e in range(n)}
-        keep |= {layout.episodes_path(self.root, m) for m in range((n + layout.CHUNKS_SIZE - 1) // layout.CHUNKS_SIZE)}
+        keep = self._used_files()
         for sub in ("data", "videos", layout.EPISODES_DIR):
             folder = self.root / sub
             if not folder.exists():
@@ -196,6 +218,8 @@ class DatasetWriter:
             self._tasks.append(task)
         task_index = self._tasks.index(task)
         feats = self.schema.features
+        file_no = self._next_file()
+        c, f = layout.chunk_file(file_no)
 
         # 1. data parquet and videos, under temp names, then renamed in.
         columns = {k: tables.to_arrow(f, frames[k]) for k, f in feats.items() if f.kind != "video"}
@@ -206,11 +230,11 @@ class DatasetWriter:
         columns[INDEX] = pa.array(start + frame_index)
         columns[TASK_INDEX] = pa.array(np.full(length, task_index, np.int64))
         table = pa.table(columns).replace_schema_metadata(tables.hf_metadata(self.schema))
-        layout.write_parquet_atomic(layout.data_path(self.root, ep), table, compression="zstd")
+        layout.write_parquet_atomic(layout.data_path(self.root, file_no), table, compression="zstd")
         for key, feat in feats.items():
             if feat.kind != "video":
                 continue
-            path = layout.video_path(self.root, key, ep)
+            path = layout.video_path(self.root, key, file_no)
             path.parent.mkdir(parents=True, exist_ok=True)
             tmp = layout.tmp_path(path)
             encode_video(tmp, frames[key], self.schema.fps, self.codec)
@@ -219,7 +243,6 @@ class DatasetWriter:
             self._video_info[key] = self.codec.info(h, w, self.schema.fps)
 
         # 2. the episode's row: bookkeeping, file pointers, metadata, statistics.
-        c, f = layout.chunk_file(ep)
         row = {EPISODE_INDEX: ep, "tasks": [task], "length": length,
                "data/chunk_index": c, "data/file_index": f,
                "dataset_from_index": start, "dataset_to_index": start + length}
@@ -242,8 +265,7 @@ class DatasetWriter:
                 if name == "valid" and value.ndim > 1:
                     continue
                 row[f"stats/{key}/{name}"] = value.tolist()
-        mc, mf = layout.chunk_file(ep // layout.CHUNKS_SIZE)
-        row["meta/episodes/chunk_index"], row["meta/episodes/file_index"] = mc, mf
+        row["meta/episodes/chunk_index"], row["meta/episodes/file_index"] = 0, 0  # set on commit
         self._rows.append(row)
         self._merge_stats(ep_stats)
 
@@ -280,9 +302,14 @@ class DatasetWriter:
         per_file = layout.CHUNKS_SIZE
         n_files = (len(self._rows) + per_file - 1) // per_file
         files = range(n_files) if rewrite_all else range(max(0, n_files - 1), n_files)
+        columns = list(dict.fromkeys(k for r in self._rows for k in r))  # rows LeRobot wrote lack ours
         for m in files:
             rows = self._rows[m * per_file : (m + 1) * per_file]
-            layout.write_parquet_atomic(layout.episodes_path(self.root, m), pa.Table.from_pylist(rows))
+            mc, mf = layout.chunk_file(m)
+            for r in rows:
+                r["meta/episodes/chunk_index"], r["meta/episodes/file_index"] = mc, mf
+            table = pa.Table.from_pylist([{k: r.get(k) for k in columns} for r in rows])
+            layout.write_parquet_atomic(layout.episodes_path(self.root, m), table)
         layout.write_json_atomic(self.root / layout.STATS_PATH, stats.to_json(self._ep_stats))
         info = layout.build_info(
             self.schema, len(self._rows), self.num_frames, len(self._tasks), self.robot_type,
