@@ -41,3 +41,9 @@ def one_thread():
 def make_config():
     """small_config as a fixture (test modules cannot import conftest in importlib mode)."""
     return small_config
+
+
+@pytest.fixture
+def small_overrides():
+    """The SMALL overrides, for tests that pass them to `daa train --set`."""
+    return list(SMALL)
