@@ -451,6 +451,6 @@ def preset(name: str) -> DaaConfig:
             gaze=GazeConfig(),
             fovea=FoveaConfig(),
             policy=PolicyConfig(),
-            train=TrainConfig(),
+            train=TrainConfig(batch_size=8, amp=True),  # the paper: batch 8, 30 epochs
         )
     raise UnknownNameError("preset", name, PRESETS)
