@@ -21,5 +21,11 @@ def lang() -> LanguageEmbedding:
 
 
 @pytest.fixture(autouse=True)
-def _seed():
+def _seed_and_one_thread():
+    """Seeded, and one intra-op thread: on a shared 2-core machine two threads that spin
+    waiting for each other run several times slower than one."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
     torch.manual_seed(0)
+    yield
+    torch.set_num_threads(threads)

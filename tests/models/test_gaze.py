@@ -55,3 +55,20 @@ def test_language_changes_the_prediction(cfg, lang):
     image = torch.rand(1, 3, 144, 256).expand(4, -1, -1, -1)
     logits = model(image, lang)
     assert not torch.allclose(logits[0], logits[1])
+
+
+def test_a_few_steps_teach_it_where_to_look(cfg, lang):
+    model = build_gaze(cfg).train()
+    lang = lang.select([0, 1])
+    image, xy = torch.rand(2, 3, 144, 256), torch.tensor([[0.3, 0.7]]).expand(2, 2)
+    valid = torch.ones(2, dtype=torch.bool)
+    opt = torch.optim.Adam(model.parameters(), lr=3e-3)
+    first = model.loss(model(image, lang), xy, valid).item()
+    for _ in range(20):
+        opt.zero_grad()
+        model.loss(model(image, lang), xy, valid).backward()
+        opt.step()
+    # still in training mode: batch-norm statistics of this batch, not 20-step running ones
+    _, pred = model.predict(image, lang, sample=False)
+    assert model.loss(model(image, lang), xy, valid).item() < first / 2
+    assert torch.allclose(pred, torch.tensor([[9.5 / 32, 12.5 / 18]]).expand(2, 2))

@@ -121,3 +121,16 @@ def test_instruction_changes_the_action(cfg, lang):
     same = [x[:1].expand(B, *x.shape[1:]) for x in (a, b, s, g)]
     out = policy(*same, lang)
     assert not torch.allclose(out.local[0], out.local[1])
+
+
+def test_a_few_steps_on_one_batch_lower_every_loss(cfg, lang):
+    policy = build_policy(cfg).train()
+    inputs, targets = _inputs(cfg, lang), _targets()
+    opt = torch.optim.Adam(policy.parameters(), lr=3e-3)
+    first = {k: v.item() for k, v in policy.loss(policy(*inputs), targets).items()}
+    for _ in range(15):
+        opt.zero_grad()
+        policy.loss(policy(*inputs), targets)["total"].backward()
+        opt.step()
+    last = {k: v.item() for k, v in policy.loss(policy(*inputs), targets).items()}
+    assert all(last[k] < first[k] for k in first), (first, last)
