@@ -139,3 +139,27 @@ def test_round_trip_report_of_the_main_job_passes(tmp_path):
     assert result.numeric_exact and result.problems == [] and result.frames == 12
     assert result.video_psnr_db > 26 and "round trip PASSED" in result.report()
     assert round_trip(tmp_path / "demo", episodes=1, length=4).episodes == 1  # overwrites
+
+
+def test_reader_pickles_without_decoders_for_dataloader_workers(tmp_path, tiny_schema, write_eps):
+    import pickle
+
+    write_eps(tmp_path / "ds", tiny_schema, [5, 6])
+    ds = DaaDataset(tmp_path / "ds")
+    before = ds.frame(8)
+    clone = pickle.loads(pickle.dumps(ds))
+    assert not clone._videos
+    for key, value in clone.frame(8).items():
+        np.testing.assert_array_equal(value, before[key])
+
+
+def test_lossless_cameras_survive_numeric_cache_eviction(tmp_path):
+    schema = Schema(image_height=16, image_width=24, image_kind="image")
+    rng = np.random.default_rng(0)
+    eps = [make_episode(schema, 3, rng) for _ in range(3)]
+    with DatasetWriter(tmp_path / "ds", schema) as w:
+        for frames in eps:
+            w.write_episode(frames, "t", EpisodeMeta(task_group="grasp"))
+    ds = DaaDataset(tmp_path / "ds", cache_episodes=1)
+    for ep in (0, 1, 2, 0):
+        np.testing.assert_array_equal(ds.episode(ep)["observation.images.left"], eps[ep]["observation.images.left"])

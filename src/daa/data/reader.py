@@ -9,6 +9,7 @@ Works on datasets written by LeRobot 0.6 too (concatenated files, `from_timestam
 from __future__ import annotations
 
 import json
+import os
 from collections import OrderedDict
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -98,7 +99,15 @@ class DaaDataset:
         self._cache: OrderedDict[int, dict[str, np.ndarray]] = OrderedDict()
         self._cache_size = cache_episodes
         self._videos: OrderedDict[tuple[int, str], VideoFile] = OrderedDict()
+        self._png: dict[int, dict[str, pa.ChunkedArray]] = {}
+        self._pid = os.getpid()
         self._stats = None
+
+    def __getstate__(self) -> dict:
+        """Pickle without open decoders or caches (DataLoader workers with spawn)."""
+        state = self.__dict__.copy()
+        state["_videos"], state["_cache"], state["_png"] = OrderedDict(), OrderedDict(), {}
+        return state
 
     # --- metadata ------------------------------------------------------------------------
 
@@ -180,11 +189,12 @@ class DaaDataset:
         except (pa.ArrowException, ValueError) as e:
             raise SchemaError(path, f"column does not match the schema ({e})") from e
         self._check_timestamps(out, ep, path)
-        # Lossless images stay encoded until a camera is asked for.
-        out.update({f"_png:{k}": table[k] for k, f in self.schema.features.items() if f.kind == "image"})
+        # Lossless images stay encoded (PNG) until a camera is asked for.
+        self._png[ep] = {k: table[k] for k, f in self.schema.features.items() if f.kind == "image"}
         self._cache[ep] = out
         if len(self._cache) > self._cache_size:
-            self._cache.popitem(last=False)
+            old, _ = self._cache.popitem(last=False)
+            self._png.pop(old, None)
         return out
 
     def _slice_episode(self, table: pa.Table, ep: int, path: Path) -> pa.Table:
@@ -211,6 +221,9 @@ class DaaDataset:
             raise TimestampError(path, f"episode {ep}: frame_index is not 0..{len(drift) - 1}")
 
     def _video(self, ep: int, key: str) -> VideoFile:
+        if self._pid != os.getpid():  # forked (DataLoader worker): never share decoders
+            self._videos = OrderedDict()
+            self._pid = os.getpid()
         cache_key = (ep, key)
         if cache_key in self._videos:
             self._videos.move_to_end(cache_key)
@@ -225,10 +238,13 @@ class DaaDataset:
             self._videos.popitem(last=False)[1].close()
         return video
 
-    def _camera(self, ep: int, key: str, frame_idx: np.ndarray, cols: dict) -> np.ndarray:
+    def _camera(self, ep: int, key: str, frame_idx: np.ndarray) -> np.ndarray:
         feat = self.schema.features[key]
         if feat.kind == "image":
-            column = cols[f"_png:{key}"]
+            if ep not in self._png:
+                self._cache.pop(ep, None)
+                self.numeric(ep)
+            column = self._png[ep][key]
             return tables.from_arrow(feat, column.take(pa.array(frame_idx)))
         row = self._rows[ep]
         offset = int(round(float(row.get(f"videos/{key}/from_timestamp", 0.0)) * self.fps))
@@ -259,9 +275,9 @@ class DaaDataset:
         """One frame by global index: every numeric feature, plus the cameras asked for."""
         ep, t = self.locate(int(index))
         cols = self.numeric(ep)
-        out = {k: v[t] for k, v in cols.items() if not k.startswith("_png:")}
+        out = {k: v[t] for k, v in cols.items()}
         for key in self._cameras(cameras):
-            out[key] = self._camera(ep, key, np.array([t]), cols)[0]
+            out[key] = self._camera(ep, key, np.array([t]))[0]
         return out
 
     def episode(self, ep: int, start: int = 0, stop: int | None = None,
@@ -272,10 +288,10 @@ class DaaDataset:
         stop = length if stop is None else stop
         if not (0 <= start < stop <= length):
             raise DatasetIndexError(self.root, f"episode {ep}: slice {start}:{stop} outside 0:{length}")
-        out = {k: v[start:stop] for k, v in cols.items() if not k.startswith("_png:")}
+        out = {k: v[start:stop] for k, v in cols.items()}
         idx = np.arange(start, stop)
         for key in self._cameras(cameras):
-            out[key] = self._camera(ep, key, idx, cols)
+            out[key] = self._camera(ep, key, idx)
         return out
 
     def iter_episodes(self, cameras: Sequence[str] | None = ALL) -> Iterator[dict[str, np.ndarray]]:
@@ -287,6 +303,7 @@ class DaaDataset:
             v.close()
         self._videos.clear()
         self._cache.clear()
+        self._png.clear()
 
     def __enter__(self) -> DaaDataset:
         return self
