@@ -149,3 +149,15 @@ def test_opening_an_incomplete_store_is_a_dataset_error(tmp_path):
 def test_not_a_dataset_is_refused(tmp_path):
     with pytest.raises(DatasetError, match="meta"):
         build_views(SimpleNamespace(root=tmp_path), SETTINGS, progress=False)
+
+
+def test_worker_processes_build_the_same_store_as_one_process(tmp_path):
+    from daa.data.reader import DaaDataset
+    from daa.data.synthetic import write_sample_dataset
+
+    root = write_sample_dataset(tmp_path / "ds", episodes=3, length=6, schema=Schema(image_height=32, image_width=64))
+    ds = DaaDataset(root)
+    one = ViewStore(build_views(ds, SETTINGS, progress=False))
+    two = ViewStore(build_views(ds, SETTINGS, views_dir=tmp_path / "other", progress=False, workers=2))
+    for name in ("global", "fovea_left", "fovea_right", "last_future"):
+        assert np.array_equal(one[name], two[name]), name

@@ -168,8 +168,10 @@ def build_views(
     settings: ViewSettings,
     views_dir: str | Path | None = None,
     progress: bool = True,
+    workers: int = 0,
 ) -> Path:
-    """The store of `ds` (a `DaaDataset`) for `settings`: reused when present, else built."""
+    """The store of `ds` (a `DaaDataset`) for `settings`: reused when present, else built
+    (decoding episodes in `workers` processes when > 1)."""
     root = Path(ds.root)
     target = view_dir(root, settings, views_dir)
     if (target / "view.json").is_file():
@@ -179,7 +181,7 @@ def build_views(
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir()
     try:
-        _write_store(ds, settings, tmp, progress)
+        _write_store(ds, settings, tmp, progress, workers)
         try:
             tmp.rename(target)
         except OSError:  # another process finished the same store first
@@ -192,7 +194,7 @@ def build_views(
     return target
 
 
-def _write_store(ds, settings: ViewSettings, out: Path, progress: bool) -> None:
+def _write_store(ds, settings: ViewSettings, out: Path, progress: bool, workers: int) -> None:
     episodes = list(range(ds.num_episodes))
     if not episodes:
         raise DatasetError(ds.root, "dataset has no episodes")
@@ -221,42 +223,29 @@ def _write_store(ds, settings: ViewSettings, out: Path, progress: bool) -> None:
         np.save(out / f"{name}.npy", arrays[name])
 
     s = settings
-    side_px = s.side_frac * ds.schema.image_width * s.stored_size / s.size
-    img = {
-        "global": np.lib.format.open_memmap(
-            out / "global.npy", mode="w+", dtype=np.uint8,
-            shape=(total, s.global_height, s.global_width, 3)),
-        "fovea_left": np.lib.format.open_memmap(
-            out / "fovea_left.npy", mode="w+", dtype=np.uint8,
-            shape=(total, s.stored_size, s.stored_size, 3)),
-        "fovea_right": np.lib.format.open_memmap(
-            out / "fovea_right.npy", mode="w+", dtype=np.uint8,
-            shape=(total, s.stored_size, s.stored_size, 3)),
-    }
+    shapes = {"global": (s.global_height, s.global_width, 3),
+              "fovea_left": (s.stored_size, s.stored_size, 3),
+              "fovea_right": (s.stored_size, s.stored_size, 3)}
     if s.whole:
-        for name in WHOLE_ARRAYS:
-            img[name] = np.lib.format.open_memmap(
-                out / f"{name}.npy", mode="w+", dtype=np.uint8, shape=(total, s.size, s.size, 3))
+        shapes |= {name: (s.size, s.size, 3) for name in WHOLE_ARRAYS}
+    for name, shape in shapes.items():
+        np.lib.format.open_memmap(out / f"{name}.npy", mode="w+", dtype=np.uint8, shape=(total, *shape))
     bar = tqdm(total=total, desc="building training views", unit="frame", disable=not progress)
-    for ep, start, length in zip(episodes, starts, lengths, strict=True):
-        for a in range(0, int(length), s.chunk):
-            b = min(int(length), a + s.chunk)
-            frames = ds.episode(ep, start=a, stop=b, cameras=(IMAGE_LEFT, IMAGE_RIGHT))
-            left, right = _camera(frames, IMAGE_LEFT, ds, ep), _camera(frames, IMAGE_RIGHT, ds, ep)
-            if len(left) != b - a or len(right) != b - a:
-                raise DatasetError(ds.root, f"episode {ep}: decoded {len(left)} frames, expected {b - a}")
-            g = arrays["gaze_filled"][start + a:start + b]
-            img["global"][start + a:start + b] = resize_frames(left, s.global_height, s.global_width)
-            img["fovea_left"][start + a:start + b] = crop_squares(left, g[:, :2], side_px, s.stored_size)
-            img["fovea_right"][start + a:start + b] = crop_squares(right, g[:, 2:], side_px, s.stored_size)
-            if s.whole:
-                img["whole_left"][start + a:start + b] = resize_frames(left, s.size, s.size)
-                img["whole_right"][start + a:start + b] = resize_frames(right, s.size, s.size)
-            bar.update(b - a)
+    jobs = [(int(ep), int(st), int(n)) for ep, st, n in zip(episodes, starts, lengths, strict=True)]
+    if workers <= 1:
+        for ep, st, n in jobs:
+            bar.update(_fill_episode(ds, out, s, ep, st, n, arrays["gaze_filled"][st:st + n]))
+    else:  # one episode per task; every worker opens the dataset and the memory maps itself
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        ctx = multiprocessing.get_context("spawn")  # no fork of a process holding torch threads
+        with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
+            futures = [pool.submit(_fill_episode_worker, str(ds.root), str(out), s, ep, st, n,
+                                   arrays["gaze_filled"][st:st + n]) for ep, st, n in jobs]
+            for f in futures:
+                bar.update(f.result())
     bar.close()
-    for m in img.values():
-        m.flush()
-    del img
 
     info = {
         "format": FORMAT,
@@ -274,6 +263,38 @@ def _write_store(ds, settings: ViewSettings, out: Path, progress: bool) -> None:
         "tasks": list(ds.tasks),
     }
     (out / "view.json").write_text(json.dumps(info, indent=1) + "\n")
+
+
+def _fill_episode(ds, out: Path, s: ViewSettings, ep: int, start: int, length: int,
+                  gaze: np.ndarray) -> int:
+    """Decode one episode chunk by chunk and write its rows of the image arrays."""
+    img = {name: np.load(out / f"{name}.npy", mmap_mode="r+")
+           for name in IMAGE_ARRAYS + (WHOLE_ARRAYS if s.whole else ())}
+    side_px = s.side_frac * ds.schema.image_width * s.stored_size / s.size
+    for a in range(0, length, s.chunk):
+        b = min(length, a + s.chunk)
+        frames = ds.episode(ep, start=a, stop=b, cameras=(IMAGE_LEFT, IMAGE_RIGHT))
+        left, right = _camera(frames, IMAGE_LEFT, ds, ep), _camera(frames, IMAGE_RIGHT, ds, ep)
+        if len(left) != b - a or len(right) != b - a:
+            raise DatasetError(ds.root, f"episode {ep}: decoded {len(left)} frames, expected {b - a}")
+        g, rows = gaze[a:b], slice(start + a, start + b)
+        img["global"][rows] = resize_frames(left, s.global_height, s.global_width)
+        img["fovea_left"][rows] = crop_squares(left, g[:, :2], side_px, s.stored_size)
+        img["fovea_right"][rows] = crop_squares(right, g[:, 2:], side_px, s.stored_size)
+        if s.whole:
+            img["whole_left"][rows] = resize_frames(left, s.size, s.size)
+            img["whole_right"][rows] = resize_frames(right, s.size, s.size)
+    for m in img.values():
+        m.flush()
+    return length
+
+
+def _fill_episode_worker(root: str, out: str, s: ViewSettings, ep: int, start: int, length: int,
+                         gaze: np.ndarray) -> int:
+    from daa.data.reader import DaaDataset
+
+    torch.set_num_threads(1)
+    return _fill_episode(DaaDataset(root), Path(out), s, ep, start, length, gaze)
 
 
 def _camera(frames: dict, key: str, ds, ep: int) -> np.ndarray:

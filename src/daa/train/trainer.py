@@ -178,9 +178,10 @@ def train(
 def _train(cfg, ds, out, parts, ckpt, env, max_steps, views_dir, num_workers, progress, tensorboard):
     tc = cfg.train
     settings = view_settings(cfg)
+    workers = tc.num_workers if num_workers is None else num_workers
     if env.main:
         out.mkdir(parents=True, exist_ok=True)
-        build_views(ds, settings, views_dir, progress=progress)
+        build_views(ds, settings, views_dir, progress=progress, workers=workers)
     dist_.barrier(env)
     store_path = view_dir(ds.root, settings, views_dir)
     store = ViewStore(store_path)
@@ -244,7 +245,6 @@ def _train(cfg, ds, out, parts, ckpt, env, max_steps, views_dir, num_workers, pr
         grid)
     per_epoch = StepBatches.steps_per_epoch(len(train_frames), global_batch)
     total = per_epoch * tc.epochs
-    workers = tc.num_workers if num_workers is None else num_workers
     micro = tc.batch_size // tc.grad_accum
 
     def trainer_state(epoch: int, in_epoch: int, last_val) -> dict:
