@@ -30,7 +30,7 @@ class FakeEnv:
         img = np.full((H, W, 3), 100, np.uint8)
         return {IMAGE_LEFT: img, IMAGE_RIGHT: img, STATE: self.state.astype(np.float32)}
 
-    def reset(self, seed):
+    def reset(self, seed, options=None):
         self.state = np.tile([0.0, 0.0, 1.0, 1, 0, 0, 0, 1, 0, 0.5], 2)
         self.state[10] = 3.0  # right arm out of view
         self.t = 0

@@ -8,11 +8,12 @@ same runner:
 - `lighting`: easy, medium, difficult;
 - `background`: the four tablecloths green, yellow, complex, gray (gray never in training).
 
-Seeds. Training data is generated from small seeds (`daa generate --seed S` uses S, S+1,
-...; the seed of every episode is kept in its metadata). Evaluation uses
-`EVAL_SEED_BASE + i` for the i-th episode of a task, far outside any generated range, and
-the same seeds in every variation of an experiment, so variations differ only in the
-variation (paired comparison). `check_disjoint` verifies against a dataset's seeds.
+Seeds. Training data seeds are 31-bit: `daa generate` draws each candidate seed as a
+hash masked to [0, 2^31) (`daa.sim.generate.candidate_seed`), and keeps every episode's
+seed in its metadata. Evaluation uses `EVAL_SEED_BASE + i` = 2^31 + i for the i-th
+episode of a task, so the two ranges are disjoint by construction; the same seeds serve
+every variation of an experiment, so variations differ only in the variation (a paired
+comparison). `check_disjoint` also verifies against a dataset's recorded seeds.
 """
 
 from __future__ import annotations
@@ -22,8 +23,8 @@ from dataclasses import asdict, dataclass
 from daa.data.schema import BACKGROUNDS, LIGHTINGS, OBJECT_SETS
 from daa.errors import ConfigError, UnknownNameError
 
-EVAL_SEED_BASE = 1_000_000_000
-"""First evaluation seed; training data seeds stay far below it."""
+EVAL_SEED_BASE = 2**31
+"""First evaluation seed; every training-data seed is below it (31-bit)."""
 
 EXPERIMENTS: dict[str, tuple[dict[str, str], ...]] = {
     "default": ({},),

@@ -3,7 +3,7 @@
 `evaluate(agents, specs, config, out_dir)` runs each agent (the trained DAA policy, the
 scripted expert, later baselines) on the same episodes through the same
 `DualActionController`, in `workers` processes (spawned, each loading the policy once and
-keeping one environment per scene variation), with a progress bar; it returns the
+keeping one environment per task), with a progress bar; it returns the
 `EpisodeResult`s, writes `results.json` and optionally the rollout videos. An episode
 that crashes counts as a failure, with the error kept in its result (never dropped).
 """
@@ -104,7 +104,7 @@ def run_episode(
     from daa.eval.draw import draw_overlay, write_video
     from daa.eval.policies import ExpertPolicy
 
-    obs, _ = env.reset(seed=spec.seed)
+    obs, _ = env.reset(seed=spec.seed, options=spec.sim_options())
     u = env.unwrapped
     if policy is None:
         policy = ExpertPolicy(u, np.random.default_rng([spec.seed, 7]))
@@ -151,7 +151,7 @@ def run_episode(
 
 
 class _Worker:
-    """Per-process state: the loaded policies and one environment per scene variation."""
+    """Per-process state: the loaded policies and one environment per task."""
 
     def __init__(self, agents: list[AgentSpec], config: RunnerConfig, out_dir: str, threads: int):
         import torch
@@ -172,15 +172,14 @@ class _Worker:
         self.envs: dict[tuple, object] = {}
 
     def env(self, spec: EpisodeSpec):
-        key = (spec.task, spec.object_set, spec.lighting, spec.background)
-        if key not in self.envs:
+        if spec.task not in self.envs:  # variations are reset options of the same environment
             from daa.sim import make
 
-            self.envs[key] = make(
+            self.envs[spec.task] = make(
                 spec.task, height=self.config.height, width=self.config.width,
-                max_steps=self.config.max_steps, **spec.sim_options(),
+                max_steps=self.config.max_steps,
             )
-        return self.envs[key]
+        return self.envs[spec.task]
 
     def run(self, agent: AgentSpec, spec: EpisodeSpec, video: str) -> EpisodeResult:
         try:
