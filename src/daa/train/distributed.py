@@ -97,7 +97,12 @@ def wrap(module: nn.Module, env: DistEnv, strategy: str = "ddp") -> nn.Module:
     if not env.distributed:
         return module
     if strategy == "fsdp":
+        import warnings
+
         from torch.distributed.fsdp import fully_shard
+
+        # The networks return views (e.g. `squeeze`); nothing downstream changes them in place.
+        warnings.filterwarnings("ignore", message="FSDP2-wrapped module .* returned a view tensor")
 
         for child in module.children():
             fully_shard(child)
