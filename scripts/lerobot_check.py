@@ -37,7 +37,9 @@ def lerobot_reads_ours(root: Path, image_kind: str, depth: bool = False) -> list
     theirs = LeRobotDataset("daa/check", root=root, video_backend="pyav")
     problems = []
     if len(theirs) != ours.num_frames or theirs.num_episodes != ours.num_episodes:
-        problems.append(f"sizes: lerobot {len(theirs)} frames/{theirs.num_episodes} eps, daa {ours.num_frames}/{ours.num_episodes}")
+        problems.append(
+            f"sizes: lerobot {len(theirs)} frames/{theirs.num_episodes} eps, daa {ours.num_frames}/{ours.num_episodes}"
+        )
     worst = 0.0
     for i in range(ours.num_frames):
         a, b = ours.frame(i), theirs[i]
@@ -56,9 +58,11 @@ def lerobot_reads_ours(root: Path, image_kind: str, depth: bool = False) -> list
             worst = max(worst, err)
             if err > 1.0:  # both decode the same stored frames
                 problems.append(f"frame {i} {key}: mean |diff| {err:.2f} between decoders")
-    print(f"[daa -> lerobot, {image_kind}{' + depth' if depth else ''}] {ours.num_episodes} episodes, {ours.num_frames} frames; "
-          f"numeric bit-exact: {not any('differs' in p for p in problems)}; "
-          f"image max mean|diff| lerobot vs daa decode: {worst:.3f}")
+    print(
+        f"[daa -> lerobot, {image_kind}{' + depth' if depth else ''}] {ours.num_episodes} episodes, {ours.num_frames} frames; "
+        f"numeric bit-exact: {not any('differs' in p for p in problems)}; "
+        f"image max mean|diff| lerobot vs daa decode: {worst:.3f}"
+    )
     return problems
 
 
@@ -69,8 +73,9 @@ def ours_reads_lerobot(root: Path) -> list[str]:
     features = {k: {**f.lerobot_info()} for k, f in schema.features.items()}
     for f in features.values():
         f["shape"] = tuple(f["shape"])
-    ds = LeRobotDataset.create("daa/lerobot", fps=schema.fps, features=features, root=root,
-                               robot_type="dual_ur5e")
+    ds = LeRobotDataset.create(
+        "daa/lerobot", fps=schema.fps, features=features, root=root, robot_type="dual_ur5e"
+    )
     rng = np.random.default_rng(2)
     written = []
     for ep in range(2):
@@ -97,9 +102,11 @@ def ours_reads_lerobot(root: Path) -> list[str]:
             worst = max(worst, err)
             if err > IMAGE_TOL:
                 problems.append(f"episode {ep} {key}: mean |diff| {err:.2f} > {IMAGE_TOL}")
-    print(f"[lerobot -> daa] {ours.num_episodes} episodes, {ours.num_frames} frames, tasks {ours.tasks}; "
-          f"numeric bit-exact: {not any('differs' in p for p in problems)}; "
-          f"image mean|diff| vs source (AV1 lossy): {worst:.2f}")
+    print(
+        f"[lerobot -> daa] {ours.num_episodes} episodes, {ours.num_frames} frames, tasks {ours.tasks}; "
+        f"numeric bit-exact: {not any('differs' in p for p in problems)}; "
+        f"image mean|diff| vs source (AV1 lossy): {worst:.2f}"
+    )
     # daa appends to LeRobot's dataset; LeRobot and daa both see the old and new episodes.
     from daa.data.schema import EpisodeMeta
     from daa.data.writer import DatasetWriter
@@ -110,15 +117,21 @@ def ours_reads_lerobot(root: Path) -> list[str]:
     again = DaaDataset(root)
     theirs = LeRobotDataset("daa/lerobot", root=root, video_backend="pyav")
     if theirs.num_episodes != 3 or len(theirs) != ours.num_frames + 6:
-        problems.append(f"after append lerobot sees {theirs.num_episodes} episodes / {len(theirs)} frames")
+        problems.append(
+            f"after append lerobot sees {theirs.num_episodes} episodes / {len(theirs)} frames"
+        )
     last = theirs[len(theirs) - 1]
-    if last["task"] != "appended by daa" or not np.array_equal(last[STATE].numpy(), extra[STATE][-1]):
+    if last["task"] != "appended by daa" or not np.array_equal(
+        last[STATE].numpy(), extra[STATE][-1]
+    ):
         problems.append("appended episode differs in lerobot")
     for ep, (frames, _) in enumerate(written):
         if not np.array_equal(again.episode(ep, cameras=())[STATE], frames[STATE]):
             problems.append(f"episode {ep} changed by the append")
-    print(f"[daa appends to lerobot's] lerobot sees {theirs.num_episodes} episodes, {len(theirs)} frames; "
-          f"tasks {theirs.meta.tasks.index.tolist()}")
+    print(
+        f"[daa appends to lerobot's] lerobot sees {theirs.num_episodes} episodes, {len(theirs)} frames; "
+        f"tasks {theirs.meta.tasks.index.tolist()}"
+    )
     return problems
 
 
@@ -134,7 +147,9 @@ def main() -> int:
     problems += ours_reads_lerobot(work / "theirs")
     for p in problems[:20]:
         print("  MISMATCH", p)
-    print("two-way LeRobot check:", "PASSED" if not problems else f"FAILED ({len(problems)} problems)")
+    print(
+        "two-way LeRobot check:", "PASSED" if not problems else f"FAILED ({len(problems)} problems)"
+    )
     return 1 if problems else 0
 
 

@@ -47,8 +47,12 @@ CHILD = textwrap.dedent(
 
 
 def run_child(root, kill_at: int) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-c", CHILD, str(root), str(kill_at)],
-                          capture_output=True, text=True, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-c", CHILD, str(root), str(kill_at)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
 
 
 @pytest.mark.parametrize("kill_at", [1, 2, 4, 5, 6, 7, 8, 12, 14])
@@ -66,8 +70,11 @@ def test_writer_killed_mid_episode_leaves_valid_dataset_that_reopens_for_append(
     schema = Schema(image_height=16, image_width=24)
     with DatasetWriter(root, schema) as w:  # reopening cleans what the dead writer left
         assert w.num_episodes == committed
-        w.write_episode(make_episode(schema, 4, np.random.default_rng(1)), "after crash",
-                        EpisodeMeta(task_group="place"))
+        w.write_episode(
+            make_episode(schema, 4, np.random.default_rng(1)),
+            "after crash",
+            EpisodeMeta(task_group="place"),
+        )
     assert validate_dataset(root) == []
     ds = DaaDataset(root)
     assert ds.num_episodes == committed + 1 and ds.episode_task(committed) == "after crash"
@@ -75,16 +82,23 @@ def test_writer_killed_mid_episode_leaves_valid_dataset_that_reopens_for_append(
 
 
 def test_second_writer_is_refused_while_the_first_is_open(tmp_path, tiny_schema):
-    with DatasetWriter(tmp_path / "ds", tiny_schema), pytest.raises(WriterLockedError, match="another writer"):
+    with (
+        DatasetWriter(tmp_path / "ds", tiny_schema),
+        pytest.raises(WriterLockedError, match="another writer"),
+    ):
         DatasetWriter(tmp_path / "ds", tiny_schema)
     DatasetWriter(tmp_path / "ds", tiny_schema).close()  # free again after close
 
 
 def test_writer_in_another_process_is_refused(tmp_path, tiny_schema):
-    code = ("import sys, time; from daa.data.writer import DatasetWriter; from daa.data.schema import Schema;"
-            "w = DatasetWriter(sys.argv[1], Schema(image_height=32, image_width=48)); print('open', flush=True);"
-            "time.sleep(60)")
-    child = subprocess.Popen([sys.executable, "-c", code, str(tmp_path / "ds")], stdout=subprocess.PIPE, text=True)
+    code = (
+        "import sys, time; from daa.data.writer import DatasetWriter; from daa.data.schema import Schema;"
+        "w = DatasetWriter(sys.argv[1], Schema(image_height=32, image_width=48)); print('open', flush=True);"
+        "time.sleep(60)"
+    )
+    child = subprocess.Popen(
+        [sys.executable, "-c", code, str(tmp_path / "ds")], stdout=subprocess.PIPE, text=True
+    )
     try:
         assert child.stdout.readline().strip() == "open"
         with pytest.raises(WriterLockedError):

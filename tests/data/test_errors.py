@@ -116,7 +116,9 @@ def test_writer_refuses_a_different_schema_and_bad_frames(root, tiny_schema):
         with pytest.raises(SchemaError, match="lacks gaze"):
             w.write_episode({k: v for k, v in frames.items() if k != "gaze"}, "t", meta)
         with pytest.raises(SchemaError, match="observation.state: shape"):
-            w.write_episode({**frames, "observation.state": frames["observation.state"][:, :10]}, "t", meta)
+            w.write_episode(
+                {**frames, "observation.state": frames["observation.state"][:, :10]}, "t", meta
+            )
         with pytest.raises(SchemaError, match="dtype"):
             w.write_episode({**frames, "action": frames["action"].astype(np.complex64)}, "t", meta)
         with pytest.raises(SchemaError, match="frames"):
@@ -133,13 +135,17 @@ def test_validate_lists_every_problem(root):
     (root / "data" / "chunk-000" / "file-007.parquet").write_bytes(b"orphan")
     problems = validate_dataset(root)
     assert len(problems) == 3
-    assert any("file-000.mp4" in p for p in problems) and any("file-001.parquet" in p for p in problems)
+    assert any("file-000.mp4" in p for p in problems) and any(
+        "file-001.parquet" in p for p in problems
+    )
     assert any("orphan" in p for p in problems)
 
 
 def test_cli_reports_a_bad_dataset_in_one_line(tmp_path, capsys):
     assert main(["dataset", "info", str(tmp_path / "nowhere")]) == 1
     err = capsys.readouterr().err
-    ours = [line for line in err.splitlines() if line.startswith("daa:")]  # not other parts' import logs
+    ours = [
+        line for line in err.splitlines() if line.startswith("daa:")
+    ]  # not other parts' import logs
     assert len(ours) == 1 and ours[0].startswith("daa: error:") and "nowhere" in ours[0]
     assert "Traceback" not in err

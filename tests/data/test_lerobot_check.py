@@ -12,9 +12,16 @@ PYTHON = REPO / ".venv-lerobot" / "bin" / "python"
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(not PYTHON.exists(), reason="no .venv-lerobot (build it with scripts/lerobot_env.sh)")
+@pytest.mark.skipif(
+    not PYTHON.exists(), reason="no .venv-lerobot (build it with scripts/lerobot_env.sh)"
+)
 def test_lerobot_reads_our_datasets_and_we_read_theirs(tmp_path):
-    proc = subprocess.run([str(PYTHON), str(REPO / "scripts" / "lerobot_check.py"), "--workdir", str(tmp_path / "w")],
-                          capture_output=True, text=True, timeout=600, cwd=REPO)
+    proc = subprocess.run(
+        [str(PYTHON), str(REPO / "scripts" / "lerobot_check.py"), "--workdir", str(tmp_path / "w")],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        cwd=REPO,
+    )
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     assert "two-way LeRobot check: PASSED" in proc.stdout

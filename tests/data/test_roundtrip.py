@@ -120,7 +120,10 @@ def test_stats_are_nan_aware_and_match_the_whole_dataset(tmp_path, tiny_schema, 
     for key in ("q01", "q10", "q50", "q90", "q99"):
         assert np.isfinite(s["gaze"][key]).all()
     img = s["observation.images.left"]
-    assert np.asarray(img["mean"]).shape == (3, 1, 1) and 0 <= img["min"].min() <= img["max"].max() <= 1
+    assert (
+        np.asarray(img["mean"]).shape == (3, 1, 1)
+        and 0 <= img["min"].min() <= img["max"].max() <= 1
+    )
 
 
 @pytest.mark.parametrize("bad", ["", None])
@@ -162,4 +165,6 @@ def test_lossless_cameras_survive_numeric_cache_eviction(tmp_path):
             w.write_episode(frames, "t", EpisodeMeta(task_group="grasp"))
     ds = DaaDataset(tmp_path / "ds", cache_episodes=1)
     for ep in (0, 1, 2, 0):
-        np.testing.assert_array_equal(ds.episode(ep)["observation.images.left"], eps[ep]["observation.images.left"])
+        np.testing.assert_array_equal(
+            ds.episode(ep)["observation.images.left"], eps[ep]["observation.images.left"]
+        )

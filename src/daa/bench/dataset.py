@@ -70,10 +70,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--height", type=int, default=360)
     parser.add_argument("--width", type=int, default=640)
     parser.add_argument("--reads", type=int, default=200, help="random frame reads per measurement")
-    parser.add_argument("--repeats", type=int, default=3, help="read measurements kept at their best")
+    parser.add_argument(
+        "--repeats", type=int, default=3, help="read measurements kept at their best"
+    )
     parser.add_argument("--no-av1", action="store_true", help="skip the AV1 comparison")
     parser.add_argument("--no-lerobot", action="store_true", help="skip LeRobot's reader")
-    parser.add_argument("--workdir", type=Path, default=None, help="where to write (default: a temp dir)")
+    parser.add_argument(
+        "--workdir", type=Path, default=None, help="where to write (default: a temp dir)"
+    )
     parser.add_argument("--json", type=Path, default=None, help="also write the results here")
 
 
@@ -111,8 +115,12 @@ def _open_warm(root: Path) -> DaaDataset:
 
 
 def _lerobot(root: Path, idx: list[int], repeats: int) -> dict | None:
-    proc = subprocess.run([str(LEROBOT_PYTHON), "-c", LEROBOT_SCRIPT, str(root), json.dumps(idx), str(repeats)],
-                          capture_output=True, text=True, timeout=1800)
+    proc = subprocess.run(
+        [str(LEROBOT_PYTHON), "-c", LEROBOT_SCRIPT, str(root), json.dumps(idx), str(repeats)],
+        capture_output=True,
+        text=True,
+        timeout=1800,
+    )
     if proc.returncode != 0:
         print("lerobot reader failed:", proc.stderr.strip().splitlines()[-1:])
         return None
@@ -125,20 +133,30 @@ def run(args: argparse.Namespace) -> int:
     work = args.workdir or Path(tempfile.mkdtemp(prefix="daa-bench-dataset-"))
     work.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(0)
-    episodes = [make_episode(schema, args.length, rng, texture=30) for _ in tqdm(range(args.episodes), desc="synthesise", leave=False)]
+    episodes = [
+        make_episode(schema, args.length, rng, texture=30)
+        for _ in tqdm(range(args.episodes), desc="synthesise", leave=False)
+    ]
     total = args.episodes * args.length
     idx = np.random.default_rng(1).integers(0, total, args.reads).tolist()
     codecs = {"h264-fastdecode": VideoCodec()}
     if not args.no_av1:
         codecs["h264"] = VideoCodec(tune="")
         codecs["av1"] = VideoCodec(name="libsvtav1", crf=30, preset="12")  # LeRobot's defaults
-    results: dict = {"frames": total, "image": f"{args.width}x{args.height}", "reads": args.reads,
-                      "repeats": args.repeats, "codecs": {label: {} for label in codecs}}
+    results: dict = {
+        "frames": total,
+        "image": f"{args.width}x{args.height}",
+        "reads": args.reads,
+        "repeats": args.repeats,
+        "codecs": {label: {} for label in codecs},
+    }
     for label, codec in codecs.items():
         root = work / label
         r = results["codecs"][label]
         r["write_fps"] = _write(root, schema, codec, episodes)
-        r["video_bytes_per_frame"] = sum(p.stat().st_size for p in (root / "videos").rglob("*.mp4")) / total / 2
+        r["video_bytes_per_frame"] = (
+            sum(p.stat().st_size for p in (root / "videos").rglob("*.mp4")) / total / 2
+        )
     half = idx[: max(1, args.reads // 2)]
     measures = {
         "read_state_action_fps": lambda ds: _reads(ds, idx, ()),
@@ -164,17 +182,28 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _print(results: dict) -> None:
-    print(f"dataset bench: {results['frames']} frames of 2 x {results['image']}, {results['reads']} random reads, "
-          f"best of {results['repeats']}")
+    print(
+        f"dataset bench: {results['frames']} frames of 2 x {results['image']}, {results['reads']} random reads, "
+        f"best of {results['repeats']}"
+    )
     print(f"{'':34}" + "".join(f"{name:>14}" for name in results["codecs"]))
-    keys = ["write_fps", "read_state_action_fps", "read_one_camera_fps", "read_two_cameras_fps",
-            "sequential_one_camera_fps", "video_bytes_per_frame"]
+    keys = [
+        "write_fps",
+        "read_state_action_fps",
+        "read_one_camera_fps",
+        "read_two_cameras_fps",
+        "sequential_one_camera_fps",
+        "video_bytes_per_frame",
+    ]
     for key in keys:
         print(f"{key:34}" + "".join(f"{r[key]:>14.1f}" for r in results["codecs"].values()))
     lr = results.get("lerobot")
     if lr:
         ours = results["codecs"]["h264-fastdecode"]
         print("lerobot 0.6 reader on the same h264-fastdecode dataset (pyav backend):")
-        for name, theirs in (("read_state_action_fps", "state_action_fps"), ("read_one_camera_fps", "one_camera_fps"),
-                             ("read_two_cameras_fps", "two_cameras_fps")):
+        for name, theirs in (
+            ("read_state_action_fps", "state_action_fps"),
+            ("read_one_camera_fps", "one_camera_fps"),
+            ("read_two_cameras_fps", "two_cameras_fps"),
+        ):
             print(f"  {name:32}{lr[theirs]:>14.1f}   daa/lerobot = {ours[name] / lr[theirs]:.2f}x")

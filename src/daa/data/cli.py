@@ -18,7 +18,9 @@ def _info(args) -> int:
 def _validate(args) -> int:
     from daa.data.validate import validate_dataset
 
-    problems = validate_dataset(args.path, decode_video=not args.no_video, progress=sys.stderr.isatty())
+    problems = validate_dataset(
+        args.path, decode_video=not args.no_video, progress=sys.stderr.isatty()
+    )
     for p in problems:
         print(p)
     print(f"{args.path}: {'valid' if not problems else f'{len(problems)} problem(s)'}")
@@ -40,7 +42,9 @@ def _sample(args) -> int:
     from daa.data.synthetic import write_sample_dataset
 
     schema = Schema(image_height=args.height, image_width=args.width, image_kind=args.image_kind)
-    write_sample_dataset(args.path, episodes=args.episodes, length=args.length, schema=schema, progress=True)
+    write_sample_dataset(
+        args.path, episodes=args.episodes, length=args.length, schema=schema, progress=True
+    )
     print(f"wrote {args.path}")
     return 0
 
@@ -58,7 +62,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--no-video", action="store_true", help="skip decoding every video frame")
     p.set_defaults(func=_validate)
 
-    p = sub.add_parser("show", help="an episode as a PNG contact sheet or mp4, gaze and label drawn")
+    p = sub.add_parser(
+        "show", help="an episode as a PNG contact sheet or mp4, gaze and label drawn"
+    )
     p.add_argument("path")
     p.add_argument("--episode", type=int, default=0)
     p.add_argument("--out", required=True, help="output file, .png or .mp4")

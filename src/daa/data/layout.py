@@ -163,7 +163,9 @@ def load_info(root: Path) -> dict:
     info = read_json(path)
     version = info.get("codebase_version")
     if version != CODEBASE_VERSION:
-        raise CodebaseVersionError(path, f"codebase_version {version!r}, this reader supports {CODEBASE_VERSION}")
+        raise CodebaseVersionError(
+            path, f"codebase_version {version!r}, this reader supports {CODEBASE_VERSION}"
+        )
     for key in ("fps", "features", "total_episodes", "total_frames", "data_path"):
         if key not in info:
             raise SchemaError(path, f"lacks key {key!r}")

@@ -18,6 +18,7 @@ import numpy as np
 import pyarrow as pa
 
 from daa.data import layout, stats, tables
+from daa.data.episode import meta_from_row
 from daa.data.schema import (
     BOOKKEEPING,
     EPISODE_INDEX,
@@ -55,7 +56,9 @@ def read_episode_rows(root: Path, total_episodes: int) -> list[dict]:
     rows.sort(key=lambda r: r[EPISODE_INDEX])
     rows = [r for r in rows if r[EPISODE_INDEX] < total_episodes]
     if [r[EPISODE_INDEX] for r in rows] != list(range(total_episodes)):
-        raise CorruptFileError(folder, f"episodes table does not hold episodes 0..{total_episodes - 1}")
+        raise CorruptFileError(
+            folder, f"episodes table does not hold episodes 0..{total_episodes - 1}"
+        )
     return rows
 
 
@@ -95,7 +98,10 @@ class DaaDataset:
         self._to = np.array([r["dataset_to_index"] for r in self._rows], dtype=np.int64)
         self.num_frames: int = int(self._to[-1]) if self.num_episodes else 0
         if self.num_frames != int(self.info["total_frames"]):
-            raise CorruptFileError(info_path, f"total_frames {self.info['total_frames']} but episodes sum to {self.num_frames}")
+            raise CorruptFileError(
+                info_path,
+                f"total_frames {self.info['total_frames']} but episodes sum to {self.num_frames}",
+            )
         self._cache: OrderedDict[int, dict[str, np.ndarray]] = OrderedDict()
         self._cache_size = cache_episodes
         self._videos: OrderedDict[tuple[int, str], VideoFile] = OrderedDict()
@@ -124,9 +130,16 @@ class DaaDataset:
         out = []
         for r in self._rows:
             meta = self.episode_meta(r[EPISODE_INDEX])
-            out.append({"episode_index": r[EPISODE_INDEX], "task": r["tasks"][0], "length": r["length"],
-                        "dataset_from_index": r["dataset_from_index"], "dataset_to_index": r["dataset_to_index"],
-                        **meta.to_dict()})
+            out.append(
+                {
+                    "episode_index": r[EPISODE_INDEX],
+                    "task": r["tasks"][0],
+                    "length": r["length"],
+                    "dataset_from_index": r["dataset_from_index"],
+                    "dataset_to_index": r["dataset_to_index"],
+                    **meta.to_dict(),
+                }
+            )
         return out
 
     def episodes_table(self) -> pa.Table:
@@ -135,15 +148,15 @@ class DaaDataset:
 
     def tasks_table(self) -> pa.Table:
         """task_index and task of every instruction."""
-        return pa.table({"task_index": pa.array(range(len(self.tasks)), pa.int64()), "task": self.tasks})
+        return pa.table(
+            {"task_index": pa.array(range(len(self.tasks)), pa.int64()), "task": self.tasks}
+        )
 
     def episode_row(self, ep: int) -> dict:
         """The raw `meta/episodes` row of an episode (file pointers, stats columns, ...)."""
         return self._rows[self._check_ep(ep)]
 
     def episode_meta(self, ep: int) -> EpisodeMeta:
-        from daa.data.writer import meta_from_row
-
         row = self._rows[self._check_ep(ep)]
         if "task_group" not in row:  # a dataset LeRobot wrote: no daa metadata
             return EpisodeMeta(task_group="unknown", source="real")
@@ -172,7 +185,8 @@ class DaaDataset:
             return self._cache[ep]
         row = self._rows[ep]
         path = self.root / self.info["data_path"].format(
-            chunk_index=row["data/chunk_index"], file_index=row["data/file_index"])
+            chunk_index=row["data/chunk_index"], file_index=row["data/file_index"]
+        )
         feats = {k: f for k, f in self.schema.features.items() if f.kind not in ("video", "image")}
         want = list(feats) + list(BOOKKEEPING)
         table = layout.read_parquet(path)
@@ -215,8 +229,11 @@ class DaaDataset:
         drift = np.abs(cols[TIMESTAMP].astype(np.float64) - expected)
         if len(drift) and drift.max() > TOLERANCE_S + 1e-6 * expected.max():
             i = int(drift.argmax())
-            raise TimestampError(path, f"episode {ep} frame {i}: timestamp {cols[TIMESTAMP][i]:.6f} s drifts "
-                                 f"{drift[i]:.6f} s from frame_index/fps ({expected[i]:.6f} s)")
+            raise TimestampError(
+                path,
+                f"episode {ep} frame {i}: timestamp {cols[TIMESTAMP][i]:.6f} s drifts "
+                f"{drift[i]:.6f} s from frame_index/fps ({expected[i]:.6f} s)",
+            )
         if not np.array_equal(cols[FRAME_INDEX], np.arange(len(drift))):
             raise TimestampError(path, f"episode {ep}: frame_index is not 0..{len(drift) - 1}")
 
@@ -230,7 +247,10 @@ class DaaDataset:
             return self._videos[cache_key]
         row = self._rows[ep]
         path = self.root / self.info["video_path"].format(
-            video_key=key, chunk_index=row[f"videos/{key}/chunk_index"], file_index=row[f"videos/{key}/file_index"])
+            video_key=key,
+            chunk_index=row[f"videos/{key}/chunk_index"],
+            file_index=row[f"videos/{key}/file_index"],
+        )
         gop = (self.info["features"][key].get("info") or {}).get("video.g") or 10
         video = VideoFile(path, self.fps, gop=int(gop))
         self._videos[cache_key] = video
@@ -250,7 +270,9 @@ class DaaDataset:
         offset = int(round(float(row.get(f"videos/{key}/from_timestamp", 0.0)) * self.fps))
         frames = self._video(ep, key).read(frame_idx + offset)
         if frames.shape[1:] != feat.shape:
-            raise SchemaError(self._video(ep, key).path, f"frames {frames.shape[1:]}, expected {feat.shape}")
+            raise SchemaError(
+                self._video(ep, key).path, f"frames {frames.shape[1:]}, expected {feat.shape}"
+            )
         return frames
 
     def _cameras(self, cameras) -> tuple[str, ...]:
@@ -261,13 +283,17 @@ class DaaDataset:
         cameras = (cameras,) if isinstance(cameras, str) else tuple(cameras)
         bad = [c for c in cameras if c not in self.camera_keys]
         if bad:
-            raise SchemaError(self.root, f"unknown camera {bad[0]!r}; cameras: {', '.join(self.camera_keys)}")
+            raise SchemaError(
+                self.root, f"unknown camera {bad[0]!r}; cameras: {', '.join(self.camera_keys)}"
+            )
         return cameras
 
     def locate(self, index: int) -> tuple[int, int]:
         """(episode, frame in episode) of a global frame index."""
         if not 0 <= index < self.num_frames:
-            raise DatasetIndexError(self.root, f"frame index {index} outside 0..{self.num_frames - 1}")
+            raise DatasetIndexError(
+                self.root, f"frame index {index} outside 0..{self.num_frames - 1}"
+            )
         ep = int(np.searchsorted(self._to, index, side="right"))
         return ep, int(index - self._from[ep])
 
@@ -280,14 +306,17 @@ class DaaDataset:
             out[key] = self._camera(ep, key, np.array([t]))[0]
         return out
 
-    def episode(self, ep: int, start: int = 0, stop: int | None = None,
-                cameras: Sequence[str] | None = ALL) -> dict[str, np.ndarray]:
+    def episode(
+        self, ep: int, start: int = 0, stop: int | None = None, cameras: Sequence[str] | None = ALL
+    ) -> dict[str, np.ndarray]:
         """Frames start..stop of an episode, stacked (T, ...) like write_episode's input."""
         cols = self.numeric(ep)
         length = self.episode_length(ep)
         stop = length if stop is None else stop
         if not (0 <= start < stop <= length):
-            raise DatasetIndexError(self.root, f"episode {ep}: slice {start}:{stop} outside 0:{length}")
+            raise DatasetIndexError(
+                self.root, f"episode {ep}: slice {start}:{stop} outside 0:{length}"
+            )
         out = {k: v[start:stop] for k, v in cols.items()}
         idx = np.arange(start, stop)
         for key in self._cameras(cameras):
@@ -315,4 +344,3 @@ class DaaDataset:
         if not 0 <= int(ep) < self.num_episodes:
             raise DatasetIndexError(self.root, f"episode {ep} outside 0..{self.num_episodes - 1}")
         return int(ep)
-

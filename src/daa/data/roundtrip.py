@@ -42,18 +42,26 @@ class RoundTrip:
 
     def report(self) -> str:
         ok = self.numeric_exact and not self.problems
-        return "\n".join([
-            self.summary,
-            "",
-            f"round trip: {self.episodes} episodes, {self.frames} frames written in {self.write_s:.1f} s; "
-            f"numeric bit-exact: {self.numeric_exact}; video PSNR >= {self.video_psnr_db:.1f} dB; "
-            f"validate: {'valid' if not self.problems else f'{len(self.problems)} problem(s)'}",
-            f"round trip {'PASSED' if ok else 'FAILED'}",
-        ])
+        return "\n".join(
+            [
+                self.summary,
+                "",
+                f"round trip: {self.episodes} episodes, {self.frames} frames written in {self.write_s:.1f} s; "
+                f"numeric bit-exact: {self.numeric_exact}; video PSNR >= {self.video_psnr_db:.1f} dB; "
+                f"validate: {'valid' if not self.problems else f'{len(self.problems)} problem(s)'}",
+                f"round trip {'PASSED' if ok else 'FAILED'}",
+            ]
+        )
 
 
-def round_trip(root: str | Path, episodes: int = 4, length: int = 20, schema: Schema | None = None,
-               seed: int = 0, overwrite: bool = True) -> RoundTrip:
+def round_trip(
+    root: str | Path,
+    episodes: int = 4,
+    length: int = 20,
+    schema: Schema | None = None,
+    seed: int = 0,
+    overwrite: bool = True,
+) -> RoundTrip:
     """Write `episodes` synthetic episodes to a fresh dataset at `root` and check them."""
     root = Path(root)
     schema = schema or Schema(image_height=90, image_width=160)
@@ -75,7 +83,9 @@ def round_trip(root: str | Path, episodes: int = 4, length: int = 20, schema: Sc
     with DaaDataset(root) as ds:
         for ep, frames in enumerate(tqdm(written, desc="read back")):
             got = ds.episode(ep)
-            exact &= all(np.array_equal(got[k], frames[k], equal_nan=True) for k in schema.numeric_keys)
+            exact &= all(
+                np.array_equal(got[k], frames[k], equal_nan=True) for k in schema.numeric_keys
+            )
             for key in schema.camera_keys:
                 mse = np.mean((got[key].astype(np.float64) - frames[key]) ** 2)
                 psnr = min(psnr, float("inf") if mse == 0 else 10 * np.log10(255.0**2 / mse))

@@ -31,7 +31,9 @@ def annotate(image: np.ndarray, gaze_xy: np.ndarray, local: int, text: str = "")
     if np.isfinite(gaze_xy).all():
         x, y = float(gaze_xy[0]) * w, float(gaze_xy[1]) * h
         half = FOVEA_FRACTION * w / 2
-        draw.rectangle([x - half, y - half, x + half, y + half], outline=colour, width=max(1, w // 200))
+        draw.rectangle(
+            [x - half, y - half, x + half, y + half], outline=colour, width=max(1, w // 200)
+        )
         r = max(2, w // 80)
         draw.ellipse([x - r, y - r, x + r, y + r], outline=(255, 230, 0), width=max(1, w // 200))
     label = ("LOCAL" if local else "GLOBAL") + (f"  {text}" if text else "")
@@ -52,8 +54,9 @@ def frame_pair(ep: dict, t: int) -> Image.Image:
     return out
 
 
-def render_episode(ds: DaaDataset, episode: int, out: str | Path, max_frames: int = 24,
-                   columns: int = 4) -> Path:
+def render_episode(
+    ds: DaaDataset, episode: int, out: str | Path, max_frames: int = 24, columns: int = 4
+) -> Path:
     """Write `out` (.png: contact sheet of up to `max_frames` frames; .mp4: every frame)."""
     out = Path(out)
     ep = ds.episode(episode, cameras=(IMAGE_LEFT, IMAGE_RIGHT))
@@ -75,7 +78,9 @@ def render_episode(ds: DaaDataset, episode: int, out: str | Path, max_frames: in
     tw, th = tiles[0].size
     title_h = 18
     sheet = Image.new("RGB", (cols * tw, rows * th + title_h), (20, 20, 20))
-    ImageDraw.Draw(sheet).text((4, 3), f"episode {episode}: {ds.episode_task(episode)}", fill=(255, 255, 255))
+    ImageDraw.Draw(sheet).text(
+        (4, 3), f"episode {episode}: {ds.episode_task(episode)}", fill=(255, 255, 255)
+    )
     for i, tile in enumerate(tiles):
         sheet.paste(tile, ((i % cols) * tw, title_h + (i // cols) * th))
     sheet.save(out)

@@ -27,8 +27,12 @@ def _reduce(x: np.ndarray, axis) -> dict[str, np.ndarray]:
     x = x.astype(np.float64)
     valid = np.isfinite(x)
     if valid.all():  # fast path: images, states, actions
-        out = {"min": x.min(axis=axis), "max": x.max(axis=axis), "mean": x.mean(axis=axis),
-               "std": x.std(axis=axis)}
+        out = {
+            "min": x.min(axis=axis),
+            "max": x.max(axis=axis),
+            "mean": x.mean(axis=axis),
+            "std": x.std(axis=axis),
+        }
         qs = np.quantile(x, list(QUANTILES.values()), axis=axis)
         out.update(zip(QUANTILES, qs, strict=True))
         out["valid"] = valid.sum(axis=axis)
@@ -94,7 +98,9 @@ def aggregate(stats_list: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
     """Merge per-episode stats of one feature, weighting each entry by its valid count."""
     if not stats_list:
         return {}
-    counts = np.stack([np.broadcast_to(s.get("valid", s["count"]), s["mean"].shape) for s in stats_list]).astype(np.float64)
+    counts = np.stack(
+        [np.broadcast_to(s.get("valid", s["count"]), s["mean"].shape) for s in stats_list]
+    ).astype(np.float64)
     means = np.stack([s["mean"] for s in stats_list])
     ok = np.isfinite(means) & (counts > 0)
     w = np.where(ok, counts, 0.0)

@@ -40,8 +40,9 @@ def _rot6d(angle: np.ndarray) -> np.ndarray:
     return np.stack([c, s, z, -s, c, z], axis=1)
 
 
-def make_episode(schema: Schema, length: int, rng: np.random.Generator,
-                 texture: int = 0) -> dict[str, np.ndarray]:
+def make_episode(
+    schema: Schema, length: int, rng: np.random.Generator, texture: int = 0
+) -> dict[str, np.ndarray]:
     """A frames dict (T, ...) for every feature of `schema`, as DatasetWriter takes it.
 
     `texture` > 0 adds a drifting noise pattern of that amplitude (0..255) to the images,
@@ -64,8 +65,11 @@ def make_episode(schema: Schema, length: int, rng: np.random.Generator,
         img[:, :, 0] = (base[0] + 40 * yy / h).astype(np.uint8)
         for k in range(n):
             cx, cy = centres[i, k]
-            mask = (np.abs(xx - cx) < radius) & (np.abs(yy - cy) < radius) if k % 2 else (
-                (xx - cx) ** 2 + (yy - cy) ** 2 < radius**2)
+            mask = (
+                (np.abs(xx - cx) < radius) & (np.abs(yy - cy) < radius)
+                if k % 2
+                else ((xx - cx) ** 2 + (yy - cy) ** 2 < radius**2)
+            )
             img[mask] = COLOURS[k]
         left[i] = img
     if texture:
@@ -123,11 +127,16 @@ def write_sample_dataset(
     schema = schema or Schema(image_height=90, image_width=160)
     rng = np.random.default_rng(seed)
     with DatasetWriter(root, schema) as writer:
-        for ep in tqdm(range(writer.num_episodes, episodes), desc="sample episodes", disable=not progress):
+        for ep in tqdm(
+            range(writer.num_episodes, episodes), desc="sample episodes", disable=not progress
+        ):
             group, task = TASKS[ep % len(TASKS)]
             ep_rng = np.random.default_rng([seed, ep])
             n = int(length + rng.integers(-length // 4, length // 4 + 1)) if length > 4 else length
-            meta = EpisodeMeta(task_group=group, seed=seed * 100003 + ep,
-                               lighting=("easy", "medium", "difficult")[ep % 3])
+            meta = EpisodeMeta(
+                task_group=group,
+                seed=seed * 100003 + ep,
+                lighting=("easy", "medium", "difficult")[ep % 3],
+            )
             writer.write_episode(make_episode(schema, max(1, n), ep_rng), task, meta)
     return Path(root)

@@ -71,25 +71,50 @@ def hf_type(feat_info: dict) -> dict:
 def hf_metadata(schema: Schema) -> dict[bytes, bytes]:
     feats = {k: f.lerobot_info() for k, f in schema.features.items() if f.kind != "video"}
     feats.update({k: {"dtype": d, "shape": list(s)} for k, (d, s) in BOOKKEEPING.items()})
-    return {b"huggingface": json.dumps({"info": {"features": {k: hf_type(v) for k, v in feats.items()}}}).encode()}
+    return {
+        b"huggingface": json.dumps(
+            {"info": {"features": {k: hf_type(v) for k, v in feats.items()}}}
+        ).encode()
+    }
 
 
 def tasks_table(tasks: list[str]) -> pa.Table:
     """`meta/tasks.parquet` as pandas writes it: a `task_index` column indexed by `task`."""
     pandas_meta = {
         "index_columns": ["task"],
-        "column_indexes": [{"name": None, "field_name": None, "pandas_type": "unicode",
-                            "numpy_type": "object", "metadata": {"encoding": "UTF-8"}}],
+        "column_indexes": [
+            {
+                "name": None,
+                "field_name": None,
+                "pandas_type": "unicode",
+                "numpy_type": "object",
+                "metadata": {"encoding": "UTF-8"},
+            }
+        ],
         "columns": [
-            {"name": "task_index", "field_name": "task_index", "pandas_type": "int64",
-             "numpy_type": "int64", "metadata": None},
-            {"name": "task", "field_name": "task", "pandas_type": "unicode",
-             "numpy_type": "object", "metadata": None},
+            {
+                "name": "task_index",
+                "field_name": "task_index",
+                "pandas_type": "int64",
+                "numpy_type": "int64",
+                "metadata": None,
+            },
+            {
+                "name": "task",
+                "field_name": "task",
+                "pandas_type": "unicode",
+                "numpy_type": "object",
+                "metadata": None,
+            },
         ],
         "attributes": {},
         "creator": {"library": "pyarrow", "version": pa.__version__},
         "pandas_version": "2.2.0",
     }
-    table = pa.table({"task_index": pa.array(range(len(tasks)), pa.int64()),
-                      "task": pa.array(tasks, pa.string())})
+    table = pa.table(
+        {
+            "task_index": pa.array(range(len(tasks)), pa.int64()),
+            "task": pa.array(tasks, pa.string()),
+        }
+    )
     return table.replace_schema_metadata({b"pandas": json.dumps(pandas_meta).encode()})

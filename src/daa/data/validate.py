@@ -14,7 +14,9 @@ from daa.data.video import VideoFile
 from daa.errors import DaaError
 
 
-def validate_dataset(root: str | Path, decode_video: bool = True, progress: bool = False) -> list[str]:
+def validate_dataset(
+    root: str | Path, decode_video: bool = True, progress: bool = False
+) -> list[str]:
     """Problems of the dataset at `root` (empty when valid). Decodes every video frame."""
     root = Path(root)
     try:
@@ -27,9 +29,14 @@ def validate_dataset(root: str | Path, decode_video: bool = True, progress: bool
         row = ds.episode_row(ep)
         length = int(row["length"])
         where = f"{root / layout.EPISODES_DIR}: episode {ep}"
-        if row["dataset_from_index"] != expect_from or row["dataset_to_index"] != expect_from + length:
-            problems.append(f"{where}: frame range {row['dataset_from_index']}:{row['dataset_to_index']}, "
-                            f"expected {expect_from}:{expect_from + length}")
+        if (
+            row["dataset_from_index"] != expect_from
+            or row["dataset_to_index"] != expect_from + length
+        ):
+            problems.append(
+                f"{where}: frame range {row['dataset_from_index']}:{row['dataset_to_index']}, "
+                f"expected {expect_from}:{expect_from + length}"
+            )
         expect_from = int(row["dataset_to_index"])
         task = row["tasks"][0] if row.get("tasks") else None
         if task not in ds.tasks:
@@ -39,7 +46,9 @@ def validate_dataset(root: str | Path, decode_video: bool = True, progress: bool
         except DaaError as e:
             problems.append(str(e))
             continue
-        if not np.array_equal(cols[INDEX], np.arange(row["dataset_from_index"], row["dataset_from_index"] + length)):
+        if not np.array_equal(
+            cols[INDEX], np.arange(row["dataset_from_index"], row["dataset_from_index"] + length)
+        ):
             problems.append(f"{where}: index column is not {row['dataset_from_index']}..")
         if (cols[EPISODE_INDEX] != ep).any():
             problems.append(f"{where}: episode_index column is not {ep}")
@@ -48,7 +57,9 @@ def validate_dataset(root: str | Path, decode_video: bool = True, progress: bool
         gaze = cols["gaze"]
         finite = gaze[np.isfinite(gaze)]
         if finite.size and (finite.min() < -0.5 or finite.max() > 1.5):
-            problems.append(f"{where}: gaze outside [0, 1] ({finite.min():.2f}..{finite.max():.2f})")
+            problems.append(
+                f"{where}: gaze outside [0, 1] ({finite.min():.2f}..{finite.max():.2f})"
+            )
         for key in ds.camera_keys:
             feat = ds.schema.features[key]
             try:
@@ -67,7 +78,9 @@ def validate_dataset(root: str | Path, decode_video: bool = True, progress: bool
                 problems.append(f"{root / layout.STATS_PATH}: no stats for {', '.join(missing)}")
         except DaaError as e:
             problems.append(str(e))
-    problems += [f"{p}: orphan file (not in meta; the next writer removes it)" for p in _orphans(ds)]
+    problems += [
+        f"{p}: orphan file (not in meta; the next writer removes it)" for p in _orphans(ds)
+    ]
     ds.close()
     return problems
 
@@ -75,7 +88,10 @@ def validate_dataset(root: str | Path, decode_video: bool = True, progress: bool
 def _check_video(ds: DaaDataset, ep: int, key: str, length: int, decode: bool) -> list[str]:
     row = ds.episode_row(ep)
     path = ds.root / ds.info["video_path"].format(
-        video_key=key, chunk_index=row[f"videos/{key}/chunk_index"], file_index=row[f"videos/{key}/file_index"])
+        video_key=key,
+        chunk_index=row[f"videos/{key}/chunk_index"],
+        file_index=row[f"videos/{key}/file_index"],
+    )
     with VideoFile(path, ds.fps) as video:
         if not decode:
             return []
@@ -91,14 +107,29 @@ def _orphans(ds: DaaDataset) -> list[Path]:
     used = set()
     for ep in range(ds.num_episodes):
         row = ds.episode_row(ep)
-        used.add(ds.root / ds.info["data_path"].format(chunk_index=row["data/chunk_index"], file_index=row["data/file_index"]))
+        used.add(
+            ds.root
+            / ds.info["data_path"].format(
+                chunk_index=row["data/chunk_index"], file_index=row["data/file_index"]
+            )
+        )
         for key in ds.camera_keys:
             if f"videos/{key}/chunk_index" in row:
-                used.add(ds.root / ds.info["video_path"].format(
-                    video_key=key, chunk_index=row[f"videos/{key}/chunk_index"], file_index=row[f"videos/{key}/file_index"]))
+                used.add(
+                    ds.root
+                    / ds.info["video_path"].format(
+                        video_key=key,
+                        chunk_index=row[f"videos/{key}/chunk_index"],
+                        file_index=row[f"videos/{key}/file_index"],
+                    )
+                )
         if "meta/episodes/chunk_index" in row:
-            used.add(layout.episodes_path(ds.root, 0).parent.parent / "chunk-{:03d}/file-{:03d}.parquet".format(
-                row["meta/episodes/chunk_index"], row["meta/episodes/file_index"]))
+            used.add(
+                layout.episodes_path(ds.root, 0).parent.parent
+                / "chunk-{:03d}/file-{:03d}.parquet".format(
+                    row["meta/episodes/chunk_index"], row["meta/episodes/file_index"]
+                )
+            )
     out = []
     subs = ["data", "videos"]
     if ds.num_episodes and "meta/episodes/chunk_index" in ds.episode_row(0):

@@ -43,13 +43,23 @@ class VideoCodec:
     def options(self) -> dict[str, str]:
         """Encoder options for PyAV's `add_stream`."""
         if self.name == "libx264":
-            opts = {"g": str(self.gop), "crf": str(self.crf), "preset": self.preset, "bf": "0",
-                    "keyint_min": str(self.gop), "sc_threshold": "0"}
+            opts = {
+                "g": str(self.gop),
+                "crf": str(self.crf),
+                "preset": self.preset,
+                "bf": "0",
+                "keyint_min": str(self.gop),
+                "sc_threshold": "0",
+            }
             if self.tune:
                 opts["tune"] = self.tune
             return opts
         if self.name == "libsvtav1":
-            return {"g": str(self.gop), "crf": str(self.crf), "preset": "12" if not self.preset.isdigit() else self.preset}
+            return {
+                "g": str(self.gop),
+                "crf": str(self.crf),
+                "preset": "12" if not self.preset.isdigit() else self.preset,
+            }
         if self.name == "libaom-av1":
             return {"g": str(self.gop), "crf": str(self.crf), "cpu-used": "8", "row-mt": "1"}
         return {"g": str(self.gop)}
@@ -135,7 +145,11 @@ class VideoFile:
         try:
             for want in sorted(set(indices)):
                 # Decode forward when the frame is near ahead; seek otherwise.
-                if self._iter is None or self._next is None or not (self._next <= want < self._next + self.gop):
+                if (
+                    self._iter is None
+                    or self._next is None
+                    or not (self._next <= want < self._next + self.gop)
+                ):
                     self._seek(want)
                 while True:
                     frame = next(self._iter, None)
@@ -165,4 +179,3 @@ class VideoFile:
 
     def num_frames(self) -> int:
         return int(self._stream.frames or 0)
-

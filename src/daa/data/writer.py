@@ -10,7 +10,6 @@ One writer at a time: an exclusive `flock` on `.daa-writer.lock` in the dataset 
 from __future__ import annotations
 
 import fcntl
-import json
 import shutil
 from pathlib import Path
 
@@ -18,8 +17,8 @@ import numpy as np
 import pyarrow as pa
 
 from daa.data import layout, stats, tables
+from daa.data.episode import meta_from_row, meta_to_row, row_stats, validate_frames
 from daa.data.schema import (
-    BOOKKEEPING,
     DUAL_ACTION,
     EPISODE_INDEX,
     FRAME_INDEX,
@@ -32,61 +31,6 @@ from daa.data.schema import (
 )
 from daa.data.video import VideoCodec, encode_video
 from daa.errors import SchemaError, WriterLockedError
-
-META_COLUMNS = ("task_group", "object_set", "lighting", "background", "success", "source", "seed", "extra")
-"""EpisodeMeta fields stored as columns of `meta/episodes` (`extra` as a JSON string)."""
-
-
-def meta_to_row(meta: EpisodeMeta) -> dict:
-    d = meta.to_dict()
-    d["extra"] = json.dumps(d["extra"], sort_keys=True)
-    return d
-
-
-def meta_from_row(row: dict) -> EpisodeMeta:
-    kw = {k: row[k] for k in META_COLUMNS if k in row and row[k] is not None}
-    if "extra" in kw:
-        kw["extra"] = json.loads(kw["extra"])
-    return EpisodeMeta(**kw)
-
-
-def validate_frames(schema: Schema, frames: dict[str, np.ndarray], where: str = "") -> dict[str, np.ndarray]:
-    """Check stacked frames (T, ...) against the schema; return them in the stored dtypes."""
-    feats = schema.features
-    missing = [k for k in feats if k not in frames]
-    if missing:
-        raise SchemaError(where or None, f"episode lacks {', '.join(missing)}")
-    extra = [k for k in frames if k not in feats and k not in BOOKKEEPING]
-    if extra:
-        raise SchemaError(where or None, f"episode has unknown keys {', '.join(extra)}")
-    out, length = {}, None
-    for key, feat in feats.items():
-        arr = np.asarray(frames[key])
-        if key == DUAL_ACTION and arr.ndim == 1:
-            arr = arr[:, None]
-        if arr.ndim != len(feat.shape) + 1 or arr.shape[1:] != feat.shape:
-            raise SchemaError(where or None, f"{key}: shape {arr.shape}, expected (T, {', '.join(map(str, feat.shape))})")
-        want = np.dtype(feat.dtype)
-        if arr.dtype != want:
-            if not np.can_cast(arr.dtype, want, casting="same_kind") and not (
-                arr.dtype.kind in "iub" and want.kind in "iu"
-            ):
-                raise SchemaError(where or None, f"{key}: dtype {arr.dtype}, expected {want}")
-            arr = arr.astype(want)
-        if length is None:
-            length = len(arr)
-        elif len(arr) != length:
-            raise SchemaError(where or None, f"{key}: {len(arr)} frames, other features have {length}")
-        out[key] = arr
-    if not length:
-        raise SchemaError(where or None, "an episode needs at least one frame")
-    bad = np.setdiff1d(np.unique(out[DUAL_ACTION]), [0, 1])
-    if len(bad):
-        raise SchemaError(where or None, f"{DUAL_ACTION} must be 0 or 1, got {bad[0]}")
-    for key in schema.numeric_keys:
-        if key != "gaze" and out[key].dtype.kind == "f" and not np.isfinite(out[key]).all():
-            raise SchemaError(where or None, f"{key}: non-finite values (only gaze may be NaN)")
-    return out
 
 
 class DatasetWriter:
@@ -128,7 +72,9 @@ class DatasetWriter:
             info = layout.load_info(self.root)
             stored = layout.schema_from_info(info, info_path)
             if stored != self.schema:
-                raise SchemaError(info_path, f"dataset schema {stored} differs from the writer's {self.schema}")
+                raise SchemaError(
+                    info_path, f"dataset schema {stored} differs from the writer's {self.schema}"
+                )
             cal = (info.get(layout.DAA_KEY) or {}).get("calibration")
             if cal is not None:
                 stored_cal = StereoCalibration.from_dict(cal)
@@ -156,24 +102,43 @@ class DatasetWriter:
         """Every file a committed episode points to (LeRobot may share one file among many)."""
         used = set()
         for row in self._rows:
-            used.add(self.root / layout.DATA_PATH.format(
-                chunk_index=row["data/chunk_index"], file_index=row["data/file_index"]))
-            used.add(self.root / layout.EPISODES_PATH.format(
-                chunk_index=row["meta/episodes/chunk_index"], file_index=row["meta/episodes/file_index"]))
+            used.add(
+                self.root
+                / layout.DATA_PATH.format(
+                    chunk_index=row["data/chunk_index"], file_index=row["data/file_index"]
+                )
+            )
+            used.add(
+                self.root
+                / layout.EPISODES_PATH.format(
+                    chunk_index=row["meta/episodes/chunk_index"],
+                    file_index=row["meta/episodes/file_index"],
+                )
+            )
             for key in self.schema.camera_keys:
                 if f"videos/{key}/chunk_index" in row:
-                    used.add(self.root / layout.VIDEO_PATH.format(
-                        video_key=key, chunk_index=row[f"videos/{key}/chunk_index"],
-                        file_index=row[f"videos/{key}/file_index"]))
+                    used.add(
+                        self.root
+                        / layout.VIDEO_PATH.format(
+                            video_key=key,
+                            chunk_index=row[f"videos/{key}/chunk_index"],
+                            file_index=row[f"videos/{key}/file_index"],
+                        )
+                    )
         return used
 
     def _next_file(self) -> int:
         """File number of a new episode's files: after every file in use (= the episode index
         for datasets daa wrote, one file per episode)."""
-        numbers = [r["data/chunk_index"] * layout.CHUNKS_SIZE + r["data/file_index"] for r in self._rows]
+        numbers = [
+            r["data/chunk_index"] * layout.CHUNKS_SIZE + r["data/file_index"] for r in self._rows
+        ]
         for key in self.schema.camera_keys:
-            numbers += [r[f"videos/{key}/chunk_index"] * layout.CHUNKS_SIZE + r[f"videos/{key}/file_index"]
-                        for r in self._rows if f"videos/{key}/chunk_index" in r]
+            numbers += [
+                r[f"videos/{key}/chunk_index"] * layout.CHUNKS_SIZE + r[f"videos/{key}/file_index"]
+                for r in self._rows
+                if f"videos/{key}/chunk_index" in r
+            ]
         return max(numbers, default=-1) + 1
 
     def _remove_orphans(self) -> None:
@@ -186,7 +151,11 @@ class DatasetWriter:
             for path in sorted(folder.rglob("*")):
                 if path.is_file() and path not in keep:
                     path.unlink()
-        for path in (self.root / "meta").glob(f"{layout.TMP_PREFIX}*") if (self.root / "meta").exists() else []:
+        for path in (
+            (self.root / "meta").glob(f"{layout.TMP_PREFIX}*")
+            if (self.root / "meta").exists()
+            else []
+        ):
             path.unlink()
 
     # --- public API ----------------------------------------------------------------------
@@ -243,9 +212,15 @@ class DatasetWriter:
             self._video_info[key] = self.codec.info(h, w, self.schema.fps)
 
         # 2. the episode's row: bookkeeping, file pointers, metadata, statistics.
-        row = {EPISODE_INDEX: ep, "tasks": [task], "length": length,
-               "data/chunk_index": c, "data/file_index": f,
-               "dataset_from_index": start, "dataset_to_index": start + length}
+        row = {
+            EPISODE_INDEX: ep,
+            "tasks": [task],
+            "length": length,
+            "data/chunk_index": c,
+            "data/file_index": f,
+            "dataset_from_index": start,
+            "dataset_to_index": start + length,
+        }
         for key, feat in feats.items():
             if feat.kind == "video":
                 row[f"videos/{key}/chunk_index"] = c
@@ -254,7 +229,10 @@ class DatasetWriter:
                 row[f"videos/{key}/to_timestamp"] = length / self.schema.fps
         row.update(meta_to_row(meta))
         row[TASK_INDEX] = task_index
-        ep_stats = {k: stats.feature_stats(frames[k], is_image=feats[k].kind in ("video", "image")) for k in feats}
+        ep_stats = {
+            k: stats.feature_stats(frames[k], is_image=feats[k].kind in ("video", "image"))
+            for k in feats
+        }
         ep_stats[TIMESTAMP] = stats.feature_stats(frame_index / self.schema.fps)
         ep_stats[FRAME_INDEX] = stats.feature_stats(frame_index)
         ep_stats[EPISODE_INDEX] = stats.feature_stats(np.full(length, ep))
@@ -298,11 +276,15 @@ class DatasetWriter:
 
     def _commit_meta(self, rewrite_all: bool = False) -> None:
         if self._tasks:
-            layout.write_parquet_atomic(self.root / layout.TASKS_PATH, tables.tasks_table(self._tasks))
+            layout.write_parquet_atomic(
+                self.root / layout.TASKS_PATH, tables.tasks_table(self._tasks)
+            )
         per_file = layout.CHUNKS_SIZE
         n_files = (len(self._rows) + per_file - 1) // per_file
         files = range(n_files) if rewrite_all else range(max(0, n_files - 1), n_files)
-        columns = list(dict.fromkeys(k for r in self._rows for k in r))  # rows LeRobot wrote lack ours
+        columns = list(
+            dict.fromkeys(k for r in self._rows for k in r)
+        )  # rows LeRobot wrote lack ours
         for m in files:
             rows = self._rows[m * per_file : (m + 1) * per_file]
             mc, mf = layout.chunk_file(m)
@@ -312,24 +294,20 @@ class DatasetWriter:
             layout.write_parquet_atomic(layout.episodes_path(self.root, m), table)
         layout.write_json_atomic(self.root / layout.STATS_PATH, stats.to_json(self._ep_stats))
         info = layout.build_info(
-            self.schema, len(self._rows), self.num_frames, len(self._tasks), self.robot_type,
-            self.calibration, self._video_info,
+            self.schema,
+            len(self._rows),
+            self.num_frames,
+            len(self._tasks),
+            self.robot_type,
+            self.calibration,
+            self._video_info,
         )
-        info[layout.DAA_KEY]["codec"] = {"name": self.codec.name, "gop": self.codec.gop, "crf": self.codec.crf}
+        info[layout.DAA_KEY]["codec"] = {
+            "name": self.codec.name,
+            "gop": self.codec.gop,
+            "crf": self.codec.crf,
+        }
         layout.write_json_atomic(self.root / layout.INFO_PATH, info)
-
-
-def row_stats(row: dict) -> dict[str, dict[str, np.ndarray]]:
-    """The per-episode statistics stored in an episodes-table row's `stats/...` columns."""
-    out: dict[str, dict[str, np.ndarray]] = {}
-    for col, value in row.items():
-        if col.startswith("stats/") and value is not None:
-            key, name = col[len("stats/") :].rsplit("/", 1)
-            out.setdefault(key, {})[name] = np.asarray(value, dtype=np.float64 if name != "count" else np.int64)
-    for s in out.values():
-        if "valid" not in s and "mean" in s:
-            s["valid"] = np.where(np.isfinite(s["mean"]), s["count"][0], 0)
-    return out
 
 
 def remove_dataset(root: str | Path) -> None:
