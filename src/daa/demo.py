@@ -1,0 +1,185 @@
+"""`daa demo`, the main job: simulate data, train the tiny preset, evaluate it, write the report.
+
+Four stages, each a library call shown with its own progress bar:
+
+1. `daa.sim.generate.generate`: scripted-expert demonstrations in the simulator;
+2. `daa.train.train`: the `tiny` preset, gaze predictor and policy together;
+3. `daa.eval.runner.evaluate`: the trained policy and, on the same seeds, the scripted
+   expert, through the same dual-action controller;
+4. `daa.eval.report.render_report`: tables, charts and rollout videos.
+
+Sized to finish on a 2-core CPU in about half an hour; a policy trained on so little
+data for so few steps mostly fails, and the report says so next to the expert's rate.
+Stages resume: existing episodes are kept, a finished training run is reused.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from daa.errors import ConfigError
+
+
+@dataclass
+class DemoConfig:
+    """What the demo runs. The defaults fit a 2-core CPU in about 30 minutes."""
+
+    out: Path = Path("demo")
+    """Folder of everything the demo writes: data/, run/, eval/ (with report.md)."""
+    tasks: tuple[str, ...] = ()
+    """Simulator tasks (empty = every task)."""
+    train_episodes: int = 24
+    """Expert demonstrations generated per task."""
+    eval_episodes: int = 6
+    """Evaluation episodes per task (each run by the policy and by the expert)."""
+    height: int = 180
+    """Rendered image height (pixels); data and evaluation use the same size."""
+    width: int = 320
+    """Rendered image width (pixels)."""
+    preset: str = "tiny"
+    """Model preset trained."""
+    epochs: int | None = None
+    """Training epochs (None = the preset's)."""
+    train_steps: int | None = None
+    """Stop training after this many optimiser steps (None = all epochs)."""
+    max_steps: int = 60
+    """Control steps per evaluation episode before it counts as failed."""
+    workers: int = 2
+    """Worker processes for generation and evaluation."""
+    videos: int = 1
+    """Evaluation episodes recorded per agent and task."""
+    seed: int = 0
+    """Seed of data generation (evaluation seeds are a disjoint range)."""
+    device: str = "cpu"
+    """Torch device for training and evaluation."""
+    overrides: list[str] = field(default_factory=list)
+    """Config overrides `section.field=value` applied to the preset."""
+
+    def __post_init__(self):
+        self.out = Path(self.out)
+        for name in ("train_episodes", "eval_episodes", "max_steps", "workers"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"demo {name} must be >= 1, got {getattr(self, name)}")
+        if self.train_steps is not None and self.train_steps < 1:
+            raise ConfigError(f"demo train_steps must be >= 1, got {self.train_steps}")
+
+
+def _stage(n: int, title: str) -> float:
+    print(f"\n[{n}/4] {title}", flush=True)
+    return time.perf_counter()
+
+
+def run_demo(cfg: DemoConfig, progress: bool = True) -> dict:
+    """Run the four stages; returns (and writes to `out/demo.json`) what each reached and took."""
+    from daa.config import preset
+    from daa.eval.experiments import check_disjoint, episode_specs
+    from daa.eval.metrics import rate_of
+    from daa.eval.report import headline, render_report
+    from daa.eval.runner import AgentSpec, RunnerConfig, evaluate
+    from daa.sim import TASKS
+    from daa.sim.generate import generate
+    from daa.train.trainer import train
+
+    tasks = list(cfg.tasks or TASKS)
+    out = cfg.out
+    out.mkdir(parents=True, exist_ok=True)
+    data, run, ev = out / "data", out / "run", out / "eval"
+    timings: dict[str, float] = {}
+    t_all = time.perf_counter()
+
+    t = _stage(1, f"generating {cfg.train_episodes} expert demonstrations per task "
+                  f"({', '.join(tasks)}) at {cfg.width}x{cfg.height}")
+    summary = generate(data, tasks, cfg.train_episodes, workers=cfg.workers, seed=cfg.seed,
+                       height=cfg.height, width=cfg.width, progress=progress)
+    print(summary.table())
+    timings["generate_s"] = time.perf_counter() - t
+
+    t = _stage(2, f"training the {cfg.preset} preset (gaze predictor + policy)")
+    if (run / "run.json").is_file():
+        print(f"using the finished training run in {run} (delete it to retrain)")
+        result = json.loads((run / "run.json").read_text())
+    else:
+        model_cfg = preset(cfg.preset).override(cfg.overrides)
+        resume = (run / "config.json").is_file()
+        r = train(model_cfg, data, run, "all", resume=resume, epochs=cfg.epochs,
+                  max_steps=cfg.train_steps, device=cfg.device, progress=progress)
+        result = r.to_dict()
+    timings["train_s"] = time.perf_counter() - t
+
+    t = _stage(3, f"evaluating the policy and the scripted expert on {cfg.eval_episodes} "
+                  "unseen episodes per task")
+    from daa.eval.cli import dataset_facts
+
+    specs = episode_specs(tasks, cfg.eval_episodes)
+    _, seeds = dataset_facts(data)
+    check_disjoint(specs, seeds)
+    agents = [AgentSpec("daa", "daa", str(run)), AgentSpec("expert", "expert")]
+    runner = RunnerConfig(height=cfg.height, width=cfg.width, max_steps=cfg.max_steps,
+                          workers=cfg.workers, videos_per_task=cfg.videos, device=cfg.device)
+    meta = {"run": str(run), "training data": str(data), "preset": cfg.preset,
+            "training steps": result.get("steps"), "training epochs": result.get("epochs"),
+            "training episodes per task": cfg.train_episodes, "mode source": "fovea rule"}
+    results = evaluate(agents, specs, runner, ev, meta, progress=progress)
+    timings["eval_s"] = time.perf_counter() - t
+
+    t = _stage(4, "writing the report")
+    report = render_report(ev)
+    timings["report_s"] = time.perf_counter() - t
+    timings["total_s"] = time.perf_counter() - t_all
+
+    rates = {a: rate_of(r for r in results if r.agent == a).to_dict() for a in ("daa", "expert")}
+    doc = {"config": {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(cfg).items()},
+           "training": {k: result.get(k) for k in ("steps", "epochs", "train_loss", "val_loss",
+                                                   "samples_per_s", "stopped")},
+           "success": rates, "timings_s": {k: round(v, 1) for k, v in timings.items()},
+           "report": str(report)}
+    (out / "demo.json").write_text(json.dumps(doc, indent=1) + "\n")
+    print("\n" + headline(results, ["daa", "expert"]).replace("**", ""))
+    print(f"report: {report}  (total {timings['total_s'] / 60:.1f} min)")
+    return doc
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    d = DemoConfig()
+    p = subparsers.add_parser(
+        "demo", help="the main job: simulate data, train the tiny preset, evaluate, report",
+        description="Generate expert demonstrations in the simulator, train the tiny preset, "
+        "evaluate it against the scripted expert and write the report (about 30 min on a 2-core CPU).",
+    )
+    p.add_argument("--out", type=Path, default=d.out, help=f"output folder (default {d.out})")
+    p.add_argument("--tasks", nargs="+", default=None, help="simulator tasks (default: all)")
+    p.add_argument("--train-episodes", type=int, default=d.train_episodes,
+                   help=f"demonstrations per task (default {d.train_episodes})")
+    p.add_argument("--eval-episodes", type=int, default=d.eval_episodes,
+                   help=f"evaluation episodes per task (default {d.eval_episodes})")
+    p.add_argument("--preset", default=d.preset, help=f"model preset (default {d.preset})")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                   help="override a config field of the preset (repeatable)")
+    p.add_argument("--epochs", type=int, default=None, help="training epochs (default: the preset's)")
+    p.add_argument("--train-steps", type=int, default=None, help="stop training after N steps")
+    p.add_argument("--height", type=int, default=d.height, help=f"image height (default {d.height})")
+    p.add_argument("--width", type=int, default=d.width, help=f"image width (default {d.width})")
+    p.add_argument("--max-steps", type=int, default=d.max_steps,
+                   help=f"steps per evaluation episode (default {d.max_steps})")
+    p.add_argument("--workers", type=int, default=d.workers, help=f"worker processes (default {d.workers})")
+    p.add_argument("--videos", type=int, default=d.videos, help="videos per agent and task")
+    p.add_argument("--seed", type=int, default=d.seed, help="data generation seed")
+    p.add_argument("--device", default=d.device, help="torch device (default cpu)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    cfg = DemoConfig(
+        out=args.out, tasks=tuple(args.tasks or ()), train_episodes=args.train_episodes,
+        eval_episodes=args.eval_episodes, height=args.height, width=args.width, preset=args.preset,
+        epochs=args.epochs, train_steps=args.train_steps, max_steps=args.max_steps,
+        workers=args.workers, videos=args.videos, seed=args.seed, device=args.device,
+        overrides=list(args.set),
+    )
+    run_demo(cfg, progress=not args.no_progress)
+    return 0
