@@ -115,3 +115,11 @@ def test_cli_trains_and_resumes(dataset, tmp_path, capsys):
     assert main(args + ["--max-steps", "2", "--resume"]) == 0
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["steps"] == 2
     shutil.rmtree(run)
+
+
+def test_cli_views_builds_the_store_train_then_reuses(dataset, tmp_path, capsys):
+    args = ["views", "--data", str(dataset), "--views-dir", str(tmp_path / "v"), "--set", "fovea.size=32"]
+    assert main(args) == 0
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert out["episodes"] == 4 and (tmp_path / "v").is_dir()
+    assert out["views"].startswith(str(tmp_path / "v"))

@@ -38,6 +38,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
 
+    v = subparsers.add_parser(
+        "views", help="build the training views of a dataset for a config (before torchrun)",
+        description="Decode and crop a dataset once into the training-view store that "
+                    "`daa train` with the same config reuses.",
+    )
+    v.add_argument("--config", default="tiny", help="preset or config JSON file (default tiny)")
+    v.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE")
+    v.add_argument("--data", required=True, type=Path, help="dataset folder")
+    v.add_argument("--views-dir", type=Path, default=None, help="store here instead of <data>/views")
+    v.add_argument("--workers", type=int, default=0, help="decoding processes (0 = this one)")
+    v.set_defaults(func=run_views)
+
 
 def load_config(name: str) -> DaaConfig:
     if name in PRESETS:
@@ -65,4 +77,17 @@ def run(args: argparse.Namespace) -> int:
                       "train_loss": result.train_loss.get("total"),
                       "val_loss": (result.val_loss or {}).get("total"),
                       "samples_per_s": round(result.samples_per_s, 2)}))
+    return 0
+
+
+def run_views(args: argparse.Namespace) -> int:
+    from daa.data.reader import DaaDataset
+    from daa.data.views import ViewStore, build_views
+    from daa.train.trainer import view_settings
+
+    cfg = load_config(args.config).override(args.set)
+    path = build_views(DaaDataset(args.data), view_settings(cfg), args.views_dir, progress=True,
+                       workers=args.workers)
+    store = ViewStore(path)
+    print(json.dumps({"views": str(path), "frames": store.num_frames, "episodes": store.num_episodes}))
     return 0

@@ -35,7 +35,7 @@ from daa.data.loader import (
     split_episodes,
 )
 from daa.data.normalize import Normalizer
-from daa.data.views import ViewSettings, ViewStore, build_views, view_dir
+from daa.data.views import ViewSettings, ViewStore, build_views, view_dir, view_key
 from daa.errors import ConfigError, TrainingError, UnknownNameError
 from daa.models.language import build_language_encoder
 from daa.train import distributed as dist_
@@ -185,9 +185,13 @@ def _train(cfg, ds, out, parts, ckpt, env, max_steps, views_dir, num_workers, pr
     dist_.barrier(env)
     store_path = view_dir(ds.root, settings, views_dir)
     store = ViewStore(store_path)
+    key = view_key(ds.root, settings)
 
     # Which frames.
     state = json.loads((ckpt / "trainer.json").read_text()) if ckpt else None
+    if state and state.get("view_key") != key:
+        raise TrainingError(f"{ds.root}: the dataset (or its view settings) changed since the "
+                            f"checkpoint in {ckpt}; cannot resume exactly")
     if state:
         train_eps, val_eps = state["train_episodes"], state["val_episodes"]
     else:
@@ -255,7 +259,7 @@ def _train(cfg, ds, out, parts, ckpt, env, max_steps, views_dir, num_workers, pr
             "data_order": {"sampler": "StepBatches", "seed": tc.seed, "epoch": epoch,
                            "start_step": in_epoch},
             "train_episodes": list(train_eps), "val_episodes": list(val_eps),
-            "view": str(store_path), "scaler": scaler.state_dict() if scaler else None,
+            "view": str(store_path), "view_key": key, "scaler": scaler.state_dict() if scaler else None,
             "last_val": last_val,
         }
 
