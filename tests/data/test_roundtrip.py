@@ -168,3 +168,11 @@ def test_lossless_cameras_survive_numeric_cache_eviction(tmp_path):
         np.testing.assert_array_equal(
             ds.episode(ep)["observation.images.left"], eps[ep]["observation.images.left"]
         )
+
+
+def test_reopening_a_sound_dataset_leaves_meta_byte_for_byte(tmp_path, tiny_schema, write_eps):
+    write_eps(tmp_path / "ds", tiny_schema, [4, 5])
+    meta = tmp_path / "ds" / "meta"
+    before = {p: p.read_bytes() for p in meta.rglob("*") if p.is_file()}
+    DatasetWriter(tmp_path / "ds", tiny_schema).close()
+    assert {p: p.read_bytes() for p in meta.rglob("*") if p.is_file()} == before

@@ -15,9 +15,11 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.parquet as pq
 
 from daa.data import layout, stats, tables
 from daa.data.episode import meta_from_row, meta_to_row, row_stats, validate_frames
+from daa.data.reader import read_episode_rows, read_tasks
 from daa.data.schema import (
     DUAL_ACTION,
     EPISODE_INDEX,
@@ -83,8 +85,6 @@ class DatasetWriter:
                 self.calibration = stored_cal
             self.robot_type = info.get("robot_type") or self.robot_type
             n = int(info["total_episodes"])
-            from daa.data.reader import read_episode_rows, read_tasks
-
             self._rows = read_episode_rows(self.root, n)
             self._tasks = read_tasks(self.root)
             index = {t: i for i, t in enumerate(self._tasks)}
@@ -94,9 +94,24 @@ class DatasetWriter:
         self._ep_stats = {}
         for row in self._rows:
             self._merge_stats(row_stats(row))
-        if self._rows or info_path.exists():
+        if info_path.exists() and self._needs_repair():
             self._commit_meta(rewrite_all=True)  # before removing anything: drops uncommitted rows
         self._remove_orphans()
+
+    def _needs_repair(self) -> bool:
+        """Whether meta holds what a dead writer left (rows past total_episodes, unused tasks,
+        stats that may count them) or episode rows grouped other than 1000 per file (LeRobot's
+        size-based grouping): then meta is rewritten. Otherwise it is left byte for byte."""
+        files = sorted((self.root / layout.EPISODES_DIR).glob("*/*.parquet"))
+        rows = sum(pq.read_metadata(p).num_rows for p in files)
+        grouped = all(
+            layout.chunk_file(i // layout.CHUNKS_SIZE)
+            == (r["meta/episodes/chunk_index"], r["meta/episodes/file_index"])
+            for i, r in enumerate(self._rows)
+        )
+        return (
+            rows != len(self._rows) or len(read_tasks(self.root)) != len(self._tasks) or not grouped
+        )
 
     def _used_files(self) -> set[Path]:
         """Every file a committed episode points to (LeRobot may share one file among many)."""
