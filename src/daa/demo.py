@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -84,6 +85,7 @@ def run_demo(cfg: DemoConfig, progress: bool = True) -> dict:
     from daa.sim.generate import generate
     from daa.train.trainer import train
 
+    logging.getLogger("robosuite_logs").setLevel(logging.ERROR)  # per-reset warnings drown the bars
     tasks = list(cfg.tasks or TASKS)
     out = cfg.out
     out.mkdir(parents=True, exist_ok=True)
@@ -96,6 +98,8 @@ def run_demo(cfg: DemoConfig, progress: bool = True) -> dict:
     summary = generate(data, tasks, cfg.train_episodes, workers=cfg.workers, seed=cfg.seed,
                        height=cfg.height, width=cfg.width, progress=progress)
     print(summary.table())
+    for line in summary.errors[:5]:
+        print(f"error: {line}")
     timings["generate_s"] = time.perf_counter() - t
 
     t = _stage(2, f"training the {cfg.preset} preset (gaze predictor + policy)")

@@ -154,7 +154,11 @@ class _Worker:
     """Per-process state: the loaded policies and one environment per task."""
 
     def __init__(self, agents: list[AgentSpec], config: RunnerConfig, out_dir: str, threads: int):
+        import logging
+
         import torch
+
+        logging.getLogger("robosuite_logs").setLevel(logging.ERROR)  # per-reset warnings drown the bar
 
         if threads > 0:
             torch.set_num_threads(threads)
