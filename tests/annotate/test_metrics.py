@@ -10,8 +10,9 @@ import pytest
 from daa.annotate.metrics import score_labels, smooth_labels, switch_errors, switch_frames
 
 
-def test_switch_frames_are_the_zero_to_one_transitions_not_frame_zero():
-    assert switch_frames(np.array([1, 1, 0, 0, 1, 1, 0, 1])).tolist() == [4, 7]
+def test_switch_frames_are_the_zero_to_one_transitions_counting_a_local_start():
+    assert switch_frames(np.array([1, 1, 0, 0, 1, 1, 0, 1])).tolist() == [0, 4, 7]
+    assert switch_frames(np.array([0, 1, 1])).tolist() == [1]
     assert switch_frames(np.array([0, 0, 0])).tolist() == []
 
 
@@ -24,6 +25,7 @@ def test_switch_error_is_the_distance_to_the_nearest_predicted_switch():
 def test_a_missed_switch_costs_the_episode_length():
     true = np.array([0, 0, 1, 1, 1])
     assert switch_errors(true, np.zeros(5)).tolist() == [5.0]
+    assert switch_errors(true, np.ones(5)).tolist() == [2.0]
     assert switch_errors(np.zeros(5), true).tolist() == []
 
 

@@ -104,7 +104,8 @@ def plot_episodes(result: dict, path: str | Path, n: int = 4, threshold: float =
         t = np.arange(len(y))
         ax.fill_between(t, 0, y, step="post", color="0.85", label="true (local = 1)")
         for mode, style in zip(result["probs"], ("C0-", "C3--"), strict=False):
-            ax.plot(t, result["probs"][mode][i], style, lw=1.4, label=f"p(local) {mode}")
+            ax.plot(t, result["probs"][mode][i], style, lw=1.4, drawstyle="steps-post",
+                    label=f"p(local) {mode}")
         ax.axhline(threshold, color="0.5", lw=0.6, ls=":")
         ax.set_ylim(-0.05, 1.05)
         ax.set_ylabel(f"ep {result['episodes'][i]}")

@@ -3,8 +3,9 @@
 Frame accuracy alone hides what the controller cares about: *when* it hands over from the
 global trajectory to local reaction. So besides accuracy and the F1 of the local class we
 measure the switch time: each global->local switch of the ground truth (a frame t with
-label 1 whose predecessor is 0; frame 0 never counts) is matched to the nearest predicted
-switch, and the error is their distance in frames. A true switch with no predicted switch
+label 1 whose predecessor is 0; before its first frame an episode counts as global, so a
+local frame 0 is a switch at 0) is matched to the nearest predicted switch, and the error
+is their distance in frames. A true switch with no predicted switch
 anywhere in the episode costs the episode length (the worst possible), so a model that
 never switches cannot score well.
 """
@@ -18,9 +19,12 @@ import numpy as np
 
 
 def switch_frames(labels: np.ndarray) -> np.ndarray:
-    """Frames t where the label goes from 0 (global) at t-1 to 1 (local) at t: (T,) -> (K,)."""
-    y = np.asarray(labels).reshape(-1).astype(bool)
-    return np.flatnonzero(y[1:] & ~y[:-1]) + 1
+    """Frames t where the label goes from 0 (global) at t-1 to 1 (local) at t: (T,) -> (K,).
+
+    Before frame 0 the episode counts as global, so a local frame 0 is a switch at 0.
+    """
+    y = np.concatenate([[False], np.asarray(labels).reshape(-1).astype(bool)])
+    return np.flatnonzero(y[1:] & ~y[:-1])
 
 
 def switch_errors(true: np.ndarray, pred: np.ndarray) -> np.ndarray:
