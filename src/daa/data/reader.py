@@ -159,7 +159,7 @@ class DaaDataset:
     def episode_meta(self, ep: int) -> EpisodeMeta:
         row = self._rows[self._check_ep(ep)]
         if "task_group" not in row:  # a dataset LeRobot wrote: no daa metadata
-            return EpisodeMeta(task_group="unknown", source="real")
+            return EpisodeMeta(task_group="unknown", extra={"origin": "no daa metadata"})
         return meta_from_row(row)
 
     def episode_task(self, ep: int) -> str:
