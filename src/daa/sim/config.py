@@ -32,10 +32,13 @@ class SimConfig:
     """Fovea window side as a fraction of the image width (the paper's 256 of 1280)."""
     max_steps: int = 80
     """Steps (10 Hz) after which an episode is truncated."""
-    mesh_faces: int = 1000
+    mesh_faces: int = 400
     """Visual meshes are decimated to at most this many triangles each (0 = original meshes)."""
     controller_kp: float = 700.0
     """Stiffness of the arms' operational-space controller."""
+    physics_timestep: float = 0.004
+    """MuJoCo timestep (s). robosuite's 0.002 runs its Python controllers 50 times per 10 Hz
+    step; 0.004 halves that and keeps grasps stable."""
     settle_steps: int = 4
     """Control steps after a reset (not part of the episode) that bring the arms to their
     start poses while the objects come to rest."""

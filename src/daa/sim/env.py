@@ -25,11 +25,12 @@ from daa.data.schema import (
     STATE_DIM,
     EpisodeMeta,
 )
-from daa.errors import SimError
+from daa.errors import SimError, UnknownNameError
 from daa.sim.camera import VISIBLE_GROUPS, StereoRenderer, StereoRig, calibration
 from daa.sim.config import SimConfig
 from daa.sim.scene import HOME, R_DOWN, ROBOT_FOR_ARM, TabletopScene
 from daa.sim.tasks.base import EpisodeSpec, TaskGroup
+from daa.sim.variations import check_variation
 
 
 class DaaEnv(gym.Env):
@@ -70,12 +71,21 @@ class DaaEnv(gym.Env):
     # --- gymnasium API ---------------------------------------------------------------------
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Start an episode. `options` may override this episode's `lighting`, `background`
+        and `object_set` (so one environment serves every variation)."""
         super().reset(seed=seed)
         self._seed = seed
         cfg = self.config
-        self.spec = self.task_group.sample(self.np_random, cfg.lighting, cfg.background, cfg.object_set)
+        variation = {"lighting": cfg.lighting, "background": cfg.background, "object_set": cfg.object_set}
+        for key, value in (options or {}).items():
+            if key not in variation:
+                raise UnknownNameError("reset option", key, variation)
+            variation[key] = value
+        check_variation(**variation)
+        self.spec = self.task_group.sample(self.np_random, **variation)
         if self._scene is None:
-            self._scene = TabletopScene(self.task_group, self.spec, self.rig, cfg.mesh_faces, cfg.controller_kp)
+            self._scene = TabletopScene(self.task_group, self.spec, self.rig, cfg.mesh_faces, cfg.controller_kp,
+                                        cfg.physics_timestep)
         else:
             self._scene.spec = self.spec
         self._scene.reset()

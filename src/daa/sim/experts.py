@@ -172,12 +172,14 @@ def make_expert(env, rng: np.random.Generator) -> Expert:
     return env.unwrapped.task_group.make_expert(env.unwrapped, rng)
 
 
-def rollout(env, seed: int, gaze: GazeConfig | None = None) -> tuple[dict[str, np.ndarray], bool]:
-    """Run the expert for one episode on `env` from `reset(seed=seed)`; (frames, success).
+def rollout(env, seed: int, options: dict | None = None,
+            gaze: GazeConfig | None = None) -> tuple[dict[str, np.ndarray], bool]:
+    """Run the expert for one episode on `env` from `reset(seed=seed, options=options)`.
 
-    The frames hold every schema feature for each step (the observation before the action).
+    Returns (frames, success); the frames hold every schema feature for each step (the
+    observation before the action).
     """
-    obs, _ = env.reset(seed=seed)
+    obs, _ = env.reset(seed=seed, options=options)
     expert = make_expert(env, np.random.default_rng([seed, 7]))
     if gaze is not None:
         expert.gaze = GazeModel(gaze, expert.rng)
@@ -199,7 +201,11 @@ def rollout(env, seed: int, gaze: GazeConfig | None = None) -> tuple[dict[str, n
 
 
 def run_expert_episode(task: str, seed: int, **options):
-    """One expert demonstration: (frames for `DatasetWriter.write_episode`, instruction, meta, success)."""
+    """One expert demonstration: (frames for `DatasetWriter.write_episode`, instruction, meta, success).
+
+    `options` are `daa.sim.make`'s; with a dataset episode's seed and variation (its
+    metadata) this regenerates that episode.
+    """
     from daa.sim import make
 
     env = make(task, **options)

@@ -45,6 +45,7 @@ FINGER_CLOSED = 0.8  # Robotiq 85 finger joint angle (rad) when fully closed
 def controller_config(kp: float = 300.0) -> dict:
     """UR5e OSC_POSE taking absolute world-frame poses (position + axis-angle)."""
     cfg = copy.deepcopy(load_composite_controller_config(controller="BASIC", robot="UR5e"))
+    cfg["body_parts"] = {"right": cfg["body_parts"]["right"]}  # a UR5e has one arm, no torso
     arm = cfg["body_parts"]["right"]
     arm.update(input_type="absolute", input_ref_frame="world", kp=kp)
     return cfg
@@ -53,8 +54,10 @@ def controller_config(kp: float = 300.0) -> dict:
 class TabletopScene(TwoArmEnv):
     """robosuite environment for every daa task group (see the module docstring)."""
 
-    def __init__(self, task: TaskGroup, spec: EpisodeSpec, rig: StereoRig, mesh_faces: int, kp: float = 300.0):
+    def __init__(self, task: TaskGroup, spec: EpisodeSpec, rig: StereoRig, mesh_faces: int, kp: float = 300.0,
+                 timestep: float = 0.002):
         self.task, self.spec, self.rig, self.mesh_faces = task, spec, rig, mesh_faces
+        self.physics_timestep = timestep
         self.objects: dict[str, Any] = {}
         super().__init__(
             robots=["UR5e", "UR5e"],
@@ -95,8 +98,13 @@ class TabletopScene(TwoArmEnv):
         root = ET.fromstring(decimate_visual_meshes(xml, self.mesh_faces))
         apply_lighting(root, self.spec.lighting)
         apply_tablecloth(root, self.spec.background)
+        root.find("option").set("timestep", f"{self.physics_timestep}")
         super()._initialize_sim(ET.tostring(root, encoding="unicode"))
         self._colour_grippers()
+
+    def initialize_time(self, control_freq):
+        super().initialize_time(control_freq)
+        self.model_timestep = self.physics_timestep  # robosuite reads its macro; we set the XML too
 
     def _colour_grippers(self):
         """Tell the grippers apart by colour: left black, right white (visual geoms only)."""

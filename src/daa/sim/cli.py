@@ -1,0 +1,42 @@
+"""`daa generate`: parse, validate, call `daa.sim.generate.generate`."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("generate", help="write simulated expert demonstrations to a dataset")
+    p.add_argument("--out", required=True, help="dataset directory (created, or resumed if it exists)")
+    p.add_argument("--tasks", nargs="+", default=["grasp"], help="task names (daa.sim.TASKS)")
+    p.add_argument("--episodes", type=int, default=10, help="successful episodes per task")
+    p.add_argument("--workers", type=int, default=1, help="simulation worker processes")
+    p.add_argument("--variations", nargs="*", default=None, metavar="KEY=V1,V2",
+                   help="allowed variations, e.g. lighting=easy,medium background=green object_set=train "
+                        "(default: every lighting, tablecloths green/yellow/complex, training objects)")
+    p.add_argument("--seed", type=int, default=0, help="base seed; episode seeds derive from it")
+    p.add_argument("--height", type=int, default=360, help="image height per eye")
+    p.add_argument("--width", type=int, default=640, help="image width per eye")
+    p.add_argument("--no-depth", action="store_true", help="do not store the left depth")
+    p.add_argument("--image-kind", choices=("video", "image"), default="video", help="mp4 video or PNG images")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from daa.sim.generate import generate
+
+    summary = generate(
+        args.out, args.tasks, args.episodes, workers=args.workers, variations=args.variations,
+        seed=args.seed, height=args.height, width=args.width, depth=not args.no_depth,
+        image_kind=args.image_kind,
+    )
+    print(summary.table())
+    for line in summary.errors[:20]:
+        print(f"error: {line}")
+    if len(summary.errors) > 20:
+        print(f"... and {len(summary.errors) - 20} more errors")
+    short = [t for t, s in summary.tasks.items() if s.existing + s.kept < args.episodes]
+    if short:
+        print(f"incomplete: {', '.join(short)} (expert failures or errors; re-run to retry)")
+        return 1
+    return 0

@@ -1,0 +1,242 @@
+"""`daa generate`: expert demonstrations written to a dataset, in parallel, resumable.
+
+Worker processes simulate episodes and send the frames back; the parent alone writes
+(the writer holds the dataset's lock). Episode k of a task is the k-th *successful*
+candidate seed of that task, candidates taken in a fixed order, so a run that was
+interrupted and resumed yields the same episodes as one that was not: finished seeds
+(read back from the dataset) are skipped, failed candidates fail again the same way.
+Failures and errors are counted in the summary, never dropped silently.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import multiprocessing as mp
+import traceback
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from daa.data.schema import LIGHTINGS, Schema
+from daa.errors import ConfigError, UnknownNameError
+from daa.sim.camera import StereoRig, calibration
+from daa.sim.tasks import GROUPS
+from daa.sim.variations import TRAIN_BACKGROUNDS, check_variation
+
+VARIATION_KEYS = ("lighting", "background", "object_set")
+DEFAULT_VARIATIONS = {"lighting": LIGHTINGS, "background": TRAIN_BACKGROUNDS, "object_set": ("train",)}
+"""Training data by default: every lighting, the training tablecloths, training objects."""
+
+
+@dataclass
+class TaskStats:
+    """Per-task counts of one generation run."""
+
+    attempted: int = 0
+    """Candidate episodes simulated in this run."""
+    kept: int = 0
+    """Successful episodes written in this run."""
+    failed: int = 0
+    """Episodes whose expert did not succeed (not written)."""
+    errors: int = 0
+    """Episodes that raised an error (not written); see `GenerateSummary.errors`."""
+    existing: int = 0
+    """Episodes of this task already in the dataset before the run (resume)."""
+    frames: int = 0
+    """Frames written in this run."""
+
+    @property
+    def expert_success(self) -> float:
+        done = self.kept + self.failed
+        return self.kept / done if done else float("nan")
+
+
+@dataclass
+class GenerateSummary:
+    """What `generate` did, per task, with the errors it met."""
+
+    tasks: dict[str, TaskStats] = field(default_factory=dict)
+    errors: list[str] = field(default_factory=list)
+    """One line per error: task, seed and message."""
+
+    def table(self) -> str:
+        head = f"{'task':<12}{'existing':>9}{'attempted':>10}{'kept':>6}{'failed':>7}{'errors':>7}{'success':>9}{'len':>6}"
+        lines = [head, "-" * len(head)]
+        for name, s in self.tasks.items():
+            length = s.frames / s.kept if s.kept else float("nan")
+            lines.append(f"{name:<12}{s.existing:>9}{s.attempted:>10}{s.kept:>6}{s.failed:>7}{s.errors:>7}"
+                         f"{s.expert_success:>9.1%}{length:>6.1f}")
+        return "\n".join(lines)
+
+
+def parse_variations(items: list[str] | dict | None) -> dict[str, tuple[str, ...]]:
+    """`["lighting=easy,medium", "background=gray"]` (or a dict) -> full variation lists."""
+    out = dict(DEFAULT_VARIATIONS)
+    if not items:
+        return out
+    pairs = items.items() if isinstance(items, dict) else [_split(item) for item in items]
+    for key, values in pairs:
+        key = key.replace("-", "_")
+        if key not in VARIATION_KEYS:
+            raise UnknownNameError("variation", key, VARIATION_KEYS)
+        values = tuple(values.split(",")) if isinstance(values, str) else tuple(values)
+        for v in values:
+            check_variation(v if key == "lighting" else "easy", v if key == "background" else "green",
+                            v if key == "object_set" else "train")
+        out[key] = values
+    return out
+
+
+def _split(item: str) -> tuple[str, str]:
+    if "=" not in item:
+        raise ConfigError(f"variation {item!r} must look like key=value[,value...], e.g. lighting=easy,medium")
+    key, _, values = item.partition("=")
+    return key.strip(), values.strip()
+
+
+def candidate_seed(base_seed: int, task: str, index: int) -> int:
+    """The index-th candidate seed of a task: stable across runs, machines and task lists."""
+    digest = hashlib.sha256(f"{base_seed}:{task}:{index}".encode()).digest()
+    return int.from_bytes(digest[:4], "little") & 0x7FFFFFFF
+
+
+def episode_variation(variations: dict[str, tuple[str, ...]], seed: int) -> dict[str, str]:
+    """The variation an episode seed gets, drawn from the allowed lists."""
+    rng = np.random.default_rng([seed, 11])
+    return {key: str(rng.choice(variations[key])) for key in VARIATION_KEYS}
+
+
+# --- worker side ---------------------------------------------------------------------------
+
+_ENVS: dict = {}
+
+
+def _simulate(task: str, seed: int, variation: dict, sim_options: dict):
+    """Run one expert episode in this process (envs are cached per task)."""
+    from daa.sim import make
+    from daa.sim.experts import rollout
+
+    try:
+        env = _ENVS.get(task)
+        if env is None:
+            env = _ENVS[task] = make(task, **sim_options)
+        frames, success = rollout(env, seed, options=variation)
+        u = env.unwrapped
+        return task, seed, frames if success else None, u.instruction, u.episode_meta(), success, None
+    except Exception as e:  # reported in the summary with the seed that reproduces it
+        return task, seed, None, "", None, False, f"{type(e).__name__}: {e} | {traceback.format_exc(limit=3)!r}"
+
+
+# --- parent side ---------------------------------------------------------------------------
+
+
+def generate(
+    out: str | Path,
+    tasks: list[str],
+    episodes: int,
+    workers: int = 1,
+    variations: list[str] | dict | None = None,
+    seed: int = 0,
+    height: int = 360,
+    width: int = 640,
+    depth: bool = True,
+    image_kind: str = "video",
+    max_attempts: float = 3.0,
+    progress: bool = True,
+) -> GenerateSummary:
+    """Write `episodes` successful expert episodes per task to the dataset at `out`.
+
+    `variations`: allowed values per variation (see parse_variations). A task stops after
+    `max_attempts * episodes + 5` candidates of this run if its expert keeps failing.
+    """
+    from daa.data.writer import DatasetWriter
+
+    for t in tasks:
+        if t not in GROUPS:
+            raise UnknownNameError("task", t, GROUPS)
+    if episodes < 0 or workers < 1:
+        raise ConfigError(f"episodes must be >= 0 and workers >= 1, got {episodes} and {workers}")
+    allowed = parse_variations(variations)
+    schema = Schema(image_height=height, image_width=width, depth=depth, image_kind=image_kind)
+    calib = calibration(StereoRig(), width, height)
+    sim_options = {"height": height, "width": width, "depth": depth}
+    summary = GenerateSummary(tasks={t: TaskStats() for t in tasks})
+
+    with DatasetWriter(out, schema, calib, robot_type="dual_ur5e") as writer:
+        done: dict[str, set[int]] = {t: set() for t in tasks}
+        for meta in writer.episode_metas():
+            name = meta.extra.get("task", meta.task_group) if meta.extra else meta.task_group
+            if name in done and meta.seed is not None:
+                done[name].add(int(meta.seed))
+        for t in tasks:
+            summary.tasks[t].existing = len(done[t])
+        need = {t: max(0, episodes - len(done[t])) for t in tasks}
+        cursor = {t: 0 for t in tasks}
+        budget = {t: int(max_attempts * need[t]) + 5 if need[t] else 0 for t in tasks}
+
+        def next_job(t: str):
+            while cursor[t] < 10**7:
+                s = candidate_seed(seed, t, cursor[t])
+                cursor[t] += 1
+                if s not in done[t]:
+                    return t, s, episode_variation(allowed, s)
+            return None
+
+        bar = tqdm(total=sum(need.values()), desc="episodes", unit="ep", disable=not progress)
+        pending_per_task = {t: 0 for t in tasks}
+
+        def submit_more(submit) -> None:
+            for t in tasks:
+                stats = summary.tasks[t]
+                while pending_per_task[t] < need[t] - stats.kept and stats.attempted < budget[t]:
+                    job = next_job(t)
+                    if job is None:
+                        break
+                    stats.attempted += 1
+                    pending_per_task[t] += 1
+                    submit(job)
+
+        def handle(result) -> None:
+            t, s, frames, instruction, meta, success, error = result
+            pending_per_task[t] -= 1
+            stats = summary.tasks[t]
+            if error is not None:
+                stats.errors += 1
+                summary.errors.append(f"{t} seed {s}: {error}")
+            elif not success:
+                stats.failed += 1
+            else:
+                writer.write_episode(frames, instruction, meta)
+                stats.kept += 1
+                stats.frames += len(frames["action"])
+                done[t].add(s)
+                bar.update(1)
+            bar.set_postfix(failed=sum(x.failed for x in summary.tasks.values()),
+                            errors=sum(x.errors for x in summary.tasks.values()))
+
+        if workers == 1:
+            queue: list = []
+            submit_more(queue.append)
+            while queue:
+                handle(_simulate(*queue.pop(0), sim_options))
+                submit_more(queue.append)
+        else:
+            ctx = mp.get_context("spawn")  # OpenGL contexts do not survive fork
+            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+                futures: set[Future] = set()
+
+                def submit(job) -> None:
+                    futures.add(pool.submit(_simulate, *job, sim_options))
+
+                submit_more(submit)
+                while futures:
+                    finished, _ = wait(futures, return_when=FIRST_COMPLETED)
+                    futures.difference_update(finished)
+                    for f in finished:
+                        handle(f.result())
+                    submit_more(submit)
+        bar.close()
+    return summary

@@ -1,0 +1,44 @@
+import pytest
+
+from daa.data.writer import DatasetWriter
+from daa.errors import ConfigError, UnknownNameError
+from daa.sim.generate import candidate_seed, episode_variation, generate, parse_variations
+
+
+def test_variation_lists_parse_and_reject_unknown_names():
+    v = parse_variations(["lighting=easy,difficult", "background=gray"])
+    assert v["lighting"] == ("easy", "difficult") and v["background"] == ("gray",)
+    assert v["object_set"] == ("train",)
+    assert "gray" not in parse_variations(None)["background"]  # held out by default
+    with pytest.raises(UnknownNameError, match="lighting 'dark'"):
+        parse_variations(["lighting=dark"])
+    with pytest.raises(UnknownNameError, match="variation 'weather'"):
+        parse_variations(["weather=rain"])
+    with pytest.raises(ConfigError, match="key=value"):
+        parse_variations(["easy"])
+
+
+def test_seeds_and_variations_are_stable():
+    assert candidate_seed(0, "grasp", 3) == candidate_seed(0, "grasp", 3) != candidate_seed(0, "grasp", 4)
+    assert candidate_seed(0, "grasp", 0) != candidate_seed(1, "grasp", 0)
+    v = parse_variations(None)
+    assert episode_variation(v, 123) == episode_variation(v, 123)
+
+
+def test_unknown_task_is_rejected_before_anything_runs(tmp_path):
+    with pytest.raises(UnknownNameError, match="unknown task 'fly'"):
+        generate(tmp_path / "ds", ["fly"], 1)
+    assert not (tmp_path / "ds").exists()
+
+
+def test_generate_writes_then_resumes_without_redoing_episodes(tmp_path):
+    out = tmp_path / "ds"
+    first = generate(out, ["grasp"], 1, height=36, width=64, depth=True, progress=False)
+    s = first.tasks["grasp"]
+    assert s.kept == 1 and s.attempted == s.kept + s.failed + s.errors and not first.errors
+    again = generate(out, ["grasp"], 1, height=36, width=64, depth=True, progress=False)
+    assert again.tasks["grasp"].existing == 1 and again.tasks["grasp"].attempted == 0
+    with DatasetWriter(out, __import__("daa.data.schema").data.schema.Schema(36, 64, True)) as w:
+        metas = w.episode_metas()
+    assert len(metas) == 1 and metas[0].seed is not None and metas[0].task_group == "grasp"
+    assert "grasp" in first.table()
