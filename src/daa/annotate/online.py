@@ -32,11 +32,11 @@ class AnnotatorModeSource:
         self.last_gaze = np.full(4, 0.5, np.float32)
 
     @classmethod
-    def from_checkpoint(cls, path: str | Path, device: str = "auto") -> AnnotatorModeSource:
+    def from_checkpoint(cls, path: str | Path, device: str | None = "auto") -> AnnotatorModeSource:
         from daa.annotate.checkpoint import load_annotator
         from daa.annotate.train import pick_device
 
-        model, _ = load_annotator(path, pick_device(device))
+        model, _ = load_annotator(path, pick_device(device or "auto"))
         return cls(model)
 
     def reset(self) -> None:
