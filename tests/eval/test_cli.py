@@ -1,0 +1,31 @@
+from daa.cli import main
+from daa.eval.metrics import EpisodeResult
+from daa.eval.results import save_results
+
+
+def test_report_command_renders_an_evaluation_folder(tmp_path, capsys):
+    eps = [EpisodeResult("daa", "grasp", "grasp", s, s % 2 == 0, 10) for s in range(4)]
+    save_results(tmp_path, eps, {})
+    assert main(["report", str(tmp_path)]) == 0
+    assert "2 of 4" in (tmp_path / "report.md").read_text()
+
+
+def test_report_command_on_an_empty_folder_is_one_error_line(tmp_path, capsys):
+    assert main(["report", str(tmp_path)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "results.json" in err[0]
+
+
+def test_eval_without_a_run_says_what_is_missing(tmp_path, capsys):
+    assert main(["eval", "--out", str(tmp_path / "e"), "--tasks", "grasp"]) == 1
+    assert "--run" in capsys.readouterr().err
+
+
+def test_eval_names_an_unknown_task(tmp_path, capsys):
+    assert main(["eval", "--expert-only", "--out", str(tmp_path / "e"), "--tasks", "juggle"]) == 1
+    assert "juggle" in capsys.readouterr().err
+
+
+def test_eval_rejects_a_folder_that_is_not_a_run(tmp_path, capsys):
+    assert main(["eval", "--run", str(tmp_path), "--out", str(tmp_path / "e"), "--tasks", "grasp"]) == 1
+    assert "not a training run" in capsys.readouterr().err
