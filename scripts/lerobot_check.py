@@ -66,15 +66,20 @@ def lerobot_reads_ours(root: Path, image_kind: str, depth: bool = False) -> list
     return problems
 
 
-def ours_reads_lerobot(root: Path) -> list[str]:
+def ours_reads_lerobot(root: Path, image_kind: str = "video") -> list[str]:
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    schema = Schema(image_height=64, image_width=96)
+    schema = Schema(image_height=64, image_width=96, image_kind=image_kind)
     features = {k: {**f.lerobot_info()} for k, f in schema.features.items()}
     for f in features.values():
         f["shape"] = tuple(f["shape"])
     ds = LeRobotDataset.create(
-        "daa/lerobot", fps=schema.fps, features=features, root=root, robot_type="dual_ur5e"
+        "daa/lerobot",
+        fps=schema.fps,
+        features=features,
+        root=root,
+        robot_type="dual_ur5e",
+        use_videos=image_kind == "video",
     )
     rng = np.random.default_rng(2)
     written = []
@@ -100,12 +105,12 @@ def ours_reads_lerobot(root: Path) -> list[str]:
         for key in CAMERA_KEYS:
             err = float(np.abs(got[key].astype(np.float64) - frames[key]).mean())
             worst = max(worst, err)
-            if err > IMAGE_TOL:
+            if err > (IMAGE_TOL if image_kind == "video" else 0.0):
                 problems.append(f"episode {ep} {key}: mean |diff| {err:.2f} > {IMAGE_TOL}")
     print(
-        f"[lerobot -> daa] {ours.num_episodes} episodes, {ours.num_frames} frames, tasks {ours.tasks}; "
+        f"[lerobot -> daa, {image_kind}] {ours.num_episodes} episodes, {ours.num_frames} frames, tasks {ours.tasks}; "
         f"numeric bit-exact: {not any('differs' in p for p in problems)}; "
-        f"image mean|diff| vs source (AV1 lossy): {worst:.2f}"
+        f"image mean|diff| vs source ({'AV1, lossy' if image_kind == 'video' else 'PNG'}): {worst:.2f}"
     )
     # daa appends to LeRobot's dataset; LeRobot and daa both see the old and new episodes.
     from daa.data.schema import EpisodeMeta
@@ -145,6 +150,7 @@ def main() -> int:
     problems = lerobot_reads_ours(work / "ours-video", "video")
     problems += lerobot_reads_ours(work / "ours-image", "image", depth=True)
     problems += ours_reads_lerobot(work / "theirs")
+    problems += ours_reads_lerobot(work / "theirs-image", "image")
     for p in problems[:20]:
         print("  MISMATCH", p)
     print(
