@@ -144,3 +144,16 @@ def test_missing_images_for_the_configured_inputs_is_a_config_error():
     x = inputs(1, 3, cfg)
     with pytest.raises(ConfigError, match="global_view"):
         model(fovea=x["fovea"], gaze=x["gaze"])
+
+
+def test_padding_frames_do_not_enter_batch_norm_statistics_in_training():
+    torch.manual_seed(0)
+    cfg = tiny()
+    x = inputs(1, 5, cfg)
+    padded = {k: torch.cat([v, torch.full_like(v[:, :3], 200)], dim=1) for k, v in x.items()}
+    valid = torch.tensor([[True] * 5 + [False] * 3])
+    a, b = Annotator(cfg).train(), Annotator(cfg).train()
+    b.load_state_dict(a.state_dict())
+    a(**x)
+    b(**padded, frames=torch.arange(8)[None], valid=valid)
+    torch.testing.assert_close(a.fovea_net.bn1.running_mean, b.fovea_net.bn1.running_mean)

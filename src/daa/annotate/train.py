@@ -89,8 +89,9 @@ def learning_rate(step: int, cfg: AnnotatorTrainConfig) -> float:
 
 def annotator_loss(model: Annotator, batch: dict, causal_weight: float) -> tuple[torch.Tensor, dict]:
     """BCE of the local class, offline (+ causal_weight x causal), over valid frames."""
-    tokens = model.frame_tokens(batch.get("fovea"), batch.get("global_view"), batch.get("gaze"))
     valid, labels = batch["valid"], batch["labels"]
+    tokens = model.frame_tokens(batch.get("fovea"), batch.get("global_view"), batch.get("gaze"),
+                                valid)
     logs, total = {}, 0.0
     modes = [("offline", 1.0)] + ([("causal", causal_weight)] if causal_weight > 0 else [])
     for mode, weight in modes:

@@ -220,8 +220,12 @@ class Annotator(nn.Module):
                               align_corners=False)
         return x
 
-    def frame_tokens(self, fovea=None, global_view=None, gaze=None) -> torch.Tensor:
-        """Per-frame tokens before time encoding: images [B, T, 3, H, W] -> [B, T, width]."""
+    def frame_tokens(self, fovea=None, global_view=None, gaze=None, valid=None) -> torch.Tensor:
+        """Per-frame tokens before time encoding: images [B, T, 3, H, W] -> [B, T, width].
+
+        With `valid` [B, T], padding frames skip the backbone (their token is zero), so they
+        do not enter the batch-norm statistics in training.
+        """
         cfg, parts = self.cfg, []
         for net, proj, imgs, size, name in (
             (self.fovea_net, self.fovea_proj, fovea, (cfg.fovea_size, cfg.fovea_size), "fovea"),
@@ -233,9 +237,14 @@ class Annotator(nn.Module):
             if imgs is None:
                 raise ConfigError(f"annotator with inputs={cfg.inputs!r} needs {name} images")
             b, t = imgs.shape[:2]
-            x = self._images(imgs.reshape(b * t, *imgs.shape[2:]), *size)
-            feat = net(x)[-1].mean(dim=(2, 3))  # [B*T, C] global average pool
-            parts.append(proj(feat).view(b, t, -1))
+            flat = imgs.reshape(b * t, *imgs.shape[2:])
+            keep = None if valid is None else valid.reshape(b * t)
+            x = self._images(flat if keep is None else flat[keep], *size)
+            feat = proj(net(x)[-1].mean(dim=(2, 3)))  # global average pool -> [N, width]
+            if keep is not None:
+                feat = feat.new_zeros(b * t, feat.shape[-1]).index_copy(
+                    0, keep.nonzero().squeeze(1), feat)
+            parts.append(feat.view(b, t, -1))
         tokens = torch.stack(parts).sum(0)
         if self.gaze_proj is not None:
             if gaze is None:
@@ -254,7 +263,7 @@ class Annotator(nn.Module):
 
     def forward(self, fovea=None, global_view=None, gaze=None, frames=None, valid=None,
                 mode: str = "offline") -> torch.Tensor:
-        tokens = self.frame_tokens(fovea, global_view, gaze)
+        tokens = self.frame_tokens(fovea, global_view, gaze, valid)
         b, t = tokens.shape[:2]
         if frames is None:
             frames = torch.arange(t, device=tokens.device).expand(b, t)
