@@ -55,23 +55,27 @@ class TabletopScene(TwoArmEnv):
     """robosuite environment for every daa task group (see the module docstring)."""
 
     def __init__(self, task: TaskGroup, spec: EpisodeSpec, rig: StereoRig, mesh_faces: int, kp: float = 300.0,
-                 timestep: float = 0.002):
+                 timestep: float = 0.002, stock_cameras: dict | None = None):
+        """`stock_cameras` (for `daa bench sim` only): robosuite's own camera observables,
+        e.g. {"camera_heights": 360, ...}, instead of daa's renderer."""
         self.task, self.spec, self.rig, self.mesh_faces = task, spec, rig, mesh_faces
         self.physics_timestep = timestep
+        self.stock = stock_cameras is not None
         self.objects: dict[str, Any] = {}
+        cameras = dict(use_camera_obs=True, has_offscreen_renderer=True, **stock_cameras) if self.stock else dict(
+            use_camera_obs=False, has_offscreen_renderer=False)
         super().__init__(
             robots=["UR5e", "UR5e"],
             env_configuration="parallel",
             controller_configs=controller_config(kp),
             initialization_noise=None,
-            use_camera_obs=False,
             has_renderer=False,
-            has_offscreen_renderer=False,
             control_freq=10,
             horizon=10_000,
             ignore_done=True,
             hard_reset=True,
             renderer="mujoco",
+            **cameras,
         )
 
     # --- model -----------------------------------------------------------------------------
@@ -137,6 +141,8 @@ class TabletopScene(TwoArmEnv):
         self._gripper_target = {"left": 1.0, "right": 1.0}
 
     def _setup_observables(self):
+        if self.stock:
+            return super()._setup_observables()
         return {}  # daa reads the state itself; robosuite's per-substep observables cost time
 
     def reward(self, action=None):

@@ -1,0 +1,99 @@
+"""`daa bench sim`: simulator steps per second, daa's renderer against robosuite's stock one.
+
+Both run the same scene (the grasp task's, same seed) with both eyes at the same size plus
+the left depth, in the same process, one after the other:
+- daa: decimated visual meshes, one render pass per eye (depth read from the left colour
+  pass), no shadows or reflections, 4 ms physics step.
+- stock: robosuite's camera observables (a colour pass per eye plus a separate depth pass),
+  original meshes, robosuite's 2 ms physics step.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--steps", type=int, default=20, help="timed steps per configuration")
+    parser.add_argument("--height", type=int, default=360)
+    parser.add_argument("--width", type=int, default=640)
+    parser.add_argument("--no-stock", action="store_true", help="skip the stock robosuite run")
+
+
+def _wiggle(state: np.ndarray, k: int) -> np.ndarray:
+    a = state.copy()
+    a[0] += 0.03 * np.sin(k / 3)
+    a[12] += 0.03 * np.cos(k / 3)
+    return a
+
+
+def bench_daa(steps: int, height: int, width: int) -> dict:
+    import daa.sim
+
+    env = daa.sim.make("grasp", height=height, width=width, depth=True)
+    obs, _ = env.reset(seed=0)
+    u = env.unwrapped
+    start = obs["observation.state"]
+    physics = render = 0.0
+    env.step(start)  # warm-up
+    for k in range(steps):
+        t0 = time.perf_counter()
+        u._apply(_wiggle(start, k))
+        t1 = time.perf_counter()
+        u._observe()
+        t2 = time.perf_counter()
+        physics += t1 - t0
+        render += t2 - t1
+    faces = int(u.scene.mj_model.mesh_facenum.sum())
+    env.close()
+    total = physics + render
+    return {"name": "daa", "steps_per_s": steps / total, "physics_ms": 1e3 * physics / steps,
+            "render_ms": 1e3 * render / steps, "mesh_faces": faces}
+
+
+def bench_stock(steps: int, height: int, width: int) -> dict:
+    from daa.sim.camera import LEFT_CAMERA, RIGHT_CAMERA, StereoRig
+    from daa.sim.scene import TabletopScene
+    from daa.sim.tasks import get_task
+
+    task = get_task("grasp")
+    spec = task.sample(np.random.default_rng(0), "easy", "green", "train")
+    cams = {"camera_names": [LEFT_CAMERA, RIGHT_CAMERA], "camera_heights": height, "camera_widths": width,
+            "camera_depths": [True, False]}
+    scene = TabletopScene(task, spec, StereoRig(), mesh_faces=0, kp=700.0, timestep=0.002, stock_cameras=cams)
+    scene.reset()
+    hold = np.zeros(14)
+    for arm, robot in (("left", 1), ("right", 0)):
+        import robosuite.utils.transform_utils as T
+
+        p, R = scene.eef_pose(arm)
+        hold[7 * robot : 7 * robot + 6] = np.concatenate([p, T.quat2axisangle(T.mat2quat(R))])
+    scene.step(hold)
+    t0 = time.perf_counter()
+    for k in range(steps):
+        a = hold.copy()
+        a[0] += 0.03 * np.sin(k / 3)
+        obs, *_ = scene.step(a)
+    total = time.perf_counter() - t0
+    assert f"{LEFT_CAMERA}_depth" in obs and obs[f"{RIGHT_CAMERA}_image"].shape == (height, width, 3)
+    faces = int(scene.sim.model._model.mesh_facenum.sum())
+    scene.close()
+    return {"name": "robosuite stock", "steps_per_s": steps / total, "physics_ms": float("nan"),
+            "render_ms": float("nan"), "mesh_faces": faces}
+
+
+def run(args: argparse.Namespace) -> int:
+    rows = [bench_daa(args.steps, args.height, args.width)]
+    if not args.no_stock:
+        rows.append(bench_stock(args.steps, args.height, args.width))
+    print(f"stereo {args.height}x{args.width} + left depth, {args.steps} steps at 10 Hz")
+    print(f"{'renderer':<18}{'steps/s':>9}{'physics ms':>12}{'render ms':>11}{'mesh faces':>12}")
+    for r in rows:
+        print(f"{r['name']:<18}{r['steps_per_s']:>9.2f}{r['physics_ms']:>12.1f}{r['render_ms']:>11.1f}"
+              f"{r['mesh_faces']:>12}")
+    if len(rows) == 2:
+        print(f"speed-up: {rows[0]['steps_per_s'] / rows[1]['steps_per_s']:.2f}x")
+    return 0
