@@ -142,7 +142,7 @@ def train_annotator(
     start = 0
     history: list[dict] = []
     if resume and (out / ckpt.RESUME_META).is_file():
-        start, history = _resume(out, model, opt, cfg, tcfg, dev)
+        start, history = _resume(out, model, opt, cfg, tcfg, dev, dataset_fingerprint(data))
 
     samples = EpisodeSequences(store_path, labelled, cfg, train=True, jitter=tcfg.jitter,
                                seed=tcfg.seed)
@@ -204,8 +204,11 @@ def _save(out: Path, model: Annotator, opt, step: int, meta: dict, history: list
     ckpt.save_json(out / ckpt.RESUME_META, {"step": step, **groups})
 
 
-def _resume(out: Path, model, opt, cfg, tcfg, dev) -> tuple[int, list[dict]]:
+def _resume(out: Path, model, opt, cfg, tcfg, dev, fingerprint: str) -> tuple[int, list[dict]]:
     meta = ckpt.read_json(out / ckpt.META)
+    if meta.get("fingerprint") != fingerprint:
+        raise CheckpointError(f"{out / ckpt.META}: trained on another dataset ({meta.get('dataset')}); "
+                              "use another --out or --no-resume")
     if meta.get("annotator") != asdict(cfg):
         raise CheckpointError(f"{out / ckpt.META}: saved annotator config differs from this "
                               "run's; use another --out or the same config")
