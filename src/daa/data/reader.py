@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.parquet as pq
 
 from daa.data import layout, stats, tables
 from daa.data.episode import meta_from_row
@@ -42,15 +43,24 @@ TOLERANCE_S = 1e-4
 ALL = None
 
 
-def read_episode_rows(root: Path, total_episodes: int) -> list[dict]:
-    """The first `total_episodes` rows of `meta/episodes`, ordered by episode index."""
+def read_episode_rows(root: Path, total_episodes: int, with_stats: bool = True) -> list[dict]:
+    """The first `total_episodes` rows of `meta/episodes`, ordered by episode index.
+
+    `with_stats=False` skips the `stats/...` columns (most of the table's bytes)."""
     folder = root / layout.EPISODES_DIR
     paths = sorted(folder.glob("*/*.parquet"))
     if total_episodes and not paths:
         raise MissingFileError(folder, "no episodes parquet file")
     rows: list[dict] = []
     for path in paths:
-        rows += layout.read_parquet(path).to_pylist()
+        columns = None
+        if not with_stats:
+            try:
+                names = pq.read_schema(path).names
+            except (pa.ArrowException, OSError) as e:
+                raise CorruptFileError(path, f"cannot read parquet ({e})") from e
+            columns = [n for n in names if not n.startswith("stats/")]
+        rows += layout.read_parquet(path, columns=columns).to_pylist()
         if len(rows) >= total_episodes:
             break
     rows.sort(key=lambda r: r[EPISODE_INDEX])
@@ -92,7 +102,7 @@ class DaaDataset:
         self.fps: int = int(self.info["fps"])
         self.robot_type: str | None = self.info.get("robot_type")
         self.num_episodes: int = int(self.info["total_episodes"])
-        self._rows = read_episode_rows(self.root, self.num_episodes)
+        self._rows = read_episode_rows(self.root, self.num_episodes, with_stats=False)
         self.tasks: list[str] = read_tasks(self.root)
         self._from = np.array([r["dataset_from_index"] for r in self._rows], dtype=np.int64)
         self._to = np.array([r["dataset_to_index"] for r in self._rows], dtype=np.int64)
@@ -153,7 +163,7 @@ class DaaDataset:
         )
 
     def episode_row(self, ep: int) -> dict:
-        """The raw `meta/episodes` row of an episode (file pointers, stats columns, ...)."""
+        """The raw `meta/episodes` row of an episode (file pointers, metadata; no `stats/`)."""
         return self._rows[self._check_ep(ep)]
 
     def episode_meta(self, ep: int) -> EpisodeMeta:
