@@ -63,3 +63,9 @@ def test_smoothing_removes_short_runs_and_keeps_long_ones():
     y = np.array([0, 0, 0, 1, 0, 0, 1, 1, 1, 1, 0, 1, 1, 1])
     assert smooth_labels(y, 2).tolist() == [0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 1, 1, 1]
     assert smooth_labels(y, 1).tolist() == y.tolist()
+
+
+def test_clock_baseline_switches_at_the_median_first_local_frame():
+    from daa.annotate.evaluate import time_baseline
+
+    assert time_baseline([np.array([0, 0, 1, 1]), np.array([0, 0, 0, 0, 1]), np.array([0, 1])]) == 2

@@ -127,6 +127,10 @@ def run_eval(args: argparse.Namespace) -> int:
         print(f"  {mode:<8} accuracy {s['accuracy']:.3f}  F1(local) {s['f1_local']:.3f}  "
               f"switch MAE {s['switch_mae']:.2f} frames  (switches true {s['true_switches']}, "
               f"predicted {s['pred_switches']})")
+    b = result.get("time_baseline")
+    if b:
+        print(f"  clock-only baseline (local from frame {b['switch_frame']}): accuracy "
+              f"{b['accuracy']:.3f}  F1(local) {b['f1_local']:.3f}  switch MAE {b['switch_mae']:.2f} frames")
     if result["overlap_with_training"]:
         print(f"  note: {len(result['overlap_with_training'])} evaluated episode(s) were training ones")
     print(f"wrote {out / 'scores.json'}" + (f" and {out / 'labels.png'}" if args.plot > 0 else ""))

@@ -65,6 +65,12 @@ def evaluate_annotator(
             probs[mode].append(1.0 / (1.0 + np.exp(-logits)))
     scores = {m: score_labels(true, [probs_to_labels(p, threshold, min_run) for p in probs[m]]
                               ).to_dict() for m in modes}
+    baseline = None
+    if trained_here and meta.get("labelled_episodes"):
+        train_seqs = EpisodeSequences(store, meta["labelled_episodes"], model.cfg, train=False)
+        switch = time_baseline([train_seqs[i]["labels"].numpy() for i in range(len(train_seqs))])
+        baseline = {"switch_frame": switch, **score_labels(
+            true, [(np.arange(len(t)) >= switch).astype(np.int64) for t in true]).to_dict()}
     return {
         "checkpoint": str(Path(model_path).resolve()),
         "dataset": str(Path(data).resolve()),
@@ -75,9 +81,19 @@ def evaluate_annotator(
         "threshold": threshold,
         "min_run": min_run,
         "scores": scores,
+        "time_baseline": baseline,
         "true": true,
         "probs": probs,
     }
+
+
+def time_baseline(train_labels: Sequence[np.ndarray]) -> int:
+    """The median first local frame of the training episodes: the switch frame of a labeller
+    that looks at the clock only (global before it, local after). A yardstick: an annotator
+    must beat it to have learned anything from the images."""
+    firsts = [int(np.argmax(y)) if np.any(y) else len(y) for y in
+              (np.asarray(t).reshape(-1) > 0 for t in train_labels)]
+    return int(np.median(firsts))
 
 
 def save_result(result: dict, path: str | Path) -> Path:
