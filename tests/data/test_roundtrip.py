@@ -176,3 +176,16 @@ def test_reopening_a_sound_dataset_leaves_meta_byte_for_byte(tmp_path, tiny_sche
     before = {p: p.read_bytes() for p in meta.rglob("*") if p.is_file()}
     DatasetWriter(tmp_path / "ds", tiny_schema).close()
     assert {p: p.read_bytes() for p in meta.rglob("*") if p.is_file()} == before
+
+
+def test_numeric_reads_neither_images_nor_depth(tmp_path):
+    schema = Schema(image_height=16, image_width=24, image_kind="image", depth=True)
+    with DatasetWriter(tmp_path / "ds", schema) as w:
+        w.write_episode(
+            make_episode(schema, 4, np.random.default_rng(0)), "t", EpisodeMeta(task_group="grasp")
+        )
+    ds = DaaDataset(tmp_path / "ds")
+    assert DEPTH_LEFT not in ds.numeric(0) and "observation.images.left" not in ds.numeric(0)
+    assert not ds._lossless
+    assert ds.frame(1, cameras=(DEPTH_LEFT,))[DEPTH_LEFT].shape == (16, 24)
+    assert set(ds._lossless[0]) == {DEPTH_LEFT}

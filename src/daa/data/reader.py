@@ -115,14 +115,14 @@ class DaaDataset:
         self._cache: OrderedDict[int, dict[str, np.ndarray]] = OrderedDict()
         self._cache_size = cache_episodes
         self._videos: OrderedDict[tuple[int, str], VideoFile] = OrderedDict()
-        self._png: dict[int, dict[str, pa.ChunkedArray]] = {}
+        self._lossless: dict[int, dict[str, pa.ChunkedArray]] = {}
         self._pid = os.getpid()
         self._stats = None
 
     def __getstate__(self) -> dict:
         """Pickle without open decoders or caches (DataLoader workers with spawn)."""
         state = self.__dict__.copy()
-        state["_videos"], state["_cache"], state["_png"] = OrderedDict(), OrderedDict(), {}
+        state["_videos"], state["_cache"], state["_lossless"] = OrderedDict(), OrderedDict(), {}
         return state
 
     # --- metadata ------------------------------------------------------------------------
@@ -132,7 +132,13 @@ class DaaDataset:
 
     @property
     def camera_keys(self) -> tuple[str, ...]:
+        """The RGB cameras."""
         return self.schema.camera_keys
+
+    @property
+    def image_keys(self) -> tuple[str, ...]:
+        """Everything `cameras=` selects: the RGB cameras, and depth when stored."""
+        return tuple(k for k, f in self.schema.features.items() if f.kind != "numeric")
 
     @property
     def episodes(self) -> list[dict]:
@@ -187,22 +193,28 @@ class DaaDataset:
 
     # --- frames --------------------------------------------------------------------------
 
+    def _data_path(self, ep: int) -> Path:
+        row = self._rows[ep]
+        return self.root / self.info["data_path"].format(
+            chunk_index=row["data/chunk_index"], file_index=row["data/file_index"]
+        )
+
     def numeric(self, ep: int) -> dict[str, np.ndarray]:
-        """All parquet columns of an episode as arrays (T, ...), no video decode. Cached."""
+        """The numeric features and bookkeeping columns of an episode as arrays (T, ...).
+
+        No video decode and no lossless image or depth column read (see `episode`). Cached."""
         ep = self._check_ep(ep)
         if ep in self._cache:
             self._cache.move_to_end(ep)
             return self._cache[ep]
-        row = self._rows[ep]
-        path = self.root / self.info["data_path"].format(
-            chunk_index=row["data/chunk_index"], file_index=row["data/file_index"]
-        )
-        feats = {k: f for k, f in self.schema.features.items() if f.kind not in ("video", "image")}
-        want = list(feats) + list(BOOKKEEPING)
-        table = layout.read_parquet(path)
-        missing = [k for k in want if k not in table.column_names]
+        path = self._data_path(ep)
+        feats = {k: f for k, f in self.schema.features.items() if f.kind == "numeric"}
+        want = list(dict.fromkeys([*feats, *BOOKKEEPING]))
+        names = self._column_names(path)
+        missing = [k for k in want if k not in names]
         if missing:
             raise SchemaError(path, f"missing column(s) {', '.join(missing)}")
+        table = layout.read_parquet(path, columns=want)
         table = self._slice_episode(table, ep, path)
         out: dict[str, np.ndarray] = {}
         try:
@@ -213,18 +225,33 @@ class DaaDataset:
         except (pa.ArrowException, ValueError) as e:
             raise SchemaError(path, f"column does not match the schema ({e})") from e
         self._check_timestamps(out, ep, path)
-        # Lossless images stay encoded (PNG) until a camera is asked for.
-        self._png[ep] = {k: table[k] for k, f in self.schema.features.items() if f.kind == "image"}
         self._cache[ep] = out
         if len(self._cache) > self._cache_size:
             old, _ = self._cache.popitem(last=False)
-            self._png.pop(old, None)
+            self._lossless.pop(old, None)
         return out
+
+    def _column_names(self, path: Path) -> list[str]:
+        if not path.exists():
+            raise MissingFileError(path, "file not found")
+        try:
+            return pq.read_schema(path).names
+        except (pa.ArrowException, OSError) as e:
+            raise CorruptFileError(path, f"cannot read parquet ({e})") from e
+
+    def _lossless_column(self, ep: int, key: str) -> pa.ChunkedArray:
+        """An episode's PNG-image or depth column, read on first use, cached with `numeric`."""
+        cached = self._lossless.setdefault(ep, {})
+        if key not in cached:
+            path = self._data_path(ep)
+            if key not in self._column_names(path):
+                raise SchemaError(path, f"missing column {key}")
+            table = layout.read_parquet(path, columns=[key, EPISODE_INDEX])
+            cached[key] = self._slice_episode(table, ep, path)[key]
+        return cached[key]
 
     def _slice_episode(self, table: pa.Table, ep: int, path: Path) -> pa.Table:
         """The rows of episode `ep` in a (possibly concatenated) data file."""
-        if EPISODE_INDEX not in table.column_names:
-            raise SchemaError(path, f"missing column {EPISODE_INDEX}")
         idx = table[EPISODE_INDEX].to_numpy()
         rows = np.flatnonzero(idx == ep)
         length = self.episode_length(ep)
@@ -270,12 +297,12 @@ class DaaDataset:
 
     def _camera(self, ep: int, key: str, frame_idx: np.ndarray) -> np.ndarray:
         feat = self.schema.features[key]
-        if feat.kind == "image":
-            if ep not in self._png:
-                self._cache.pop(ep, None)
-                self.numeric(ep)
-            column = self._png[ep][key]
-            return tables.from_arrow(feat, column.take(pa.array(frame_idx)))
+        if feat.kind in ("image", "depth"):
+            column = self._lossless_column(ep, key)
+            try:
+                return tables.from_arrow(feat, column.take(pa.array(frame_idx)))
+            except (pa.ArrowException, ValueError, OSError) as e:
+                raise CorruptFileError(self._data_path(ep), f"{key}: cannot decode ({e})") from e
         row = self._rows[ep]
         offset = int(round(float(row.get(f"videos/{key}/from_timestamp", 0.0)) * self.fps))
         frames = self._video(ep, key).read(frame_idx + offset)
@@ -287,14 +314,14 @@ class DaaDataset:
 
     def _cameras(self, cameras) -> tuple[str, ...]:
         if cameras is ALL:
-            return self.camera_keys
+            return self.image_keys
         if not cameras:
             return ()
         cameras = (cameras,) if isinstance(cameras, str) else tuple(cameras)
-        bad = [c for c in cameras if c not in self.camera_keys]
+        bad = [c for c in cameras if c not in self.image_keys]
         if bad:
             raise SchemaError(
-                self.root, f"unknown camera {bad[0]!r}; cameras: {', '.join(self.camera_keys)}"
+                self.root, f"unknown camera {bad[0]!r}; cameras: {', '.join(self.image_keys)}"
             )
         return cameras
 
@@ -342,7 +369,7 @@ class DaaDataset:
             v.close()
         self._videos.clear()
         self._cache.clear()
-        self._png.clear()
+        self._lossless.clear()
 
     def __enter__(self) -> DaaDataset:
         return self

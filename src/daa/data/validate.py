@@ -60,7 +60,7 @@ def validate_dataset(
             problems.append(
                 f"{where}: gaze outside [0, 1] ({finite.min():.2f}..{finite.max():.2f})"
             )
-        for key in ds.camera_keys:
+        for key in ds.image_keys:
             feat = ds.schema.features[key]
             try:
                 if feat.kind == "video":
