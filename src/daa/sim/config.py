@@ -36,9 +36,9 @@ class SimConfig:
     """Visual meshes are decimated to at most this many triangles each (0 = original meshes)."""
     controller_kp: float = 700.0
     """Stiffness of the arms' operational-space controller."""
-    physics_timestep: float = 0.004
-    """MuJoCo timestep (s). robosuite's 0.002 runs its Python controllers 50 times per 10 Hz
-    step; 0.004 halves that and keeps grasps stable."""
+    physics_timestep: float = 0.002
+    """MuJoCo timestep (s), robosuite's default. 0.004 would halve the controller cost per
+    10 Hz step, but the Robotiq linkage then blows up when it opens on a held object."""
     settle_steps: int = 4
     """Control steps after a reset (not part of the episode) that bring the arms to their
     start poses while the objects come to rest."""

@@ -91,6 +91,11 @@ class TabletopScene(TwoArmEnv):
         for cam in camera_elements(self.rig):
             arena.worldbody.append(cam)
         self.objects = self.task.build_objects(self.spec)
+        for name, (pos, quat) in self.task.initial_poses(self.spec).items():
+            if not self.objects[name].joints:  # a fixture: placed in the model itself
+                body = self.objects[name].get_obj()
+                body.set("pos", " ".join(f"{v:.6f}" for v in pos))
+                body.set("quat", " ".join(f"{v:.6f}" for v in quat))
         self.model = ManipulationTask(
             mujoco_arena=arena,
             mujoco_robots=[robot.robot_model for robot in self.robots],

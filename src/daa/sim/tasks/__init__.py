@@ -4,9 +4,11 @@ from __future__ import annotations
 
 from daa.errors import UnknownNameError
 from daa.sim.tasks.base import EpisodeSpec, TaskGroup
+from daa.sim.tasks.bottle import Bottle
 from daa.sim.tasks.grasp import Grasp
+from daa.sim.tasks.place import Place
 
-GROUPS: dict[str, type[TaskGroup]] = {cls.name: cls for cls in (Grasp,)}
+GROUPS: dict[str, type[TaskGroup]] = {cls.name: cls for cls in (Grasp, Place, Bottle)}
 
 
 def get_task(name: str) -> TaskGroup:

@@ -78,7 +78,8 @@ class GraspExpert(Expert):
         pos = self.env.scene.body_pose("object")[0]
         return {"object": pos, "lift": pos + np.array([0.0, 0.0, 0.04])}
 
-    def plan(self):
+    def grasp_phases(self) -> list[Phase]:
+        """approach, pre-grasp, settle, grasp, lift: the opening of every pick-up."""
         arm = self.env.spec.arm
         obj = self.env.spec.objects["object"]
 
@@ -104,5 +105,8 @@ class GraspExpert(Expert):
             Phase("settle", 3, "object", lambda: {arm: self.command[arm]}, local=True),
             Phase("grasp", self.duration(4, 0.1), "object", close, local=True),
             Phase("lift", self.duration(6), "lift", lift),
-            Phase("hold", 2, "lift", lambda: {arm: self.command[arm]}),
         ]
+
+    def plan(self):
+        arm = self.env.spec.arm
+        return self.grasp_phases() + [Phase("hold", 2, "lift", lambda: {arm: self.command[arm]})]

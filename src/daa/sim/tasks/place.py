@@ -1,0 +1,134 @@
+"""place: pick up a small object and put it onto a plate.
+
+Outline shared by every task group: placement ranges, language templates, sample /
+build_objects / success, then the expert.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+from robosuite.models.objects import CylinderObject
+
+from daa.sim.experts import Phase
+from daa.sim.objects import (
+    COLOURS,
+    NOVEL_SHAPES,
+    TRAIN_SHAPES,
+    build_small_object,
+    sample_small_object,
+)
+from daa.sim.scene import TABLE_TOP_Z
+from daa.sim.tasks.base import ARM_PHRASES, EpisodeSpec, TaskGroup, arm_phrase
+from daa.sim.tasks.common import object_quat, place_on_side
+from daa.sim.tasks.grasp import GraspExpert
+
+PLATE_RADIUS = (0.055, 0.075)
+PLATE_HALF_THICKNESS = 0.005
+PLATE_COLOURS = ("white", "blue", "black", "orange", "pink")
+PLATE_X, PLATE_Y = (-0.12, 0.06), (-0.16, 0.16)
+MIN_DISTANCE = 0.15
+"""Closest the plate's centre may be to the object (m), so the hand has to transport it."""
+
+TEMPLATES = (
+    "put the {obj} on the {plate} with the {arm}",
+    "place the {obj} onto the {plate} using the {arm}",
+    "with the {arm}, move the {obj} to the {plate}",
+    "pick up the {obj} and set it on the {plate} with the {arm}",
+    "use the {arm} to put the {obj} onto the {plate}",
+)
+
+
+class Place(TaskGroup):
+    name = "place"
+    description = "one arm picks up a small object and puts it onto a plate"
+
+    def sample(self, rng, lighting, background, object_set) -> EpisodeSpec:
+        arm = str(rng.choice(("left", "right")))
+        obj = sample_small_object(rng, object_set)
+        pos = place_on_side(rng, arm, obj.half_height)
+        plate_colour = str(rng.choice([c for c in PLATE_COLOURS if c != obj.colour]))
+        radius = float(rng.uniform(*PLATE_RADIUS))
+        for _ in range(100):
+            plate = np.array([rng.uniform(*PLATE_X), rng.uniform(*PLATE_Y), TABLE_TOP_Z + PLATE_HALF_THICKNESS])
+            if np.linalg.norm(plate[:2] - pos[:2]) >= MIN_DISTANCE:
+                break
+        yaw = float(rng.uniform(-np.pi / 4, np.pi / 4))
+        instruction = str(rng.choice(TEMPLATES)).format(
+            obj=obj.describe(with_size=bool(rng.random() < 0.3)), plate=f"{plate_colour} plate",
+            arm=arm_phrase(rng, arm))
+        return EpisodeSpec(
+            task=self.name, instruction=instruction, lighting=lighting, background=background,
+            object_set=object_set, arm=arm,
+            objects={"object": obj, "plate": {"colour": plate_colour, "radius": radius}},
+            poses={"object": (pos, object_quat(obj, yaw)), "plate": (plate, np.array([1.0, 0, 0, 0]))},
+        )
+
+    def build_objects(self, spec):
+        plate = spec.objects["plate"]
+        return {
+            "object": build_small_object(spec.objects["object"], "object"),
+            "plate": CylinderObject(name="plate", size=(plate["radius"], PLATE_HALF_THICKNESS),
+                                    rgba=(*COLOURS[plate["colour"]], 1.0), joints=None, friction=(1.0, 0.01, 0.001)),
+        }
+
+    def success(self, scene) -> bool:
+        obj = scene.spec.objects["object"]
+        plate = scene.spec.objects["plate"]
+        pos = scene.body_pose("object")[0]
+        centre = scene.spec.poses["plate"][0]
+        top = TABLE_TOP_Z + 2 * PLATE_HALF_THICKNESS
+        on_plate = np.linalg.norm(pos[:2] - centre[:2]) < plate["radius"] - 0.005
+        resting = top < pos[2] < top + 2 * obj.half_height + 0.01
+        return bool(on_plate and resting and not scene.is_grasping(scene.spec.arm, "object"))
+
+    def make_expert(self, env, rng):
+        return PlaceExpert(env, rng)
+
+    def instructions(self) -> set[str]:
+        nouns = [f"{c} {s}" for c in COLOURS for s in TRAIN_SHAPES + NOVEL_SHAPES]
+        nouns += [f"{w} {n}" for w in ("small", "large") for n in nouns]
+        plates = [f"{c} plate" for c in PLATE_COLOURS]
+        arms = [p for side in ARM_PHRASES.values() for p in side]
+        return {t.format(obj=o, plate=p, arm=a) for t, o, p, a in itertools.product(TEMPLATES, nouns, plates, arms)}
+
+
+class PlaceExpert(GraspExpert):
+    """Pick up (as grasp), carry above the plate, lower, release, retreat."""
+
+    def attention_points(self):
+        points = super().attention_points()
+        points["plate"] = self.env.spec.poses["plate"][0] + np.array([0.0, 0.0, PLATE_HALF_THICKNESS])
+        return points
+
+    def plan(self):
+        arm = self.env.spec.arm
+        obj = self.env.spec.objects["object"]
+        plate = self.env.spec.poses["plate"][0]
+        top = TABLE_TOP_Z + 2 * PLATE_HALF_THICKNESS
+
+        def above_plate(clearance: float):
+            def targets():
+                p, R, g = self.command[arm]
+                site_z = self.env.scene.eef_pose(arm)[0][2]
+                below = site_z - self.env.scene.body_pose("object")[0][2]  # object centre under the site
+                goal = plate + self.jitter(0.003)
+                goal[2] = top + obj.half_height + below + clearance
+                return {arm: (goal, R, g)}
+            return targets
+
+        def release():
+            p, R, _ = self.command[arm]
+            return {arm: (p, R, 1.0)}
+
+        def retreat():
+            p, R, g = self.command[arm]
+            return {arm: (p + np.array([0.0, 0.0, 0.08]), R, g)}
+
+        return self.grasp_phases() + [
+            Phase("transport", self.duration(12), "plate", above_plate(0.06)),
+            Phase("lower", self.duration(6), "plate", above_plate(0.004), local=True),
+            Phase("release", 3, "plate", release, local=True),
+            Phase("retreat", self.duration(5), "plate", retreat),
+        ]
