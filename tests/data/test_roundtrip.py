@@ -189,3 +189,25 @@ def test_numeric_reads_neither_images_nor_depth(tmp_path):
     assert not ds._lossless
     assert ds.frame(1, cameras=(DEPTH_LEFT,))[DEPTH_LEFT].shape == (16, 24)
     assert set(ds._lossless[0]) == {DEPTH_LEFT}
+
+
+def test_a_failed_write_leaves_the_writer_and_dataset_as_before(tmp_path, tiny_schema, monkeypatch):
+    from daa.data import writer as writer_module
+
+    rng = np.random.default_rng(0)
+    with DatasetWriter(tmp_path / "ds", tiny_schema) as w:
+        w.write_episode(make_episode(tiny_schema, 3, rng), "kept", EpisodeMeta(task_group="grasp"))
+
+        def broken(*args, **kwargs):
+            raise OSError("disk full")
+
+        monkeypatch.setattr(writer_module, "encode_video", broken)
+        with pytest.raises(OSError, match="disk full"):
+            w.write_episode(
+                make_episode(tiny_schema, 3, rng), "lost", EpisodeMeta(task_group="grasp")
+            )
+        monkeypatch.undo()
+        assert w.num_episodes == 1
+        w.write_episode(make_episode(tiny_schema, 4, rng), "next", EpisodeMeta(task_group="place"))
+    ds = DaaDataset(tmp_path / "ds")
+    assert ds.tasks == ["kept", "next"] and ds.num_frames == 7

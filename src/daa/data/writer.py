@@ -94,6 +94,9 @@ class DatasetWriter:
         self._ep_stats = {}
         for row in self._rows:
             self._merge_stats(row_stats(row))
+        self._columns = list(dict.fromkeys(k for r in self._rows for k in r))  # LeRobot's lack ours
+        self._file_no = self._next_file()
+        self._meta_cache: dict[int, pa.Table] = {}
         if info_path.exists() and self._needs_repair():
             self._commit_meta(rewrite_all=True)  # before removing anything: drops uncommitted rows
         self._remove_orphans()
@@ -196,13 +199,29 @@ class DatasetWriter:
             raise SchemaError(None, f"meta must be an EpisodeMeta, got {type(meta).__name__}")
         ep = self.num_episodes
         frames = validate_frames(self.schema, frames, where=f"episode {ep}")
+        saved = (
+            list(self._tasks),
+            dict(self._ep_stats),
+            dict(self._video_info),
+            list(self._columns),
+        )
+        try:
+            self._write(ep, frames, task, meta)
+        except BaseException:  # leave the writer as before: the files left are orphans
+            self._tasks, self._ep_stats, self._video_info, self._columns = saved
+            del self._rows[ep:]
+            raise
+        self._file_no += 1
+        return ep
+
+    def _write(self, ep: int, frames: dict[str, np.ndarray], task: str, meta: EpisodeMeta) -> None:
         length = len(frames[DUAL_ACTION])
         start = self.num_frames
         if task not in self._tasks:
             self._tasks.append(task)
         task_index = self._tasks.index(task)
         feats = self.schema.features
-        file_no = self._next_file()
+        file_no = self._file_no
         c, f = layout.chunk_file(file_no)
 
         # 1. data parquet and videos, under temp names, then renamed in.
@@ -260,15 +279,11 @@ class DatasetWriter:
                 row[f"stats/{key}/{name}"] = value.tolist()
         row["meta/episodes/chunk_index"], row["meta/episodes/file_index"] = 0, 0  # set on commit
         self._rows.append(row)
+        self._columns += [k for k in row if k not in set(self._columns)]
         self._merge_stats(ep_stats)
 
         # 3. meta files; info.json last is the commit.
-        try:
-            self._commit_meta()
-        except BaseException:
-            self._rows.pop()
-            raise
-        return ep
+        self._commit_meta()
 
     def close(self) -> None:
         """Release the lock. Metadata is already final after every episode."""
@@ -284,6 +299,18 @@ class DatasetWriter:
 
     # --- internals -----------------------------------------------------------------------
 
+    def _meta_file_table(self, m: int, rows: list[dict]) -> pa.Table:
+        """The table of episodes-meta file m: the cached one plus the new row when only a row
+        was appended (each episode then costs one row's conversion), else built anew."""
+        cached = self._meta_cache.get(m)
+        if cached is not None and cached.num_rows == len(rows) - 1:
+            row = pa.Table.from_pylist([{k: rows[-1].get(k) for k in self._columns}])
+            table = pa.concat_tables([cached, row], promote_options="default").combine_chunks()
+        else:
+            table = pa.Table.from_pylist([{k: r.get(k) for k in self._columns} for r in rows])
+        self._meta_cache = {m: table}
+        return table
+
     def _merge_stats(self, ep_stats: dict[str, dict]) -> None:
         for key, s in ep_stats.items():
             prev = self._ep_stats.get(key)
@@ -297,15 +324,13 @@ class DatasetWriter:
         per_file = layout.CHUNKS_SIZE
         n_files = (len(self._rows) + per_file - 1) // per_file
         files = range(n_files) if rewrite_all else range(max(0, n_files - 1), n_files)
-        columns = list(
-            dict.fromkeys(k for r in self._rows for k in r)
-        )  # rows LeRobot wrote lack ours
         for m in files:
-            rows = self._rows[m * per_file : (m + 1) * per_file]
+            first = m * per_file
+            rows = self._rows[first : first + per_file]
             mc, mf = layout.chunk_file(m)
             for r in rows:
                 r["meta/episodes/chunk_index"], r["meta/episodes/file_index"] = mc, mf
-            table = pa.Table.from_pylist([{k: r.get(k) for k in columns} for r in rows])
+            table = self._meta_file_table(m, rows)
             layout.write_parquet_atomic(layout.episodes_path(self.root, m), table)
         layout.write_json_atomic(self.root / layout.STATS_PATH, stats.to_json(self._ep_stats))
         info = layout.build_info(
