@@ -65,6 +65,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--device", default=None, help="cpu or cuda (default: cuda if present)")
     parser.add_argument("--no-lerobot", action="store_true", help="skip LeRobot's reader")
     parser.add_argument("--no-train", action="store_true", help="skip the full-trainer run")
+    parser.add_argument("--no-model", action="store_true",
+                        help="input pipeline only (e.g. the paper preset on a CPU)")
     parser.add_argument("--workdir", type=Path, default=None, help="where to write (default: temp)")
     parser.add_argument("--json", type=Path, default=None, help="also write the results here")
 
@@ -195,12 +197,14 @@ def run(args: argparse.Namespace) -> int:
             "pipeline_samples_per_s": _pipeline_rate(samples, batch, args.samples, 0),
             f"pipeline_{args.workers}_workers_samples_per_s": _pipeline_rate(samples, batch, args.samples, args.workers),
             "raw_decode_samples_per_s": _raw_rate(ds, settings, min(args.samples, 32)),
-            "model_samples_per_s": _model_rate(cfg, store, samples, batch, args.steps, device),
         }
+        if not args.no_model:
+            r["model_samples_per_s"] = _model_rate(cfg, store, samples, batch, args.steps, device)
         if not args.no_train:
             r["train_samples_per_s"] = _train_rate(cfg, root, work / f"run-{name}", args.steps, args.device)
         best_pipe = max(r["pipeline_samples_per_s"], r[f"pipeline_{args.workers}_workers_samples_per_s"])
-        r["ratio_pipeline_over_model"] = best_pipe / r["model_samples_per_s"]
+        if "model_samples_per_s" in r:
+            r["ratio_pipeline_over_model"] = best_pipe / r["model_samples_per_s"]
         results["presets"][name] = r
         print(json.dumps({name: {k: round(v, 2) if isinstance(v, float) else v for k, v in r.items()}}))
     if lerobot is not None:
