@@ -5,10 +5,12 @@ import pytest
 import torch
 
 from daa.data.loader import (
+    AUGMENT_IDENTITY,
     SampleSettings,
     StepBatches,
     TrainingSamples,
-    augment,
+    apply_augment,
+    augment_params,
     eval_batches,
     make_loader,
     select_episodes,
@@ -136,10 +138,25 @@ def test_jitter_moves_the_window_and_the_gaze_together_and_is_reproducible(store
 
 
 def test_augment_applies_one_change_to_every_image_of_a_sample():
-    img = np.full((4, 4, 3), 100, np.uint8)
-    out = augment([img, img.copy()], np.random.default_rng(0), color=0.0, lighting=0.5)
-    assert np.array_equal(out[0], out[1]) and not np.array_equal(out[0], img)
-    assert augment([img], np.random.default_rng(0), 0.0, 0.0)[0].tolist() == img.tolist()
+    img = torch.full((1, 3, 4, 4), 0.4)
+    p = torch.from_numpy(augment_params(np.random.default_rng(0), color=0.0, lighting=0.5))[None]
+    a, b = apply_augment(img, p), apply_augment(img.clone(), p)
+    assert torch.equal(a, b) and not torch.allclose(a, img)
+    assert torch.allclose(apply_augment(img, torch.from_numpy(AUGMENT_IDENTITY)[None]), img)
+    assert augment_params(np.random.default_rng(0), 0.0, 0.0).tolist() == AUGMENT_IDENTITY.tolist()
+
+
+def test_augment_gains_scale_channels_and_results_stay_in_range():
+    img = torch.full((1, 3, 2, 2), 0.5)
+    out = apply_augment(img, torch.tensor([[2.0, 1.0, 0.5, 0.0, 0.0, 0.0]]))
+    assert out[0, :, 0, 0].tolist() == [1.0, 0.5, 0.25]
+    assert apply_augment(img, torch.tensor([[1.0, 1.0, 1.0, 0.9, 0.0, 0.0]])).max() == 1.0
+
+
+def test_samples_carry_augmentation_parameters_only_when_asked(store_path):
+    assert "augment" not in samples(store_path)[0]
+    p = samples(store_path, color=0.2, lighting=0.2)[(1, 0)]["augment"]
+    assert p.shape == (6,) and not torch.equal(p, torch.from_numpy(AUGMENT_IDENTITY))
 
 
 def test_step_batches_give_the_same_samples_to_two_processes_as_to_one_accumulating_two():

@@ -149,8 +149,7 @@ class TrainingSamples(Dataset):
         dy = shift[1] * v.side_frac * w / (size * h)
         gaze = st["gaze_filled"][i] + np.array([dx, dy, dx, dy], dtype=np.float32)
 
-        if s.color > 0 or s.lighting > 0:
-            gl, fl, fr = augment([gl, fl, fr], rng, s.color, s.lighting)
+        aug = augment_params(rng, s.color, s.lighting) if s.color > 0 or s.lighting > 0 else None
 
         nrm = self.normalizer
         k = i + np.arange(s.horizon)
@@ -160,7 +159,7 @@ class TrainingSamples(Dataset):
         state = st["state"][i]
         raw_left = st["gaze"][i, :2]
         cell, valid = gaze_cell(raw_left, self.grid)
-        return {
+        out = {
             "global_image": _chw(gl),
             "fovea_left": _chw(fl),
             "fovea_right": _chw(fr),
@@ -177,6 +176,9 @@ class TrainingSamples(Dataset):
             "dual_action": torch.tensor(int(st["dual_action"][i])),
             "index": torch.tensor(i),
         }
+        if aug is not None:
+            out["augment"] = torch.from_numpy(aug)
+        return out
 
 
 def _chw(img: np.ndarray) -> torch.Tensor:
@@ -184,29 +186,40 @@ def _chw(img: np.ndarray) -> torch.Tensor:
     return torch.from_numpy(np.array(img, dtype=np.uint8)).permute(2, 0, 1).contiguous()
 
 
-def augment(images: list[np.ndarray], rng: np.random.Generator, color: float, lighting: float) -> list[np.ndarray]:
-    """The same random lighting and colour change applied to every image of one sample.
+AUGMENT_IDENTITY = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0], dtype=np.float32)
+"""Augmentation parameters that change nothing: RGB gains, brightness, contrast, saturation."""
 
-    lighting: a global gain exp(N(0, l)) and a per-channel tint exp(N(0, l / 2));
-    color: brightness shift, contrast and saturation factors uniform in 1 +- c.
-    Images are (H, W, 3) uint8 in and out.
+
+def augment_params(rng: np.random.Generator, color: float, lighting: float) -> np.ndarray:
+    """One sample's random lighting and colour change, as 6 numbers (applied on the device
+    by `apply_augment`, where it costs a fraction of doing it per sample in a worker).
+
+    lighting: a global gain exp(N(0, l)) times a per-channel tint exp(N(0, l / 2));
+    color: brightness shift, contrast and saturation factors uniform in +- c.
     """
-    gain = np.exp(rng.normal(0.0, lighting)) if lighting > 0 else 1.0
-    tint = np.exp(rng.normal(0.0, lighting / 2, 3)) if lighting > 0 else np.ones(3)
+    p = AUGMENT_IDENTITY.copy()
+    if lighting > 0:
+        p[:3] = np.exp(rng.normal(0.0, lighting)) * np.exp(rng.normal(0.0, lighting / 2, 3))
     if color > 0:
-        bright, contrast, sat = rng.uniform(-color, color, 3)
-    else:
-        bright, contrast, sat = 0.0, 0.0, 0.0
-    out = []
-    for img in images:
-        x = img.astype(np.float32) * (gain * tint).astype(np.float32)
-        x = x + bright * 255.0
-        mean = x.mean()
-        x = (x - mean) * (1.0 + contrast) + mean
-        grey = x @ np.array([0.299, 0.587, 0.114], dtype=np.float32)
-        x = (x - grey[..., None]) * (1.0 + sat) + grey[..., None]
-        out.append(np.clip(np.round(x), 0, 255).astype(np.uint8))
-    return out
+        p[3:] = rng.uniform(-color, color, 3)
+    return p
+
+
+def apply_augment(images: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
+    """The changes `params` [B, 6] applied to images [B, 3, H, W] float in [0, 1].
+
+    Gains per channel, + brightness, contrast about each image's mean, saturation about
+    its luma; the result is clipped to [0, 1]. The same parameters on the three images of
+    a sample give them one lighting, as in the scene.
+    """
+    p = params.to(images.dtype)
+    x = images * p[:, :3, None, None] + p[:, 3, None, None, None]
+    mean = x.mean(dim=(1, 2, 3), keepdim=True)
+    x = (x - mean) * (1.0 + p[:, 4, None, None, None]) + mean
+    luma = torch.tensor([0.299, 0.587, 0.114], dtype=x.dtype, device=x.device)
+    grey = (x * luma[None, :, None, None]).sum(1, keepdim=True)
+    x = (x - grey) * (1.0 + p[:, 5, None, None, None]) + grey
+    return x.clamp(0.0, 1.0)
 
 
 # --- order ----------------------------------------------------------------------------------

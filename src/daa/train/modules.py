@@ -2,8 +2,8 @@
 
 `TrainModule` holds the gaze predictor and/or the policy (`daa train gaze|policy|all`) and
 the language table (one embedding per task string of the dataset, encoded once, gathered
-by task index), takes a batch from `daa.data.loader` and returns every named loss and
-their sum. One module means one DDP/FSDP wrapper, one optimiser and one checkpoint for
+by task index), takes a batch from `daa.data.loader` (applying its colour and lighting
+augmentation on the device) and returns every named loss and their sum. One module means one DDP/FSDP wrapper, one optimiser and one checkpoint for
 any choice of parts.
 """
 
@@ -13,6 +13,7 @@ import torch
 from torch import nn
 
 from daa.config import DaaConfig
+from daa.data.loader import apply_augment
 from daa.data.normalize import Normalizer
 from daa.models import build_gaze, build_policy
 from daa.models.language import LanguageEmbedding, build_language_encoder
@@ -28,7 +29,7 @@ def build_models(cfg: DaaConfig, parts: tuple[str, ...]):
     return language, gaze, policy
 
 
-def images(x: torch.Tensor) -> torch.Tensor:
+def to_float(x: torch.Tensor) -> torch.Tensor:
     """uint8 [B,3,H,W] from the loader -> float in [0, 1]."""
     return x.float().div_(255.0) if x.dtype == torch.uint8 else x
 
@@ -57,6 +58,12 @@ class TrainModule(nn.Module):
 
     def forward(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         lang = self.language(batch["task_index"])
+        aug = batch.get("augment")
+
+        def images(x: torch.Tensor) -> torch.Tensor:
+            x = to_float(x)
+            return x if aug is None else apply_augment(x, aug)
+
         losses: dict[str, torch.Tensor] = {}
         total = 0.0
         if self.gaze is not None:
