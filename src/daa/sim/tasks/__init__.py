@@ -6,9 +6,10 @@ from daa.errors import UnknownNameError
 from daa.sim.tasks.base import EpisodeSpec, TaskGroup
 from daa.sim.tasks.bottle import Bottle
 from daa.sim.tasks.grasp import Grasp
+from daa.sim.tasks.move_bowl import MoveBowl
 from daa.sim.tasks.place import Place
 
-GROUPS: dict[str, type[TaskGroup]] = {cls.name: cls for cls in (Grasp, Place, Bottle)}
+GROUPS: dict[str, type[TaskGroup]] = {cls.name: cls for cls in (Grasp, Place, Bottle, MoveBowl)}
 
 
 def get_task(name: str) -> TaskGroup:
