@@ -35,6 +35,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--views-dir", type=Path, default=None,
                    help="keep training views here instead of <data>/views")
     p.add_argument("--workers", type=int, default=None, help="override train.num_workers")
+    p.add_argument("--threads", type=int, default=0,
+                   help="torch CPU threads per process (0 = torch's default; 1 on a shared CPU)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
 
@@ -64,6 +66,12 @@ def run(args: argparse.Namespace) -> int:
     from daa.train.trainer import train
 
     cfg = load_config(args.config).override(args.set)
+    if args.threads < 0:
+        raise ConfigError(f"--threads must be >= 0, got {args.threads}")
+    if args.threads:
+        import torch
+
+        torch.set_num_threads(args.threads)
     if args.max_steps is not None and args.max_steps <= 0:
         raise ConfigError(f"--max-steps must be positive, got {args.max_steps}")
     result = train(
