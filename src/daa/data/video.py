@@ -72,7 +72,6 @@ class VideoCodec:
             "video.width": width,
             "video.codec": codec.get(self.name, self.name),
             "video.pix_fmt": self.pix_fmt,
-            "video.is_depth_map": False,
             "video.fps": fps,
             "video.channels": 3,
             "video.g": self.gop,
