@@ -6,10 +6,26 @@
 
 from __future__ import annotations
 
+import importlib.util
+
 import gymnasium as gym
 
 from daa.sim.config import SimConfig
 from daa.sim.tasks import GROUPS, get_task
+
+
+def _load_triton_before_opengl() -> None:
+    """Load triton's LLVM before Mesa's (llvmpipe) can be loaded by an OpenGL context.
+
+    Both bundle LLVM; when triton loads second (torch imports it lazily, e.g. at the first
+    AdamW step) the process segfaults. Loading it first is harmless. Only where the
+    installed torch ships triton (CUDA builds).
+    """
+    if importlib.util.find_spec("triton") is not None:
+        import triton  # noqa: F401
+
+
+_load_triton_before_opengl()
 
 TASKS: tuple[str, ...] = tuple(GROUPS)
 """Every task name `make` accepts (each task group is one task)."""
