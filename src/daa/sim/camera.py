@@ -11,7 +11,9 @@ principal point is the image centre (W/2, H/2), so normalised coordinates are u 
 
 from __future__ import annotations
 
+import atexit
 import math
+import weakref
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 
@@ -95,6 +97,12 @@ def camera_elements(rig: StereoRig) -> list[ET.Element]:
     return elements
 
 
+def _close_if_alive(ref) -> None:
+    renderer = ref()
+    if renderer is not None:
+        renderer.close()
+
+
 class StereoRenderer:
     """Renders both eyes with one pass each; depth comes from the left eye's colour pass.
 
@@ -117,6 +125,7 @@ class StereoRenderer:
         self._viewport = mujoco.MjrRect(0, 0, width, height)
         self._rgb = np.zeros((height, width, 3), np.uint8)
         self._depth = np.zeros((height, width), np.float32)
+        atexit.register(_close_if_alive, weakref.ref(self))  # free GL before EGL is torn down
 
     def set_model(self, model: mujoco.MjModel) -> None:
         """Bind to a (newly compiled) model: upload meshes and textures, find the eyes."""

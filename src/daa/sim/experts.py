@@ -153,7 +153,7 @@ class Expert:
             action[o : o + 3] = p
             action[o + 3 : o + 9] = geometry.rot6d_from_matrix(R)
             action[o + GRIPPER] = g
-        attend = self._phase_at(self.t - 1 + self.gaze.config.lead_steps).attend
+        attend = self._phase_at(self.t + self.gaze.config.lead_steps).attend  # the gaze leads
         gaze = self.gaze.attend(attend, self.attention_points()[attend], self.env.project)
         label = self.label(gaze)
         self.t += 1
