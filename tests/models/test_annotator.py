@@ -73,7 +73,7 @@ def test_causal_outputs_ignore_future_frames_and_offline_outputs_do_not():
 
 def test_streaming_step_reproduces_causal_mode_beyond_the_window():
     torch.manual_seed(0)
-    cfg = tiny(window=5)
+    cfg = tiny(window=5, use_gaze=True)
     model = Annotator(cfg).eval()
     x = inputs(2, 17, cfg)
     with torch.no_grad():
@@ -113,7 +113,7 @@ def test_causal_mask_limits_each_frame_to_its_window():
 
 def test_gradients_reach_backbone_time_layers_and_head():
     torch.manual_seed(0)
-    cfg = tiny(inputs="both")
+    cfg = tiny(inputs="both", use_gaze=True)
     model = Annotator(cfg).train()
     x = inputs(2, 6, cfg)
     labels = torch.randint(0, 2, (2, 6)).float()

@@ -57,8 +57,10 @@ class AnnotatorConfig:
     """Height of the global view as the annotator sees it."""
     global_width: int = 128
     """Width of the global view as the annotator sees it."""
-    use_gaze: bool = True
-    """Add an embedding of the left gaze (x, y) to each frame's token: where the fovea is."""
+    use_gaze: bool = False
+    """Add an embedding of the left gaze (x, y) to each frame's token: where the fovea is.
+    Off by default: on simulator data from 2 labelled episodes it let the network key on
+    where the gaze happened to be and lowered accuracy (docs/annotation.md)."""
     width: int = 64
     """Token width of the temporal Transformer."""
     heads: int = 2
