@@ -39,6 +39,9 @@ class SimConfig:
     physics_timestep: float = 0.002
     """MuJoCo timestep (s), robosuite's default. 0.004 would halve the controller cost per
     10 Hz step, but the Robotiq linkage then blows up when it opens on a held object."""
+    torque_every: int = 2
+    """Physics substeps per recomputation of the arms' OSC torques (robosuite: 1, i.e.
+    500 Hz; 2 = 250 Hz halves the Python controller cost per step)."""
     settle_steps: int = 4
     """Control steps after a reset (not part of the episode) that bring the arms to their
     start poses while the objects come to rest."""

@@ -85,7 +85,7 @@ class DaaEnv(gym.Env):
         self.spec = self.task_group.sample(self.np_random, **variation)
         if self._scene is None:
             self._scene = TabletopScene(self.task_group, self.spec, self.rig, cfg.mesh_faces, cfg.controller_kp,
-                                        cfg.physics_timestep)
+                                        cfg.physics_timestep, torque_every=cfg.torque_every)
         else:
             self._scene.spec = self.spec
         self._scene.reset()

@@ -55,11 +55,12 @@ class TabletopScene(TwoArmEnv):
     """robosuite environment for every daa task group (see the module docstring)."""
 
     def __init__(self, task: TaskGroup, spec: EpisodeSpec, rig: StereoRig, mesh_faces: int, kp: float = 300.0,
-                 timestep: float = 0.002, stock_cameras: dict | None = None):
+                 timestep: float = 0.002, stock_cameras: dict | None = None, torque_every: int = 1):
         """`stock_cameras` (for `daa bench sim` only): robosuite's own camera observables,
         e.g. {"camera_heights": 360, ...}, instead of daa's renderer."""
         self.task, self.spec, self.rig, self.mesh_faces = task, spec, rig, mesh_faces
         self.physics_timestep = timestep
+        self.torque_every, self._substep = max(1, int(torque_every)), 0
         self.stock = stock_cameras is not None
         self.objects: dict[str, Any] = {}
         cameras = dict(use_camera_obs=True, has_offscreen_renderer=True, **stock_cameras) if self.stock else dict(
@@ -163,7 +164,11 @@ class TabletopScene(TwoArmEnv):
         self._gripper_target = {"left": float(np.clip(left, 0, 1)), "right": float(np.clip(right, 0, 1))}
 
     def _pre_action(self, action, policy_step=False):
-        super()._pre_action(action, policy_step)
+        # robosuite recomputes the OSC torques in Python at every physics substep; holding
+        # them for `torque_every` substeps keeps the 2 ms physics and cuts that cost.
+        self._substep = 0 if policy_step else self._substep + 1
+        if self._substep % self.torque_every == 0:
+            super()._pre_action(action, policy_step)
         ctrl = self.sim.data._data.ctrl
         for arm, ids in self._finger_ctrl.items():
             ctrl[ids] = FINGER_CLOSED * (1.0 - self._gripper_target[arm])
