@@ -1,22 +1,30 @@
-"""Task groups, one module each (same outline), registered by name."""
+"""Task groups, one module each (same outline), registered by name.
+
+The registry names modules, not classes, so listing tasks (`daa --help`, argument
+checks) does not import robosuite; `get_task` imports the group it returns.
+"""
 
 from __future__ import annotations
 
+import importlib
+
 from daa.errors import UnknownNameError
-from daa.sim.tasks.base import EpisodeSpec, TaskGroup
-from daa.sim.tasks.bottle import Bottle
-from daa.sim.tasks.grasp import Grasp
-from daa.sim.tasks.move_bowl import MoveBowl
-from daa.sim.tasks.place import Place
 
-GROUPS: dict[str, type[TaskGroup]] = {cls.name: cls for cls in (Grasp, Place, Bottle, MoveBowl)}
+GROUPS: dict[str, str] = {
+    "grasp": "daa.sim.tasks.grasp:Grasp",
+    "place": "daa.sim.tasks.place:Place",
+    "bottle": "daa.sim.tasks.bottle:Bottle",
+    "move-bowl": "daa.sim.tasks.move_bowl:MoveBowl",
+}
+"""Task group name -> `module:class` of its TaskGroup."""
 
 
-def get_task(name: str) -> TaskGroup:
-    """The task group called `name`; UnknownNameError lists the valid ones."""
+def get_task(name: str):
+    """The task group called `name` (a TaskGroup); UnknownNameError lists the valid ones."""
     if name not in GROUPS:
         raise UnknownNameError("task", name, GROUPS)
-    return GROUPS[name]()
+    module, cls = GROUPS[name].split(":")
+    return getattr(importlib.import_module(module), cls)()
 
 
-__all__ = ["GROUPS", "EpisodeSpec", "TaskGroup", "get_task"]
+__all__ = ["GROUPS", "get_task"]
