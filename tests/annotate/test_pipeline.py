@@ -169,3 +169,20 @@ def test_cli_eval_prints_scores_and_writes_files(trained, tmp_path, capsys):
     assert rc == 0
     assert "switch MAE" in capsys.readouterr().out
     assert (tmp_path / "scores.json").is_file() and (tmp_path / "labels.png").is_file()
+
+
+def test_training_clips_are_augmented_reproducibly_and_evaluation_clips_are_not(trained):
+    from daa.annotate.sequences import EpisodeSequences, view_settings
+    from daa.data.views import view_dir
+
+    data, _, root = trained
+    cfg = annotator_preset("tiny")
+    store = view_dir(data, view_settings(cfg), root / "views")
+
+    def fovea(**kw):
+        return EpisodeSequences(store, [0], cfg, jitter=0.0, seed=3, **kw)[0]["fovea"]
+
+    plain, aug = fovea(), fovea(color=0.3, lighting=0.3)
+    assert plain.shape == aug.shape and not torch.equal(plain, aug)
+    assert torch.equal(aug, fovea(color=0.3, lighting=0.3))
+    assert torch.equal(fovea(train=False), fovea(train=False, color=0.3, lighting=0.3))

@@ -30,6 +30,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     tr.add_argument("--batch", type=int, default=4, help="clips per step")
     tr.add_argument("--lr", type=float, default=1e-3)
     tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--jitter", type=float, default=0.05, help="fovea shift std (fraction of its side)")
+    tr.add_argument("--color", type=float, default=0.0, help="colour jitter strength per clip")
+    tr.add_argument("--lighting", type=float, default=0.0, help="lighting jitter strength per clip")
     tr.add_argument("--workers", type=int, default=0)
     tr.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                     help="override an annotator config field (JSON value), e.g. window=16")
@@ -89,7 +92,8 @@ def run_train(args: argparse.Namespace) -> int:
     cfg = _override(cfg, args.set)
     tcfg = AnnotatorTrainConfig(label_frac=args.label_frac, label_seed=args.label_seed,
                                 steps=args.steps, batch_episodes=args.batch, lr=args.lr,
-                                seed=args.seed, num_workers=args.workers)
+                                seed=args.seed, num_workers=args.workers, jitter=args.jitter,
+                                color=args.color, lighting=args.lighting)
     out = train_annotator(args.data, args.out, cfg, tcfg, args.views_dir, args.device,
                           resume=not args.no_resume, tensorboard=args.tensorboard)
     meta = json.loads((Path(out) / "annotator.json").read_text())

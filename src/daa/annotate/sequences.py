@@ -20,6 +20,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
+from daa.data.loader import apply_augment, augment_params
 from daa.data.views import ViewSettings, ViewStore
 from daa.errors import ConfigError, DatasetError
 from daa.models.annotator import AnnotatorConfig
@@ -49,16 +50,19 @@ def view_settings(cfg: AnnotatorConfig, margin: float = 0.25) -> ViewSettings:
 class EpisodeSequences(Dataset):
     """Episodes `episodes` of the store at `store_path` as dicts of [T, ...] tensors.
 
-    `train=True`: random clips of at most `cfg.clip_frames` and fovea jitter, drawn from a
-    generator seeded by (seed, epoch, episode), so a sample never depends on the worker.
+    `train=True`: random clips of at most `cfg.clip_frames`, fovea jitter and one colour /
+    lighting change per clip (`daa.data.loader.apply_augment`), drawn from a generator seeded by
+    (seed, epoch, episode), so a sample never depends on the worker.
     `train=False`: the whole episode, crops centred on the recorded gaze.
     """
 
     def __init__(self, store_path: str | Path, episodes: Sequence[int], cfg: AnnotatorConfig,
-                 train: bool = True, jitter: float = 0.05, seed: int = 0):
+                 train: bool = True, jitter: float = 0.05, seed: int = 0, color: float = 0.0,
+                 lighting: float = 0.0):
         self.store_path = Path(store_path)
         self.episodes = [int(e) for e in episodes]
         self.cfg, self.train, self.jitter, self.seed = cfg, train, jitter, seed
+        self.color, self.lighting = color, lighting
         self._store: ViewStore | None = None
         if not self.episodes:
             raise DatasetError(self.store_path, "no episodes selected for the annotator")
@@ -112,16 +116,26 @@ class EpisodeSequences(Dataset):
             for i, (g, (dx, dy)) in enumerate(zip(idx, shift.astype(int), strict=True)):
                 ox, oy = room + dx, room + dy
                 fov[i] = src[g, oy:oy + v.size, ox:ox + v.size]
-            out["fovea"] = _tchw(fov)
+            out["fovea"] = _tchw(self._augment(fov, rng))
             # The crop centre moved by the shift: one crop pixel is side_frac * W / size px.
             w, h = st.info["image_width"], st.info["image_height"]
             gaze = gaze + np.stack([shift[:, 0] * v.side_frac / v.size,
                                     shift[:, 1] * v.side_frac * w / (v.size * h)], 1)
         if cfg.uses_global:
-            out["global_view"] = _tchw(np.asarray(st["global"][idx]))
+            out["global_view"] = _tchw(self._augment(np.asarray(st["global"][idx]), rng))
         out["gaze"] = torch.from_numpy(np.clip(gaze, 0.0, 1.0).astype(np.float32))
         out["episode"] = torch.tensor(ep)
         return out
+
+
+    def _augment(self, clip: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """The same random colour / lighting change on every frame of a training clip."""
+        if not self.train or (self.color <= 0 and self.lighting <= 0):
+            return clip
+        params = torch.from_numpy(augment_params(rng, self.color, self.lighting)).float()
+        x = torch.from_numpy(np.ascontiguousarray(clip)).permute(0, 3, 1, 2).float() / 255.0
+        x = apply_augment(x, params[None].expand(len(x), -1))
+        return (x * 255.0).round().to(torch.uint8).permute(0, 2, 3, 1).numpy()
 
 
 def _tchw(images: np.ndarray) -> torch.Tensor:

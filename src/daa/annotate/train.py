@@ -61,6 +61,10 @@ class AnnotatorTrainConfig:
     """Weight of the causal-attention loss beside the offline one (0: offline only)."""
     jitter: float = 0.05
     """Std of the per-frame fovea shift, as a fraction of the fovea side."""
+    color: float = 0.0
+    """Brightness / contrast / saturation jitter per clip (0 disables)."""
+    lighting: float = 0.0
+    """Global illumination gain and colour tint per clip (0 disables)."""
     seed: int = 0
     """Seed of initialisation and sampling."""
     num_workers: int = 0
@@ -75,7 +79,7 @@ class AnnotatorTrainConfig:
             if getattr(self, name) <= 0:
                 raise ConfigError(f"train.{name} must be positive, got {getattr(self, name)!r}")
         for name in ("lr_min", "warmup_frac", "weight_decay", "grad_clip", "causal_weight",
-                     "jitter", "num_workers"):
+                     "jitter", "color", "lighting", "num_workers"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"train.{name} must be >= 0, got {getattr(self, name)!r}")
         if self.lr <= 0 or self.lr_min > self.lr:
@@ -145,7 +149,7 @@ def train_annotator(
         start, history = _resume(out, model, opt, cfg, tcfg, dev, dataset_fingerprint(data))
 
     samples = EpisodeSequences(store_path, labelled, cfg, train=True, jitter=tcfg.jitter,
-                               seed=tcfg.seed)
+                               seed=tcfg.seed, color=tcfg.color, lighting=tcfg.lighting)
     batches = [[(s, int(p)) for p in np.random.default_rng([tcfg.seed, s, 0xB47]).integers(
         0, len(labelled), tcfg.batch_episodes)] for s in range(start, tcfg.steps)]
     loader = DataLoader(samples, batch_sampler=batches, collate_fn=collate_episodes,
