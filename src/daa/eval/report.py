@@ -71,10 +71,11 @@ def bar_chart(
             if not np.isnan(v):
                 ax.text(p, 1.5, f"{v:.0f}", ha="center", va="bottom", fontsize=7)
     ax.set_xticks(x, categories, rotation=20 if len(categories) > 5 else 0)
-    ax.set_ylim(0, 105)
+    ax.set_ylim(0, 118)  # headroom for the legend above the 100% bars
+    ax.set_yticks(range(0, 101, 20))
     ax.set_ylabel("success rate (%)")
     ax.set_title(title, fontsize=10)
-    ax.legend(fontsize=8, loc="upper right")
+    ax.legend(fontsize=8, loc="upper center", ncol=max(1, len(agents)), frameon=False)
     ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
