@@ -454,3 +454,99 @@ def preset(name: str) -> DaaConfig:
             train=TrainConfig(batch_size=8, amp=True),  # the paper: batch 8, 30 epochs
         )
     raise UnknownNameError("preset", name, PRESETS)
+
+
+# --- the dual-action annotator (daa.models.annotator; its own checkpoints) -------------------
+
+ANNOTATOR_INPUTS = ("fovea", "global", "both")
+ATTENTION_MODES = ("offline", "causal")
+ANNOTATOR_PRESETS = ("tiny", "small", "paper")
+
+
+@dataclass
+class AnnotatorConfig:
+    """The annotator network and the images it reads (saved in its checkpoint)."""
+
+    inputs: str = "fovea"
+    """Per-frame images: `fovea` (left crop around the gaze), `global` (resized left view)
+    or `both` (one backbone each, features summed)."""
+    backbone: str = "tf_efficientnetv2_b0"
+    """timm EfficientNetV2 name (built with pretrained=False)."""
+    backbone_channels: float = 0.25
+    """Channel multiplier of the backbone (below 1: narrow CPU-sized networks)."""
+    backbone_depth: float = 0.34
+    """Depth (blocks per stage) multiplier of the backbone."""
+    pretrained_path: str = ""
+    """Local safetensors file of timm weights for the backbone(s); empty = random init."""
+    fovea_size: int = 64
+    """Side in pixels of the fovea crop as the annotator sees it."""
+    side_frac: float = 0.2
+    """Side of the fovea crop as a fraction of the image width (as FoveaConfig.side_frac)."""
+    global_height: int = 72
+    """Height of the global view as the annotator sees it."""
+    global_width: int = 128
+    """Width of the global view as the annotator sees it."""
+    use_gaze: bool = False
+    """Add an embedding of the left gaze (x, y) to each frame's token: where the fovea is.
+    Off by default: on simulator data from 2 labelled episodes it let the network key on
+    where the gaze happened to be and lowered accuracy (docs/annotation.md)."""
+    width: int = 64
+    """Token width of the temporal Transformer."""
+    heads: int = 2
+    """Attention heads."""
+    layers: int = 3
+    """Transformer encoder layers over time (3 in the paper)."""
+    ffn: int = 128
+    """Feed-forward width inside each layer."""
+    dropout: float = 0.1
+    """Dropout on tokens and inside the layers (training only)."""
+    window: int = 32
+    """Frames a causal-mode frame attends to, itself included (the streaming memory)."""
+    clip_frames: int = 128
+    """Longest clip of an episode seen in one training sample (bounds memory); inference
+    runs on whole episodes."""
+
+    def __post_init__(self):
+        if self.inputs not in ANNOTATOR_INPUTS:
+            raise UnknownNameError("annotator inputs", self.inputs, ANNOTATOR_INPUTS)
+        for name in ("fovea_size", "global_height", "global_width", "width", "heads", "layers",
+                     "ffn", "window", "clip_frames", "backbone_channels", "backbone_depth"):
+            if getattr(self, name) <= 0:
+                raise ConfigError(f"annotator.{name} must be positive, got {getattr(self, name)!r}")
+        if self.width % self.heads:
+            raise ConfigError(f"annotator.width ({self.width}) must be divisible by "
+                              f"annotator.heads ({self.heads})")
+        if self.width % 2:
+            raise ConfigError(f"annotator.width must be even (sine-cosine time), got {self.width}")
+        if not 0.0 <= self.dropout <= 0.9:
+            raise ConfigError(f"annotator.dropout must be in [0, 0.9], got {self.dropout!r}")
+        if not 0.0 < self.side_frac <= 1.0:
+            raise ConfigError(f"annotator.side_frac must be in (0, 1], got {self.side_frac!r}")
+
+    @property
+    def uses_fovea(self) -> bool:
+        return self.inputs in ("fovea", "both")
+
+    @property
+    def uses_global(self) -> bool:
+        return self.inputs in ("global", "both")
+
+
+def annotator_preset(name: str) -> AnnotatorConfig:
+    """`tiny` (tests, CPU demo), `small` (CPU measurement) or `paper` (full EfficientNetV2-S)."""
+    if name == "tiny":
+        return AnnotatorConfig(fovea_size=32, global_height=36, global_width=64, width=32,
+                               heads=2, ffn=64, dropout=0.0, window=16, clip_frames=64)
+    if name == "small":
+        return AnnotatorConfig()
+    if name == "paper":
+        return AnnotatorConfig(backbone="efficientnetv2_s", backbone_channels=1.0,
+                               backbone_depth=1.0, fovea_size=256, global_height=144,
+                               global_width=256, width=256, heads=8, ffn=1024, window=64,
+                               clip_frames=256)
+    raise UnknownNameError("annotator preset", name, ANNOTATOR_PRESETS)
+
+
+def dataclass_from_dict(cls: type, d: Any, where: str = "") -> Any:
+    """Build config dataclass `cls` from a dict strictly (unknown keys -> ConfigError)."""
+    return _from_dict(cls, d, where)

@@ -61,10 +61,10 @@ def read_tensors(path: Path) -> dict[str, torch.Tensor]:
 
 def config_from_dict(d: dict, where: str) -> AnnotatorConfig:
     """Strict: an unknown key is an error, so a checkpoint never half-loads."""
-    from daa.config import _from_dict
+    from daa.config import dataclass_from_dict
 
     try:
-        return _from_dict(AnnotatorConfig, d, "annotator")
+        return dataclass_from_dict(AnnotatorConfig, d, "annotator")
     except ConfigError as e:
         raise CheckpointError(f"{where}: {e}") from e
 

@@ -12,8 +12,8 @@ import json
 from dataclasses import fields
 from pathlib import Path
 
+from daa.config import ANNOTATOR_INPUTS, ANNOTATOR_PRESETS, annotator_preset
 from daa.errors import ConfigError
-from daa.models.annotator import ANNOTATOR_INPUTS, ANNOTATOR_PRESETS, annotator_preset
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

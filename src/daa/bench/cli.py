@@ -1,5 +1,9 @@
-"""`daa bench NAME`: each benchmark is a module `daa.bench.NAME` with `add_arguments(parser)`
-and `run(args) -> int`; this file only lists them."""
+"""`daa bench NAME [OPTIONS]`: each benchmark is a module `daa.bench.NAME` with
+`add_arguments(parser)` and `run(args) -> int`; this file only lists them.
+
+A benchmark module is imported only when it runs (they import torch, robosuite, PyAV), so
+that every other `daa` command starts fast.
+"""
 
 from __future__ import annotations
 
@@ -16,15 +20,21 @@ BENCHMARKS = {
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    bench = subparsers.add_parser("bench", help="run a benchmark")
-    names = bench.add_subparsers(dest="benchmark", metavar="NAME")
-    for name, help_text in BENCHMARKS.items():
-        try:
-            module = importlib.import_module(f"daa.bench.{name}")
-        except ModuleNotFoundError as e:
-            if e.name == f"daa.bench.{name}":
-                continue  # not built yet
-            raise
-        parser = names.add_parser(name, help=help_text)
-        module.add_arguments(parser)
-        parser.set_defaults(func=module.run)
+    listing = "; ".join(f"{name}: {text}" for name, text in BENCHMARKS.items())
+    bench = subparsers.add_parser(
+        "bench",
+        help="run a benchmark",
+        description=f"Benchmarks ({listing}). `daa bench NAME --help` lists NAME's options.",
+    )
+    bench.add_argument("benchmark", choices=tuple(BENCHMARKS), metavar="NAME", help=listing)
+    bench.add_argument("options", nargs=argparse.REMAINDER, help="the benchmark's own options")
+    bench.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    module = importlib.import_module(f"daa.bench.{args.benchmark}")
+    parser = argparse.ArgumentParser(
+        prog=f"daa bench {args.benchmark}", description=BENCHMARKS[args.benchmark]
+    )
+    module.add_arguments(parser)
+    return module.run(parser.parse_args(args.options))

@@ -1,20 +1,43 @@
-"""The DAA networks: language encoder, gaze predictor, fovea, policy predictor (docs/model.md)."""
+"""The DAA networks: language encoder, gaze predictor, fovea, policy predictor (docs/model.md).
+
+The networks import torch and timm, so they load on first use: `import daa.models.cli`
+(every `daa` command builds its parser) stays light.
+"""
 
 from __future__ import annotations
 
-from daa.config import DaaConfig
-from daa.models.gaze import GazePredictor
-from daa.models.policy import PolicyOutput, PolicyPredictor
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from daa.config import DaaConfig
+    from daa.models.gaze import GazePredictor
+    from daa.models.policy import PolicyOutput, PolicyPredictor
 
 
 def build_gaze(cfg: DaaConfig) -> GazePredictor:
     """The gaze predictor of a full configuration."""
+    from daa.models.gaze import GazePredictor
+
     return GazePredictor(cfg.gaze, cfg.language.dim)
 
 
 def build_policy(cfg: DaaConfig) -> PolicyPredictor:
     """The policy predictor of a full configuration."""
+    from daa.models.policy import PolicyPredictor
+
     return PolicyPredictor(cfg.policy, cfg.language.dim)
+
+
+def __getattr__(name: str):
+    if name == "GazePredictor":
+        from daa.models.gaze import GazePredictor
+
+        return GazePredictor
+    if name in ("PolicyOutput", "PolicyPredictor"):
+        from daa.models import policy
+
+        return getattr(policy, name)
+    raise AttributeError(f"module 'daa.models' has no attribute {name!r}")
 
 
 __all__ = ["GazePredictor", "PolicyOutput", "PolicyPredictor", "build_gaze", "build_policy"]
