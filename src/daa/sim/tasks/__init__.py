@@ -15,6 +15,7 @@ GROUPS: dict[str, str] = {
     "place": "daa.sim.tasks.place:Place",
     "bottle": "daa.sim.tasks.bottle:Bottle",
     "move-bowl": "daa.sim.tasks.move_bowl:MoveBowl",
+    "thread": "daa.sim.tasks.thread:Thread",
 }
 """Task group name -> `module:class` of its TaskGroup."""
 

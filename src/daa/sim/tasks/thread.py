@@ -1,0 +1,161 @@
+"""thread (needle-threading analogue): the left arm holds up a ring, the right arm passes a
+rod down through it.
+
+Outline shared by every task group: placement ranges, language templates, sample /
+build_objects / success, then the expert.
+"""
+
+from __future__ import annotations
+
+import itertools
+import xml.etree.ElementTree as ET
+
+import numpy as np
+from robosuite.models.objects import CylinderObject
+from robosuite.models.objects.composite import HollowCylinderObject
+
+from daa.sim.experts import Expert, Phase
+from daa.sim.objects import COLOURS, NOVEL_COLOURS, TRAIN_COLOURS
+from daa.sim.scene import R_DOWN, TABLE_TOP_Z
+from daa.sim.tasks.base import EpisodeSpec, TaskGroup
+from daa.sim.tasks.common import grasp_height, rot_z
+
+R_ACROSS_STEM = rot_z(np.pi / 2) @ R_DOWN
+"""Left gripper turned so its fingers close across the stem (along x)."""
+
+RING_OUTER, RING_INNER, RING_HALF = 0.032, 0.022, 0.012
+STEM_HALF = (0.008, 0.045, 0.008)
+"""A handle on the ring's +y side: the holder grips its end, far from the rod's gripper."""
+STEM_GRIP = RING_OUTER + 2 * STEM_HALF[1] - 0.015
+ROD_RADIUS, ROD_HALF = 0.007, 0.05
+MEET = np.array([-0.02, -0.03, 0.91])
+"""Where the ring is held up (its centre), roughly between the arms."""
+
+TEMPLATES = (
+    "thread the {rod} through the {ring}",
+    "hold up the {ring} with the left gripper and pass the {rod} through it with the right",
+    "pass the {rod} through the {ring} held by the black gripper",
+    "use both arms to put the {rod} through the {ring}",
+    "insert the {rod} into the {ring} while holding the ring up",
+)
+
+
+class Thread(TaskGroup):
+    name = "thread"
+    description = "the left arm holds up a ring, the right arm passes a rod through it"
+
+    def sample(self, rng, lighting, background, object_set) -> EpisodeSpec:
+        palette = TRAIN_COLOURS if object_set == "train" else NOVEL_COLOURS
+        ring_colour, rod_colour = (str(c) for c in rng.choice(palette, 2, replace=len(palette) < 2))
+        ring = np.array([rng.uniform(-0.12, -0.04), rng.uniform(0.14, 0.22), TABLE_TOP_Z + RING_HALF + 0.001])
+        rod = np.array([rng.uniform(-0.12, -0.04), rng.uniform(-0.24, -0.16), TABLE_TOP_Z + ROD_HALF + 0.001])
+        instruction = str(rng.choice(TEMPLATES)).format(ring=f"{ring_colour} ring", rod=f"{rod_colour} rod")
+        one = np.array([1.0, 0, 0, 0])
+        return EpisodeSpec(
+            task=self.name, instruction=instruction, lighting=lighting, background=background,
+            object_set=object_set, arm=None,
+            objects={"ring": {"colour": ring_colour}, "rod": {"colour": rod_colour}},
+            poses={"ring": (ring, one), "rod": (rod, one)},
+        )
+
+    def build_objects(self, spec):
+        ring = HollowCylinderObject(name="ring", outer_radius=RING_OUTER, inner_radius=RING_INNER,
+                                         height=RING_HALF, ngeoms=12, density=300.0, friction=(1.5, 0.01, 0.001),
+                                         rgba=(*COLOURS[spec.objects["ring"]["colour"]], 1.0))
+        rgba = " ".join(f"{v:g}" for v in (*COLOURS[spec.objects["ring"]["colour"]], 1.0))
+        pos = f"0 {RING_OUTER + STEM_HALF[1] - 0.002:g} 0"
+        size = " ".join(f"{v:g}" for v in STEM_HALF)
+        body = ring.get_obj()
+        ET.SubElement(body, "geom", name="ring_stem", type="box", pos=pos, size=size, group="0",
+                      density="300", friction="1.5 0.01 0.001", rgba=rgba)
+        ET.SubElement(body, "geom", name="ring_stem_vis", type="box", pos=pos, size=size, group="1",
+                      contype="0", conaffinity="0", mass="0", rgba=rgba)
+        return {
+            "ring": ring,
+            "rod": CylinderObject(name="rod", size=(ROD_RADIUS, ROD_HALF), density=300.0,
+                                  friction=(1.5, 0.01, 0.001), rgba=(*COLOURS[spec.objects["rod"]["colour"]], 1.0)),
+        }
+
+    def success(self, scene) -> bool:
+        ring, R_ring = scene.body_pose("ring")
+        rod, R_rod = scene.body_pose("rod")
+        bottom = rod - R_rod[:, 2] * ROD_HALF
+        # where the rod's axis crosses the ring's plane, relative to the ring's centre
+        axis = R_rod[:, 2]
+        n = R_ring[:, 2]
+        denom = float(np.dot(axis, n))
+        if abs(denom) < 0.3:
+            return False
+        s = float(np.dot(ring - rod, n)) / denom
+        crossing = rod + s * axis
+        inside = np.linalg.norm((crossing - ring) - np.dot(crossing - ring, n) * n) < RING_INNER - ROD_RADIUS
+        through = float(np.dot(bottom - ring, n)) < -RING_HALF
+        return bool(inside and through and abs(s) < ROD_HALF and ring[2] > TABLE_TOP_Z + 0.05)
+
+    def make_expert(self, env, rng):
+        return ThreadExpert(env, rng)
+
+    def instructions(self) -> set[str]:
+        return {t.format(ring=f"{a} ring", rod=f"{b} rod")
+                for t, a, b in itertools.product(TEMPLATES, COLOURS, COLOURS)}
+
+
+class ThreadExpert(Expert):
+    """Left: grasp the ring's wall, hold it up at MEET. Right: grasp the rod near its top,
+    bring it above the ring, lower it through."""
+
+    def attention_points(self):
+        ring = self.env.scene.body_pose("ring")[0]
+        return {"ring": ring, "rod": self.env.scene.body_pose("rod")[0] + np.array([0, 0, ROD_HALF]),
+                "hole": ring + np.array([0.0, 0.0, RING_HALF])}
+
+    def plan(self):
+        scene = self.env.scene
+        def grasp_targets(height: float, opening: float):
+            def targets():
+                ring = scene.body_pose("ring")[0]
+                rod = scene.body_pose("rod")[0]
+                left = ring + np.array([0.0, STEM_GRIP, 0.0]) + self.jitter(0.001)
+                left[2] = grasp_height(ring[2]) + height
+                right = rod + self.jitter(0.001)
+                right[2] = rod[2] + ROD_HALF - 0.02 + height
+                return {"left": (left, R_ACROSS_STEM, opening), "right": (right, R_DOWN, opening)}
+            return targets
+
+        def hold(opening: float | None = None):
+            def targets():
+                return {a: (p, R, g if opening is None else opening) for a, (p, R, g) in
+                        ((a, self.command[a]) for a in ("left", "right"))}
+            return targets
+
+        def present():
+            """Ring centre to MEET; rod raised and parked beside it, bottom above the ring."""
+            ring = scene.body_pose("ring")[0]
+            p_l, R_l, g_l = self.command["left"]
+            left = p_l + (MEET - ring)
+            p_r, R_r, g_r = self.command["right"]
+            rod = scene.body_pose("rod")[0]
+            right = MEET + np.array([0.0, -0.10, 0.0])
+            right[2] = MEET[2] + RING_HALF + 0.03 + ROD_HALF + (p_r[2] - rod[2])
+            return {"left": (left, R_l, g_l), "right": (right, R_r, g_r)}
+
+        def over_hole(depth: float):
+            def targets():
+                ring = scene.body_pose("ring")[0]
+                rod = scene.body_pose("rod")[0]
+                p_r, R_r, g_r = self.command["right"]
+                goal = p_r + (ring - rod)  # rod axis onto the ring's centre
+                goal[2] = ring[2] + RING_HALF + 0.02 + ROD_HALF + (p_r[2] - rod[2]) - depth
+                return {"right": (goal + self.jitter(0.0005), R_r, g_r)}
+            return targets
+
+        return [
+            Phase("approach", self.duration(14), "ring", grasp_targets(0.08, 1.0)),
+            Phase("pre-grasp", self.duration(7), "ring", grasp_targets(0.0, 1.0), local=True),
+            Phase("settle", 3, "ring", hold(), local=True),
+            Phase("grasp", self.duration(4, 0.1), "ring", hold(0.0), local=True),
+            Phase("present", self.duration(12), "hole", present),
+            Phase("align", self.duration(8), "hole", over_hole(0.0), local=True),
+            Phase("insert", self.duration(8), "hole", over_hole(2 * RING_HALF + 0.035), local=True),
+            Phase("hold", 2, "hole", hold(), local=True),
+        ]
