@@ -57,11 +57,17 @@ class DemoConfig:
     """Seed of data generation (evaluation seeds are a disjoint range)."""
     device: str = "cpu"
     """Torch device for training and evaluation."""
+    threads: int = 1
+    """Torch CPU threads for training (0 = torch's default). One, because on the 2-core
+    machine the demo is sized for, two OpenMP threads trained the tiny preset 8x slower
+    (2.9 against 22 samples/s) as soon as any other process wanted a core."""
     overrides: list[str] = field(default_factory=list)
     """Config overrides `section.field=value` applied to the preset."""
 
     def __post_init__(self):
         self.out = Path(self.out)
+        if self.threads < 0:
+            raise ConfigError(f"demo threads must be >= 0, got {self.threads}")
         for name in ("train_episodes", "eval_episodes", "max_steps", "workers"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"demo {name} must be >= 1, got {getattr(self, name)}")
@@ -107,6 +113,10 @@ def run_demo(cfg: DemoConfig, progress: bool = True) -> dict:
         print(f"using the finished training run in {run} (delete it to retrain)")
         result = json.loads((run / "run.json").read_text())
     else:
+        import torch
+
+        if cfg.threads:
+            torch.set_num_threads(cfg.threads)
         model_cfg = preset(cfg.preset).override(cfg.overrides)
         resume = (run / "config.json").is_file()
         r = train(model_cfg, data, run, "all", resume=resume, epochs=cfg.epochs,
@@ -173,6 +183,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--videos", type=int, default=d.videos, help="videos per agent and task")
     p.add_argument("--seed", type=int, default=d.seed, help="data generation seed")
     p.add_argument("--device", default=d.device, help="torch device (default cpu)")
+    p.add_argument("--threads", type=int, default=d.threads,
+                   help=f"torch CPU threads for training (default {d.threads}; 0 = torch's)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
 
@@ -183,6 +195,7 @@ def run(args: argparse.Namespace) -> int:
         eval_episodes=args.eval_episodes, height=args.height, width=args.width, preset=args.preset,
         epochs=args.epochs, train_steps=args.train_steps, max_steps=args.max_steps,
         workers=args.workers, videos=args.videos, seed=args.seed, device=args.device,
+        threads=args.threads,
         overrides=list(args.set),
     )
     run_demo(cfg, progress=not args.no_progress)
