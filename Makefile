@@ -21,6 +21,7 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(VENV)/bin/daa demo
 
+test: export OMP_NUM_THREADS ?= 1
 test: $(STAMP)
 	$(VENV)/bin/ruff check src tests
 	$(VENV)/bin/pytest
