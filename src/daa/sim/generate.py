@@ -112,6 +112,9 @@ def episode_variation(variations: dict[str, tuple[str, ...]], seed: int) -> dict
 # --- worker side ---------------------------------------------------------------------------
 
 _ENVS: dict = {}
+"""This process's environments, by task and options: building one costs seconds, and a
+worker runs many episodes. Keyed by the options too, so that two `generate` calls in one
+process with different image sizes never share an env."""
 
 
 def _simulate(task: str, seed: int, variation: dict, sim_options: dict):
@@ -120,9 +123,10 @@ def _simulate(task: str, seed: int, variation: dict, sim_options: dict):
     from daa.sim.experts import rollout
 
     try:
-        env = _ENVS.get(task)
+        key = (task, tuple(sorted(sim_options.items())))
+        env = _ENVS.get(key)
         if env is None:
-            env = _ENVS[task] = make(task, **sim_options)
+            env = _ENVS[key] = make(task, **sim_options)
         frames, success = rollout(env, seed, options=variation)
         u = env.unwrapped
         return task, seed, frames if success else None, u.instruction, u.episode_meta(), success, None
