@@ -63,7 +63,7 @@ class RunnerConfig:
     """Worker processes (1 = run in this process)."""
     videos_per_task: int = 2
     """Episodes per agent, task and experiment recorded as mp4 (0 = none, -1 = all)."""
-    video_scale: float = 0.5
+    video_scale: float = 1.0
     """Size of the video frames relative to the rendered images."""
     device: str = "cpu"
     """Torch device of the policy."""
