@@ -55,3 +55,19 @@ def test_pair_uses_each_eyes_gaze():
 def test_resize_global_gives_the_requested_size():
     out = resize_global((torch.rand(2, 3, 72, 128) * 255).to(torch.uint8), 36, 64)
     assert out.shape == (2, 3, 36, 64) and out.dtype == torch.float32 and out.max() <= 1
+
+
+def test_crop_fovea_samples_exactly_like_the_training_view_crops():
+    """Training views crop with numpy-side `crop_squares`; the model-side crop must agree."""
+    import numpy as np
+
+    from daa.data.views import crop_squares
+
+    rng = np.random.default_rng(0)
+    images = rng.integers(0, 256, size=(3, 36, 64, 3), dtype=np.uint8)
+    centres = np.array([[0.5, 0.5], [0.05, 0.9], [0.97, 0.1]], dtype=np.float32)
+    side_frac, size = 0.3, 12
+    want = crop_squares(images, centres, side_frac * 64, size).astype(np.float32)
+    got = crop_fovea(torch.from_numpy(images).permute(0, 3, 1, 2), torch.from_numpy(centres), side_frac, size)
+    got = (got * 255).permute(0, 2, 3, 1).numpy()
+    assert np.abs(got - want).max() <= 0.51  # the views round to uint8
