@@ -40,6 +40,16 @@ HOME = {"left": (-0.30, 0.36, 1.06), "right": (-0.30, -0.36, 1.06)}
 R_DOWN = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 """Grip-site rotation pointing straight down; the fingers close along world y."""
 FINGER_CLOSED = 0.8  # Robotiq 85 finger joint angle (rad) when fully closed
+FINGERTIP_TABLE_FRICTION = 0.15
+"""Sliding friction of fingertips on the table top: low, like hard plastic on a smooth
+tablecloth, so fingers pressed onto the table can still close under a thin object."""
+PAD_EXTENSION = 0.0035
+"""How far (m) each finger pad is lengthened towards the tip: 1.5 mm past the fingertip."""
+PAD_THICKENING = 0.001
+"""How far (m) each pad's face is moved towards the other finger, so the pad, not the
+fingertip 0.3 mm behind it, is what touches a thin object's rim (and never its top)."""
+FINGER_BOXES = ("fingertip_collision", "fingerpad_collision")
+FINGER_SIDES = ("left", "right")
 
 
 def controller_config(kp: float = 300.0) -> dict:
@@ -49,6 +59,37 @@ def controller_config(kp: float = 300.0) -> dict:
     arm = cfg["body_parts"]["right"]
     arm.update(input_type="absolute", input_ref_frame="world", kp=kp)
     return cfg
+
+
+def fine_fingertips(root: ET.Element) -> None:
+    """Fit the Robotiq fingers for thin objects, in the compiled scene XML.
+
+    The stock pads stop 2 mm short of the fingertip, so a pad never reaches a coin lying
+    on the table: each pad is extended 1.5 mm past the tip, so its edge is what meets the
+    table, and stands 1.3 mm proud of the fingertip. Finger-table contacts get their own
+    low friction (explicit pairs; the finger bodies' automatic contacts with the table
+    are excluded), so fingertips resting on the table slide closed.
+    """
+    contact = root.find("contact")
+    if contact is None:
+        contact = ET.SubElement(root, "contact")
+    for robot in ROBOT_FOR_ARM.values():
+        for side in FINGER_SIDES:
+            prefix = f"gripper{robot}_right_{side}_"
+            for geom in root.iter("geom"):
+                if geom.get("name") == f"{prefix}fingerpad_collision":
+                    size = [float(v) for v in geom.get("size").split()]
+                    pos = [float(v) for v in geom.get("pos").split()]
+                    size[1] += PAD_THICKENING / 2  # thicker towards the other finger (local -y)
+                    pos[1] -= PAD_THICKENING / 2
+                    size[2] += PAD_EXTENSION / 2
+                    pos[2] += PAD_EXTENSION / 2
+                    geom.set("size", " ".join(f"{v:.6f}" for v in size))
+                    geom.set("pos", " ".join(f"{v:.6f}" for v in pos))
+            ET.SubElement(contact, "exclude", body1=f"{prefix}inner_finger", body2="table")
+            for geom in ("inner_finger_collision", *FINGER_BOXES):
+                ET.SubElement(contact, "pair", geom1=f"{prefix}{geom}", geom2="table_collision", condim="3",
+                              friction=f"{FINGERTIP_TABLE_FRICTION} {FINGERTIP_TABLE_FRICTION} 0.005 0.0001 0.0001")
 
 
 class TabletopScene(TwoArmEnv):
@@ -108,6 +149,7 @@ class TabletopScene(TwoArmEnv):
         root = ET.fromstring(decimate_visual_meshes(xml, self.mesh_faces))
         apply_lighting(root, self.spec.lighting)
         apply_tablecloth(root, self.spec.background)
+        fine_fingertips(root)
         root.find("option").set("timestep", f"{self.physics_timestep}")
         super()._initialize_sim(ET.tostring(root, encoding="unicode"))
         self._colour_grippers()
@@ -200,7 +242,22 @@ class TabletopScene(TwoArmEnv):
         d = self.mj_data
         return d.xpos[bid].copy(), d.xmat[bid].reshape(3, 3).copy()
 
+    def fingertip_height(self, arm: str) -> float:
+        """Height (m, world z) of the lowest point of the arm's pinch edges: the lower edges
+        of the finger pads' inner faces, which must get under a thin object's rim."""
+        m, d = self.mj_model, self.mj_data
+        prefix = f"gripper{ROBOT_FOR_ARM[arm]}_right_"
+        lowest = np.inf
+        for side in FINGER_SIDES:
+            g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"{prefix}{side}_fingerpad_collision")
+            R, (sx, sy, sz) = d.geom_xmat[g].reshape(3, 3), m.geom_size[g]
+            face = d.geom_xpos[g][2] - sy * R[2, 1]  # the inner face is the pad's local -y side
+            lowest = min(lowest, face - abs(R[2, 0]) * sx - abs(R[2, 2]) * sz)
+        return float(lowest)
+
     def is_grasping(self, arm: str, name: str) -> bool:
         """Whether the arm's gripper touches the object with both finger pads."""
         robot = self.robots[ROBOT_FOR_ARM[arm]]
-        return bool(self._check_grasp(gripper=robot.gripper["right"], object_geoms=self.objects[name]))
+        geoms = [g.get("name") for g in self.objects[name].get_obj().iter("geom")
+                 if g.get("group") == "0" and g.get("contype") != "0"]  # tasks may add geoms to a body
+        return bool(self._check_grasp(gripper=robot.gripper["right"], object_geoms=geoms))

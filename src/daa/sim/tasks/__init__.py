@@ -13,6 +13,7 @@ from daa.errors import UnknownNameError
 GROUPS: dict[str, str] = {
     "grasp": "daa.sim.tasks.grasp:Grasp",
     "place": "daa.sim.tasks.place:Place",
+    "pick": "daa.sim.tasks.pick:Pick",
     "bottle": "daa.sim.tasks.bottle:Bottle",
     "move-bowl": "daa.sim.tasks.move_bowl:MoveBowl",
     "thread": "daa.sim.tasks.thread:Thread",

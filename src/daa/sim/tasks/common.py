@@ -63,6 +63,14 @@ def grasp_rotation(R_object: np.ndarray, obj: ObjectChoice) -> np.ndarray:
     return rot_z(wrap_yaw(yaw_of(R_object) + np.pi / 2, np.pi)) @ R_DOWN  # bar: close across local x
 
 
+def grasp_rotation_across(R_object: np.ndarray, shape: str) -> np.ndarray:
+    """Top-down gripper rotation whose fingers close along the object's local x axis
+    (a thin object's short side); a disc may be taken at any yaw."""
+    if shape == "coin":
+        return R_DOWN
+    return rot_z(wrap_yaw(yaw_of(R_object) + np.pi / 2, np.pi)) @ R_DOWN
+
+
 def grasp_height(center_z: float) -> float:
     """Grip-site height that puts the finger pads (centred ~1 cm above the site) on an
     object centred at `center_z`, without the fingertips (~0.8 cm below, sweeping lower as they close) touching the table."""

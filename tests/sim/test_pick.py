@@ -1,0 +1,77 @@
+"""The pick group: thin objects, the fingers fitted for them, and the physics they rely on."""
+
+import numpy as np
+import pytest
+
+import daa.sim
+from daa.data.schema import ARM_OFFSET, GRIPPER
+from daa.geometry import rot6d_from_matrix
+from daa.sim.scene import R_DOWN, TABLE_TOP_Z
+from daa.sim.tasks import get_task
+from daa.sim.tasks.pick import NOVEL_METALS, NOVEL_THIN, THIN_SHAPES, opening_for
+
+
+def test_thin_objects_are_within_the_papers_limits():
+    """A coin is at most 3 mm thick, a card at most 2 mm; the novel set is a new shape or colour."""
+    pick = get_task("pick")
+    for seed in range(200):
+        train = pick.sample(np.random.default_rng(seed), "easy", "green", "train").objects["object"]
+        thickness = 2 * train["size"][-1]
+        assert thickness <= {"coin": 0.003, "card": 0.002}[train["shape"]] + 1e-12
+        assert train["shape"] not in NOVEL_THIN and train["colour"] not in NOVEL_METALS + ("purple", "pink")
+        novel = pick.sample(np.random.default_rng(seed), "easy", "green", "novel").objects["object"]
+        assert novel["shape"] in NOVEL_THIN or novel["colour"] in NOVEL_METALS + ("purple", "pink")
+        assert 2 * novel["size"][-1] <= 0.003 + 1e-12
+
+
+def test_opening_for_is_monotonic_and_spans_the_gripper():
+    widths = np.linspace(0.0, 0.12, 50)
+    openings = [opening_for(w) for w in widths]
+    assert np.all(np.diff(openings) >= 0)
+    assert openings[0] == 0.0 and openings[-1] == 1.0
+    assert set(THIN_SHAPES) == {"coin", "card", "token"}
+
+
+@pytest.fixture(scope="module")
+def pick_env():
+    env = daa.sim.make("pick", height=36, width=64, depth=False)
+    yield env
+    env.close()
+
+
+@pytest.mark.parametrize("seed", [2, 0])  # a coin, a card
+def test_a_thin_object_rests_on_the_table_instead_of_sinking(pick_env, seed):
+    pick_env.reset(seed=seed)
+    scene = pick_env.unwrapped.scene
+    half = scene.spec.objects["object"]["size"][-1]
+    hold = pick_env.unwrapped.state()
+    for _ in range(5):
+        pick_env.step(hold)
+    pos, R = scene.body_pose("object")
+    assert abs(pos[2] - (TABLE_TOP_Z + half)) < 0.0003 and R[2, 2] > 0.999
+
+
+def test_fingertips_pressed_on_the_table_slide_closed(pick_env):
+    """Low fingertip-table friction: pads pressed onto the table slide closed along it, as
+    the pick expert needs; with the table's own friction they stick, dig in, then snap."""
+    pick_env.reset(seed=0)
+    env = pick_env.unwrapped
+    arm = "left" if env.spec.arm == "right" else "right"  # the idle arm, away from the object
+    o = ARM_OFFSET[arm]
+    action = env.state().copy()
+    site = env.scene.eef_pose(arm)[0]
+    action[o : o + 3] = (site[0], site[1], TABLE_TOP_Z + 0.03)
+    action[o + 3 : o + 9] = rot6d_from_matrix(R_DOWN)
+    action[o + GRIPPER] = 0.5
+    for _ in range(12):
+        pick_env.step(action)
+    edges, openings = [], []
+    for k in range(12):
+        above = env.scene.fingertip_height(arm) - TABLE_TOP_Z
+        action[o + 2] = env.scene.eef_pose(arm)[0][2] - above - 0.0025  # 2.5 mm into the table
+        action[o + GRIPPER] = max(0.0, 0.5 - 0.05 * k)
+        pick_env.step(action)
+        edges.append(env.scene.fingertip_height(arm) - TABLE_TOP_Z)
+        openings.append(env.scene.gripper_opening(arm))
+    assert np.all(np.abs(edges[3:]) < 0.001)  # on the table, not digging in
+    assert openings[-1] < openings[2] - 0.1  # and closing
