@@ -255,9 +255,12 @@ class TabletopScene(TwoArmEnv):
             lowest = min(lowest, face - abs(R[2, 0]) * sx - abs(R[2, 2]) * sz)
         return float(lowest)
 
-    def is_grasping(self, arm: str, name: str) -> bool:
-        """Whether the arm's gripper touches the object with both finger pads."""
-        robot = self.robots[ROBOT_FOR_ARM[arm]]
+    def is_grasping(self, arm: str, name: str, pads_only: bool = True) -> bool:
+        """Whether the object touches both fingers of the arm's gripper: both finger pads,
+        or with `pads_only=False` any part of each finger (a coin squeezed up between the
+        converging fingertips is held there, off the pads)."""
+        gripper = self.robots[ROBOT_FOR_ARM[arm]].gripper["right"]
+        groups = ("left_fingerpad", "right_fingerpad") if pads_only else ("left_finger", "right_finger")
         geoms = [g.get("name") for g in self.objects[name].get_obj().iter("geom")
                  if g.get("group") == "0" and g.get("contype") != "0"]  # tasks may add geoms to a body
-        return bool(self._check_grasp(gripper=robot.gripper["right"], object_geoms=geoms))
+        return bool(self._check_grasp(gripper=[gripper.important_geoms[k] for k in groups], object_geoms=geoms))

@@ -23,7 +23,7 @@ NOVEL_METALS = ("purple", "pink")
 # Thin objects: half extents (min, max) in metres. A coin: (radius, half thickness); a card
 # and a token: box half extents (across, along, half thickness). Fingers close across x.
 THIN_SHAPES = {
-    "coin": ((0.010, 0.014), (0.00075, 0.0015)),
+    "coin": ((0.0115, 0.014), (0.001, 0.0015)),
     "card": ((0.015, 0.024), (0.027, 0.04), (0.0006, 0.001)),
     "token": ((0.010, 0.013), (0.010, 0.013), (0.001, 0.0015)),  # novel: a square chip
 }
@@ -85,7 +85,7 @@ class Pick(TaskGroup):
 
     def success(self, scene) -> bool:
         z = scene.body_pose("object")[0][2]
-        return bool(z > TABLE_TOP_Z + LIFT_HEIGHT and scene.is_grasping(scene.spec.arm, "object"))
+        return bool(z > TABLE_TOP_Z + LIFT_HEIGHT and scene.is_grasping(scene.spec.arm, "object", pads_only=False))
 
     def make_expert(self, env, rng):
         return PickExpert(env, rng)
