@@ -25,7 +25,7 @@ NOVEL_METALS = ("purple", "pink")
 THIN_SHAPES = {
     "coin": ((0.0115, 0.014), (0.001, 0.0015)),
     "card": ((0.015, 0.024), (0.027, 0.04), (0.0006, 0.001)),
-    "token": ((0.010, 0.013), (0.010, 0.013), (0.001, 0.0015)),  # novel: a square chip
+    "token": ((0.0115, 0.014), (0.0115, 0.014), (0.001, 0.0015)),  # novel: a square chip
 }
 TRAIN_THIN, NOVEL_THIN = ("coin", "card"), ("token",)
 COIN_DENSITY, CARD_DENSITY = 8000.0, 1400.0
@@ -144,6 +144,12 @@ class PickExpert(Expert):
 
     PRESS = 0.0025
     """How far (m) the commanded fingertips go below the table top: a light press."""
+    SQUEEZE = 0.15
+    """How far the opening command goes past the one at which both fingers touched."""
+
+    def __init__(self, env, rng, gaze=None):
+        self._touched_at: float | None = None  # opening command when both fingers first touched
+        super().__init__(env, rng, gaze)
 
     def attention_points(self):
         pos = self.env.scene.body_pose("object")[0]
@@ -165,14 +171,19 @@ class PickExpert(Expert):
             return targets
 
         def onto_table(opening: float):
-            """Site height that puts the fingertips PRESS below the table, from where they are now."""
+            """Pinch edges PRESS below the table, from where they are now; once both fingers
+            touch the object, squeeze no harder than SQUEEZE past that command: the
+            converging fingertips would pop a thin object up and out."""
             def targets():
-                p, R, _ = self.command[arm]
+                p, R, g = self.command[arm]
+                if self._touched_at is None and scene.is_grasping(arm, "object", pads_only=False):
+                    self._touched_at = g
                 site = scene.eef_pose(arm)[0][2]
                 tip = scene.fingertip_height(arm)
                 goal = p.copy()
                 goal[2] = site - (tip - TABLE_TOP_Z) - self.PRESS
-                return {arm: (goal, R, opening)}
+                squeezed = opening if self._touched_at is None else max(opening, self._touched_at - self.SQUEEZE)
+                return {arm: (goal, R, squeezed)}
             return targets
 
         def lift():
