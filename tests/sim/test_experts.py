@@ -17,10 +17,24 @@ def test_slerp_goes_half_way_around_z():
     np.testing.assert_allclose(slerp_matrix(np.eye(3), rot_z(1.0), 0.5), rot_z(0.5), atol=1e-9)
 
 
-@pytest.mark.parametrize("task", daa.sim.TASKS)
-def test_expert_succeeds_and_frames_fit_the_schema(task):
-    frames, instruction, meta, success = run_expert_episode(task, 1, height=36, width=64, depth=False)
-    assert success and meta.success and meta.seed == 1 and meta.task_group == task
+def first_seed_with_goal(goal: str) -> int:
+    """The first seed whose bottle episode has `goal` (sampling only, no simulation)."""
+    from daa.sim.tasks import get_task
+
+    group = get_task("bottle")
+    return next(s for s in range(100)
+                if group.sample(np.random.default_rng(s), "easy", "green", "train").extra["goal"] == goal)
+
+
+# seed 1 of every task, and the bottle group once per goal (knock / upright)
+EXPERT_CASES = [(t, 1) for t in daa.sim.TASKS if t != "bottle"] + [
+    ("bottle", first_seed_with_goal(g)) for g in ("knock", "upright")]
+
+
+@pytest.mark.parametrize(("task", "seed"), EXPERT_CASES)
+def test_expert_succeeds_and_frames_fit_the_schema(task, seed):
+    frames, instruction, meta, success = run_expert_episode(task, seed, height=36, width=64, depth=False)
+    assert success and meta.success and meta.seed == seed and meta.task_group == task
     assert isinstance(instruction, str) and instruction
     n = len(frames[ACTION])
     assert 10 < n < 80
@@ -50,5 +64,31 @@ def test_gaze_leads_the_hand_to_the_next_target():
             expert.act()  # the arm need not move for the gaze schedule
             fixations.append(expert.gaze._fixation)
         assert fixations.index("lift") == lift_start - expert.gaze.config.lead_steps
+    finally:
+        env.close()
+
+
+def test_upright_success_needs_the_bottle_standing_on_the_table():
+    """The lying bottle an upright episode starts with is no success; the same bottle
+    stood on either end is (a cylinder has no top), but not held up in the air."""
+    import mujoco
+
+    from daa.sim.scene import TABLE_TOP_Z
+
+    env = daa.sim.make("bottle", height=36, width=64, depth=False)
+    try:
+        env.reset(seed=first_seed_with_goal("upright"))
+        u = env.unwrapped
+        scene, half = u.scene, u.spec.objects["bottle"]["half_height"]
+        assert not u.success()
+        joint = scene.objects["bottle"].joints[0]
+        xy = u.spec.poses["bottle"][0][:2]
+        for quat in ([1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]):  # standing, and upside down
+            scene.sim.data.set_joint_qpos(joint, np.concatenate([xy, [TABLE_TOP_Z + half], quat]))
+            mujoco.mj_forward(scene.mj_model, scene.mj_data)
+            assert u.success()
+        scene.sim.data.set_joint_qpos(joint, np.concatenate([xy, [TABLE_TOP_Z + half + 0.05], [1.0, 0, 0, 0]]))
+        mujoco.mj_forward(scene.mj_model, scene.mj_data)
+        assert not u.success()  # upright but in the air: not standing on the table
     finally:
         env.close()
