@@ -58,6 +58,7 @@ def test_episode_meta_records_task_variation_and_seed(grasp_env):
     assert (meta.task_group, meta.lighting, meta.background, meta.object_set, meta.seed) == (
         "grasp", "difficult", "gray", "novel", 4)
     assert meta.extra["arm"] in ("left", "right")
+    assert meta.extra["details"] == grasp_env.unwrapped.spec.extra  # e.g. the object's yaw
 
 
 def test_bad_action_is_one_sim_error(grasp_env):

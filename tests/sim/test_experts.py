@@ -35,6 +35,8 @@ EXPERT_CASES = [(t, 1) for t in daa.sim.TASKS if t != "bottle"] + [
 def test_expert_succeeds_and_frames_fit_the_schema(task, seed):
     frames, instruction, meta, success = run_expert_episode(task, seed, height=36, width=64, depth=False)
     assert success and meta.success and meta.seed == seed and meta.task_group == task
+    if task == "bottle":  # the episode's goal is in its metadata
+        assert meta.extra["details"]["goal"] == ("knock" if seed == first_seed_with_goal("knock") else "upright")
     assert isinstance(instruction, str) and instruction
     n = len(frames[ACTION])
     assert 10 < n < 80

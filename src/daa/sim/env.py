@@ -202,6 +202,7 @@ class DaaEnv(gym.Env):
                 "task": spec.task,
                 "arm": spec.arm,
                 "objects": {k: (v.to_dict() if hasattr(v, "to_dict") else v) for k, v in spec.objects.items()},
+                "details": dict(spec.extra),  # task-specific draws, e.g. bottle's goal (knock / upright)
                 "simulator": "robosuite-dual-ur5e",
             },
         )
