@@ -73,23 +73,23 @@ def fine_fingertips(root: ET.Element) -> None:
     contact = root.find("contact")
     if contact is None:
         contact = ET.SubElement(root, "contact")
-    for robot in ROBOT_FOR_ARM.values():
-        for side in FINGER_SIDES:
-            prefix = f"gripper{robot}_right_{side}_"
-            for geom in root.iter("geom"):
-                if geom.get("name") == f"{prefix}fingerpad_collision":
-                    size = [float(v) for v in geom.get("size").split()]
-                    pos = [float(v) for v in geom.get("pos").split()]
-                    size[1] += PAD_THICKENING / 2  # thicker towards the other finger (local -y)
-                    pos[1] -= PAD_THICKENING / 2
-                    size[2] += PAD_EXTENSION / 2
-                    pos[2] += PAD_EXTENSION / 2
-                    geom.set("size", " ".join(f"{v:.6f}" for v in size))
-                    geom.set("pos", " ".join(f"{v:.6f}" for v in pos))
-            ET.SubElement(contact, "exclude", body1=f"{prefix}inner_finger", body2="table")
-            for geom in ("inner_finger_collision", *FINGER_BOXES):
-                ET.SubElement(contact, "pair", geom1=f"{prefix}{geom}", geom2="table_collision", condim="3",
-                              friction=f"{FINGERTIP_TABLE_FRICTION} {FINGERTIP_TABLE_FRICTION} 0.005 0.0001 0.0001")
+    prefixes = [f"gripper{robot}_right_{side}_" for robot in ROBOT_FOR_ARM.values() for side in FINGER_SIDES]
+    pads = {f"{prefix}fingerpad_collision" for prefix in prefixes}
+    for geom in root.iter("geom"):
+        if geom.get("name") in pads:
+            size = [float(v) for v in geom.get("size").split()]
+            pos = [float(v) for v in geom.get("pos").split()]
+            size[1] += PAD_THICKENING / 2  # thicker towards the other finger (local -y)
+            pos[1] -= PAD_THICKENING / 2
+            size[2] += PAD_EXTENSION / 2
+            pos[2] += PAD_EXTENSION / 2
+            geom.set("size", " ".join(f"{v:.6f}" for v in size))
+            geom.set("pos", " ".join(f"{v:.6f}" for v in pos))
+    for prefix in prefixes:
+        ET.SubElement(contact, "exclude", body1=f"{prefix}inner_finger", body2="table")
+        for geom in ("inner_finger_collision", *FINGER_BOXES):
+            ET.SubElement(contact, "pair", geom1=f"{prefix}{geom}", geom2="table_collision", condim="3",
+                          friction=f"{FINGERTIP_TABLE_FRICTION} {FINGERTIP_TABLE_FRICTION} 0.005 0.0001 0.0001")
 
 
 class TabletopScene(TwoArmEnv):

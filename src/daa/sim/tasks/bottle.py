@@ -18,7 +18,7 @@ from daa.sim.experts import Expert, Phase
 from daa.sim.objects import COLOURS, NOVEL_COLOURS, TRAIN_COLOURS
 from daa.sim.scene import R_DOWN, ROBOT_FOR_ARM, TABLE_TOP_Z
 from daa.sim.tasks.base import ARM_PHRASES, EpisodeSpec, TaskGroup, arm_phrase
-from daa.sim.tasks.common import grasp_height, place_on_side, rot_z, wrap_yaw
+from daa.sim.tasks.common import grasp_height, place_on_side, rot_z, rotation_about, wrap_yaw
 
 RADIUS = (0.022, 0.03)
 HALF_HEIGHT = (0.06, 0.085)
@@ -44,13 +44,6 @@ UPRIGHT_TEMPLATES = (
     "with the {arm}, put the {bottle} upright",
     "turn the {bottle} upright with the {arm}",
 )
-
-
-def rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
-    """Rotation matrix by `angle` about the unit vector `axis` (Rodrigues)."""
-    x, y, z = np.asarray(axis, float) / np.linalg.norm(axis)
-    K = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
 
 
 def lying_quat(yaw: float) -> np.ndarray:

@@ -18,6 +18,13 @@ def rot_z(yaw: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+def rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
+    """Rotation matrix by `angle` about the unit vector `axis` (Rodrigues)."""
+    x, y, z = np.asarray(axis, float) / np.linalg.norm(axis)
+    K = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
+
+
 def wrap_yaw(yaw: float, period: float) -> float:
     """The yaw equivalent to `yaw` modulo `period` closest to zero."""
     return float((yaw + period / 2) % period - period / 2)
@@ -60,14 +67,11 @@ def grasp_rotation(R_object: np.ndarray, obj: ObjectChoice) -> np.ndarray:
         return rot_z(wrap_yaw(float(np.arctan2(axis[1], axis[0])), np.pi)) @ R_DOWN
     if obj.shape == "cube":
         return rot_z(wrap_yaw(yaw_of(R_object), np.pi / 2)) @ R_DOWN
-    return rot_z(wrap_yaw(yaw_of(R_object) + np.pi / 2, np.pi)) @ R_DOWN  # bar: close across local x
+    return close_across_x(R_object)  # bar
 
 
-def grasp_rotation_across(R_object: np.ndarray, shape: str) -> np.ndarray:
-    """Top-down gripper rotation whose fingers close along the object's local x axis
-    (a thin object's short side); a disc may be taken at any yaw."""
-    if shape == "coin":
-        return R_DOWN
+def close_across_x(R_object: np.ndarray) -> np.ndarray:
+    """Top-down gripper rotation whose fingers close along the object's local x axis."""
     return rot_z(wrap_yaw(yaw_of(R_object) + np.pi / 2, np.pi)) @ R_DOWN
 
 

@@ -14,9 +14,9 @@ from robosuite.models.objects import BoxObject
 
 from daa.sim.experts import Expert, Phase
 from daa.sim.objects import COLOURS, NOVEL_COLOURS, TRAIN_COLOURS
-from daa.sim.scene import TABLE_TOP_Z
+from daa.sim.scene import R_DOWN, TABLE_TOP_Z
 from daa.sim.tasks.base import ARM_PHRASES, EpisodeSpec, TaskGroup, arm_phrase, yaw_quat
-from daa.sim.tasks.common import grasp_rotation_across, place_on_side
+from daa.sim.tasks.common import close_across_x, place_on_side
 
 METALS = {"gold": (0.85, 0.68, 0.2), "silver": (0.75, 0.75, 0.78), "copper": (0.72, 0.4, 0.22)}
 NOVEL_METALS = ("purple", "pink")
@@ -167,7 +167,8 @@ class PickExpert(Expert):
                 pos, R = scene.body_pose("object")
                 goal = pos + self.jitter(0.001)
                 goal[2] = TABLE_TOP_Z + height
-                return {arm: (goal, grasp_rotation_across(R, obj["shape"]), preshape)}
+                R_grip = R_DOWN if obj["shape"] == "coin" else close_across_x(R)  # a disc: any yaw
+                return {arm: (goal, R_grip, preshape)}
             return targets
 
         def onto_table(opening: float):
@@ -203,10 +204,12 @@ class PickExpert(Expert):
         ]
 
 
+PAD_GAP_COMMANDS = (0.0, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
+PAD_GAP = (0.0136, 0.0174, 0.0303, 0.045, 0.0599, 0.0726, 0.0834, 0.0918, 0.1015, 0.1088)
+"""Distance (m) between the pads at each of PAD_GAP_COMMANDS, measured in free space."""
+
+
 def opening_for(width: float) -> float:
     """Gripper opening in [0, 1] whose pads are about `width` (m) apart (Robotiq 85)."""
-    return float(np.interp(width, PAD_GAP, np.linspace(0.0, 1.0, 11)[[0, 2, 3, 4, 5, 6, 7, 8, 9, 10]]))
+    return float(np.interp(width, PAD_GAP, PAD_GAP_COMMANDS))
 
-
-PAD_GAP = (0.0136, 0.0174, 0.0303, 0.045, 0.0599, 0.0726, 0.0834, 0.0918, 0.1015, 0.1088)
-"""Distance (m) between the pads at gripper commands 0, 0.2, 0.3, ..., 1.0, measured in free space."""
