@@ -66,7 +66,7 @@ def store_path(tmp_path_factory):
 
 def samples(store_path, **kw):
     store = ViewStore(store_path)
-    nrm = Normalizer.from_arrays(store["state"], store["next_state"] - store["state"])
+    nrm = Normalizer.from_arrays(store["state"], store["action"] - store["state"])
     frames = np.arange(store.num_frames)
     return TrainingSamples(store_path, frames, nrm, SampleSettings(**kw))
 
@@ -102,19 +102,19 @@ def test_sample_has_model_inputs_and_targets_with_the_right_shapes(store_path):
     assert s["global"].shape == (20, 20) and s["global_mask"].shape == (20,)
     assert s["local"].shape == (20,) and s["goal"].shape == (20,)
     assert s["dual_action"].item() == 1 and s["task_index"].item() == 0
-    # frame 3 of a 6-frame episode: s4, s5 and the last frame's action, then masked
+    # frame 3 of a 6-frame episode: its own command a3, then a4, a5, then masked
     assert s["global_mask"].tolist() == [True] * 3 + [False] * 17
 
 
-def test_targets_are_normalised_states_and_deltas(store_path):
+def test_targets_are_the_normalised_commands_and_command_deltas(store_path):
     ds = samples(store_path)
     store = ds.store
     s = ds[0]
-    raw = ds.normalizer.unnormalize_state(s["global"][0].numpy())
-    assert np.allclose(raw, store["state"][1], atol=1e-5)
+    raw = ds.normalizer.unnormalize_state(s["global"][:2].numpy())
+    assert np.allclose(raw, store["action"][:2], atol=1e-5)
     delta = ds.normalizer.unnormalize_delta(s["local"].numpy())
-    assert np.allclose(delta, store["state"][1] - store["state"][0], atol=1e-5)
-    assert np.allclose(ds.normalizer.unnormalize_state(s["goal"].numpy()), store["state"][5], atol=1e-5)
+    assert np.allclose(delta, store["action"][0] - store["state"][0], atol=1e-5)
+    assert np.allclose(ds.normalizer.unnormalize_state(s["goal"].numpy()), store["action"][5], atol=1e-5)
 
 
 def test_without_jitter_the_fovea_is_the_centre_of_the_stored_crop(store_path):

@@ -11,10 +11,10 @@ from daa.data.targets import (
 
 
 def hand_episode(n=8):
-    """States whose every entry equals the frame index: s(t) = t, easy to read back."""
+    """s(t) = t and a(t) = 100 + t in every entry, easy to read back."""
     states = np.repeat(np.arange(n, dtype=np.float32)[:, None], 20, axis=1)
-    action = np.full(20, 100.0, dtype=np.float32)  # the last frame's target
-    return states, action
+    actions = states + 100.0
+    return states, actions
 
 
 def test_first_local_after_points_at_the_next_local_frame_or_the_end():
@@ -22,41 +22,47 @@ def test_first_local_after_points_at_the_next_local_frame_or_the_end():
     assert first_local_after(dual).tolist() == [2, 2, 3, 6, 6, 6, 8, 8]
 
 
-def test_global_action_stops_at_the_first_local_frame_inclusive():
-    states, action = hand_episode()
+def test_global_action_is_the_commands_until_the_frame_before_the_first_local_one():
+    states, actions = hand_episode()
     dual = np.array([0, 0, 0, 0, 1, 1, 0, 0])
-    traj, mask = global_action(states, dual, action, horizon=5)
-    # frame 0: s1, s2, s3, s4 (first local), then masked
+    traj, mask = global_action(actions, dual, horizon=5)
+    # frame 0: a0..a3 are executed in global mode; at frame 4 the controller goes local
     assert mask[0].tolist() == [True, True, True, True, False]
-    assert traj[0, :4, 0].tolist() == [1, 2, 3, 4]
-    assert traj[0, 4, 0] == 4  # masked steps repeat the last valid state
-    # frame 3: the next frame is local -> one valid step
+    assert traj[0, :4, 0].tolist() == [100, 101, 102, 103]
+    assert traj[0, 4, 0] == 103  # masked steps repeat the last valid command
+    # frame 3: the next frame is local -> only its own command
     assert mask[3].tolist() == [True, False, False, False, False]
-    assert traj[3, 0, 0] == 4
+    assert traj[3, 0, 0] == 103
 
 
-def test_global_action_beyond_the_episode_end_uses_the_last_action_then_masks():
-    states, action = hand_episode()
-    dual = np.zeros(8, dtype=np.int64)
-    traj, mask = global_action(states, dual, action, horizon=4)
+def test_global_action_stops_at_the_episode_end():
+    states, actions = hand_episode()
+    traj, mask = global_action(actions, np.zeros(8, dtype=np.int64), horizon=4)
     assert mask[5].tolist() == [True, True, True, False]
-    assert traj[5, :3, 0].tolist() == [6, 7, 100]
+    assert traj[5, :3, 0].tolist() == [105, 106, 107]
     assert mask[7].tolist() == [True, False, False, False]
-    assert traj[7, 0, 0] == 100
+    assert traj[7, 0, 0] == 107
 
 
 def test_global_action_horizon_truncates_long_reaches():
-    states, action = hand_episode(30)
-    traj, mask = global_action(states, np.zeros(30), action, horizon=20)
+    states, actions = hand_episode(30)
+    traj, mask = global_action(actions, np.zeros(30), horizon=20)
     assert mask[0].all()
-    assert traj[0, :, 0].tolist() == list(range(1, 21))
+    assert traj[0, :, 0].tolist() == list(range(100, 120))
 
 
-def test_local_action_is_the_next_state_minus_the_current():
-    states, action = hand_episode()
-    delta = local_action(states, action)
-    assert np.allclose(delta[:-1], 1.0)
-    assert np.allclose(delta[-1], 100.0 - 7.0)
+def test_local_action_is_the_command_minus_the_current_state():
+    states, actions = hand_episode()
+    assert np.allclose(local_action(states, actions), 100.0)
+
+
+def test_targets_keep_a_squeeze_the_measured_state_never_shows():
+    """A gripper commanded shut (0) on an object that stops it at 0.4: the target is 0."""
+    states, actions = hand_episode(4)
+    states[:, 9], actions[:, 9] = 0.4, 0.0
+    t = episode_targets(states, actions, np.zeros(4), np.full((4, 4), 0.5))
+    assert np.all(t["global"][:, :, 9][t["global_mask"]] == 0.0)
+    assert np.allclose(t["local"][:, 9], -0.4)
 
 
 def test_gaze_cell_is_row_major_on_the_18_by_32_grid_and_flags_lost_gaze():
@@ -83,10 +89,10 @@ def test_fill_gaze_carries_the_last_valid_sample_and_falls_back_to_the_left_eye(
 
 
 def test_episode_targets_have_the_policy_loss_keys_and_shapes():
-    states, action = hand_episode()
+    states, actions = hand_episode()
     gaze = np.full((8, 4), 0.5, dtype=np.float32)
-    t = episode_targets(states, np.zeros(8), gaze, action)
+    t = episode_targets(states, actions, np.zeros(8), gaze)
     assert t["global"].shape == (8, 20, 20) and t["global_mask"].shape == (8, 20)
-    assert t["goal"].shape == (8, 20) and np.all(t["goal"] == 7)
+    assert t["goal"].shape == (8, 20) and np.all(t["goal"] == 107)
     assert t["local"].shape == (8, 20) and t["dual_action"].dtype == np.int64
     assert t["gaze_valid"].all()

@@ -88,13 +88,13 @@ def test_build_views_stores_every_frame_and_the_target_indices(tmp_path):
     assert np.isnan(store["gaze"][1]).all()
     # global targets through the stored indices equal the per-episode targets
     st = ds.numeric(1)
-    ref = episode_targets(st[STATE], st[DUAL_ACTION], st[GAZE], st[ACTION][-1])
+    ref = episode_targets(st[STATE], st[ACTION], st[DUAL_ACTION], st[GAZE])
     for t in range(7):
         i = 5 + t
         k = i + np.arange(20)
-        last = store["last_future"][i]
+        last = store["last_global"][i]
         assert np.array_equal(k <= last, ref["global_mask"][t])
-        assert np.array_equal(store["next_state"][np.minimum(k, last)], ref["global"][t])
+        assert np.array_equal(store["action"][np.minimum(k, last)], ref["global"][t])
     assert store.task_index_of(6) == 1 and store.episodes[1]["task_group"] == "place"
 
 
@@ -159,5 +159,5 @@ def test_worker_processes_build_the_same_store_as_one_process(tmp_path):
     ds = DaaDataset(root)
     one = ViewStore(build_views(ds, SETTINGS, progress=False))
     two = ViewStore(build_views(ds, SETTINGS, views_dir=tmp_path / "other", progress=False, workers=2))
-    for name in ("global", "fovea_left", "fovea_right", "last_future"):
+    for name in ("global", "fovea_left", "fovea_right", "last_global"):
         assert np.array_equal(one[name], two[name]), name

@@ -187,7 +187,7 @@ def run(args: argparse.Namespace) -> int:
         t = time.perf_counter()
         store = ViewStore(build_views(ds, settings, progress=False))
         views_fps = store.num_frames / (time.perf_counter() - t)
-        nrm = Normalizer.from_arrays(store["state"], store["next_state"] - store["state"])
+        nrm = Normalizer.from_arrays(store["state"], store["action"] - store["state"])
         samples = TrainingSamples(store.path, np.arange(store.num_frames), nrm, SampleSettings(
             jitter=cfg.data.fovea_jitter, color=cfg.data.color_jitter, lighting=cfg.data.lighting_jitter),
             (cfg.gaze.grid_rows, cfg.gaze.grid_cols))

@@ -153,9 +153,9 @@ class TrainingSamples(Dataset):
 
         nrm = self.normalizer
         k = i + np.arange(s.horizon)
-        last = int(st["last_future"][i])
+        last = int(st["last_global"][i])
         mask = k <= last
-        traj = st["next_state"][np.minimum(k, last)]
+        traj = st["action"][np.minimum(k, last)]  # commanded targets (daa.data.targets)
         state = st["state"][i]
         raw_left = st["gaze"][i, :2]
         cell, valid = gaze_cell(raw_left, self.grid)
@@ -169,10 +169,10 @@ class TrainingSamples(Dataset):
             "gaze_valid": torch.tensor(bool(valid)),
             "gaze_cell": torch.tensor(int(cell)),
             "task_index": torch.tensor(int(st.task_index_of(i))),
-            "goal": torch.from_numpy(nrm.normalize_state(st["state"][st["episode_end"][i]]).astype(np.float32)),
+            "goal": torch.from_numpy(nrm.normalize_state(st["action"][st["episode_end"][i]]).astype(np.float32)),
             "global": torch.from_numpy(nrm.normalize_state(traj).astype(np.float32)),
             "global_mask": torch.from_numpy(mask),
-            "local": torch.from_numpy(nrm.normalize_delta(st["next_state"][i] - state).astype(np.float32)),
+            "local": torch.from_numpy(nrm.normalize_delta(st["action"][i] - state).astype(np.float32)),
             "dual_action": torch.tensor(int(st["dual_action"][i])),
             "index": torch.tensor(i),
         }

@@ -1,16 +1,22 @@
 """Training targets derived from an episode's numeric arrays (DESIGN.md §3), never stored.
 
-For frame t of an episode of T frames with states s(0..T-1):
-- global action: the states s(t+1) ... s(t+H) (H = 20) up to and including the first
-  local-action frame after t, where global-action (ballistic reaching) hands over to
-  local action; entries beyond it, or beyond the episode's end, are masked out;
-- local action: s(t+1) - s(t), the reactive delta;
-- goal: the episode's last state;
+For frame t of an episode of T frames with states s(0..T-1) and commanded targets
+a(0..T-1) (the `action` column: the absolute target the demonstrator sent at t):
+- global action: the commands a(t) ... a(t+H-1) (H = 20) while the mode stays global,
+  i.e. up to the frame before the first local-action frame after t (at that frame the
+  controller switches to local action and stops executing the trajectory); entries beyond
+  it, or beyond the episode's end, are masked out;
+- local action: a(t) - s(t), the reactive delta from the current state;
+- goal: the episode's last command a(T-1);
 - gaze cell: the cell of the 18x32 grid (row-major) that holds the left gaze.
 
-The last frame has no next state in `observation.state`; its next state is the stored
-`action` of that frame (the absolute target for t+1), so every frame has at least one
-valid global step and a defined delta.
+The paper writes these with measured next states s(t+1) because its position-servoed
+arms reach their commands. The simulator's arms do not (the OSC covers about 0.7 of each
+commanded step; a gripper commanded shut on nothing measures about 0.36 open), and the
+controller sends the predictions as commands, so targets built from measured states teach
+a policy that under-travels and never squeezes. Built from the commands, replaying an
+episode's own targets through the controller reproduces the recording: the `oracle` agent
+(`daa eval --oracle`) checks that invariant.
 """
 
 from __future__ import annotations
@@ -23,15 +29,6 @@ GLOBAL_HORIZON = 20
 """Steps of the global-action trajectory (the paper: up to 20 steps ahead)."""
 GAZE_GRID = (18, 32)
 """Rows, columns of the gaze predictor's output map (stride 8 on 144x256)."""
-
-
-def next_states(states: np.ndarray, last_action: np.ndarray | None = None) -> np.ndarray:
-    """s(t+1) for every t: states[1:], then the last frame's action (or its own state).
-
-    states: (T, 20); last_action: (20,) or None -> (T, 20).
-    """
-    tail = states[-1:] if last_action is None else np.asarray(last_action, states.dtype)[None]
-    return np.concatenate([states[1:], tail], axis=0)
 
 
 def first_local_after(dual: np.ndarray) -> np.ndarray:
@@ -50,41 +47,43 @@ def first_local_after(dual: np.ndarray) -> np.ndarray:
     return out
 
 
+def last_global_step(dual: np.ndarray) -> np.ndarray:
+    """For each frame t, the last frame whose command belongs to t's global action.
+
+    dual: (T,) 0/1 -> (T,) int64: the frame before the first local frame after t, or T-1.
+    """
+    return first_local_after(dual) - 1
+
+
 def global_action(
-    states: np.ndarray,
+    actions: np.ndarray,
     dual: np.ndarray,
-    last_action: np.ndarray | None = None,
     horizon: int = GLOBAL_HORIZON,
     frames: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The global-action trajectory and its mask for the frames `frames` (default: all).
 
-    states: (T, 20), dual: (T,) -> trajectory (N, horizon, 20) float32, mask (N, horizon) bool.
-    Step k (0-based) of frame t is s(t+1+k); it is valid while t+1+k <= the first local
-    frame after t and t+1+k <= T (T meaning the last frame's action). Masked steps repeat
-    the last valid state, so an unmasked loss on them stays finite and small.
+    actions: (T, 20), dual: (T,) -> trajectory (N, horizon, 20) float32, mask (N, horizon)
+    bool. Step k (0-based) of frame t is a(t+k), valid while t+k <= last_global_step(t).
+    Masked steps repeat the last valid command, so an unmasked loss on them stays finite.
     """
-    states = np.asarray(states, dtype=np.float32)
-    n = len(states)
+    actions = np.asarray(actions, dtype=np.float32)
+    n = len(actions)
     frames = np.arange(n) if frames is None else np.asarray(frames, dtype=np.int64)
-    future = next_states(states, last_action)  # future[j] = s(j+1), j = 0..T-1
-    stop = np.minimum(first_local_after(dual)[frames], n)  # last valid absolute index
-    k = np.arange(horizon)
-    absolute = frames[:, None] + 1 + k[None, :]  # (N, H) index of s(t+1+k)
-    mask = absolute <= stop[:, None]
-    clipped = np.minimum(absolute, stop[:, None]) - 1  # index into future = s(idx+1)
-    return future[clipped].astype(np.float32), mask
+    last = last_global_step(dual)[frames]
+    absolute = frames[:, None] + np.arange(horizon)[None, :]  # (N, H) index of a(t+k)
+    mask = absolute <= last[:, None]
+    return actions[np.minimum(absolute, last[:, None])], mask
 
 
-def local_action(states: np.ndarray, last_action: np.ndarray | None = None) -> np.ndarray:
-    """s(t+1) - s(t) for every frame: (T, 20) -> (T, 20) float32."""
-    states = np.asarray(states, dtype=np.float32)
-    return (next_states(states, last_action) - states).astype(np.float32)
+def local_action(states: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """a(t) - s(t) for every frame: (T, 20), (T, 20) -> (T, 20) float32."""
+    return (np.asarray(actions, np.float32) - np.asarray(states, np.float32)).astype(np.float32)
 
 
-def goal(states: np.ndarray) -> np.ndarray:
-    """The episode's last state: (T, 20) -> (20,)."""
-    return np.asarray(states[-1], dtype=np.float32).copy()
+def goal(actions: np.ndarray) -> np.ndarray:
+    """The episode's last command: (T, 20) -> (20,)."""
+    return np.asarray(actions[-1], dtype=np.float32).copy()
 
 
 def gaze_cell(gaze_xy: np.ndarray, grid: tuple[int, int] = GAZE_GRID) -> tuple[np.ndarray, np.ndarray]:
@@ -128,25 +127,27 @@ def fill_gaze(gaze: np.ndarray) -> np.ndarray:
 
 def episode_targets(
     states: np.ndarray,
+    actions: np.ndarray,
     dual: np.ndarray,
     gaze: np.ndarray,
-    last_action: np.ndarray | None = None,
     horizon: int = GLOBAL_HORIZON,
 ) -> dict[str, np.ndarray]:
     """Every target of every frame of one episode, as arrays keyed like the policy's loss.
 
-    states (T, 20), dual (T,), gaze (T, 4) -> goal (T, 20), global (T, H, 20),
-    global_mask (T, H), local (T, 20), dual_action (T,), gaze_cell (T,), gaze_valid (T,).
+    states (T, 20), actions (T, 20), dual (T,), gaze (T, 4) -> goal (T, 20), global
+    (T, H, 20), global_mask (T, H), local (T, 20), dual_action (T,), gaze_cell (T,),
+    gaze_valid (T,). The reference the training loader and the oracle agent are checked by.
     """
     states = np.asarray(states, dtype=np.float32).reshape(-1, STATE_DIM)
+    actions = np.asarray(actions, dtype=np.float32).reshape(-1, STATE_DIM)
     dual = np.asarray(dual).reshape(-1).astype(np.int64)
-    traj, mask = global_action(states, dual, last_action, horizon)
+    traj, mask = global_action(actions, dual, horizon)
     cell, valid = gaze_cell(np.asarray(gaze, dtype=np.float32).reshape(-1, 4)[:, :2])
     return {
-        "goal": np.broadcast_to(goal(states), states.shape).copy(),
+        "goal": np.broadcast_to(goal(actions), states.shape).copy(),
         "global": traj,
         "global_mask": mask,
-        "local": local_action(states, last_action),
+        "local": local_action(states, actions),
         "dual_action": dual,
         "gaze_cell": cell,
         "gaze_valid": valid,

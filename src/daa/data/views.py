@@ -10,8 +10,9 @@ every frame of a dataset:
   at test time, centred up to margin / 2 of a side away (the training-time jitter);
 - with `whole`, `whole_left.npy` / `whole_right.npy` (N, size, size, 3): both whole frames
   resized, the policy's input in the No-gaze ablation (`policy.vision = "global"`);
-- the numeric columns and the per-frame target indices (`next_state`, `last_future`,
-  `episode_end`) from which `daa.data.loader` assembles the targets without a loop.
+- the numeric columns and the per-frame target indices (`last_global`, `episode_end`)
+  from which `daa.data.loader` assembles the targets (`daa.data.targets`: built from the
+  commanded `action` column) without a loop.
 
 The store lives in `<dataset>/views/<key>/` (or `<views_dir>/<dataset name>-<key>/`), where
 the key hashes the content of the dataset's `meta/` files and the view settings: it is
@@ -35,16 +36,18 @@ import torch.nn.functional as F
 from tqdm import tqdm
 
 from daa.data.schema import ACTION, DUAL_ACTION, GAZE, IMAGE_LEFT, IMAGE_RIGHT, STATE, STATE_DIM
-from daa.data.targets import fill_gaze, first_local_after, next_states
+from daa.data.targets import fill_gaze, last_global_step
 from daa.errors import DatasetError
 
-FORMAT = 1
-"""Version of the store layout; part of the key, so a layout change rebuilds."""
+FORMAT = 2
+"""Version of the store layout; part of the key, so a layout change rebuilds. 2: targets
+from the commanded `action` column (1 held measured next states, which the simulator's arms
+never reach: a store of format 1 is refused, never reused)."""
 IMAGE_ARRAYS = ("global", "fovea_left", "fovea_right")
 WHOLE_ARRAYS = ("whole_left", "whole_right")
 NUMERIC_ARRAYS = (
     "state", "action", "gaze", "gaze_filled", "dual_action", "episode", "frame",
-    "next_state", "last_future", "episode_end",
+    "last_global", "episode_end",
 )
 
 
@@ -210,13 +213,9 @@ def _write_store(ds, settings: ViewSettings, out: Path, progress: bool, workers:
     arrays["gaze_filled"] = np.concatenate([fill_gaze(n["gaze"]) for n in numerics])
     arrays["episode"] = np.repeat(np.arange(len(episodes), dtype=np.int64), lengths)
     arrays["frame"] = np.concatenate([np.arange(n, dtype=np.int64) for n in lengths])
-    arrays["next_state"] = np.concatenate(
-        [next_states(n["state"], n["action"][-1]) for n in numerics]
-    )
-    # Global index (into next_state) of the last valid global-action step of each frame.
-    arrays["last_future"] = np.concatenate(
-        [s + np.minimum(first_local_after(n["dual_action"]), len(n["state"])) - 1
-         for s, n in zip(starts, numerics, strict=True)]
+    # Global index (into action) of the last command of each frame's global action.
+    arrays["last_global"] = np.concatenate(
+        [s + last_global_step(n["dual_action"]) for s, n in zip(starts, numerics, strict=True)]
     )
     arrays["episode_end"] = np.repeat(starts + lengths - 1, lengths)
     for name in NUMERIC_ARRAYS:
@@ -328,7 +327,9 @@ class ViewStore:
             raise DatasetError(self.path, "not a complete training-view store (no view.json)")
         self.info = json.loads(info_path.read_text())
         if self.info.get("format") != FORMAT:
-            raise DatasetError(info_path, f"view format {self.info.get('format')}, expected {FORMAT}")
+            raise DatasetError(info_path, f"training-view store of format {self.info.get('format')}, "
+                               f"expected {FORMAT} (an older daa built it, with other targets); "
+                               "delete the folder and train again to rebuild it")
         k = dict(self.info["settings"])
         k.pop("format", None)
         self.settings = ViewSettings(**k)

@@ -212,7 +212,7 @@ def _train(cfg, ds, out, parts, ckpt, env, max_steps, views_dir, num_workers, pr
         normalizer = Normalizer.load(out)
     else:
         s = store["state"][train_frames]
-        normalizer = Normalizer.from_arrays(s, store["next_state"][train_frames] - s)
+        normalizer = Normalizer.from_arrays(s, store["action"][train_frames] - s)
         if env.main:
             normalizer.save(out)
             cfg.to_json(out / "config.json")
