@@ -55,8 +55,10 @@ class LanguageConfig:
     not empty, to load another copy of the weights)."""
     dim: int = 384
     """Embedding width; must match the encoder (minilm 384, declutr-base 768)."""
-    max_tokens: int = 16
-    """Every instruction is padded or truncated to this many tokens (fixed shapes)."""
+    max_tokens: int = 32
+    """Every instruction is padded or truncated to this many tokens (fixed shapes). The
+    longest simulator instruction is 24 MiniLM tokens (a test keeps every template within
+    the presets' limit: a truncated instruction can lose the arm it names)."""
 
     def __post_init__(self):
         if self.encoder not in LANGUAGE_ENCODERS:
@@ -417,7 +419,7 @@ def preset(name: str) -> DaaConfig:
     """The named configuration: `tiny`, `small` or `paper` (see docs/model.md)."""
     if name == "tiny":
         return DaaConfig(
-            language=LanguageConfig(encoder="minilm", dim=384, max_tokens=16),
+            language=LanguageConfig(encoder="minilm", dim=384, max_tokens=32),
             gaze=GazeConfig(
                 backbone="tf_efficientnetv2_b0", backbone_channels=0.25, backbone_depth=0.34,
                 width=32, heads=2, layers=1, dropout=0.0,
@@ -432,7 +434,7 @@ def preset(name: str) -> DaaConfig:
         )
     if name == "small":
         return DaaConfig(
-            language=LanguageConfig(encoder="minilm", dim=384, max_tokens=16),
+            language=LanguageConfig(encoder="minilm", dim=384, max_tokens=32),
             gaze=GazeConfig(
                 backbone="tf_efficientnetv2_b0", backbone_channels=0.5, backbone_depth=0.5,
                 width=64, heads=4, layers=2, dropout=0.0,

@@ -47,8 +47,9 @@ class DemoConfig:
     """Training epochs (None = the preset's)."""
     train_steps: int | None = None
     """Stop training after this many optimiser steps (None = all epochs)."""
-    max_steps: int = 60
-    """Control steps per evaluation episode before it counts as failed."""
+    max_steps: int | None = None
+    """Control steps per evaluation episode before it counts as failed (None = 1.5 x the
+    task's longest demonstration, `daa.eval.experiments.task_horizons`)."""
     workers: int = 2
     """Worker processes for generation and evaluation."""
     videos: int = 1
@@ -68,9 +69,11 @@ class DemoConfig:
         self.out = Path(self.out)
         if self.threads < 0:
             raise ConfigError(f"demo threads must be >= 0, got {self.threads}")
-        for name in ("train_episodes", "eval_episodes", "max_steps", "workers"):
+        for name in ("train_episodes", "eval_episodes", "workers"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"demo {name} must be >= 1, got {getattr(self, name)}")
+        if self.max_steps is not None and self.max_steps < 1:
+            raise ConfigError(f"demo max_steps must be >= 1, got {self.max_steps}")
         if self.train_steps is not None and self.train_steps < 1:
             raise ConfigError(f"demo train_steps must be >= 1, got {self.train_steps}")
 
@@ -83,7 +86,7 @@ def _stage(n: int, title: str) -> float:
 def run_demo(cfg: DemoConfig, progress: bool = True) -> dict:
     """Run the four stages; returns (and writes to `out/demo.json`) what each reached and took."""
     from daa.config import preset
-    from daa.eval.experiments import check_disjoint, episode_specs
+    from daa.eval.experiments import check_disjoint, episode_specs, task_horizons, training_facts
     from daa.eval.metrics import rate_of
     from daa.eval.report import headline, render_report
     from daa.eval.runner import AgentSpec, RunnerConfig, evaluate
@@ -126,14 +129,13 @@ def run_demo(cfg: DemoConfig, progress: bool = True) -> dict:
 
     t = _stage(3, f"evaluating the policy and the scripted expert on {cfg.eval_episodes} "
                   "unseen episodes per task")
-    from daa.eval.cli import dataset_facts
-
-    specs = episode_specs(tasks, cfg.eval_episodes)
-    _, seeds = dataset_facts(data)
-    check_disjoint(specs, seeds)
+    facts = training_facts(data)
+    horizons = task_horizons(facts.lengths) if cfg.max_steps is None else dict.fromkeys(tasks, cfg.max_steps)
+    specs = episode_specs(tasks, cfg.eval_episodes, horizons=horizons)
+    check_disjoint(specs, facts.seeds)
     agents = [AgentSpec("daa", "daa", str(run)), AgentSpec("expert", "expert")]
-    runner = RunnerConfig(height=cfg.height, width=cfg.width, max_steps=cfg.max_steps,
-                          workers=cfg.workers, videos_per_task=cfg.videos, device=cfg.device)
+    runner = RunnerConfig(height=cfg.height, width=cfg.width, workers=cfg.workers,
+                          videos_per_task=cfg.videos, device=cfg.device)
     meta = {"run": str(run), "training data": str(data), "preset": cfg.preset,
             "training steps": result.get("steps"), "training epochs": result.get("epochs"),
             "training episodes per task": cfg.train_episodes, "mode source": "fovea rule"}
@@ -177,8 +179,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--train-steps", type=int, default=None, help="stop training after N steps")
     p.add_argument("--height", type=int, default=d.height, help=f"image height (default {d.height})")
     p.add_argument("--width", type=int, default=d.width, help=f"image width (default {d.width})")
-    p.add_argument("--max-steps", type=int, default=d.max_steps,
-                   help=f"steps per evaluation episode (default {d.max_steps})")
+    p.add_argument("--max-steps", type=int, default=None,
+                   help="steps per evaluation episode (default 1.5 x the task's longest demonstration)")
     p.add_argument("--workers", type=int, default=d.workers, help=f"worker processes (default {d.workers})")
     p.add_argument("--videos", type=int, default=d.videos, help="videos per agent and task")
     p.add_argument("--seed", type=int, default=d.seed, help="data generation seed")

@@ -11,16 +11,14 @@ from daa.data.schema import (
 )
 from daa.errors import ConfigError
 from daa.eval.controller import (
-    GLOBAL,
-    LOCAL,
     ControllerConfig,
     DualActionController,
     Plan,
     Policy,
     RobotInterface,
-    end_effectors_in_fovea,
 )
 from daa.eval.depth import depth_from_stereo
+from daa.fovea import GLOBAL, LOCAL
 
 W, H = 128, 72
 EYE = tuple(tuple(float(v) for v in row) for row in np.eye(4))
@@ -213,12 +211,6 @@ def test_drive_runs_a_robot_until_told_to_stop():
     ctrl = DualActionController(ScriptedPolicy([FAR_GAZE], length=2), CAL)
     infos = ctrl.drive(robot, "x", max_steps=10, on_step=lambda obs, info: len(robot.actions) == 4)
     assert len(infos) == 4 and len(robot.actions) == 4
-
-
-def test_fovea_rule_ignores_points_behind_the_camera():
-    state = make_state(left_pos=(0.0, 0.0, -1.0))
-    assert not end_effectors_in_fovea(state, CENTRE_GAZE, CAL, 0.2)
-    assert end_effectors_in_fovea(make_state(), CENTRE_GAZE, CAL, 0.2)
 
 
 def test_stereo_matching_recovers_depth_of_a_shifted_texture():

@@ -47,6 +47,9 @@ class FakeEnv:
     def success(self):
         return bool(self.state[0] > 0.05)
 
+    def holding(self):
+        return False
+
     def project(self, p):
         p = np.asarray(p, float)
         xy = np.stack([p[..., 0] / p[..., 2] * 50 / W + 0.5, p[..., 1] / p[..., 2] * 50 / H + 0.5], -1)

@@ -68,3 +68,21 @@ def test_missing_model_directories_are_config_errors(tmp_path):
         DeclutrEncoder(tmp_path / "nowhere")
     with pytest.raises(ConfigError, match="nowhere"):
         MiniLMEncoder(path=tmp_path / "nowhere")
+
+
+@pytest.mark.parametrize("name", ["tiny", "small"])
+def test_no_instruction_of_any_task_group_is_truncated_at_the_preset_token_limit(name):
+    from transformers import AutoTokenizer
+
+    from daa.config import preset
+    from daa.models.language import minilm_path
+    from daa.sim.tasks import GROUPS, get_task
+
+    cfg = preset(name).language
+    assert cfg.encoder == "minilm"
+    tokenizer = AutoTokenizer.from_pretrained(str(minilm_path()))
+    for group in GROUPS:
+        texts = sorted(get_task(group).instructions())
+        lengths = [len(ids) for ids in tokenizer(texts)["input_ids"]]
+        longest = max(range(len(texts)), key=lengths.__getitem__)
+        assert lengths[longest] <= cfg.max_tokens, f"{group}: {texts[longest]!r} has {lengths[longest]} tokens"

@@ -1,21 +1,6 @@
 import numpy as np
 
-from daa.sim.gaze import GazeConfig, GazeModel, dual_action_label
-
-
-def test_label_is_one_inside_the_fovea_square_and_zero_outside():
-    gaze = np.array([0.5, 0.5, 0.45, 0.5])
-    aspect = 640 / 360  # a 0.2-wide square is 0.2 * 16/9 tall in normalised units
-    assert dual_action_label(np.array([[0.59, 0.5]]), gaze, 0.2, aspect) == 1
-    assert dual_action_label(np.array([[0.61, 0.5]]), gaze, 0.2, aspect) == 0
-    assert dual_action_label(np.array([[0.5, 0.5 + 0.17]]), gaze, 0.2, aspect) == 1
-    assert dual_action_label(np.array([[0.5, 0.5 + 0.18]]), gaze, 0.2, aspect) == 0
-
-
-def test_label_counts_any_acting_arm_and_nan_gaze_is_global():
-    gaze = np.array([0.5, 0.5, 0.45, 0.5])
-    assert dual_action_label(np.array([[0.0, 0.0], [0.52, 0.48]]), gaze, 0.2, 16 / 9) == 1
-    assert dual_action_label(np.array([[0.5, 0.5]]), np.full(4, np.nan), 0.2, 16 / 9) == 0
+from daa.sim.gaze import GazeConfig, GazeModel
 
 
 def _project(p):

@@ -16,7 +16,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Roll out a trained policy through the dual-action controller on "
         "evaluation seeds never used for training data; write results.json and report.md.",
     )
-    p.add_argument("--run", type=Path, default=None, help="training run folder (omit with --expert-only)")
+    p.add_argument("--run", type=Path, default=None,
+                   help="training run folder (omit with --expert-only or --oracle)")
     p.add_argument("--tasks", nargs="+", default=None, metavar="TASK",
                    help="simulator tasks (default: every task)")
     p.add_argument("--episodes", type=int, default=10, help="episodes per task and variation (default 10)")
@@ -28,7 +29,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="the training dataset: its image size is used and its seeds are excluded")
     p.add_argument("--height", type=int, default=None, help="rendered image height (default 360 or --data's)")
     p.add_argument("--width", type=int, default=None, help="rendered image width (default 640 or --data's)")
-    p.add_argument("--max-steps", type=int, default=80, help="steps before an episode fails (default 80)")
+    p.add_argument("--max-steps", type=int, default=None,
+                   help="steps before an episode fails (default: 1.5 x the task's longest episode "
+                   "in --data, else 80)")
     p.add_argument("--seed-base", type=int, default=EVAL_SEED_BASE,
                    help=f"first evaluation seed (default {EVAL_SEED_BASE})")
     p.add_argument("--videos", type=int, default=2,
@@ -37,6 +40,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="annotator checkpoint used as the online mode source (default: fovea rule)")
     p.add_argument("--no-expert", action="store_true", help="skip the scripted expert's reference row")
     p.add_argument("--expert-only", action="store_true", help="evaluate only the scripted expert")
+    p.add_argument("--oracle", action="store_true",
+                   help="replay --episodes recorded episodes per task of --data (their own seeds "
+                   "and variations) with their ground-truth training targets through the "
+                   "controller, beside the expert: must reproduce the recordings")
     p.add_argument("--device", default="cpu", help="torch device of the policy (default cpu)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run_eval)
@@ -47,17 +54,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     r.set_defaults(func=run_report)
 
 
-def dataset_facts(root: Path) -> tuple[tuple[int, int], set[int]]:
-    """((height, width), training seeds) of a dataset."""
-    from daa.data.reader import DaaDataset
-
-    ds = DaaDataset(root)
-    seeds = {m.seed for m in (ds.episode_meta(i) for i in range(ds.num_episodes)) if m.seed is not None}
-    return (ds.schema.image_height, ds.schema.image_width), seeds
-
-
 def run_eval(args: argparse.Namespace) -> int:
-    from daa.eval.experiments import check_disjoint, episode_specs
+    from daa.eval.experiments import (
+        check_disjoint,
+        episode_specs,
+        replay_specs,
+        task_horizons,
+        training_facts,
+    )
     from daa.eval.report import render_report
     from daa.eval.runner import AgentSpec, RunnerConfig, evaluate
     from daa.sim import TASKS
@@ -68,25 +72,42 @@ def run_eval(args: argparse.Namespace) -> int:
             raise UnknownNameError("task", t, TASKS)
     if args.expert_only and args.no_expert:
         raise ConfigError("--expert-only and --no-expert exclude each other")
-    if args.run is None and not args.expert_only:
-        raise ConfigError("--run RUN is required (or --expert-only)")
+    if args.oracle and (args.data is None or args.run is not None or args.expert_only):
+        raise ConfigError("--oracle replays --data DATA; it takes no --run or --expert-only")
+    if args.run is None and not (args.expert_only or args.oracle):
+        raise ConfigError("--run RUN is required (or --expert-only, or --oracle --data DATA)")
     if args.run is not None and not (args.run / "config.json").is_file():
         raise ConfigError(f"{args.run}: not a training run folder (no config.json)")
+    if args.max_steps is not None and args.max_steps < 1:
+        raise ConfigError(f"--max-steps must be >= 1, got {args.max_steps}")
     agents = []
-    if not args.expert_only:
+    if args.oracle:
+        agents.append(AgentSpec("oracle", "oracle", data_dir=str(args.data)))
+    elif not args.expert_only:
         agents.append(AgentSpec("daa", "daa", str(args.run), str(args.annotator or "")))
     if not args.no_expert:
         agents.append(AgentSpec("expert", "expert"))
-    specs = episode_specs(tasks, args.episodes, args.variations, args.seed_base)
     size = (360, 640)
     meta: dict = {"run": str(args.run) if args.run else "", "mode source":
                   str(args.annotator) if args.annotator else "fovea rule"}
+    horizons: dict[str, int] = {}
     if args.data is not None:
-        size, seeds = dataset_facts(args.data)
-        check_disjoint(specs, seeds)
+        facts = training_facts(args.data)
+        size = facts.size
+        horizons = task_horizons(facts.lengths)
         meta["training data"] = str(args.data)
+    if args.max_steps is not None:
+        horizons = dict.fromkeys(tasks, args.max_steps)
+    if args.oracle:
+        from daa.data.reader import DaaDataset
+
+        specs = replay_specs(DaaDataset(args.data), tasks, args.episodes)
+    else:
+        specs = episode_specs(tasks, args.episodes, args.variations, args.seed_base, horizons)
+        if args.data is not None:
+            check_disjoint(specs, facts.seeds)
     height, width = args.height or size[0], args.width or size[1]
-    config = RunnerConfig(height=height, width=width, max_steps=args.max_steps, workers=args.workers,
+    config = RunnerConfig(height=height, width=width, workers=args.workers,
                           videos_per_task=args.videos, device=args.device)
     results = evaluate(agents, specs, config, args.out, meta, progress=not args.no_progress)
     report = render_report(args.out)
@@ -94,6 +115,8 @@ def run_eval(args: argparse.Namespace) -> int:
     for a in agents:
         rs = [r for r in results if r.agent == a.name]
         summary[a.name] = f"{sum(r.success for r in rs)}/{len(rs)}"
+    if args.oracle:
+        summary["label_mismatches"] = sum(r.extra.get("label_mismatches", 0) for r in results)
     print(json.dumps({"results": str(args.out / "results.json"), "report": str(report), **summary}))
     return 0
 

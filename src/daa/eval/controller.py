@@ -7,7 +7,8 @@ control step the controller
 2. finds the right gaze by triangulation, x_r = x_l - f B / Z, with Z the depth at the
    left gaze (the depth image, a robot-supplied depth, or stereo matching of the pair);
 3. decides the mode: p(local) from a `ModeSource` (the online dual-action annotator)
-   when one is given, else the paper's rule "an end effector is inside the fovea";
+   when one is given, else the paper's rule "an end effector is inside the fovea"
+   (`daa.fovea.dual_action_mode`, the very function that labelled the recordings);
 4. in **global** mode executes the predicted trajectory open-loop, one state per step,
    and asks the policy for a new one (`Policy.plan`) only when it runs out or the mode
    changed; in **local** mode asks the policy every step and applies its delta.
@@ -40,16 +41,9 @@ from daa.data.schema import (
 )
 from daa.errors import ConfigError
 from daa.eval.depth import depth_from_map, depth_from_stereo
-from daa.geometry import (
-    inside_fovea,
-    invert_transform,
-    normalize_pixels,
-    orthonormalize_state,
-    project_points,
-    right_gaze_from_left,
-)
+from daa.fovea import GLOBAL, LOCAL, dual_action_mode
+from daa.geometry import orthonormalize_state, right_gaze_from_left
 
-GLOBAL, LOCAL = 0, 1
 MODE_NAMES = {GLOBAL: "global", LOCAL: "local"}
 
 
@@ -160,20 +154,6 @@ class StepInfo:
     """The mode source's p(local), or None under the fovea rule."""
 
 
-def end_effectors_in_fovea(
-    state: np.ndarray, gaze_left: np.ndarray, calibration: StereoCalibration, side_frac: float
-) -> bool:
-    """The paper's switching rule: is either end effector's left-image projection in the fovea?"""
-    K = calibration.left.matrix()
-    cam_from_world = invert_transform(np.asarray(calibration.world_from_left, dtype=np.float64))
-    points = np.stack([np.asarray(state, np.float64)[ARM_OFFSET[a] : ARM_OFFSET[a] + 3] for a in ARMS])
-    uv, z = project_points(points, cam_from_world, K)
-    xy = normalize_pixels(uv, calibration.left.width, calibration.left.height)
-    aspect = calibration.left.width / calibration.left.height
-    inside = inside_fovea(xy, np.asarray(gaze_left, np.float64)[None], side_frac, aspect) & (z > 0)
-    return bool(np.any(inside))
-
-
 class DualActionController:
     """Holds one episode's inference state and turns observations into target states."""
 
@@ -236,8 +216,7 @@ class DualActionController:
             frame["gaze"] = gaze.astype(np.float32)
             p = float(self.mode_source.step(frame))
             return (LOCAL if p >= self.config.mode_threshold else GLOBAL), p
-        inside = end_effectors_in_fovea(obs[STATE], gaze[:2], self.calibration, self.config.side_frac)
-        return (LOCAL if inside else GLOBAL), None
+        return dual_action_mode(obs[STATE], gaze[:2], self.calibration, self.config.side_frac), None
 
     def _new_trajectory(self, plan: Plan) -> bool:
         """Take the plan's global trajectory; False when the policy has none."""

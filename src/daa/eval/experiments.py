@@ -18,6 +18,7 @@ comparison). `check_disjoint` also verifies against a dataset's recorded seeds.
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 from daa.data.schema import BACKGROUNDS, LIGHTINGS, OBJECT_SETS
@@ -53,6 +54,10 @@ class EpisodeSpec:
     """Tablecloth."""
     index: int = 0
     """Episode number within its task and variation (seed = seed_base + index)."""
+    max_steps: int = 0
+    """Control steps before the episode counts as failed (0 = the runner's default)."""
+    episode: int = -1
+    """Dataset episode this spec replays (the oracle's; its seed and variation), or -1."""
 
     def sim_options(self) -> dict[str, str]:
         return {"object_set": self.object_set, "lighting": self.lighting, "background": self.background}
@@ -61,13 +66,25 @@ class EpisodeSpec:
         return asdict(self)
 
 
+HORIZON_FACTOR = 1.5
+"""An evaluation episode lasts this many times the task's longest expert demonstration."""
+
+
+def task_horizons(lengths_by_task: dict[str, list[int]], factor: float = HORIZON_FACTOR) -> dict[str, int]:
+    """Control steps per evaluation episode of each task: `factor` x its longest expert
+    episode, so a policy somewhat slower than the demonstrator is not cut off."""
+    return {t: int(math.ceil(factor * max(n))) for t, n in lengths_by_task.items() if n}
+
+
 def episode_specs(
     tasks: list[str] | tuple[str, ...],
     episodes: int,
     experiments: list[str] | tuple[str, ...] = ("default",),
     seed_base: int = EVAL_SEED_BASE,
+    horizons: dict[str, int] | None = None,
 ) -> list[EpisodeSpec]:
-    """Every episode of the named experiments: tasks x variations x `episodes` seeds."""
+    """Every episode of the named experiments: tasks x variations x `episodes` seeds, each
+    with its task's horizon from `horizons` (missing: the runner's default)."""
     if episodes <= 0:
         raise ConfigError(f"episodes per task must be positive, got {episodes}")
     if not tasks:
@@ -79,7 +96,30 @@ def episode_specs(
         for variation in EXPERIMENTS[name]:
             for task in tasks:
                 for i in range(episodes):
-                    specs.append(EpisodeSpec(task, seed_base + i, name, index=i, **variation))
+                    specs.append(EpisodeSpec(task, seed_base + i, name, index=i,
+                                             max_steps=(horizons or {}).get(task, 0), **variation))
+    return specs
+
+
+def replay_specs(ds, tasks: list[str] | tuple[str, ...], episodes: int) -> list[EpisodeSpec]:
+    """The first `episodes` recorded episodes of each task of dataset `ds` (a DaaDataset),
+    on their own seed and variation: what the oracle replays (experiment `replay`).
+
+    Each lasts its recording's length, the most the oracle has targets for."""
+    if episodes <= 0:
+        raise ConfigError(f"episodes per task must be positive, got {episodes}")
+    specs, count = [], dict.fromkeys(tasks, 0)
+    for ep in range(ds.num_episodes):
+        m = ds.episode_meta(ep)
+        if m.task_group not in count or count[m.task_group] >= episodes or m.seed is None:
+            continue
+        specs.append(EpisodeSpec(m.task_group, int(m.seed), "replay", m.object_set, m.lighting,
+                                 m.background, index=count[m.task_group],
+                                 max_steps=ds.episode_length(ep), episode=ep))
+        count[m.task_group] += 1
+    missing = [t for t, n in count.items() if n == 0]
+    if missing:
+        raise ConfigError(f"{ds.root}: no recorded episode with a seed of task(s) {', '.join(missing)}")
     return specs
 
 
@@ -91,3 +131,29 @@ def check_disjoint(specs: list[EpisodeSpec], training_seeds: set[int]) -> None:
             f"evaluation seeds {used[:5]}{'...' if len(used) > 5 else ''} were used for training "
             "data; choose another --seed-base"
         )
+
+
+@dataclass(frozen=True)
+class TrainingFacts:
+    """What an evaluation takes from the training dataset."""
+
+    size: tuple[int, int]
+    """(height, width) of its images: evaluation renders at the same size."""
+    seeds: frozenset[int]
+    """Its episodes' seeds, which evaluation must not reuse."""
+    lengths: dict[str, list[int]]
+    """Task group -> its expert episodes' lengths (for `task_horizons`)."""
+
+
+def training_facts(root) -> TrainingFacts:
+    """The `TrainingFacts` of the dataset at `root` (metadata only, no frames read)."""
+    from daa.data.reader import DaaDataset
+
+    ds = DaaDataset(root)
+    seeds, lengths = set(), {}
+    for ep in range(ds.num_episodes):
+        m = ds.episode_meta(ep)
+        if m.seed is not None:
+            seeds.add(int(m.seed))
+        lengths.setdefault(m.task_group, []).append(ds.episode_length(ep))
+    return TrainingFacts((ds.schema.image_height, ds.schema.image_width), frozenset(seeds), lengths)

@@ -1,4 +1,4 @@
-"""Policies the controller can drive: the trained DAA networks and the scripted expert.
+"""Policies the controller can drive: the trained DAA networks, the scripted expert, the oracle.
 
 `DaaPolicy` wraps a training run's gaze predictor, policy predictor, normaliser and
 language encoder behind the controller's `Policy` protocol. It builds the network inputs
@@ -8,6 +8,11 @@ with the same image functions the training views use (`daa.data.views.resize_fra
 `ExpertPolicy` puts the simulator's scripted expert behind the same protocol (a plan of
 one step: its next action), so the expert's reference row goes through the very same
 controller, runner and metrics as the learned policy. Baselines plug in the same way.
+
+`OraclePolicy` replays a recorded episode's own training targets (built by
+`daa.data.targets.episode_targets`, the reference the training loader is tested against)
+and recorded gaze. Run on the episode's seed and variation, it must reproduce the
+recording: the guard on the seam between recording, training targets and execution.
 """
 
 from __future__ import annotations
@@ -123,3 +128,39 @@ class ExpertPolicy:
         action = self._action
         state = np.asarray(obs[STATE], np.float64)
         return Plan(action - state, action[None], 1)
+
+
+class OraclePolicy:
+    """A recorded episode's ground-truth targets and gaze as a controller `Policy`.
+
+    Step t (counted by the controller's one `gaze` call per step) answers with the left
+    gaze recorded at t and a plan whose local delta and global trajectory are the
+    episode's targets at t. Past the recording's end it keeps answering with the last
+    frame. `labels` holds the recorded dual-action labels, which the controller's mode
+    must match step by step.
+    """
+
+    name = "oracle"
+
+    def __init__(self, numeric: dict[str, np.ndarray]):
+        from daa.data.schema import ACTION, DUAL_ACTION, GAZE
+        from daa.data.targets import episode_targets
+
+        self.gazes = np.asarray(numeric[GAZE], np.float64).reshape(-1, 4)
+        self.labels = np.asarray(numeric[DUAL_ACTION]).reshape(-1).astype(np.int64)
+        self.targets = episode_targets(numeric[STATE], numeric[ACTION], self.labels, self.gazes)
+        self.t = -1
+
+    def encode(self, instruction: str) -> Any:
+        self.t = -1
+        return instruction
+
+    def gaze(self, obs: dict[str, np.ndarray], lang: Any) -> np.ndarray:
+        self.t += 1
+        return self.gazes[min(self.t, len(self.gazes) - 1), :2]
+
+    def plan(self, obs: dict[str, np.ndarray], gaze: np.ndarray, lang: Any) -> Plan:
+        t = min(self.t, len(self.gazes) - 1)
+        traj = self.targets["global"][t].astype(np.float64)
+        length = int(self.targets["global_mask"][t].sum())
+        return Plan(self.targets["local"][t].astype(np.float64), traj, length)

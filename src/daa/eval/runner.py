@@ -1,11 +1,17 @@
 """The rollout runner: every (agent, episode) of an evaluation in the simulator, in parallel.
 
 `evaluate(agents, specs, config, out_dir)` runs each agent (the trained DAA policy, the
-scripted expert, later baselines) on the same episodes through the same
+scripted expert, the oracle replaying recorded targets, later baselines) on the same
+episodes through the same
 `DualActionController`, in `workers` processes (spawned, each loading the policy once and
 keeping one environment per task), with a progress bar; it returns the
 `EpisodeResult`s, writes `results.json` and optionally the rollout videos. An episode
 that crashes counts as a failure, with the error kept in its result (never dropped).
+
+Each result also keeps what the failure analysis (`daa.eval.stages`) compares against the
+expert on the same seed: the first step's gaze, the mode of every step, where the end
+effectors were when the agent first switched to local action, and whether a gripper ever
+held an object.
 """
 
 from __future__ import annotations
@@ -26,7 +32,7 @@ from daa.eval.experiments import EpisodeSpec
 from daa.eval.metrics import EpisodeResult, rate_of
 from daa.eval.results import save_results
 
-AGENT_KINDS = ("daa", "expert")
+AGENT_KINDS = ("daa", "expert", "oracle")
 
 
 @dataclass(frozen=True)
@@ -36,9 +42,12 @@ class AgentSpec:
     name: str
     """Row label in the results (`daa`, `expert`, `daa-no-dual`, ...)."""
     kind: str = "daa"
-    """`daa` (a trained run) or `expert` (the scripted expert)."""
+    """`daa` (a trained run), `expert` (the scripted expert) or `oracle` (replays the
+    recorded episode of each spec's `episode` from `data_dir`)."""
     run_dir: str = ""
     """Training run folder (kind `daa`)."""
+    data_dir: str = ""
+    """Dataset whose episodes the oracle replays (kind `oracle`)."""
     annotator: str = ""
     """Annotator checkpoint used as the online mode source; empty = the fovea rule."""
 
@@ -47,6 +56,8 @@ class AgentSpec:
             raise ConfigError(f"unknown agent kind {self.kind!r}; valid: {', '.join(AGENT_KINDS)}")
         if self.kind == "daa" and not self.run_dir:
             raise ConfigError(f"agent {self.name!r} needs a training run folder")
+        if self.kind == "oracle" and not self.data_dir:
+            raise ConfigError(f"agent {self.name!r} needs the dataset it replays")
 
 
 @dataclass
@@ -58,7 +69,8 @@ class RunnerConfig:
     width: int = 640
     """Rendered image width."""
     max_steps: int = 80
-    """Control steps (10 Hz) before an episode counts as failed."""
+    """Control steps (10 Hz) before an episode counts as failed, where the episode spec
+    sets none (`EpisodeSpec.max_steps`, from the task's expert episodes)."""
     workers: int = 1
     """Worker processes (1 = run in this process)."""
     videos_per_task: int = 2
@@ -114,15 +126,23 @@ def run_episode(
         ctrl_cfg = ControllerConfig(**{**asdict(ctrl_cfg), "side_frac": side})
     ctrl = DualActionController(policy, u.calibration, ctrl_cfg, mode_source)
     ctrl.reset(u.instruction)
+    max_steps = spec.max_steps or config.max_steps
     result = EpisodeResult(
         agent=agent.name, task=spec.task, task_group=u.task_group.name, seed=spec.seed,
         success=False, steps=0, object_set=spec.object_set, lighting=spec.lighting,
         background=spec.background, experiment=spec.experiment, instruction=u.instruction,
     )
-    frames = []
+    result.extra["max_steps"] = max_steps
+    frames, modes, held = [], [], False
     try:
-        for t in range(config.max_steps):
+        for t in range(max_steps):
             info = ctrl.step(obs)
+            if t == 0:
+                result.extra["gaze0"] = [float(v) for v in info.gaze[:2]]
+            if info.mode and "local_at" not in result.extra:
+                result.extra["local_at"] = t
+                result.extra["eef_at_local"] = _eef_positions(obs[STATE])
+            modes.append(info.mode)
             result.steps += 1
             result.local_steps += info.mode
             result.replans += int(info.replanned)
@@ -133,11 +153,18 @@ def run_episode(
                     _eef_xy(env, obs[STATE]), scale=config.video_scale,
                 ))
             obs, _, terminated, truncated, _ = env.step(info.target)
+            held = held or u.holding()
             if terminated or truncated:
                 break
         result.success = bool(u.success())
     except DaaError as e:  # e.g. the policy drove the arm to an impossible pose
         result.extra["error"] = f"{type(e).__name__}: {e}"
+    result.extra["modes"] = "".join(str(m) for m in modes)
+    result.extra["held"] = held
+    labels = getattr(policy, "labels", None)  # the oracle: the recorded dual-action labels
+    if labels is not None:
+        n = min(len(modes), len(labels))
+        result.extra["label_mismatches"] = int(np.sum(np.asarray(modes[:n]) != labels[:n]))
     if video_path is not None and frames:
         last = draw_overlay(obs[IMAGE_LEFT], np.full(4, np.nan), ctrl.mode or 0, ctrl_cfg.side_frac,
                             result.steps, False, _eef_xy(env, obs[STATE]), result.success,
@@ -145,6 +172,10 @@ def run_episode(
         frames += [last] * 5  # hold the final frame half a second
         write_video(video_path, frames)
     return result
+
+
+def _eef_positions(state: np.ndarray) -> list[list[float]]:
+    return [[float(v) for v in state[ARM_OFFSET[a] : ARM_OFFSET[a] + 3]] for a in ARMS]
 
 
 # --- workers ----------------------------------------------------------------------------------
@@ -163,12 +194,16 @@ class _Worker:
         if threads > 0:
             torch.set_num_threads(threads)
         self.config, self.out_dir = config, Path(out_dir)
-        self.policies, self.modes = {}, {}
+        self.policies, self.modes, self.datasets = {}, {}, {}
         for a in agents:
             if a.kind == "daa":
                 from daa.eval.policies import DaaPolicy
 
                 self.policies[a.name] = DaaPolicy.from_run(a.run_dir, config.device)
+            if a.kind == "oracle":
+                from daa.data.reader import DaaDataset
+
+                self.datasets[a.name] = DaaDataset(a.data_dir)
             if a.annotator:
                 from daa.annotate.online import AnnotatorModeSource
 
@@ -179,16 +214,25 @@ class _Worker:
         if spec.task not in self.envs:  # variations are reset options of the same environment
             from daa.sim import make
 
-            self.envs[spec.task] = make(
-                spec.task, height=self.config.height, width=self.config.width,
-                max_steps=self.config.max_steps,
+            self.envs[spec.task] = make(  # episodes are bounded by run_episode, not the env
+                spec.task, height=self.config.height, width=self.config.width, max_steps=10**6,
             )
         return self.envs[spec.task]
+
+    def policy(self, agent: AgentSpec, spec: EpisodeSpec):
+        if agent.kind == "oracle":
+            from daa.eval.policies import OraclePolicy
+
+            if spec.episode < 0:
+                raise ConfigError(f"the oracle replays recorded episodes; {spec.task} seed "
+                                  f"{spec.seed} names none (use daa eval --oracle)")
+            return OraclePolicy(self.datasets[agent.name].numeric(spec.episode))
+        return self.policies.get(agent.name)
 
     def run(self, agent: AgentSpec, spec: EpisodeSpec, video: str) -> EpisodeResult:
         try:
             video_path = self.out_dir / video if video else None
-            r = run_episode(self.env(spec), agent, spec, self.policies.get(agent.name), self.config,
+            r = run_episode(self.env(spec), agent, spec, self.policy(agent, spec), self.config,
                             video_path, self.modes.get(agent.name))
             if video_path is not None and video_path.is_file():
                 r.video = video
@@ -240,6 +284,14 @@ def jobs_of(agents: list[AgentSpec], specs: list[EpisodeSpec], videos_per_task: 
     return jobs
 
 
+def _horizons(specs: list[EpisodeSpec], default: int) -> dict[str, int] | int:
+    """Each task's episode horizon (one number when every task has the default)."""
+    per_task = {}
+    for s in specs:
+        per_task[s.task] = max(per_task.get(s.task, 0), s.max_steps or default)
+    return per_task if set(per_task.values()) - {default} else default
+
+
 def evaluate(
     agents: list[AgentSpec],
     specs: list[EpisodeSpec],
@@ -287,11 +339,12 @@ def evaluate(
     results.sort(key=lambda r: (order[r.agent], r.experiment, r.task, r.object_set, r.lighting,
                                 r.background, r.seed))
     full_meta = {
-        "agents": ", ".join(f"{a.name} ({a.kind}{': ' + a.run_dir if a.run_dir else ''})" for a in agents),
+        "agents": ", ".join(f"{a.name} ({a.kind}{': ' + (a.run_dir or a.data_dir) if a.run_dir or a.data_dir else ''})"
+                            for a in agents),
         "episodes": len(specs),
         "seeds": f"{min(s.seed for s in specs)}..{max(s.seed for s in specs)}" if specs else "",
         "image size": f"{config.height}x{config.width}",
-        "max steps": config.max_steps,
+        "max steps": _horizons(specs, config.max_steps),
         "workers": workers,
         **(meta or {}),
     }

@@ -188,6 +188,10 @@ class DaaEnv(gym.Env):
     def success(self) -> bool:
         return bool(self.task_group.success(self.scene))
 
+    def holding(self) -> bool:
+        """Whether either gripper holds an object of the scene between both fingers."""
+        return self.scene.holding()
+
     def episode_meta(self) -> EpisodeMeta:
         spec = self.spec
         return EpisodeMeta(

@@ -22,8 +22,10 @@ from daa.data.schema import (
     DUAL_ACTION,
     GAZE,
     GRIPPER,
+    STATE,
 )
-from daa.sim.gaze import GazeConfig, GazeModel, dual_action_label
+from daa.fovea import dual_action_mode
+from daa.sim.gaze import GazeConfig, GazeModel
 
 Pose = tuple[np.ndarray, np.ndarray, float]  # position (3,), rotation (3, 3), gripper opening
 
@@ -155,16 +157,10 @@ class Expert:
             action[o + GRIPPER] = g
         attend = self._phase_at(self.t + self.gaze.config.lead_steps).attend  # the gaze leads
         gaze = self.gaze.attend(attend, self.attention_points()[attend], self.env.project)
-        label = self.label(gaze)
+        state = self.env.state() if obs is None else obs[STATE]
+        label = dual_action_mode(state, gaze[:2], self.env.calibration, self.env.config.fovea_frac)
         self.t += 1
         return action, gaze, label
-
-    def label(self, gaze: np.ndarray) -> int:
-        """The dual-action rule on the acting arms' current end-effector positions."""
-        eefs = self.env.end_effector_positions()[[ARMS.index(a) for a in self.acting]]
-        left_xy, _ = self.env.project(eefs)
-        cfg = self.env.config
-        return dual_action_label(left_xy, gaze, cfg.fovea_frac, cfg.width / cfg.height)
 
 
 def make_expert(env, rng: np.random.Generator) -> Expert:

@@ -4,9 +4,8 @@ Human gaze fixates the thing the hand is about to act on, and moves there a few 
 milliseconds before the hand does; it also jitters around the fixation point. The model:
 the attended 3-D point is the expert's attention target `lead_steps` control steps ahead,
 plus a per-fixation offset (drawn when the target changes) and per-frame jitter; its
-projection into both eyes is the gaze. The dual-action label is the paper's rule, shared
-with the controller at test time: 1 when an acting end effector projects inside the
-fovea window around the left gaze.
+projection into both eyes is the gaze. The dual-action label is `daa.fovea.dual_action_mode`,
+the rule the controller applies at test time.
 """
 
 from __future__ import annotations
@@ -14,8 +13,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from daa import geometry
 
 
 @dataclass(frozen=True)
@@ -55,9 +52,3 @@ class GazeModel:
         if cfg.dropout > 0 and self.rng.random() < cfg.dropout:
             gaze[:] = np.nan
         return gaze
-
-
-def dual_action_label(eef_xy: np.ndarray, gaze: np.ndarray, fovea_frac: float, aspect: float) -> int:
-    """1 when any end effector's left-image projection [n, 2] is inside the fovea around the gaze."""
-    inside = geometry.inside_fovea(np.asarray(eef_xy, float), np.asarray(gaze[:2], float)[None], fovea_frac, aspect)
-    return int(np.any(inside))

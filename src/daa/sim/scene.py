@@ -255,6 +255,12 @@ class TabletopScene(TwoArmEnv):
             lowest = min(lowest, face - abs(R[2, 0]) * sx - abs(R[2, 2]) * sz)
         return float(lowest)
 
+    def holding(self) -> bool:
+        """Whether either gripper holds any object of the scene between both fingers
+        (the grasp stage of an evaluation's failure analysis)."""
+        return any(self.is_grasping(arm, name, pads_only=False)
+                   for arm in ROBOT_FOR_ARM for name in self.objects)
+
     def is_grasping(self, arm: str, name: str, pads_only: bool = True) -> bool:
         """Whether the object touches both fingers of the arm's gripper: both finger pads,
         or with `pads_only=False` any part of each finger (a coin squeezed up between the
