@@ -106,3 +106,43 @@ def test_writer_in_another_process_is_refused(tmp_path, tiny_schema):
     finally:
         os.kill(child.pid, signal.SIGKILL)
         child.wait()
+
+
+def test_writer_refuses_a_non_empty_folder_that_is_not_a_dataset_and_deletes_nothing(tmp_path):
+    """`daa generate --out X` on a folder of the user's once deleted all of X/data/."""
+    from daa.errors import DatasetError
+
+    mine = tmp_path / "X" / "data" / "mine" / "results.csv"
+    mine.parent.mkdir(parents=True)
+    mine.write_text("precious\n")
+    (tmp_path / "X" / "videos").mkdir()
+    with pytest.raises(DatasetError, match="not empty.*no meta/info.json"):
+        DatasetWriter(tmp_path / "X", Schema(image_height=16, image_width=24))
+    assert mine.read_text() == "precious\n"
+
+
+def test_orphan_clean_up_removes_only_files_with_the_writers_names(tmp_path):
+    schema = Schema(image_height=16, image_width=24)
+    root = tmp_path / "ds"
+    with DatasetWriter(root, schema) as w:
+        w.write_episode(make_episode(schema, 5, np.random.default_rng(0)), "t", EpisodeMeta(task_group="grasp"))
+    note = root / "data" / "notes.txt"
+    note.write_text("mine\n")
+    orphan = root / "data" / "chunk-000" / "file-007.parquet"  # what a killed writer leaves
+    orphan.write_bytes(b"partial")
+    with DatasetWriter(root, schema) as w:
+        assert w.num_episodes == 1
+    assert note.read_text() == "mine\n" and not orphan.exists()
+
+
+def test_a_first_episode_killed_before_its_commit_is_cleaned_up_on_resume(tmp_path):
+    """A folder the writer created keeps its claim (.daa-created) until info.json exists."""
+    schema = Schema(image_height=16, image_width=24)
+    root = tmp_path / "ds"
+    DatasetWriter(root, schema).close()
+    orphan = root / "data" / "chunk-000" / "file-000.parquet"
+    orphan.parent.mkdir(parents=True)
+    orphan.write_bytes(b"partial")
+    with DatasetWriter(root, schema) as w:
+        assert w.num_episodes == 0
+    assert not orphan.exists()

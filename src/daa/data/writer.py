@@ -5,11 +5,18 @@ the tasks, the episodes table and stats.json are replaced atomically, and last
 `meta/info.json` (whose `total_episodes` is the commit point). A writer killed at any moment
 leaves the committed episodes readable; the next writer removes what the dead one left.
 One writer at a time: an exclusive `flock` on `.daa-writer.lock` in the dataset root.
+
+A writer deletes only what it can prove a writer made: files named like the layout's data,
+video and episode files (or its temp files) that no committed episode uses, in a dataset
+(`meta/info.json`) or in a folder a writer found new or empty (`.daa-created`). It refuses
+a non-empty folder that is neither, and never touches any other file.
 """
 
 from __future__ import annotations
 
 import fcntl
+import os
+import re
 import shutil
 from pathlib import Path
 
@@ -32,7 +39,19 @@ from daa.data.schema import (
     StereoCalibration,
 )
 from daa.data.video import VideoCodec, encode_video
-from daa.errors import SchemaError, WriterLockedError
+from daa.errors import DatasetError, SchemaError, WriterLockedError
+
+
+_OWN_FILE = re.compile(
+    r"(data/chunk-\d{3,}/file-\d{3,}\.parquet"
+    r"|videos/[^/]+/chunk-\d{3,}/file-\d{3,}\.mp4"
+    r"|meta/episodes/chunk-\d{3,}/file-\d{3,}\.parquet)"
+)
+"""Relative paths of the files a writer makes (layout.DATA_PATH, VIDEO_PATH, EPISODES_PATH)."""
+
+
+def _is_writer_file(rel: str) -> bool:
+    return bool(_OWN_FILE.fullmatch(rel)) or rel.rsplit("/", 1)[-1].startswith(layout.TMP_PREFIX)
 
 
 class DatasetWriter:
@@ -70,6 +89,8 @@ class DatasetWriter:
         self._ep_stats: dict[str, dict] = {}  # running aggregate per feature
         self._video_info: dict[str, dict] = {}
         info_path = self.root / layout.INFO_PATH
+        if not info_path.exists():
+            self._claim_folder()
         if info_path.exists():
             info = layout.load_info(self.root)
             stored = layout.schema_from_info(info, info_path)
@@ -100,6 +121,21 @@ class DatasetWriter:
         if info_path.exists() and self._needs_repair():
             self._commit_meta(rewrite_all=True)  # before removing anything: drops uncommitted rows
         self._remove_orphans()
+
+    def _claim_folder(self) -> None:
+        """A folder without a dataset is ours only if a writer found it new or empty."""
+        marker = self.root / layout.CREATED_NAME
+        if marker.exists():
+            return
+        others = sorted(p.name for p in self.root.iterdir() if p.name != layout.LOCK_NAME)
+        if others:
+            raise DatasetError(self.root, f"is not empty ({', '.join(others[:3])}"
+                               f"{', ...' if len(others) > 3 else ''}) and holds no dataset "
+                               "(no meta/info.json); write into a new or empty folder or an existing dataset")
+        with open(marker, "w") as f:
+            f.write("created empty by daa's DatasetWriter\n")
+            f.flush()
+            os.fsync(f.fileno())
 
     def _needs_repair(self) -> bool:
         """Whether meta holds what a dead writer left (rows past total_episodes, unused tasks,
@@ -160,14 +196,16 @@ class DatasetWriter:
         return max(numbers, default=-1) + 1
 
     def _remove_orphans(self) -> None:
-        """Delete files of uncommitted episodes and temp files a dead writer left."""
+        """Delete files of uncommitted episodes and temp files a dead writer left (only
+        files with a writer's names: anything else in the folder stays)."""
         keep = self._used_files()
         for sub in ("data", "videos", layout.EPISODES_DIR):
             folder = self.root / sub
             if not folder.exists():
                 continue
             for path in sorted(folder.rglob("*")):
-                if path.is_file() and path not in keep:
+                rel = path.relative_to(self.root).as_posix()
+                if path.is_file() and path not in keep and _is_writer_file(rel):
                     path.unlink()
         for path in (
             (self.root / "meta").glob(f"{layout.TMP_PREFIX}*")
