@@ -41,7 +41,6 @@ from daa.data.schema import (
 from daa.data.video import VideoCodec, encode_video
 from daa.errors import DatasetError, SchemaError, WriterLockedError
 
-
 _OWN_FILE = re.compile(
     r"(data/chunk-\d{3,}/file-\d{3,}\.parquet"
     r"|videos/[^/]+/chunk-\d{3,}/file-\d{3,}\.mp4"

@@ -14,6 +14,7 @@ from pathlib import Path
 
 from daa.eval.metrics import EpisodeResult, Rate, agents_of, group_rates, rate_of
 from daa.eval.results import load_results
+from daa.eval.stages import StageSettings, failure_stages, stage_table
 
 REPORT_FILE = "report.md"
 FIGURES_DIR = "figures"
@@ -161,6 +162,14 @@ def _videos(results: list[EpisodeResult], out: Path, per_kind: int) -> list[str]
     return lines
 
 
+def _stages(results: list[EpisodeResult], meta: dict) -> dict:
+    try:
+        height, width = (int(v) for v in str(meta.get("image size", "")).split("x"))
+    except ValueError:
+        return {}
+    return failure_stages(results, StageSettings(width, height))
+
+
 def render_report(out_dir: str | Path, videos_per_kind: int = 3) -> Path:
     """Write `out_dir/report.md` (and `out_dir/figures/*.png`) from `out_dir/results.json`."""
     out = Path(out_dir)
@@ -173,6 +182,11 @@ def render_report(out_dir: str | Path, videos_per_kind: int = 3) -> Path:
         md.append("")
     md += ["## Overall", "", *_overall_table(results, agents), ""]
     md += ["## Per task", "", *_rate_table(results, "task", agents), ""]
+    stages = _stages(results, meta)
+    if stages:
+        md += ["## Where the failures happen", "",
+               "Each failed episode counted at the first stage where it parted from the scripted "
+               "expert on the same seed (`daa.eval.stages`).", "", *stage_table(stages), ""]
     md += ["## Per task group", "", _chart(results, "task_group", agents, out, "task_group"), ""]
     md += [*_rate_table(results, "task_group", agents), ""]
     for exp, key in EXPERIMENT_KEY.items():

@@ -19,14 +19,16 @@ RESULTS_FILE = "results.json"
 FORMAT = 1
 
 
-def save_results(out_dir: str | Path, episodes: list[EpisodeResult], meta: dict) -> Path:
-    """Write `out_dir/results.json` (episodes, meta, summary); returns its path."""
+def save_results(out_dir: str | Path, episodes: list[EpisodeResult], meta: dict,
+                 stages: dict | None = None) -> Path:
+    """Write `out_dir/results.json` (episodes, meta, summary, failure stages); returns its path."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     doc = {
         "format": FORMAT,
         "meta": meta,
         "summary": summarize(episodes),
+        "stages": stages or {},
         "episodes": [e.to_dict() for e in episodes],
     }
     fd, tmp = tempfile.mkstemp(prefix=".results-", suffix=".json", dir=out)

@@ -348,7 +348,10 @@ def evaluate(
         "workers": workers,
         **(meta or {}),
     }
-    save_results(out, results, full_meta)
+    from daa.eval.stages import StageSettings, failure_stages
+
+    stages = failure_stages(results, StageSettings(config.width, config.height, config.controller.side_frac))
+    save_results(out, results, full_meta, stages)
     return results
 
 
