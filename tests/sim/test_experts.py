@@ -94,3 +94,14 @@ def test_upright_success_needs_the_bottle_standing_on_the_table():
         assert not u.success()  # upright but in the air: not standing on the table
     finally:
         env.close()
+
+
+def test_command_noise_perturbs_the_arm_but_records_the_clean_command(grasp_env):
+    from daa.sim.experts import CommandNoise, rollout
+
+    clean, _ = rollout(grasp_env, 1)
+    noisy, _ = rollout(grasp_env, 1, noise=CommandNoise(0.01))  # may fail: generate keeps successes
+    # the first phase's commands come from the plan alone: the same with and without noise
+    np.testing.assert_array_equal(noisy[ACTION][:5], clean[ACTION][:5])
+    drift = np.abs(noisy[STATE][1:10, :3] - clean[STATE][1:10, :3]).max()
+    assert drift > 1e-3  # while the arms were sent somewhere else

@@ -19,6 +19,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--width", type=int, default=640, help="image width per eye")
     p.add_argument("--no-depth", action="store_true", help="do not store the left depth")
     p.add_argument("--image-kind", choices=("video", "image"), default="video", help="mp4 video or PNG images")
+    p.add_argument("--noise", type=float, default=0.0, metavar="METRES",
+                   help="DART-style command noise: std of a drifting offset added to the executed "
+                   "command (the clean one is recorded); default 0")
     p.set_defaults(func=run)
 
 
@@ -28,7 +31,7 @@ def run(args: argparse.Namespace) -> int:
     summary = generate(
         args.out, args.tasks, args.episodes, workers=args.workers, variations=args.variations,
         seed=args.seed, height=args.height, width=args.width, depth=not args.no_depth,
-        image_kind=args.image_kind,
+        image_kind=args.image_kind, noise=args.noise,
     )
     print(summary.table())
     for line in summary.errors[:20]:

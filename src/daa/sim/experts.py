@@ -163,22 +163,44 @@ class Expert:
         return action, gaze, label
 
 
+@dataclass(frozen=True)
+class CommandNoise:
+    """DART-style noise injection (Laskey et al. 2017): the executed command is the expert's
+    plus a slowly drifting position offset per arm, while the recorded `action` stays the
+    clean command. The states then leave the demonstrated path and the recorded targets
+    lead back to it, so the demonstrations contain the recoveries a policy needs when its
+    own small errors compound. Off (0) by default; the offset is an AR(1) process."""
+
+    sigma: float = 0.0
+    """Stationary std (m) of each arm's position offset; 0 = no noise."""
+    correlation: float = 0.8
+    """AR(1) coefficient per 10 Hz step (smooth drifts the arm's controller can follow)."""
+
+    def offsets(self, rng: np.random.Generator, offset: np.ndarray) -> np.ndarray:
+        """The next (2, 3) offsets from the current ones."""
+        rho = self.correlation
+        return rho * offset + np.sqrt(1 - rho**2) * rng.normal(0.0, self.sigma, offset.shape)
+
+
 def make_expert(env, rng: np.random.Generator) -> Expert:
     """The scripted expert of the environment's task group."""
     return env.unwrapped.task_group.make_expert(env.unwrapped, rng)
 
 
-def rollout(env, seed: int, options: dict | None = None,
-            gaze: GazeConfig | None = None) -> tuple[dict[str, np.ndarray], bool]:
+def rollout(env, seed: int, options: dict | None = None, gaze: GazeConfig | None = None,
+            noise: CommandNoise | None = None) -> tuple[dict[str, np.ndarray], bool]:
     """Run the expert for one episode on `env` from `reset(seed=seed, options=options)`.
 
     Returns (frames, success); the frames hold every schema feature for each step (the
-    observation before the action).
+    observation before the action) and the clean command as `action` (with `noise`, the
+    arm was sent that command plus the noise offset).
     """
     obs, _ = env.reset(seed=seed, options=options)
     expert = make_expert(env, np.random.default_rng([seed, 7]))
     if gaze is not None:
         expert.gaze = GazeModel(gaze, expert.rng)
+    noisy = noise is not None and noise.sigma > 0
+    noise_rng, offset = np.random.default_rng([seed, 11]), np.zeros((len(ARMS), 3))
     rows: dict[str, list] = {}
     success = False
     while not expert.done:
@@ -188,7 +210,13 @@ def rollout(env, seed: int, options: dict | None = None,
         rows.setdefault(ACTION, []).append(action)
         rows.setdefault(GAZE, []).append(g)
         rows.setdefault(DUAL_ACTION, []).append(np.array([label], np.int64))
-        obs, _, terminated, truncated, info = env.step(action)
+        executed = action
+        if noisy:
+            offset = noise.offsets(noise_rng, offset)
+            executed = action.copy()
+            for i, arm in enumerate(ARMS):
+                executed[ARM_OFFSET[arm] : ARM_OFFSET[arm] + 3] += offset[i].astype(np.float32)
+        obs, _, terminated, truncated, info = env.step(executed)
         success = info["success"]
         if truncated:
             break

@@ -117,19 +117,22 @@ worker runs many episodes. Keyed by the options too, so that two `generate` call
 process with different image sizes never share an env."""
 
 
-def _simulate(task: str, seed: int, variation: dict, sim_options: dict):
+def _simulate(task: str, seed: int, variation: dict, sim_options: dict, noise: float = 0.0):
     """Run one expert episode in this process (envs are cached per task)."""
     from daa.sim import make
-    from daa.sim.experts import rollout
+    from daa.sim.experts import CommandNoise, rollout
 
     try:
         key = (task, tuple(sorted(sim_options.items())))
         env = _ENVS.get(key)
         if env is None:
             env = _ENVS[key] = make(task, **sim_options)
-        frames, success = rollout(env, seed, options=variation)
+        frames, success = rollout(env, seed, options=variation, noise=CommandNoise(noise))
         u = env.unwrapped
-        return task, seed, frames if success else None, u.instruction, u.episode_meta(), success, None
+        meta = u.episode_meta()
+        if noise:
+            meta.extra["command_noise_m"] = noise
+        return task, seed, frames if success else None, u.instruction, meta, success, None
     except Exception as e:  # reported in the summary with the seed that reproduces it
         return task, seed, None, "", None, False, f"{type(e).__name__}: {e} | {traceback.format_exc(limit=3)!r}"
 
@@ -150,17 +153,22 @@ def generate(
     image_kind: str = "video",
     max_attempts: float = 3.0,
     progress: bool = True,
+    noise: float = 0.0,
 ) -> GenerateSummary:
     """Write `episodes` successful expert episodes per task to the dataset at `out`.
 
     `variations`: allowed values per variation (see parse_variations). A task stops after
     `max_attempts * episodes + 5` candidates of this run if its expert keeps failing.
+    `noise`: std (m) of the DART-style command noise (`daa.sim.experts.CommandNoise`),
+    recorded in each episode's metadata; 0 = clean demonstrations.
     """
     from daa.data.writer import DatasetWriter
 
     for t in tasks:
         if t not in GROUPS:
             raise UnknownNameError("task", t, GROUPS)
+    if noise < 0:
+        raise ConfigError(f"noise must be >= 0 (metres), got {noise}")
     if episodes < 0 or workers < 1:
         raise ConfigError(f"episodes must be >= 0 and workers >= 1, got {episodes} and {workers}")
     allowed = parse_variations(variations)
@@ -225,7 +233,7 @@ def generate(
             queue: list = []
             submit_more(queue.append)
             while queue:
-                handle(_simulate(*queue.pop(0), sim_options))
+                handle(_simulate(*queue.pop(0), sim_options, noise))
                 submit_more(queue.append)
         else:
             ctx = mp.get_context("spawn")  # OpenGL contexts do not survive fork
@@ -233,7 +241,7 @@ def generate(
                 futures: set[Future] = set()
 
                 def submit(job) -> None:
-                    futures.add(pool.submit(_simulate, *job, sim_options))
+                    futures.add(pool.submit(_simulate, *job, sim_options, noise))
 
                 submit_more(submit)
                 while futures:
