@@ -266,6 +266,9 @@ class DataConfig:
     """Strength of brightness / contrast / saturation jitter (0 disables)."""
     lighting_jitter: float = 0.1
     """Strength of a random global illumination gain and colour tint (0 disables)."""
+    gaze_shift: float = 0.0
+    """Largest random translation of the gaze predictor's input view, as a fraction of
+    its width and height, the gaze label moving with it (0 disables)."""
     tasks: tuple[str, ...] = ()
     """Only episodes whose instruction is one of these; empty = every task."""
     task_groups: tuple[str, ...] = ()
@@ -279,6 +282,7 @@ class DataConfig:
         _fraction("data", "fovea_jitter", self.fovea_jitter, 0.0, 1.0)
         _fraction("data", "color_jitter", self.color_jitter, 0.0, 1.0)
         _fraction("data", "lighting_jitter", self.lighting_jitter, 0.0, 1.0)
+        _fraction("data", "gaze_shift", self.gaze_shift, 0.0, 0.5)
         self.tasks = tuple(self.tasks)
         self.task_groups = tuple(self.task_groups)
 

@@ -56,6 +56,8 @@ class DemoConfig:
     """Evaluation episodes recorded per agent and task."""
     seed: int = 0
     """Seed of data generation (evaluation seeds are a disjoint range)."""
+    noise: float = 0.0
+    """DART-style command noise (m) while the expert records (`daa generate --noise`)."""
     device: str = "cpu"
     """Torch device for training and evaluation."""
     threads: int = 1
@@ -67,6 +69,8 @@ class DemoConfig:
 
     def __post_init__(self):
         self.out = Path(self.out)
+        if self.noise < 0:
+            raise ConfigError(f"demo noise must be >= 0 (metres), got {self.noise}")
         if self.threads < 0:
             raise ConfigError(f"demo threads must be >= 0, got {self.threads}")
         for name in ("train_episodes", "eval_episodes", "workers"):
@@ -105,7 +109,7 @@ def run_demo(cfg: DemoConfig, progress: bool = True) -> dict:
     t = _stage(1, f"generating {cfg.train_episodes} expert demonstrations per task "
                   f"({', '.join(tasks)}) at {cfg.width}x{cfg.height}")
     summary = generate(data, tasks, cfg.train_episodes, workers=cfg.workers, seed=cfg.seed,
-                       height=cfg.height, width=cfg.width, progress=progress)
+                       height=cfg.height, width=cfg.width, progress=progress, noise=cfg.noise)
     print(summary.table())
     for line in summary.errors[:5]:
         print(f"error: {line}")
@@ -184,6 +188,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int, default=d.workers, help=f"worker processes (default {d.workers})")
     p.add_argument("--videos", type=int, default=d.videos, help="videos per agent and task")
     p.add_argument("--seed", type=int, default=d.seed, help="data generation seed")
+    p.add_argument("--noise", type=float, default=d.noise, metavar="METRES",
+                   help=f"DART-style command noise while the expert records (default {d.noise})")
     p.add_argument("--device", default=d.device, help="torch device (default cpu)")
     p.add_argument("--threads", type=int, default=d.threads,
                    help=f"torch CPU threads for training (default {d.threads}; 0 = torch's)")
@@ -196,7 +202,7 @@ def run(args: argparse.Namespace) -> int:
         out=args.out, tasks=tuple(args.tasks or ()), train_episodes=args.train_episodes,
         eval_episodes=args.eval_episodes, height=args.height, width=args.width, preset=args.preset,
         epochs=args.epochs, train_steps=args.train_steps, max_steps=args.max_steps,
-        workers=args.workers, videos=args.videos, seed=args.seed, device=args.device,
+        workers=args.workers, videos=args.videos, seed=args.seed, noise=args.noise, device=args.device,
         threads=args.threads,
         overrides=list(args.set),
     )

@@ -189,3 +189,17 @@ def test_worker_processes_give_the_same_batches_as_the_main_process(store_path):
     a = [b["fovea_left"] for b in make_loader(ds, batches, 0)]
     b = [b["fovea_left"] for b in make_loader(ds, batches, 2)]
     assert len(a) == len(b) == 6 and all(torch.equal(x, y) for x, y in zip(a, b, strict=True))
+
+
+def test_shifted_gaze_view_moves_the_label_with_the_pixels():
+    from daa.data.loader import shift_view
+
+    img = np.zeros((18, 32, 3), np.uint8)
+    img[9, 16] = 255  # the gazed-at pixel, at x = 16.5 / 32, y = 9.5 / 18
+    gaze = np.array([16.5 / 32, 9.5 / 18], np.float32)
+    for seed in range(20):
+        out, moved = shift_view(img, gaze, np.random.default_rng(seed), 0.25)
+        y, x = np.argwhere(out[..., 0] == 255)[0]
+        assert np.allclose(moved, [(x + 0.5) / 32, (y + 0.5) / 18], atol=1e-6)
+    _, lost = shift_view(img, np.array([0.99, 0.5], np.float32), np.random.default_rng(1), 0.25)
+    assert np.isnan(lost).all() or (0 <= lost).all()

@@ -94,6 +94,11 @@ class SampleSettings:
     """Seed of the per-sample generators."""
     whole: bool = False
     """Give the whole frames (store built with `whole`) in place of the fovea crops."""
+    gaze_shift: float = 0.0
+    """Largest translation of the gaze predictor's global view, as a fraction of its width
+    and height (the gaze label moves with it; uncovered pixels are black); 0 disables.
+    With few scenes the gaze predictor memorises where objects were; shifted views make
+    it find them by how they look."""
 
 
 class TrainingSamples(Dataset):
@@ -143,6 +148,9 @@ class TrainingSamples(Dataset):
             fl = st["fovea_left"][i, oy:oy + size, ox:ox + size]
             fr = st["fovea_right"][i, oy:oy + size, ox:ox + size]
         gl = st["global"][i]
+        raw_left = st["gaze"][i, :2]
+        if s.gaze_shift > 0:
+            gl, raw_left = shift_view(gl, raw_left, rng, s.gaze_shift)
         # The shift in image fractions: one output pixel is side_frac * W / size image pixels.
         w, h = st.info["image_width"], st.info["image_height"]
         dx = shift[0] * v.side_frac / size
@@ -157,7 +165,6 @@ class TrainingSamples(Dataset):
         mask = k <= last
         traj = st["action"][np.minimum(k, last)]  # commanded targets (daa.data.targets)
         state = st["state"][i]
-        raw_left = st["gaze"][i, :2]
         cell, valid = gaze_cell(raw_left, self.grid)
         out = {
             "global_image": _chw(gl),
@@ -179,6 +186,21 @@ class TrainingSamples(Dataset):
         if aug is not None:
             out["augment"] = torch.from_numpy(aug)
         return out
+
+
+def shift_view(image: np.ndarray, gaze_xy: np.ndarray, rng: np.random.Generator,
+               max_frac: float) -> tuple[np.ndarray, np.ndarray]:
+    """`image` (H, W, 3) translated by a random whole number of pixels, up to `max_frac` of
+    each side, and the normalised gaze point (2,) moved with it (NaN if it leaves the view)."""
+    h, w = image.shape[:2]
+    dx, dy = (int(v) for v in np.round(rng.uniform(-max_frac, max_frac, 2) * (w, h)))
+    out = np.zeros_like(image)
+    out[max(dy, 0):h + min(dy, 0), max(dx, 0):w + min(dx, 0)] = \
+        image[max(-dy, 0):h + min(-dy, 0), max(-dx, 0):w + min(-dx, 0)]
+    moved = np.asarray(gaze_xy, np.float64) + (dx / w, dy / h)
+    if not np.all((moved >= 0) & (moved <= 1)):
+        moved = np.full(2, np.nan)
+    return out, moved.astype(np.float32)
 
 
 def _chw(img: np.ndarray) -> torch.Tensor:
