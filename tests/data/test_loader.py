@@ -202,4 +202,4 @@ def test_shifted_gaze_view_moves_the_label_with_the_pixels():
         y, x = np.argwhere(out[..., 0] == 255)[0]
         assert np.allclose(moved, [(x + 0.5) / 32, (y + 0.5) / 18], atol=1e-6)
     _, lost = shift_view(img, np.array([0.99, 0.5], np.float32), np.random.default_rng(1), 0.25)
-    assert np.isnan(lost).all() or (0 <= lost).all()
+    assert np.isnan(lost).all() or (lost >= 0).all()
