@@ -169,17 +169,23 @@ class CommandNoise:
     plus a slowly drifting position offset per arm, while the recorded `action` stays the
     clean command. The states then leave the demonstrated path and the recorded targets
     lead back to it, so the demonstrations contain the recoveries a policy needs when its
-    own small errors compound. Off (0) by default; the offset is an AR(1) process."""
+    own small errors compound. Off (0) by default; the offset is an AR(1) process.
+
+    Only global-action (reaching) frames draw new noise; in local frames the offset decays
+    to zero. A scripted expert does not re-plan after a pushed coin, so noise during
+    contact only discards episodes (1 cm everywhere: 84 of 161 attempts failed, the pick
+    group no longer finished), while the reach is where a policy's errors compound."""
 
     sigma: float = 0.0
     """Stationary std (m) of each arm's position offset; 0 = no noise."""
     correlation: float = 0.8
     """AR(1) coefficient per 10 Hz step (smooth drifts the arm's controller can follow)."""
 
-    def offsets(self, rng: np.random.Generator, offset: np.ndarray) -> np.ndarray:
-        """The next (2, 3) offsets from the current ones."""
+    def offsets(self, rng: np.random.Generator, offset: np.ndarray, local: bool) -> np.ndarray:
+        """The next (2, 3) offsets from the current ones (decaying only, in a local frame)."""
         rho = self.correlation
-        return rho * offset + np.sqrt(1 - rho**2) * rng.normal(0.0, self.sigma, offset.shape)
+        fresh = rng.normal(0.0, self.sigma, offset.shape)  # drawn always: same stream either way
+        return rho * offset + (0.0 if local else np.sqrt(1 - rho**2)) * fresh
 
 
 def make_expert(env, rng: np.random.Generator) -> Expert:
@@ -212,7 +218,7 @@ def rollout(env, seed: int, options: dict | None = None, gaze: GazeConfig | None
         rows.setdefault(DUAL_ACTION, []).append(np.array([label], np.int64))
         executed = action
         if noisy:
-            offset = noise.offsets(noise_rng, offset)
+            offset = noise.offsets(noise_rng, offset, local=bool(label))
             executed = action.copy()
             for i, arm in enumerate(ARMS):
                 executed[ARM_OFFSET[arm] : ARM_OFFSET[arm] + 3] += offset[i].astype(np.float32)

@@ -1,0 +1,49 @@
+"""Print the README's demo results table from a demo folder's own outputs.
+
+    python scripts/readme_results.py demo > /tmp/results.md
+
+Reads `demo.json` (rates, timings, training) and `eval/results.json` (per-task rates and
+the failure stages), so the README's numbers are never typed by hand.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+
+def pct(rate: dict) -> str:
+    lo, hi = rate["ci95"]
+    return (f"{rate['successes']} of {rate['trials']} ({100 * rate['rate']:.0f}%, "
+            f"95% interval {100 * lo:.0f}-{100 * hi:.0f}%)")
+
+
+def main(folder: str) -> None:
+    root = Path(folder)
+    demo = json.loads((root / "demo.json").read_text())
+    results = json.loads((root / "eval" / "results.json").read_text())
+    t, tr, s = demo["timings_s"], demo["training"], demo["success"]
+    print("| stage | result | wall time |\n|---|---|---|")
+    print(f"| generate | {demo['config']['train_episodes']} demonstrations per task | "
+          f"{t['generate_s'] / 60:.1f} min |")
+    print(f"| train `{demo['config']['preset']}` | {tr['steps']:,} steps ({tr['epochs']:g} epochs), "
+          f"{tr['samples_per_s']:.0f} samples/s; validation loss {tr['val_loss']['total']:.2f} "
+          f"(gaze {tr['val_loss']['gaze']:.2f}) | {t['train_s'] / 60:.1f} min |")
+    print(f"| evaluate | **policy {pct(s['daa'])}**; expert {pct(s['expert'])} on the same seeds; "
+          f"horizons {results['meta'].get('max steps')} steps | {t['eval_s'] / 60:.1f} min |")
+    print(f"| total | | **{t['total_s'] / 60:.1f} min** |\n")
+    summary = results["summary"]
+    print("| task | policy | expert | first-step gaze error | switch point vs expert | failed at |")
+    print("|---|---|---|---|---|---|")
+    for task, row in results.get("stages", {}).get("daa", {}).items():
+        p, e = summary["daa"]["by_task"][task], summary["expert"]["by_task"][task]
+        where = ", ".join(f"{k} {row[k]}" for k in ("crash", "gaze", "reach", "grasp", "task") if row[k])
+        g = "-" if row["gaze_error_px"] is None else f"{row['gaze_error_px']:.0f} px"
+        d = "-" if row["switch_distance_mm"] is None else f"{row['switch_distance_mm']:.0f} mm"
+        print(f"| {task} | {p['successes']}/{p['trials']} | {e['successes']}/{e['trials']} | {g} | {d} | "
+              f"{where or '-'} |")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1] if len(sys.argv) > 1 else "demo")
