@@ -29,3 +29,11 @@ def test_eval_names_an_unknown_task(tmp_path, capsys):
 def test_eval_rejects_a_folder_that_is_not_a_run(tmp_path, capsys):
     assert main(["eval", "--run", str(tmp_path), "--out", str(tmp_path / "e"), "--tasks", "grasp"]) == 1
     assert "not a training run" in capsys.readouterr().err
+
+
+def test_eval_oracle_needs_the_dataset_it_replays(tmp_path, capsys):
+    assert main(["eval", "--oracle", "--out", str(tmp_path / "e"), "--tasks", "grasp"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--oracle replays --data" in err[0]
+    assert main(["eval", "--expert-only", "--max-steps", "0", "--out", str(tmp_path / "e")]) == 1
+    assert "--max-steps" in capsys.readouterr().err

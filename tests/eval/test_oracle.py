@@ -20,7 +20,7 @@ def recorded(tmp_path_factory):
     from daa.sim.generate import generate
 
     root = tmp_path_factory.mktemp("oracle") / "data"
-    generate(root, list(TASKS), 2, height=36, width=64, depth=False, progress=False)
+    generate(root, list(TASKS), 2, workers=2, height=36, width=64, depth=False, progress=False)
     return root
 
 
