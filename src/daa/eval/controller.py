@@ -52,9 +52,9 @@ class Plan:
     """One answer of the policy, in absolute (de-normalised) units."""
 
     local_delta: np.ndarray
-    """(20,) the reactive action s(t+1) - s(t)."""
+    """(20,) the reactive action: the command relative to the current state, a(t) - s(t)."""
     trajectory: np.ndarray | None = None
-    """(H, 20) absolute future states s(t+1..t+H); None for a policy without a global head."""
+    """(H, 20) absolute commands a(t..t+H-1), one per step; None without a global head."""
     length: int = 0
     """Leading steps of `trajectory` that belong to the global action (at least 1 if any)."""
 

@@ -81,7 +81,6 @@ class Expert:
         self.env = env.unwrapped
         self.rng = rng
         self.gaze = GazeModel(gaze or GazeConfig(), rng)
-        self.acting: tuple[str, ...] = ARMS if self.env.spec.arm is None else (self.env.spec.arm,)
         state = self.env.state()
         self.command: dict[str, Pose] = {}
         for arm in ARMS:
