@@ -2,12 +2,18 @@ from daa.config import preset
 from daa.models.summary import paper_comparable, parameter_counts
 
 
-def test_paper_preset_has_about_350m_parameters_with_its_language_encoder():
+PAPER_COUNTS = {  # exact: a change to any part's architecture shows here
+    "language encoder (frozen)": 124_644_864,  # DeCLUTR-base = RoBERTa-base
+    "gaze.backbone": 19_847_248, "gaze.attention": 4_535_041,
+    "policy.backbone": 19_847_248, "policy.film": 10_064_672, "policy.tokens": 807_168,
+    "policy.encoder": 85_056_000, "policy.decoder": 113_438_976, "policy.heads": 189_174,
+}
+
+
+def test_paper_preset_counts_each_part_exactly_and_about_350m_as_the_paper_counts():
     counts = parameter_counts(preset("paper"))
-    n = paper_comparable(counts)
-    assert abs(n - 350e6) / 350e6 < 0.10, n
-    assert counts["policy.encoder"] > 80e6 and counts["policy.decoder"] > 100e6  # 12 + 12 layers
-    assert 100e6 < counts["language encoder (frozen)"] < 130e6  # DeCLUTR-base = RoBERTa-base
+    assert {k: v for k, v in counts.items() if k != "total"} == PAPER_COUNTS
+    assert paper_comparable(counts) == 354_048_102  # the paper: "350M"
 
 
 def test_parts_add_up_and_tiny_is_much_smaller():
