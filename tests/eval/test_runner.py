@@ -122,3 +122,13 @@ def test_jobs_interleave_agents_and_record_the_first_episodes_per_task():
 def test_agent_spec_needs_a_run_for_the_trained_policy():
     with pytest.raises(ConfigError, match="run folder"):
         AgentSpec("daa", "daa")
+
+
+def test_each_task_gets_one_and_a_half_times_its_longest_demonstration():
+    from daa.eval.experiments import task_horizons
+
+    horizons = task_horizons({"grasp": [30, 39, 35], "place": [66, 60]})
+    assert horizons == {"grasp": 59, "place": 99}
+    specs = episode_specs(["grasp", "place"], 2, horizons=horizons)
+    assert {(s.task, s.max_steps) for s in specs} == {("grasp", 59), ("place", 99)}
+    assert episode_specs(["bottle"], 1, horizons=horizons)[0].max_steps == 0  # the runner's default
