@@ -1,7 +1,6 @@
 from daa.config import preset
 from daa.models.summary import paper_comparable, parameter_counts
 
-
 PAPER_COUNTS = {  # exact: a change to any part's architecture shows here
     "language encoder (frozen)": 124_644_864,  # DeCLUTR-base = RoBERTa-base
     "gaze.backbone": 19_847_248, "gaze.attention": 4_535_041,
