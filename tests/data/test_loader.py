@@ -201,5 +201,8 @@ def test_shifted_gaze_view_moves_the_label_with_the_pixels():
         out, moved = shift_view(img, gaze, np.random.default_rng(seed), 0.25)
         y, x = np.argwhere(out[..., 0] == 255)[0]
         assert np.allclose(moved, [(x + 0.5) / 32, (y + 0.5) / 18], atol=1e-6)
-    _, lost = shift_view(img, np.array([0.99, 0.5], np.float32), np.random.default_rng(1), 0.25)
-    assert np.isnan(lost).all() or (lost >= 0).all()
+    edge = np.array([0.99, 0.5], np.float32)  # a point that a shift right pushes out of view
+    for seed in range(20):
+        dx = np.round(np.random.default_rng(seed).uniform(-0.25, 0.25, 2)[0] * 32)
+        _, moved = shift_view(img, edge, np.random.default_rng(seed), 0.25)
+        assert np.isnan(moved).all() == (0.99 + dx / 32 > 1)

@@ -31,6 +31,7 @@ from daa.eval.controller import ControllerConfig, DualActionController, ModeSour
 from daa.eval.experiments import EpisodeSpec
 from daa.eval.metrics import EpisodeResult, rate_of
 from daa.eval.results import save_results
+from daa.fovea import end_effector_xy
 
 AGENT_KINDS = ("daa", "expert", "oracle")
 
@@ -94,12 +95,6 @@ class RunnerConfig:
 # --- one episode ----------------------------------------------------------------------------
 
 
-def _eef_xy(env, state: np.ndarray) -> np.ndarray:
-    pos = np.stack([state[ARM_OFFSET[a] : ARM_OFFSET[a] + 3] for a in ARMS])
-    left_xy, _ = env.unwrapped.project(pos)
-    return left_xy
-
-
 def run_episode(
     env,
     agent: AgentSpec,
@@ -150,7 +145,7 @@ def run_episode(
             if video_path is not None:
                 frames.append(draw_overlay(
                     obs[IMAGE_LEFT], info.gaze, info.mode, ctrl_cfg.side_frac, t, info.replanned,
-                    _eef_xy(env, obs[STATE]), scale=config.video_scale,
+                    end_effector_xy(obs[STATE], u.calibration)[0], scale=config.video_scale,
                 ))
             obs, _, terminated, truncated, _ = env.step(info.target)
             held = held or u.holding()
@@ -167,7 +162,7 @@ def run_episode(
         result.extra["label_mismatches"] = int(np.sum(np.asarray(modes[:n]) != labels[:n]))
     if video_path is not None and frames:
         last = draw_overlay(obs[IMAGE_LEFT], np.full(4, np.nan), ctrl.mode or 0, ctrl_cfg.side_frac,
-                            result.steps, False, _eef_xy(env, obs[STATE]), result.success,
+                            result.steps, False, end_effector_xy(obs[STATE], u.calibration)[0], result.success,
                             config.video_scale)
         frames += [last] * 5  # hold the final frame half a second
         write_video(video_path, frames)
