@@ -124,6 +124,31 @@ def test_right_gaze_fallback_where_depth_is_missing():
     np.testing.assert_allclose(out[:, 1], 0.5)
 
 
+@pytest.mark.parametrize("module", [np, torch])
+def test_triangulate_gaze_inverts_projecting_one_point_into_both_eyes(module):
+    fx, fy, B, W, H = 400.0, 380.0, 0.063, 640, 360
+    K = np.array([[fx, 0, 300.0], [0, fy, 170.0], [0, 0, 1]])
+    # a tilted head camera: world_from_left is a rotation about x plus an offset
+    c, s = np.cos(0.9), np.sin(0.9)
+    world_from_left = np.array([[1, 0, 0, 0.1], [0, c, -s, -0.4], [0, s, c, 1.2], [0, 0, 0, 1.0]])
+    left_in_right = np.eye(4)
+    left_in_right[0, 3] = -B  # the right camera sits B to the right of the left one
+    p = g.transform_points(world_from_left, np.array([[0.05, 0.02, 0.8], [-0.1, 0.1, 0.5]]))
+    left_from_world = g.invert_transform(world_from_left)
+    uv_l, _ = g.project_points(p, left_from_world, K)
+    uv_r, _ = g.project_points(p, left_in_right @ left_from_world, K)
+    gaze = np.concatenate([g.normalize_pixels(uv_l, W, H), g.normalize_pixels(uv_r, W, H)], -1)
+    camera = np.array([fx, fy, 300.0, 170.0, W, H, B])
+    out = g.triangulate_gaze(module.asarray(gaze), module.asarray(camera), module.asarray(world_from_left))
+    np.testing.assert_allclose(np.asarray(out), p, atol=1e-9)
+    # no disparity (a gaze "at infinity") stays at the far end of the depth range
+    same = gaze.copy()
+    same[:, 2] = same[:, 0]
+    far = g.triangulate_gaze(same, camera, world_from_left, depth_range=(0.1, 2.0))
+    depth = g.transform_points(left_from_world, far)[:, 2]
+    np.testing.assert_allclose(depth, 2.0)
+
+
 def test_inside_fovea_square_in_pixels():
     # 640x360 image, side 0.2 => 128 px square: +-64 px in x (0.1) and +-64 px in y (0.1778)
     gaze = np.array([0.5, 0.5])

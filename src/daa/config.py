@@ -174,6 +174,12 @@ class PolicyConfig:
     """`foveated` (crops around the gaze) or `global` (No-gaze ablation: resized whole frames)."""
     dual_action: bool = True
     """True: global trajectory + local delta; False (No-dual ablation): local head only."""
+    gaze_anchor: bool = True
+    """Let predicted positions move toward the fixated point: each arm's goal and global
+    steps are s + g (p - s) + r, with p the world point the stereo gaze triangulates to
+    and a learned gate g in (0, 1). The fovea crop has lost where it came from; anchoring
+    makes "reach what I look at" the same function everywhere on the table. Needs the
+    dataset's stereo calibration; False: s + r (the paper's head)."""
     dropout: float = 0.1
     """Dropout inside the Transformer layers."""
     goal_weight: float = 0.01

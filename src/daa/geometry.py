@@ -237,6 +237,39 @@ def right_gaze_from_left(
     return _stack([left_xy[..., 0] - disparity, left_xy[..., 1]], axis=-1)
 
 
+def triangulate_gaze(
+    gaze: Array,
+    camera: Array,
+    world_from_left: Array,
+    depth_range: tuple[float, float] = (0.1, 3.0),
+) -> Array:
+    """The world point [..., 3] both eyes fixate, from the 4-D stereo gaze [..., 4].
+
+    The inverse of projecting one point into a rectified pair: depth Z = f B / disparity
+    (clipped to `depth_range`, so a gaze with no or negative disparity lands at its far
+    end rather than at infinity), then the left ray at that depth, taken to the world.
+    `camera` [7] holds the left intrinsics and the baseline: fx, fy, cx, cy (pixels),
+    width, height (pixels), baseline (m); `world_from_left` [4, 4] (OpenCV camera frame).
+    """
+    gaze, camera = _as_float(gaze), _as_float(camera)
+    fx, fy, cx, cy, width, height, baseline = (camera[..., i] for i in range(7))
+    u, v = gaze[..., 0] * width, gaze[..., 1] * height
+    disparity = (gaze[..., 0] - gaze[..., 2]) * width
+    lo, hi = depth_range
+    if _is_torch(disparity):
+        z = (fx * baseline / disparity.clamp_min(fx * baseline / hi)).clamp(lo, hi)
+    else:
+        z = np.clip(fx * baseline / np.maximum(disparity, fx * baseline / hi), lo, hi)
+    p_cam = _stack([(u - cx) * z / fx, (v - cy) * z / fy, z], axis=-1)
+    return transform_points(world_from_left, p_cam)
+
+
+def camera_vector(calibration) -> np.ndarray:
+    """The [7] `camera` argument of `triangulate_gaze` from a `StereoCalibration`."""
+    c = calibration.left
+    return np.array([c.fx, c.fy, c.cx, c.cy, c.width, c.height, calibration.baseline], np.float64)
+
+
 def inside_fovea(point_xy: Array, gaze_xy: Array, side_frac: float, aspect: float) -> Array:
     """Whether normalised points [..., 2] lie inside the fovea window around the gaze.
 

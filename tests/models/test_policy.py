@@ -1,9 +1,19 @@
+import numpy as np
 import pytest
 import torch
 
 from daa.geometry import matrix_from_rot6d, orthonormalize_state
-from daa.models import build_policy
+from daa.models import build_policy as _build_policy
 from daa.models.policy import global_length, rotation_mask
+from daa.sim.camera import StereoRig, calibration
+
+CAL = calibration(StereoRig(), 64, 36)
+
+
+def build_policy(cfg):
+    policy = _build_policy(cfg)
+    policy.set_camera(CAL)
+    return policy
 
 B, H = 4, 20
 
@@ -134,3 +144,42 @@ def test_a_few_steps_on_one_batch_lower_every_loss(cfg, lang):
         opt.step()
     last = {k: v.item() for k, v in policy.loss(policy(*inputs), targets).items()}
     assert all(last[k] < first[k] for k in first), (first, last)
+
+
+def test_open_anchor_gates_put_both_arms_at_the_point_the_stereo_gaze_fixates(cfg, lang):
+    from daa.geometry import invert_transform, normalize_pixels, project_points
+
+    policy = build_policy(cfg).eval()
+    mean, std = torch.randn(20) * 0.1, torch.rand(20) + 0.5
+    policy.set_state_stats(mean, std)
+    point = np.array([0.05, -0.1, 0.82])  # on the table, in the world
+    K = CAL.left.matrix()
+    gaze = []
+    for T in (CAL.world_from_left, CAL.world_from_right):
+        uv, _ = project_points(point, invert_transform(np.array(T)), K)
+        gaze.append(normalize_pixels(uv, CAL.left.width, CAL.left.height))
+    g = torch.tensor(np.concatenate(gaze), dtype=torch.float32).expand(B, 4).clone()
+    g[0] = float("nan")  # a lost eye: no anchor, the gates stay shut
+    with torch.no_grad():  # gates wide open, no residual: every position goes to the anchor
+        for head in (policy.goal_head, policy.global_head):
+            head.weight.zero_()
+            head.bias.zero_()
+        policy.goal_head.bias[cfg.policy.mdn_components:].view(cfg.policy.mdn_components, -1)[:, -2:] = 30.0
+        policy.global_head.bias[-2:] = 30.0
+    inputs = list(_inputs(cfg, lang))
+    inputs[3] = g
+    out = policy(*inputs)
+    raw_traj = out.global_traj * std + mean
+    raw_state = inputs[2] * std + mean
+    for arm in (slice(0, 3), slice(10, 13)):
+        np.testing.assert_allclose(raw_traj[1:, :, arm].detach().numpy(), np.broadcast_to(point, (B - 1, H, 3)), atol=1e-4)
+        np.testing.assert_allclose(raw_traj[0, :, arm].detach().numpy(),
+                                   np.broadcast_to(raw_state[0, arm].numpy(), (H, 3)), atol=1e-4)
+        goal = (out.goal.mean * std + mean)[1:, :, arm].detach().numpy()
+        np.testing.assert_allclose(goal, np.broadcast_to(point, goal.shape), atol=1e-4)
+
+
+def test_anchoring_without_a_camera_is_an_error_not_a_silent_origin(cfg, lang):
+    policy = _build_policy(cfg).eval()
+    with pytest.raises(RuntimeError, match="set_camera"):
+        policy(*_inputs(cfg, lang))

@@ -29,6 +29,8 @@ from daa.models.fovea import crop_fovea_pair, resize_global
 from daa.models.gaze import GazePredictor
 from daa.models.language import LanguageEmbedding
 from daa.models.policy import PolicyPredictor
+from daa.sim.camera import StereoRig
+from daa.sim.camera import calibration as sim_calibration
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -72,7 +74,9 @@ def _median_time(fn, repeats: int, device: torch.device, warmup: int = 2) -> flo
 def control_step_seconds(cfg: DaaConfig, height: int, width: int, repeats: int, device) -> float:
     """Median seconds of one gaze -> fovea -> policy step at batch 1."""
     gaze = GazePredictor(cfg.gaze, cfg.language.dim).to(device).eval()
-    policy = PolicyPredictor(cfg.policy, cfg.language.dim).to(device).eval()
+    policy = PolicyPredictor(cfg.policy, cfg.language.dim)
+    policy.set_camera(sim_calibration(StereoRig(), 320, 180))  # any camera: speed only
+    policy = policy.to(device).eval()
     left = torch.randint(0, 256, (1, 3, height, width), dtype=torch.uint8, device=device)
     right = torch.randint(0, 256, (1, 3, height, width), dtype=torch.uint8, device=device)
     state, lang = torch.randn(1, 20, device=device), _lang(cfg, 1, device)
@@ -99,7 +103,9 @@ def control_step_seconds(cfg: DaaConfig, height: int, width: int, repeats: int, 
 def train_step_seconds(cfg: DaaConfig, batch: int, repeats: int, device) -> dict[str, float]:
     """Median seconds of one optimisation step of each network at `batch`."""
     gaze = GazePredictor(cfg.gaze, cfg.language.dim).to(device).train()
-    policy = PolicyPredictor(cfg.policy, cfg.language.dim).to(device).train()
+    policy = PolicyPredictor(cfg.policy, cfg.language.dim)
+    policy.set_camera(sim_calibration(StereoRig(), 320, 180))  # any camera: speed only
+    policy = policy.to(device).train()
     lang = _lang(cfg, batch, device)
     s, h = cfg.fovea.size, cfg.policy.horizon
     image = torch.rand(batch, 3, cfg.gaze.image_height, cfg.gaze.image_width, device=device)

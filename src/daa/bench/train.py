@@ -116,14 +116,14 @@ def _lerobot_rate(root: Path, n: int, total: int) -> float | None:
 
 
 def _model_rate(cfg, store: ViewStore, samples: TrainingSamples, batch: int, steps: int,
-                device: torch.device) -> float:
+                device: torch.device, calibration) -> float:
     from daa.models.language import build_language_encoder
     from daa.train.modules import TrainModule
     from daa.train.trainer import _autocast, build_models_weights
 
     table = build_language_encoder(cfg.language).encode(list(store.tasks))
     gaze, policy = build_models_weights(cfg, ("gaze", "policy"))
-    module = TrainModule(gaze, policy, table, samples.normalizer).to(device).train()
+    module = TrainModule(gaze, policy, table, samples.normalizer, calibration).to(device).train()
     opt = torch.optim.AdamW(module.parameters(), lr=1e-5)
     autocast, _ = _autocast(cfg, device)
     b = next(iter(make_loader(samples, StepBatches(len(samples), batch, 0, 0), 0)))
@@ -199,7 +199,7 @@ def run(args: argparse.Namespace) -> int:
             "raw_decode_samples_per_s": _raw_rate(ds, settings, min(args.samples, 32)),
         }
         if not args.no_model:
-            r["model_samples_per_s"] = _model_rate(cfg, store, samples, batch, args.steps, device)
+            r["model_samples_per_s"] = _model_rate(cfg, store, samples, batch, args.steps, device, ds.calibration)
         if not args.no_train:
             r["train_samples_per_s"] = _train_rate(cfg, root, work / f"run-{name}", args.steps, args.device)
         best_pipe = max(r["pipeline_samples_per_s"], r[f"pipeline_{args.workers}_workers_samples_per_s"])

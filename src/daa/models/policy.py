@@ -6,8 +6,16 @@
         -> Transformer encoder
             goal token  -> MDN head: the episode's goal state as a K-component mixture
         -> Transformer decoder, learned queries (H global steps + 1 local)
-            global queries -> future states s(t+1..t+H) [B,H,20] and per-step validity logits
-            local query    -> delta s(t+1) - s(t) [B,20]
+            global queries -> commands a(t..t+H-1) [B,H,20] and per-step validity logits
+            local query    -> delta a(t) - s(t) [B,20]
+
+Gaze anchoring (`gaze_anchor`, on by default): the stereo gaze triangulates to the world
+point p it fixates (`daa.geometry.triangulate_gaze`, with the camera the trainer stores by
+`set_camera`); every arm's predicted position in the goal and the global steps is
+s + g (p - s) + r, a learned gate g in (0, 1) and a residual r, and each arm token also
+gets its offset to p. The crop has lost where on the table it was cut; anchored outputs
+let "reach what I look at" be learned once instead of once per table position. A lost
+gaze (NaN) closes the gates.
 
 Contract with the caller (training normaliser, controller):
 - States, goals and trajectories come normalised by the caller's statistics, which the
@@ -36,8 +44,8 @@ import torch.nn.functional as F
 from torch import nn
 
 from daa.config import PolicyConfig
-from daa.data.schema import ARM_OFFSET, ARM_STATE_DIM, GAZE_DIM, ROT6D, STATE_DIM
-from daa.geometry import orthonormalize_state
+from daa.data.schema import ARM_OFFSET, ARM_STATE_DIM, ARMS, GAZE_DIM, POS, ROT6D, STATE_DIM
+from daa.geometry import camera_vector, orthonormalize_state, triangulate_gaze
 from daa.models.backbones import build_backbone
 from daa.models.language import LanguageEmbedding
 from daa.models.layers import decoder_layer, encoder_layer, sincos_2d
@@ -53,6 +61,10 @@ def rotation_mask() -> torch.Tensor:
     for offset in ARM_OFFSET.values():
         mask[offset + ROT6D.start : offset + ROT6D.stop] = True
     return mask
+
+
+POSITION_INDEX = torch.tensor([ARM_OFFSET[a] + i for a in ARMS for i in range(POS.start, POS.stop)])
+"""[6] state entries of the two arms' positions (left x, y, z, right x, y, z)."""
 
 
 @dataclass
@@ -74,11 +86,11 @@ class PolicyOutput:
     goal: MixtureParams
     """The episode's final state as a Gaussian mixture."""
     global_traj: torch.Tensor | None
-    """[B, H, 20] absolute future states s(t+1..t+H); None when dual_action is off."""
+    """[B, H, 20] absolute commands a(t..t+H-1); None when dual_action is off."""
     global_valid_logits: torch.Tensor | None
     """[B, H] logit that step h belongs to the global action; None when dual_action is off."""
     local: torch.Tensor
-    """[B, 20] the reactive delta s(t+1) - s(t)."""
+    """[B, 20] the reactive delta a(t) - s(t)."""
 
 
 def global_length(valid_logits: torch.Tensor, threshold: float = 0.5) -> torch.Tensor:
@@ -101,7 +113,8 @@ class PolicyPredictor(nn.Module):
             channel_multiplier=cfg.backbone_channels, depth_multiplier=cfg.backbone_depth,
         )
         self.vision_proj = nn.Conv2d(self.backbone.channels[0], w, 1)
-        self.state_proj = nn.Linear(ARM_STATE_DIM, w)
+        anchor = cfg.gaze_anchor
+        self.state_proj = nn.Linear(ARM_STATE_DIM + 3 * anchor, w)  # + offset to the anchor
         self.gaze_proj = nn.Linear(GAZE_DIM, w)
         self.gaze_lost = nn.Parameter(torch.zeros(w))
         self.lang_proj = nn.Linear(lang_dim, w)
@@ -111,7 +124,8 @@ class PolicyPredictor(nn.Module):
             encoder_layer(w, cfg.heads, cfg.ffn, cfg.dropout) for _ in range(cfg.enc_layers)
         )
         self.encoder_norm = nn.LayerNorm(w)
-        self.goal_head = nn.Linear(w, k * (1 + 2 * STATE_DIM))
+        self.gates = 2 * anchor  # one anchor gate per arm
+        self.goal_head = nn.Linear(w, k * (1 + 2 * STATE_DIM + self.gates))
         n_queries = cfg.horizon + 1 if cfg.dual_action else 1
         self.queries = nn.Parameter(torch.randn(n_queries, w) * 0.02)
         self.decoder = nn.ModuleList(
@@ -120,15 +134,22 @@ class PolicyPredictor(nn.Module):
         self.decoder_norm = nn.LayerNorm(w)
         self.local_head = nn.Linear(w, STATE_DIM)
         if cfg.dual_action:
-            self.global_head = nn.Linear(w, STATE_DIM)
+            self.global_head = nn.Linear(w, STATE_DIM + self.gates)
             self.valid_head = nn.Linear(w, 1)
         self.register_buffer("state_mean", torch.zeros(STATE_DIM))
         self.register_buffer("state_std", torch.ones(STATE_DIM))
+        # The left camera (fx, fy, cx, cy, width, height, baseline) and its pose, for anchoring.
+        self.register_buffer("camera", torch.zeros(7))
+        self.register_buffer("world_from_left", torch.eye(4))
         # Small output heads: predictions start near "stay where you are".
         for head in (self.goal_head, self.local_head, getattr(self, "global_head", None)):
             if head is not None:
                 head.weight.data.mul_(0.1)
                 head.bias.data.zero_()
+        if anchor:  # gates start almost closed: "stay where you are"
+            self.goal_head.bias.data[k:].view(k, -1)[:, -self.gates:] = -3.0
+            if cfg.dual_action:
+                self.global_head.bias.data[-self.gates:] = -3.0
 
     def set_state_stats(self, mean, std) -> None:
         """The normaliser's state statistics [20] (z = (s - mean) / std), so predicted
@@ -139,6 +160,42 @@ class PolicyPredictor(nn.Module):
             raise ValueError("state std must be positive")
         self.state_mean.copy_(mean)
         self.state_std.copy_(std)
+
+    def set_camera(self, calibration) -> None:
+        """The stereo calibration (`StereoCalibration`) gaze anchoring triangulates with;
+        saved in the state dict, so a run's checkpoint keeps the camera it was trained on."""
+        self.camera.copy_(torch.as_tensor(camera_vector(calibration), dtype=torch.float32))
+        self.world_from_left.copy_(torch.as_tensor(calibration.world_from_left, dtype=torch.float32))
+
+    @property
+    def has_camera(self) -> bool:
+        return bool(self.camera[0] > 0)
+
+    def anchor(self, gaze: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """gaze [B,4] -> (the fixated point as a normalised position of each arm [B,2,3],
+        [B] whether the gaze is there to anchor to)."""
+        if not self.has_camera:
+            raise RuntimeError("gaze anchoring needs the camera: call set_camera(calibration)")
+        ok = ~torch.isnan(gaze).any(-1)
+        g = torch.nan_to_num(gaze.float(), nan=0.5)
+        p = triangulate_gaze(g, self.camera, self.world_from_left)  # [B, 3] metres
+        idx = POSITION_INDEX.to(p.device)
+        mean, std = self.state_mean[idx].view(2, 3), self.state_std[idx].view(2, 3)
+        return ((p[:, None] - mean) / std).to(gaze.dtype), ok
+
+    def _anchored(self, base: torch.Tensor, raw: torch.Tensor, anchor, ok) -> torch.Tensor:
+        """base [B,...,20] + residual, each arm's position pulled toward the anchor by its gate.
+
+        raw [B,...,20+2]: residual then the two gate logits; anchor [B,2,3]; ok [B]."""
+        out = base + raw[..., :STATE_DIM]
+        if not self.gates:
+            return out
+        gate = torch.sigmoid(raw[..., STATE_DIM:]) * ok.view(-1, *([1] * (raw.dim() - 1)))
+        idx = POSITION_INDEX.to(out.device)
+        shape = base.shape[:-1] + (2, 3)
+        a = anchor.view(anchor.shape[0], *([1] * (base.dim() - 2)), 2, 3)
+        pull = gate[..., None] * (a - base[..., idx].view(shape))
+        return out.index_add(-1, idx, pull.reshape(*base.shape[:-1], 6))
 
     def _valid_states(self, z: torch.Tensor) -> torch.Tensor:
         """Normalised states [..., 20] -> the same with orthonormal rotation parts."""
@@ -163,7 +220,12 @@ class PolicyPredictor(nn.Module):
         b, dev = state.shape[0], state.device
         pooled = lang.pooled.to(state.dtype)
         vis_l, vis_r = self._vision_tokens(fovea_left, fovea_right, pooled)
-        arms = self.state_proj(state.view(b, 2, ARM_STATE_DIM))  # [B, 2, w]
+        arm_states = state.view(b, 2, ARM_STATE_DIM)
+        if self.gates:
+            anchor, ok = self.anchor(gaze)
+            offset = (arm_states[..., POS] - anchor) * ok.view(b, 1, 1)
+            arm_states = torch.cat([arm_states, offset.to(state.dtype)], -1)
+        arms = self.state_proj(arm_states)  # [B, 2, w]
         lost = torch.isnan(gaze).any(-1, keepdim=True)  # [B, 1]
         gaze_tok = self.gaze_proj(torch.nan_to_num(gaze, nan=0.5)) + lost * self.gaze_lost
         lang_tok = self.lang_proj(lang.tokens.to(state.dtype))
@@ -196,13 +258,16 @@ class PolicyPredictor(nn.Module):
         cfg, b = self.cfg, state.shape[0]
         memory, pad = self.encode(fovea_left, fovea_right, state, gaze, lang)
 
+        anchor, ok = self.anchor(gaze) if self.gates else (None, None)
         k = cfg.mdn_components
         g = self.goal_head(memory[:, 0])
         logits = g[:, :k]
-        mean_raw, log_std = g[:, k:].view(b, k, 2, STATE_DIM).unbind(2)
+        comp = g[:, k:].view(b, k, -1)
+        log_std = comp[..., STATE_DIM:2 * STATE_DIM]
+        mean_raw = torch.cat([comp[..., :STATE_DIM], comp[..., 2 * STATE_DIM:]], -1)
         goal = MixtureParams(
             logits,
-            self._valid_states(state[:, None] + mean_raw),
+            self._valid_states(self._anchored(state[:, None].expand(b, k, -1), mean_raw, anchor, ok)),
             log_std.clamp(LOG_STD_MIN, LOG_STD_MAX),
         )
 
@@ -214,7 +279,8 @@ class PolicyPredictor(nn.Module):
         global_traj = valid = None
         if cfg.dual_action:
             steps = q[:, : cfg.horizon]
-            global_traj = self._valid_states(state[:, None] + self.global_head(steps))
+            base = state[:, None].expand(b, cfg.horizon, -1)
+            global_traj = self._valid_states(self._anchored(base, self.global_head(steps), anchor, ok))
             valid = self.valid_head(steps).squeeze(-1)
         return PolicyOutput(goal, global_traj, valid, local)
 

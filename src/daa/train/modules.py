@@ -15,6 +15,8 @@ from torch import nn
 from daa.config import DaaConfig
 from daa.data.loader import apply_augment
 from daa.data.normalize import Normalizer
+from daa.data.schema import StereoCalibration
+from daa.errors import TrainingError
 from daa.models import build_gaze, build_policy
 from daa.models.language import LanguageEmbedding, build_language_encoder
 
@@ -38,12 +40,17 @@ class TrainModule(nn.Module):
     """forward(batch) -> {"gaze", "policy", "policy/<term>", ..., "total"} losses."""
 
     def __init__(self, gaze: nn.Module | None, policy: nn.Module | None, table: LanguageEmbedding,
-                 normalizer: Normalizer | None = None):
+                 normalizer: Normalizer | None = None, calibration: StereoCalibration | None = None):
         super().__init__()
         self.gaze = gaze
         self.policy = policy
         if policy is not None and normalizer is not None:
             policy.set_state_stats(normalizer.state_mean, normalizer.state_std)
+        if policy is not None and policy.cfg.gaze_anchor:
+            if calibration is None:
+                raise TrainingError("policy.gaze_anchor needs the dataset's stereo calibration, and "
+                                    "the dataset has none; train with --set policy.gaze_anchor=false")
+            policy.set_camera(calibration)
         self.register_buffer("lang_tokens", table.tokens.float(), persistent=False)
         self.register_buffer("lang_mask", table.mask.bool(), persistent=False)
         self.register_buffer("lang_pooled", table.pooled.float(), persistent=False)

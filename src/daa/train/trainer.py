@@ -222,7 +222,7 @@ def _train(cfg, ds, out, parts, ckpt, env, max_steps, views_dir, num_workers, pr
     table = language.encode(list(store.tasks))  # once per distinct task, by task index
     torch.manual_seed(tc.seed)
     gaze, policy = build_models_weights(cfg, parts)
-    module = TrainModule(gaze, policy, table, normalizer).to(env.device)
+    module = TrainModule(gaze, policy, table, normalizer, ds.calibration).to(env.device)
     wrapped = dist_.wrap(module, env, tc.distributed)
     optimizer = torch.optim.AdamW(_param_groups(module, cfg), lr=tc.lr_min, betas=(0.9, 0.999))
     autocast, scaler = _autocast(cfg, env.device)
