@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import signal
 import sys
 import traceback
 
@@ -54,7 +55,11 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(args.func(args) or 0)
+        code = int(args.func(args) or 0)
+        sys.stdout.flush()  # a reader gone away shows here, not in the interpreter's exit
+        return code
+    except BrokenPipeError:
+        return _stdout_closed()
     except DaaError as e:
         print(f"daa: error: {e}", file=sys.stderr)
         return 1
@@ -70,6 +75,19 @@ def main(argv: list[str] | None = None) -> int:
                 file=sys.stderr,
             )
         return 3
+
+
+def _stdout_closed() -> int:
+    """The reader of stdout went away (`daa dataset info DATA | head -1`): stop quietly, with
+    the status a shell reports for a process ended by SIGPIPE (128 + 13), as git and the
+    coreutils do. stdout is pointed at /dev/null so the final flush at exit cannot fail too."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):  # stdout is no file (replaced in-process): nothing to flush
+        pass
+    return 128 + signal.SIGPIPE
 
 
 if __name__ == "__main__":

@@ -174,12 +174,13 @@ class PolicyConfig:
     """`foveated` (crops around the gaze) or `global` (No-gaze ablation: resized whole frames)."""
     dual_action: bool = True
     """True: global trajectory + local delta; False (No-dual ablation): local head only."""
-    gaze_anchor: bool = True
+    gaze_anchor: bool = False
     """Let predicted positions move toward the fixated point: each arm's goal and global
     steps are s + g (p - s) + r, with p the world point the stereo gaze triangulates to
     and a learned gate g in (0, 1). The fovea crop has lost where it came from; anchoring
     makes "reach what I look at" the same function everywhere on the table. Needs the
-    dataset's stereo calibration; False: s + r (the paper's head)."""
+    dataset's stereo calibration. False: s + r, the paper's head, and what a run saved
+    before this field reads as; the presets turn it on."""
     dropout: float = 0.1
     """Dropout inside the Transformer layers."""
     goal_weight: float = 0.01
@@ -436,6 +437,7 @@ def preset(name: str) -> DaaConfig:
             ),
             fovea=FoveaConfig(side_frac=0.2, size=64),
             policy=PolicyConfig(
+                gaze_anchor=True,
                 backbone="tf_efficientnetv2_b0", backbone_channels=0.25, backbone_depth=0.34,
                 width=64, ffn=128, heads=2, enc_layers=2, dec_layers=2, mdn_components=3,
                 dropout=0.0,
@@ -451,6 +453,7 @@ def preset(name: str) -> DaaConfig:
             ),
             fovea=FoveaConfig(side_frac=0.2, size=128),
             policy=PolicyConfig(
+                gaze_anchor=True,
                 backbone="tf_efficientnetv2_b0", backbone_channels=0.5, backbone_depth=0.5,
                 width=128, ffn=512, heads=4, enc_layers=4, dec_layers=4, mdn_components=5,
                 dropout=0.05,

@@ -50,6 +50,11 @@ class TimestampError(DatasetError):
     """Timestamps that drift from the dataset's fps beyond the tolerance."""
 
 
+class UnsafePathError(DatasetError):
+    """A path from the dataset's metadata that leads out of the dataset folder (a `../` or
+    absolute template, a symlink) or to something other than a regular file."""
+
+
 class DatasetIndexError(DatasetError, IndexError):
     """A frame or episode index outside the dataset."""
 

@@ -7,6 +7,9 @@ parser imports every part); test_errors.py runs one bad dataset through `daa.cli
 from __future__ import annotations
 
 import argparse
+import os
+import subprocess
+import sys
 
 import av
 import numpy as np
@@ -55,3 +58,40 @@ def test_show_refuses_an_unknown_output_type(tmp_path):
     daa(["dataset", "sample", str(root), "--episodes", "1", "--length", "4"])
     with pytest.raises(ConfigError, match=".png"):
         daa(["dataset", "show", str(root), "--out", str(tmp_path / "x.gif")])
+
+
+@pytest.mark.parametrize("flag", ["--episodes", "--length"])
+@pytest.mark.parametrize("value", ["-1", "0"])
+def test_sample_refuses_a_count_below_one_and_writes_nothing(tmp_path, capsys, flag, value):
+    root = tmp_path / "ds"
+    with pytest.raises(SystemExit) as e:
+        daa(["dataset", "sample", str(root), flag, value])
+    assert e.value.code == 2
+    assert f"argument {flag}: must be an integer >= 1, got {value}" in capsys.readouterr().err
+    assert not root.exists()
+
+
+def test_sample_library_call_refuses_a_negative_count(tmp_path):
+    from daa.data.synthetic import write_sample_dataset
+
+    with pytest.raises(ConfigError, match="episodes must be >= 1, got -1"):
+        write_sample_dataset(tmp_path / "ds", episodes=-1)
+    assert not (tmp_path / "ds").exists()
+
+
+def test_info_into_a_closed_pipe_exits_quietly(tmp_path):
+    """`daa dataset info DATA | head -1`: the reader has gone, so writing fails with EPIPE
+    (a pipe whose read end is closed before the command starts makes that certain)."""
+    root = tmp_path / "ds"
+    daa(["dataset", "sample", str(root), "--episodes", "1", "--length", "4"])
+    read, write = os.pipe()
+    os.close(read)
+    try:
+        done = subprocess.run(
+            [sys.executable, "-m", "daa.cli", "dataset", "info", str(root)], stdout=write,
+            stderr=subprocess.PIPE, text=True, timeout=120,
+            env={**os.environ, "OMP_NUM_THREADS": "1"},
+        )
+    finally:
+        os.close(write)
+    assert done.stderr == "" and done.returncode == 141

@@ -4,15 +4,15 @@ from daa.models.summary import paper_comparable, parameter_counts
 PAPER_COUNTS = {  # exact: a change to any part's architecture shows here
     "language encoder (frozen)": 124_644_864,  # DeCLUTR-base = RoBERTa-base
     "gaze.backbone": 19_847_248, "gaze.attention": 4_535_041,
-    "policy.backbone": 19_847_248, "policy.film": 10_064_672, "policy.tokens": 809_472,
-    "policy.encoder": 85_056_000, "policy.decoder": 113_438_976, "policy.heads": 198_402,
+    "policy.backbone": 19_847_248, "policy.film": 10_064_672, "policy.tokens": 807_168,
+    "policy.encoder": 85_056_000, "policy.decoder": 113_438_976, "policy.heads": 189_174,
 }
 
 
 def test_paper_preset_counts_each_part_exactly_and_about_350m_as_the_paper_counts():
     counts = parameter_counts(preset("paper"))
     assert {k: v for k, v in counts.items() if k != "total"} == PAPER_COUNTS
-    assert paper_comparable(counts) == 354_059_634  # the paper: "350M"
+    assert paper_comparable(counts) == 354_048_102  # the paper: "350M"
 
 
 def test_parts_add_up_and_tiny_is_much_smaller():

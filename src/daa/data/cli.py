@@ -49,6 +49,18 @@ def _sample(args) -> int:
     return 0
 
 
+def _at_least_one(text: str) -> int:
+    """argparse type of a count that must be >= 1: a sample of 0 or -1 episodes would write
+    nothing but a lock file and still report success."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text}")
+    return value
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("dataset", help="inspect, check and render a dataset")
     sub = parser.add_subparsers(dest="dataset_command", metavar="ACTION", required=True)
@@ -73,8 +85,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("sample", help="write a synthetic sample dataset (moving shapes)")
     p.add_argument("path")
-    p.add_argument("--episodes", type=int, default=4)
-    p.add_argument("--length", type=int, default=20)
+    p.add_argument("--episodes", type=_at_least_one, default=4)
+    p.add_argument("--length", type=_at_least_one, default=20)
     p.add_argument("--height", type=int, default=90)
     p.add_argument("--width", type=int, default=160)
     p.add_argument("--image-kind", choices=("video", "image"), default="video")

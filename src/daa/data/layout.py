@@ -16,8 +16,15 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from daa.data.confine import check_template, confined_file
 from daa.data.schema import BOOKKEEPING, Schema, StereoCalibration
-from daa.errors import CodebaseVersionError, CorruptFileError, MissingFileError, SchemaError
+from daa.errors import (
+    CodebaseVersionError,
+    ConfigError,
+    CorruptFileError,
+    MissingFileError,
+    SchemaError,
+)
 
 CODEBASE_VERSION = "v3.0"
 CHUNKS_SIZE = 1000
@@ -36,6 +43,8 @@ it is the proof that the files under data/, videos/ and meta/episodes/ are the w
 DAA_KEY = "daa"
 """Key of our extra metadata in info.json (LeRobot ignores unknown keys)."""
 TMP_PREFIX = ".tmp-"
+COUNTS = ("total_episodes", "total_frames", "total_tasks", "chunks_size")
+"""Counts in info.json: each must be a non-negative integer."""
 
 
 def chunk_file(index: int) -> tuple[int, int]:
@@ -161,9 +170,15 @@ def build_info(
 
 
 def load_info(root: Path) -> dict:
-    """Read and check `meta/info.json`: the codebase version and the required keys."""
-    path = root / INFO_PATH
+    """Read and check `meta/info.json`: its version, required keys and the type of every value
+    the reader uses, so a malformed value is one SchemaError naming it, not a crash later.
+
+    Counts are only checked to be non-negative integers here; the reader checks them against
+    what the files hold (read_episode_rows) before sizing anything by them."""
+    path = confined_file(root, root / INFO_PATH)
     info = read_json(path)
+    if not isinstance(info, dict):
+        raise CorruptFileError(path, f"must hold a JSON object, got {_json_kind(info)}")
     version = info.get("codebase_version")
     if version != CODEBASE_VERSION:
         raise CodebaseVersionError(
@@ -172,7 +187,41 @@ def load_info(root: Path) -> dict:
     for key in ("fps", "features", "total_episodes", "total_frames", "data_path"):
         if key not in info:
             raise SchemaError(path, f"lacks key {key!r}")
+    for key in COUNTS:
+        if key in info and not is_count(info[key]):
+            raise SchemaError(path, f"{key} {info[key]!r} is not a non-negative integer")
+    fps = info["fps"]
+    if isinstance(fps, bool) or not isinstance(fps, int | float) or fps <= 0 or fps % 1:
+        raise SchemaError(path, f"fps {fps!r} is not a positive integer")
+    _check_objects(info, path)
+    check_template(info["data_path"], "data_path", path)
+    if info.get("video_path") is not None:
+        check_template(info["video_path"], "video_path", path)
     return info
+
+
+def is_count(value) -> bool:
+    """Whether a metadata value is a non-negative integer (JSON's true is not a count)."""
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 0
+
+
+def _check_objects(info: dict, path: Path) -> None:
+    """`features` must map keys to objects, and the `daa` block be an object or null."""
+    feats = info["features"]
+    if not isinstance(feats, dict):
+        raise SchemaError(path, f"features must be an object, got {_json_kind(feats)}")
+    for key, feat in feats.items():
+        if not isinstance(feat, dict):
+            raise SchemaError(path, f"feature {key!r} must be an object, got {feat!r}")
+    daa = info.get(DAA_KEY)
+    if daa is not None and not isinstance(daa, dict):
+        raise SchemaError(path, f"{DAA_KEY} must be an object, got {daa!r}")
+
+
+def _json_kind(value) -> str:
+    """A JSON value's type in JSON's words, for messages."""
+    kinds = {dict: "an object", list: "a list", str: "a string", bool: "a boolean"}
+    return "null" if value is None else kinds.get(type(value), "a number")
 
 
 def schema_from_info(info: dict, path: Path) -> Schema:
@@ -181,7 +230,7 @@ def schema_from_info(info: dict, path: Path) -> Schema:
     if "schema" in daa:
         try:
             return Schema(**daa["schema"])
-        except TypeError as e:
+        except (TypeError, ConfigError) as e:
             raise SchemaError(path, f"bad daa.schema ({e})") from e
     feats = info["features"]
     from daa.data.schema import DEPTH_LEFT, IMAGE_LEFT
@@ -189,14 +238,43 @@ def schema_from_info(info: dict, path: Path) -> Schema:
     if IMAGE_LEFT not in feats:
         raise SchemaError(path, f"no feature {IMAGE_LEFT!r}")
     cam = feats[IMAGE_LEFT]
-    h, w = cam["shape"][:2]
-    return Schema(
-        image_height=int(h),
-        image_width=int(w),
-        depth=DEPTH_LEFT in feats,
-        image_kind="video" if cam["dtype"] == "video" else "image",
-        fps=int(info["fps"]),
-    )
+    try:
+        h, w = cam["shape"][:2]
+        return Schema(
+            image_height=int(h),
+            image_width=int(w),
+            depth=DEPTH_LEFT in feats,
+            image_kind="video" if cam["dtype"] == "video" else "image",
+            fps=int(info["fps"]),
+        )
+    except (KeyError, TypeError, ValueError, ConfigError) as e:
+        raise SchemaError(path, f"feature {IMAGE_LEFT!r}: bad shape or dtype ({e})") from e
+
+
+def calibration_from_info(info: dict, path: Path) -> StereoCalibration | None:
+    """The stereo calibration kept under `daa.calibration`, or None; malformed: SchemaError."""
+    cal = (info.get(DAA_KEY) or {}).get("calibration")
+    if cal is None:
+        return None
+    try:
+        return StereoCalibration.from_dict(cal)
+    except KeyError as e:
+        raise SchemaError(path, f"{DAA_KEY}.calibration lacks {e}") from e
+    except (TypeError, ValueError, AttributeError) as e:
+        raise SchemaError(path, f"{DAA_KEY}.calibration is malformed ({e})") from e
+
+
+def video_gop(info: dict, key: str, path: Path) -> int:
+    """Keyframe interval of a camera's video from its feature's `info` (10 if not recorded)."""
+    block = info["features"][key].get("info") or {}
+    if not isinstance(block, dict):
+        raise SchemaError(path, f"feature {key!r}: info must be an object, got {block!r}")
+    gop = block.get("video.g")
+    if gop is None:
+        return 10
+    if not is_count(gop) or gop < 1:
+        raise SchemaError(path, f"feature {key!r}: video.g {gop!r} is not a positive integer")
+    return gop
 
 
 def check_features(schema: Schema, info: dict, path: Path) -> None:
@@ -207,7 +285,7 @@ def check_features(schema: Schema, info: dict, path: Path) -> None:
             raise SchemaError(path, f"missing feature {key!r}")
         want = feat.lerobot_info()
         got = feats[key]
-        if got.get("dtype") != want["dtype"] or list(got.get("shape", [])) != want["shape"]:
+        if got.get("dtype") != want["dtype"] or got.get("shape") != want["shape"]:
             raise SchemaError(
                 path,
                 f"feature {key!r}: {got.get('dtype')} {got.get('shape')}, expected {want['dtype']} {want['shape']}",

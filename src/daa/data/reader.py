@@ -19,7 +19,9 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from daa.data import layout, stats, tables
+from daa.data.confine import confined_file, fill_template
 from daa.data.episode import meta_from_row
+from daa.data.meta import read_episode_rows, read_tasks
 from daa.data.schema import (
     BOOKKEEPING,
     EPISODE_INDEX,
@@ -27,7 +29,6 @@ from daa.data.schema import (
     TIMESTAMP,
     EpisodeMeta,
     Schema,
-    StereoCalibration,
 )
 from daa.data.video import VideoFile
 from daa.errors import (
@@ -43,48 +44,6 @@ TOLERANCE_S = 1e-4
 ALL = None
 
 
-def read_episode_rows(root: Path, total_episodes: int, with_stats: bool = True) -> list[dict]:
-    """The first `total_episodes` rows of `meta/episodes`, ordered by episode index.
-
-    `with_stats=False` skips the `stats/...` columns (most of the table's bytes)."""
-    folder = root / layout.EPISODES_DIR
-    paths = sorted(folder.glob("*/*.parquet"))
-    if total_episodes and not paths:
-        raise MissingFileError(folder, "no episodes parquet file")
-    rows: list[dict] = []
-    for path in paths:
-        columns = None
-        if not with_stats:
-            try:
-                names = pq.read_schema(path).names
-            except (pa.ArrowException, OSError) as e:
-                raise CorruptFileError(path, f"cannot read parquet ({e})") from e
-            columns = [n for n in names if not n.startswith("stats/")]
-        rows += layout.read_parquet(path, columns=columns).to_pylist()
-        if len(rows) >= total_episodes:
-            break
-    rows.sort(key=lambda r: r[EPISODE_INDEX])
-    rows = [r for r in rows if r[EPISODE_INDEX] < total_episodes]
-    if [r[EPISODE_INDEX] for r in rows] != list(range(total_episodes)):
-        raise CorruptFileError(
-            folder, f"episodes table does not hold episodes 0..{total_episodes - 1}"
-        )
-    return rows
-
-
-def read_tasks(root: Path) -> list[str]:
-    path = root / layout.TASKS_PATH
-    if not path.exists():
-        return []
-    table = layout.read_parquet(path)
-    if "task" not in table.column_names or "task_index" not in table.column_names:
-        raise SchemaError(path, "needs columns task and task_index")
-    pairs = sorted(zip(table["task_index"].to_pylist(), table["task"].to_pylist(), strict=True))
-    if [i for i, _ in pairs] != list(range(len(pairs))):
-        raise CorruptFileError(path, "task_index is not 0..n-1")
-    return [t for _, t in pairs]
-
-
 class DaaDataset:
     """A read-only view of a dataset folder. Raises typed DatasetError subclasses."""
 
@@ -96,9 +55,11 @@ class DaaDataset:
         info_path = self.root / layout.INFO_PATH
         self.schema: Schema = layout.schema_from_info(self.info, info_path)
         layout.check_features(self.schema, self.info, info_path)
-        daa = self.info.get(layout.DAA_KEY) or {}
-        cal = daa.get("calibration")
-        self.calibration = None if cal is None else StereoCalibration.from_dict(cal)
+        self.calibration = layout.calibration_from_info(self.info, info_path)
+        video_keys = [k for k, f in self.schema.features.items() if f.kind == "video"]
+        if video_keys and self.info.get("video_path") is None:
+            raise SchemaError(info_path, "video_path None, but the cameras are stored as video")
+        self._gop = {k: layout.video_gop(self.info, k, info_path) for k in video_keys}
         self.fps: int = int(self.info["fps"])
         self.robot_type: str | None = self.info.get("robot_type")
         self.num_episodes: int = int(self.info["total_episodes"])
@@ -188,16 +149,59 @@ class DaaDataset:
     def stats(self) -> dict[str, dict[str, np.ndarray]]:
         if self._stats is None:
             path = self.root / layout.STATS_PATH
-            self._stats = stats.from_json(layout.read_json(path)) if path.exists() else {}
+            if path.exists():
+                self._stats = stats.from_json(layout.read_json(confined_file(self.root, path)))
+            else:
+                self._stats = {}
         return self._stats
 
-    # --- frames --------------------------------------------------------------------------
+    # --- files ---------------------------------------------------------------------------
+
+    def file_pointer(self, ep: int, prefix: str) -> dict[str, int]:
+        """chunk_index and file_index of the file `prefix` names in an episode's row ("data",
+        "videos/KEY", "meta/episodes"), checked: they become part of a path."""
+        row = self._rows[self._check_ep(ep)]
+        out = {}
+        for field in ("chunk_index", "file_index"):
+            value = row.get(f"{prefix}/{field}")
+            if not layout.is_count(value):
+                raise CorruptFileError(
+                    self.root / layout.EPISODES_DIR,
+                    f"episode {ep}: {prefix}/{field} {value!r} is not a non-negative integer",
+                )
+            out[field] = value
+        return out
+
+    def data_file(self, ep: int) -> Path:
+        """Where info.json's `data_path` puts an episode's data file (not checked to exist)."""
+        return fill_template(
+            self.root, self.info["data_path"], self.root / layout.INFO_PATH,
+            **self.file_pointer(ep, "data"),
+        )
+
+    def video_file(self, ep: int, key: str) -> Path:
+        """Where info.json's `video_path` puts an episode's video of camera `key`."""
+        return fill_template(
+            self.root, self.info["video_path"], self.root / layout.INFO_PATH,
+            video_key=key, **self.file_pointer(ep, f"videos/{key}"),
+        )
+
+    def video_offset(self, ep: int, key: str) -> int:
+        """Index of an episode's first frame in its video file (LeRobot concatenates episodes
+        into one file and records where each starts as `from_timestamp`, in seconds)."""
+        value = self._rows[self._check_ep(ep)].get(f"videos/{key}/from_timestamp", 0.0)
+        if isinstance(value, bool) or not isinstance(value, int | float) or not 0 <= value < 1e9:
+            raise CorruptFileError(
+                self.root / layout.EPISODES_DIR,
+                f"episode {ep}: videos/{key}/from_timestamp {value!r} is not a time in seconds",
+            )
+        return int(round(value * self.fps))
 
     def _data_path(self, ep: int) -> Path:
-        row = self._rows[ep]
-        return self.root / self.info["data_path"].format(
-            chunk_index=row["data/chunk_index"], file_index=row["data/file_index"]
-        )
+        """The episode's data file, to be opened: confined to the root and a regular file."""
+        return confined_file(self.root, self.data_file(ep))
+
+    # --- frames --------------------------------------------------------------------------
 
     def numeric(self, ep: int) -> dict[str, np.ndarray]:
         """The numeric features and bookkeeping columns of an episode as arrays (T, ...).
@@ -232,8 +236,6 @@ class DaaDataset:
         return out
 
     def _column_names(self, path: Path) -> list[str]:
-        if not path.exists():
-            raise MissingFileError(path, "file not found")
         try:
             return pq.read_schema(path).names
         except (pa.ArrowException, OSError) as e:
@@ -282,14 +284,8 @@ class DaaDataset:
         if cache_key in self._videos:
             self._videos.move_to_end(cache_key)
             return self._videos[cache_key]
-        row = self._rows[ep]
-        path = self.root / self.info["video_path"].format(
-            video_key=key,
-            chunk_index=row[f"videos/{key}/chunk_index"],
-            file_index=row[f"videos/{key}/file_index"],
-        )
-        gop = (self.info["features"][key].get("info") or {}).get("video.g") or 10
-        video = VideoFile(path, self.fps, gop=int(gop))
+        path = confined_file(self.root, self.video_file(ep, key))
+        video = VideoFile(path, self.fps, gop=self._gop[key])
         self._videos[cache_key] = video
         if len(self._videos) > 2 * self._cache_size:
             self._videos.popitem(last=False)[1].close()
@@ -303,9 +299,7 @@ class DaaDataset:
                 return tables.from_arrow(feat, column.take(pa.array(frame_idx)))
             except (pa.ArrowException, ValueError, OSError) as e:
                 raise CorruptFileError(self._data_path(ep), f"{key}: cannot decode ({e})") from e
-        row = self._rows[ep]
-        offset = int(round(float(row.get(f"videos/{key}/from_timestamp", 0.0)) * self.fps))
-        frames = self._video(ep, key).read(frame_idx + offset)
+        frames = self._video(ep, key).read(frame_idx + self.video_offset(ep, key))
         if frames.shape[1:] != feat.shape:
             raise SchemaError(
                 self._video(ep, key).path, f"frames {frames.shape[1:]}, expected {feat.shape}"

@@ -268,13 +268,31 @@ class StereoCalibration:
 
     @staticmethod
     def from_dict(d: dict) -> StereoCalibration:
+        """The inverse of to_dict. KeyError, TypeError or ValueError on a malformed dict (a
+        dataset's metadata: numbers are converted, transforms must be 4x4)."""
         return StereoCalibration(
-            left=CameraIntrinsics(**d["left"]),
-            right=CameraIntrinsics(**d["right"]),
+            left=_intrinsics(d["left"]),
+            right=_intrinsics(d["right"]),
             baseline=float(d["baseline"]),
-            world_from_left=tuple(tuple(float(v) for v in row) for row in d["world_from_left"]),
-            world_from_right=tuple(tuple(float(v) for v in row) for row in d["world_from_right"]),
+            world_from_left=_transform(d["world_from_left"]),
+            world_from_right=_transform(d["world_from_right"]),
         )
+
+
+def _intrinsics(d: dict) -> CameraIntrinsics:
+    """CameraIntrinsics from a dict with exactly its fields, numbers converted."""
+    k = CameraIntrinsics(**d)
+    return CameraIntrinsics(
+        float(k.fx), float(k.fy), float(k.cx), float(k.cy), int(k.width), int(k.height)
+    )
+
+
+def _transform(rows) -> tuple[tuple[float, ...], ...]:
+    """A 4x4 homogeneous transform as nested tuples of floats."""
+    out = tuple(tuple(float(v) for v in row) for row in rows)
+    if len(out) != 4 or any(len(row) != 4 for row in out):
+        raise ValueError(f"transform must be 4x4, got {[len(r) for r in out]} columns per row")
+    return out
 
 
 LIGHTINGS = ("easy", "medium", "difficult")

@@ -24,6 +24,7 @@ from daa.data.schema import (
     EpisodeMeta,
     Schema,
 )
+from daa.errors import ConfigError
 
 TASKS = (
     ("grasp", "grasp the red nut with the right gripper"),
@@ -119,10 +120,16 @@ def write_sample_dataset(
     seed: int = 0,
     progress: bool = False,
 ) -> Path:
-    """Write (or extend to) `episodes` synthetic episodes at `root`; returns the root."""
+    """Write (or extend to) `episodes` synthetic episodes at `root`; returns the root.
+
+    `episodes` and `length` must be >= 1 (checked before the folder is touched)."""
     from tqdm import tqdm
 
     from daa.data.writer import DatasetWriter
+
+    for name, value in (("episodes", episodes), ("length", length)):
+        if value < 1:
+            raise ConfigError(f"sample dataset: {name} must be >= 1, got {value}")
 
     schema = schema or Schema(image_height=90, image_width=160)
     rng = np.random.default_rng(seed)

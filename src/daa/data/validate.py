@@ -8,6 +8,7 @@ import numpy as np
 from tqdm import tqdm
 
 from daa.data import layout
+from daa.data.confine import confined_file
 from daa.data.reader import DaaDataset
 from daa.data.schema import EPISODE_INDEX, INDEX, TASK_INDEX
 from daa.data.video import VideoFile
@@ -78,24 +79,22 @@ def validate_dataset(
                 problems.append(f"{root / layout.STATS_PATH}: no stats for {', '.join(missing)}")
         except DaaError as e:
             problems.append(str(e))
-    problems += [
-        f"{p}: orphan file (not in meta; the next writer removes it)" for p in _orphans(ds)
-    ]
+    try:
+        problems += [
+            f"{p}: orphan file (not in meta; the next writer removes it)" for p in _orphans(ds)
+        ]
+    except DaaError as e:  # a file pointer that names no file: orphans cannot be told
+        problems.append(str(e))
     ds.close()
-    return problems
+    return list(dict.fromkeys(problems))  # a bad row can be met by two checks
 
 
 def _check_video(ds: DaaDataset, ep: int, key: str, length: int, decode: bool) -> list[str]:
-    row = ds.episode_row(ep)
-    path = ds.root / ds.info["video_path"].format(
-        video_key=key,
-        chunk_index=row[f"videos/{key}/chunk_index"],
-        file_index=row[f"videos/{key}/file_index"],
-    )
+    path = confined_file(ds.root, ds.video_file(ep, key))
     with VideoFile(path, ds.fps) as video:
         if not decode:
             return []
-        offset = int(round(float(row.get(f"videos/{key}/from_timestamp", 0.0)) * ds.fps))
+        offset = ds.video_offset(ep, key)
         frames = video.read(range(offset, offset + length))
     want = ds.schema.features[key].shape
     if frames.shape[1:] != want:
@@ -104,32 +103,16 @@ def _check_video(ds: DaaDataset, ep: int, key: str, length: int, decode: bool) -
 
 
 def _orphans(ds: DaaDataset) -> list[Path]:
+    """Files under data/, videos/ (and meta/episodes/ for daa's grouping) no episode uses."""
     used = set()
     for ep in range(ds.num_episodes):
         row = ds.episode_row(ep)
-        used.add(
-            ds.root
-            / ds.info["data_path"].format(
-                chunk_index=row["data/chunk_index"], file_index=row["data/file_index"]
-            )
-        )
+        used.add(ds.data_file(ep))
         for key in ds.camera_keys:
             if f"videos/{key}/chunk_index" in row:
-                used.add(
-                    ds.root
-                    / ds.info["video_path"].format(
-                        video_key=key,
-                        chunk_index=row[f"videos/{key}/chunk_index"],
-                        file_index=row[f"videos/{key}/file_index"],
-                    )
-                )
+                used.add(ds.video_file(ep, key))
         if "meta/episodes/chunk_index" in row:
-            used.add(
-                layout.episodes_path(ds.root, 0).parent.parent
-                / "chunk-{:03d}/file-{:03d}.parquet".format(
-                    row["meta/episodes/chunk_index"], row["meta/episodes/file_index"]
-                )
-            )
+            used.add(ds.root / layout.EPISODES_PATH.format(**ds.file_pointer(ep, "meta/episodes")))
     out = []
     subs = ["data", "videos"]
     if ds.num_episodes and "meta/episodes/chunk_index" in ds.episode_row(0):

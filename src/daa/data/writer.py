@@ -26,7 +26,7 @@ import pyarrow.parquet as pq
 
 from daa.data import layout, stats, tables
 from daa.data.episode import meta_from_row, meta_to_row, row_stats, validate_frames
-from daa.data.reader import read_episode_rows, read_tasks
+from daa.data.meta import read_episode_rows, read_tasks
 from daa.data.schema import (
     DUAL_ACTION,
     EPISODE_INDEX,
@@ -97,9 +97,8 @@ class DatasetWriter:
                 raise SchemaError(
                     info_path, f"dataset schema {stored} differs from the writer's {self.schema}"
                 )
-            cal = (info.get(layout.DAA_KEY) or {}).get("calibration")
-            if cal is not None:
-                stored_cal = StereoCalibration.from_dict(cal)
+            stored_cal = layout.calibration_from_info(info, info_path)
+            if stored_cal is not None:
                 if self.calibration is not None and self.calibration != stored_cal:
                     raise SchemaError(info_path, "calibration differs from the dataset's")
                 self.calibration = stored_cal
