@@ -27,6 +27,7 @@ COMMAND_MODULES = (
     "daa.annotate.cli",  # daa annotate
     "daa.eval.cli",  # daa eval, daa report
     "daa.demo",  # daa demo
+    "daa.reference",  # daa reference
     "daa.bench.cli",  # daa bench dataset|sim|model|train
 )
 

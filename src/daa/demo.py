@@ -24,6 +24,9 @@ from pathlib import Path
 
 from daa.errors import ConfigError
 
+REFERENCE_DIR = Path(__file__).resolve().parents[2] / "models" / "reference"
+"""The shipped reference policy (a training run's checkpoint, `daa reference` writes it)."""
+
 
 @dataclass
 class DemoConfig:
@@ -65,6 +68,10 @@ class DemoConfig:
     machine the demo is sized for, two OpenMP threads trained the tiny preset 8x slower
     (2.9 against 22 samples/s) as soon as any other process wanted a core."""
     overrides: list[str] = field(default_factory=list)
+    reference: Path | None = REFERENCE_DIR
+    """A trained run evaluated beside the fresh one on the same seeds (None = none); it
+    is skipped, with a line saying why, where it is missing or was trained at another
+    image size."""
     """Config overrides `section.field=value` applied to the preset."""
 
     def __post_init__(self):
@@ -138,6 +145,9 @@ def run_demo(cfg: DemoConfig, progress: bool = True) -> dict:
     specs = episode_specs(tasks, cfg.eval_episodes, horizons=horizons)
     check_disjoint(specs, facts.seeds)
     agents = [AgentSpec("daa", "daa", str(run)), AgentSpec("expert", "expert")]
+    reference = usable_reference(cfg.reference, cfg.height, cfg.width)
+    if reference is not None:
+        agents.insert(1, AgentSpec("reference", "daa", str(reference)))
     runner = RunnerConfig(height=cfg.height, width=cfg.width, workers=cfg.workers,
                           videos_per_task=cfg.videos, device=cfg.device)
     meta = {"run": str(run), "training data": str(data), "preset": cfg.preset,
@@ -151,16 +161,33 @@ def run_demo(cfg: DemoConfig, progress: bool = True) -> dict:
     timings["report_s"] = time.perf_counter() - t
     timings["total_s"] = time.perf_counter() - t_all
 
-    rates = {a: rate_of(r for r in results if r.agent == a).to_dict() for a in ("daa", "expert")}
+    rates = {a.name: rate_of(r for r in results if r.agent == a.name).to_dict() for a in agents}
     doc = {"config": {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(cfg).items()},
            "training": {k: result.get(k) for k in ("steps", "epochs", "train_loss", "val_loss",
                                                    "samples_per_s", "stopped")},
            "success": rates, "timings_s": {k: round(v, 1) for k, v in timings.items()},
            "report": str(report)}
     (out / "demo.json").write_text(json.dumps(doc, indent=1) + "\n")
-    print("\n" + headline(results, ["daa", "expert"]).replace("**", ""))
+    print("\n" + headline(results, [a.name for a in agents]).replace("**", ""))
     print(f"report: {report}  (total {timings['total_s'] / 60:.1f} min)")
     return doc
+
+
+def usable_reference(path: Path | None, height: int, width: int) -> Path | None:
+    """`path` if it holds a trained run for images of height x width, else None (and why)."""
+    if path is None:
+        return None
+    cfg_file = Path(path) / "config.json"
+    if not cfg_file.is_file():
+        print(f"no reference policy in {path}: evaluating the fresh policy and the expert only")
+        return None
+    prov = Path(path) / "provenance.json"
+    size = json.loads(prov.read_text()).get("image_size") if prov.is_file() else None
+    if size is not None and list(size) != [height, width]:
+        print(f"the reference policy in {path} was trained on {size[1]}x{size[0]} images, "
+              f"the demo renders {width}x{height}: not evaluated")
+        return None
+    return Path(path)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -193,6 +220,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--device", default=d.device, help="torch device (default cpu)")
     p.add_argument("--threads", type=int, default=d.threads,
                    help=f"torch CPU threads for training (default {d.threads}; 0 = torch's)")
+    p.add_argument("--reference", type=Path, default=d.reference,
+                   help="a trained run to evaluate beside the fresh one (default: the shipped reference)")
+    p.add_argument("--no-reference", action="store_true", help="do not evaluate a reference policy")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
 
@@ -204,7 +234,7 @@ def run(args: argparse.Namespace) -> int:
         epochs=args.epochs, train_steps=args.train_steps, max_steps=args.max_steps,
         workers=args.workers, videos=args.videos, seed=args.seed, noise=args.noise, device=args.device,
         threads=args.threads,
-        overrides=list(args.set),
+        overrides=list(args.set), reference=None if args.no_reference else args.reference,
     )
     run_demo(cfg, progress=not args.no_progress)
     return 0

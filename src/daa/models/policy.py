@@ -138,9 +138,9 @@ class PolicyPredictor(nn.Module):
             self.valid_head = nn.Linear(w, 1)
         self.register_buffer("state_mean", torch.zeros(STATE_DIM))
         self.register_buffer("state_std", torch.ones(STATE_DIM))
-        # The left camera (fx, fy, cx, cy, width, height, baseline) and its pose, for anchoring.
-        self.register_buffer("camera", torch.zeros(7))
-        self.register_buffer("world_from_left", torch.eye(4))
+        if anchor:  # the left camera (fx, fy, cx, cy, width, height, baseline) and its pose
+            self.register_buffer("camera", torch.zeros(7))
+            self.register_buffer("world_from_left", torch.eye(4))
         # Small output heads: predictions start near "stay where you are".
         for head in (self.goal_head, self.local_head, getattr(self, "global_head", None)):
             if head is not None:
@@ -164,12 +164,14 @@ class PolicyPredictor(nn.Module):
     def set_camera(self, calibration) -> None:
         """The stereo calibration (`StereoCalibration`) gaze anchoring triangulates with;
         saved in the state dict, so a run's checkpoint keeps the camera it was trained on."""
+        if not self.gates:
+            return
         self.camera.copy_(torch.as_tensor(camera_vector(calibration), dtype=torch.float32))
         self.world_from_left.copy_(torch.as_tensor(calibration.world_from_left, dtype=torch.float32))
 
     @property
     def has_camera(self) -> bool:
-        return bool(self.camera[0] > 0)
+        return bool(self.gates) and bool(self.camera[0] > 0)
 
     def anchor(self, gaze: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """gaze [B,4] -> (the fixated point as a normalised position of each arm [B,2,3],

@@ -1,0 +1,193 @@
+"""`daa reference`: train the shipped reference policy, reproducibly, and record how.
+
+Two library calls (`daa.sim.generate.generate`, `daa.train.train`) with the measured best
+recipe of docs/training.md as defaults, then `ship`: the files evaluation needs (config,
+normaliser, gaze and policy weights; no optimiser state) copied into `models/reference/`
+with `provenance.json` beside them (commit, command, data seeds, wall time, machine).
+`daa demo` evaluates that folder next to the policy it trains from scratch.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from daa.demo import REFERENCE_DIR
+from daa.errors import ConfigError
+
+SHIPPED_FILES = ("config.json", "normalizer.json", "normalizer.safetensors", "run.json",
+                 "checkpoint/trainer.json", "checkpoint/gaze.safetensors", "checkpoint/policy.safetensors")
+"""What `load_models` reads from a run: enough to evaluate, too little to resume."""
+
+
+@dataclass
+class ReferenceConfig:
+    """The reference recipe (defaults: the best measured one that fits 2.5 h on 2 cores)."""
+
+    out: Path = Path("reference-run")
+    """Work folder: `data/` (the demonstrations) and `run/` (the training run)."""
+    ship: Path | None = REFERENCE_DIR
+    """Where the evaluation files and provenance go (None = leave them in `out/run`)."""
+    tasks: tuple[str, ...] = ()
+    """Simulator tasks (empty = every task)."""
+    train_episodes: int = 48
+    """Demonstrations per task."""
+    height: int = 180
+    """Image height the policy is trained (and must be evaluated) at."""
+    width: int = 320
+    """Image width."""
+    preset: str = "tiny"
+    """Model preset."""
+    epochs: int = 8
+    """Training epochs."""
+    noise: float = 0.01
+    """DART-style command noise (m) while the expert reaches."""
+    seed: int = 0
+    """Data generation seed (evaluation seeds start at 2^31 and never meet it)."""
+    workers: int = 2
+    """Simulator worker processes."""
+    threads: int = 2
+    """Torch CPU threads for training."""
+    device: str = "cpu"
+    """Torch device."""
+    overrides: list[str] = field(default_factory=list)
+    """Config overrides `section.field=value` applied to the preset."""
+
+    def __post_init__(self):
+        self.out = Path(self.out)
+        for name in ("train_episodes", "height", "width", "epochs", "workers"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"reference {name} must be >= 1, got {getattr(self, name)}")
+        if self.noise < 0:
+            raise ConfigError(f"reference noise must be >= 0 (metres), got {self.noise}")
+
+
+SOURCE_ROOT = Path(__file__).resolve().parents[2]
+
+
+def git_commit(repo: Path = SOURCE_ROOT) -> str | None:
+    """The source commit (with `+dirty` when the tree has changes), or None outside git."""
+    try:
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=repo, capture_output=True,
+                              text=True, timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=repo,
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return head + ("+dirty" if dirty else "")
+
+
+def machine() -> dict:
+    """What the numbers were measured on."""
+    import torch
+
+    return {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
+            "cpus": os.cpu_count(), "python": platform.python_version(), "torch": torch.__version__,
+            "cuda": torch.cuda.get_device_name(0) if torch.cuda.is_available() else None}
+
+
+def ship(run: Path, dest: Path, provenance: dict) -> Path:
+    """Copy the evaluation files of `run` and `provenance.json` into `dest` (replaced whole,
+    through a temporary sibling, so an interrupted copy never leaves a half reference)."""
+    tmp = dest.with_name(dest.name + ".tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    for rel in SHIPPED_FILES:
+        (tmp / rel).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(run / rel, tmp / rel)
+    (tmp / "provenance.json").write_text(json.dumps(provenance, indent=1) + "\n")
+    if dest.exists():
+        shutil.rmtree(dest)
+    tmp.rename(dest)
+    return dest
+
+
+def run_reference(cfg: ReferenceConfig, argv: list[str] | None = None, progress: bool = True) -> dict:
+    """Generate, train, ship; returns the provenance written beside the weights."""
+    import torch
+
+    from daa.config import preset
+    from daa.sim import TASKS
+    from daa.sim.generate import generate
+    from daa.train.trainer import train
+
+    tasks = list(cfg.tasks or TASKS)
+    data, run = cfg.out / "data", cfg.out / "run"
+    cfg.out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    summary = generate(data, tasks, cfg.train_episodes, workers=cfg.workers, seed=cfg.seed,
+                       height=cfg.height, width=cfg.width, progress=progress, noise=cfg.noise)
+    print(summary.table())
+    t_gen = time.perf_counter() - t0
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    model_cfg = preset(cfg.preset).override(cfg.overrides)
+    t1 = time.perf_counter()
+    result = train(model_cfg, data, run, "all", resume=(run / "config.json").is_file(),
+                   epochs=cfg.epochs, device=cfg.device, progress=progress).to_dict()
+    t_train = time.perf_counter() - t1
+    provenance = {
+        "commit": git_commit(),
+        "command": " ".join(["daa", "reference", *(argv if argv is not None else sys.argv[2:])]),
+        "recipe": {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(cfg).items()},
+        "data": {"tasks": tasks, "episodes_per_task": cfg.train_episodes, "seed": cfg.seed,
+                 "noise_m": cfg.noise},
+        "image_size": [cfg.height, cfg.width],
+        "training": {k: result.get(k) for k in ("steps", "epochs", "train_loss", "val_loss", "samples_per_s")},
+        "wall_time_s": {"generate": round(t_gen, 1), "train": round(t_train, 1)},
+        "machine": machine(),
+    }
+    if cfg.ship is not None:
+        dest = ship(run, cfg.ship, provenance)
+        size = sum(f.stat().st_size for f in dest.rglob("*") if f.is_file())
+        print(f"reference policy: {dest} ({size / 2**20:.1f} MiB)")
+    else:
+        (run / "provenance.json").write_text(json.dumps(provenance, indent=1) + "\n")
+    return provenance
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    d = ReferenceConfig()
+    p = subparsers.add_parser(
+        "reference", help="train the reference policy and ship it with its provenance",
+        description="Generate demonstrations, train the reference recipe and copy the weights, "
+        "with provenance.json, into models/reference (what `daa demo` evaluates beside its own run).",
+    )
+    p.add_argument("--out", type=Path, default=d.out, help=f"work folder (default {d.out})")
+    p.add_argument("--ship", type=Path, default=d.ship, help="where the reference goes (default models/reference)")
+    p.add_argument("--no-ship", action="store_true", help="keep the run in --out only")
+    p.add_argument("--tasks", nargs="+", default=None, help="simulator tasks (default: all)")
+    p.add_argument("--train-episodes", type=int, default=d.train_episodes,
+                   help=f"demonstrations per task (default {d.train_episodes})")
+    p.add_argument("--epochs", type=int, default=d.epochs, help=f"training epochs (default {d.epochs})")
+    p.add_argument("--preset", default=d.preset, help=f"model preset (default {d.preset})")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                   help="override a config field of the preset (repeatable)")
+    p.add_argument("--height", type=int, default=d.height, help=f"image height (default {d.height})")
+    p.add_argument("--width", type=int, default=d.width, help=f"image width (default {d.width})")
+    p.add_argument("--noise", type=float, default=d.noise, metavar="METRES",
+                   help=f"command noise while the expert reaches (default {d.noise})")
+    p.add_argument("--seed", type=int, default=d.seed, help=f"data seed (default {d.seed})")
+    p.add_argument("--workers", type=int, default=d.workers, help=f"simulator workers (default {d.workers})")
+    p.add_argument("--threads", type=int, default=d.threads, help=f"torch CPU threads (default {d.threads})")
+    p.add_argument("--device", default=d.device, help="torch device (default cpu)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    cfg = ReferenceConfig(
+        out=args.out, ship=None if args.no_ship else args.ship, tasks=tuple(args.tasks or ()),
+        train_episodes=args.train_episodes, height=args.height, width=args.width, preset=args.preset,
+        epochs=args.epochs, noise=args.noise, seed=args.seed, workers=args.workers,
+        threads=args.threads, device=args.device, overrides=list(args.set),
+    )
+    run_reference(cfg, progress=not args.no_progress)
+    return 0

@@ -1,0 +1,37 @@
+import json
+
+from daa.demo import usable_reference
+from daa.reference import SHIPPED_FILES, ship
+
+
+def _fake_run(root):
+    for rel in (*SHIPPED_FILES, "checkpoint/optimizer.safetensors", "metrics.jsonl"):
+        (root / rel).parent.mkdir(parents=True, exist_ok=True)
+        (root / rel).write_text(rel)
+    return root
+
+
+def test_ship_copies_what_evaluation_reads_and_nothing_to_resume_from(tmp_path):
+    run = _fake_run(tmp_path / "run")
+    dest = tmp_path / "models" / "reference"
+    dest.parent.mkdir()
+    (dest.parent / "reference.tmp").mkdir()  # an interrupted earlier copy
+    (dest.parent / "reference.tmp" / "stale").write_text("x")
+    ship(run, dest, {"commit": "abc", "image_size": [180, 320]})
+    shipped = sorted(str(p.relative_to(dest)) for p in dest.rglob("*") if p.is_file())
+    assert shipped == sorted([*SHIPPED_FILES, "provenance.json"])
+    assert json.loads((dest / "provenance.json").read_text())["commit"] == "abc"
+    assert not (dest.parent / "reference.tmp").exists()
+    ship(run, dest, {"commit": "def"})  # shipping again replaces the reference whole
+    assert json.loads((dest / "provenance.json").read_text())["commit"] == "def"
+
+
+def test_demo_evaluates_a_reference_only_at_the_image_size_it_was_trained_on(tmp_path, capsys):
+    assert usable_reference(None, 180, 320) is None
+    assert usable_reference(tmp_path / "nowhere", 180, 320) is None
+    assert "no reference policy" in capsys.readouterr().out
+    dest = tmp_path / "ref"
+    ship(_fake_run(tmp_path / "run"), dest, {"image_size": [180, 320]})
+    assert usable_reference(dest, 180, 320) == dest
+    assert usable_reference(dest, 360, 640) is None
+    assert "trained on 320x180 images" in capsys.readouterr().out
