@@ -99,6 +99,10 @@ class GazeConfig:
     """Dropout inside the attention layers."""
     sample: str = "argmax"
     """How inference picks the gaze cell: `argmax` or `sample` from the distribution."""
+    refine: bool = True
+    """Place the gaze inside the chosen cell: the probability-weighted mean of the centres
+    of the 3x3 cells around it, not the cell's centre (a cell is 8 px of 256; at the
+    simulator's 320 px, about 3 cm of table)."""
 
     def __post_init__(self):
         _positive(

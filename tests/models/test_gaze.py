@@ -71,4 +71,16 @@ def test_a_few_steps_teach_it_where_to_look(cfg, lang):
     # still in training mode: batch-norm statistics of this batch, not 20-step running ones
     _, pred = model.predict(image, lang, sample=False)
     assert model.loss(model(image, lang), xy, valid).item() < first / 2
-    assert torch.allclose(pred, torch.tensor([[9.5 / 32, 12.5 / 18]]).expand(2, 2))
+    # inside the recorded gaze's cell (refinement moves it within the cell, towards 0.3, 0.7)
+    assert torch.all((pred - torch.tensor([[9.5 / 32, 12.5 / 18]])).abs() <= torch.tensor([0.5 / 32, 0.5 / 18]))
+
+
+def test_refined_gaze_sits_between_cells_that_share_the_probability():
+    from daa.models.gaze import refine_cell
+
+    prob = torch.zeros(2, 18, 32)
+    prob[0, 4, 10] = prob[0, 4, 11] = 0.5  # two neighbours: the point between them
+    prob[1, 0, 0], prob[1, 0, 1], prob[1, 17, 31] = 0.6, 0.2, 0.2  # a corner; a far cell is ignored
+    xy = refine_cell(prob, torch.tensor([4 * 32 + 10, 0]))
+    assert torch.allclose(xy[0], torch.tensor([11.0 / 32, 4.5 / 18]))
+    assert torch.allclose(xy[1], torch.tensor([(0.6 * 0.5 + 0.2 * 1.5) / 0.8 / 32, 0.5 / 18]))

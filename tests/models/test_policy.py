@@ -146,12 +146,12 @@ def test_a_few_steps_on_one_batch_lower_every_loss(cfg, lang):
     assert all(last[k] < first[k] for k in first), (first, last)
 
 
-def test_open_anchor_gates_put_both_arms_at_the_point_the_stereo_gaze_fixates(cfg, lang):
+def test_open_anchor_gates_send_both_arms_to_the_point_the_stereo_gaze_fixates(cfg, lang):
     from daa.geometry import invert_transform, normalize_pixels, project_points
 
     policy = build_policy(cfg).eval()
-    mean, std = torch.randn(20) * 0.1, torch.rand(20) + 0.5
-    policy.set_state_stats(mean, std)
+    mean, std, delta_std = torch.randn(20) * 0.1, torch.rand(20) + 0.5, torch.rand(20) * 0.02 + 0.01
+    policy.set_state_stats(mean, std, delta_std)
     point = np.array([0.05, -0.1, 0.82])  # on the table, in the world
     K = CAL.left.matrix()
     gaze = []
@@ -161,11 +161,12 @@ def test_open_anchor_gates_put_both_arms_at_the_point_the_stereo_gaze_fixates(cf
     g = torch.tensor(np.concatenate(gaze), dtype=torch.float32).expand(B, 4).clone()
     g[0] = float("nan")  # a lost eye: no anchor, the gates stay shut
     with torch.no_grad():  # gates wide open, no residual: every position goes to the anchor
-        for head in (policy.goal_head, policy.global_head):
+        for head in (policy.goal_head, policy.global_head, policy.local_head):
             head.weight.zero_()
             head.bias.zero_()
         policy.goal_head.bias[cfg.policy.mdn_components:].view(cfg.policy.mdn_components, -1)[:, -2:] = 30.0
         policy.global_head.bias[-2:] = 30.0
+        policy.local_head.bias[-2:] = 30.0
     inputs = list(_inputs(cfg, lang))
     inputs[3] = g
     out = policy(*inputs)
@@ -177,6 +178,10 @@ def test_open_anchor_gates_put_both_arms_at_the_point_the_stereo_gaze_fixates(cf
                                    np.broadcast_to(raw_state[0, arm].numpy(), (H, 3)), atol=1e-4)
         goal = (out.goal.mean * std + mean)[1:, :, arm].detach().numpy()
         np.testing.assert_allclose(goal, np.broadcast_to(point, goal.shape), atol=1e-4)
+        # the local delta (in its own units) is the whole way to the fixated point
+        delta = (out.local * delta_std)[:, arm].detach().numpy()
+        np.testing.assert_allclose(delta[1:], point - raw_state[1:, arm].numpy(), atol=1e-4)
+        np.testing.assert_allclose(delta[0], 0.0, atol=1e-6)
 
 
 def test_anchoring_without_a_camera_is_an_error_not_a_silent_origin(cfg, lang):

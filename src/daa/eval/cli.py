@@ -44,6 +44,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="replay --episodes recorded episodes per task of --data (their own seeds "
                    "and variations) with their ground-truth training targets through the "
                    "controller, beside the expert: must reproduce the recordings")
+    p.add_argument("--fixation", type=float, default=0.0, metavar="FRAC",
+                   help="hold the learned policy's gaze while predictions stay within FRAC of "
+                   "the fovea side (default 0: follow every prediction)")
     p.add_argument("--device", default="cpu", help="torch device of the policy (default cpu)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run_eval)
@@ -55,6 +58,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run_eval(args: argparse.Namespace) -> int:
+    from daa.eval.controller import ControllerConfig
     from daa.eval.experiments import (
         check_disjoint,
         episode_specs,
@@ -108,7 +112,9 @@ def run_eval(args: argparse.Namespace) -> int:
             check_disjoint(specs, facts.seeds)
     height, width = args.height or size[0], args.width or size[1]
     config = RunnerConfig(height=height, width=width, workers=args.workers,
-                          videos_per_task=args.videos, device=args.device)
+                          videos_per_task=args.videos, device=args.device,
+                          controller=ControllerConfig(fixation_frac=args.fixation))
+    meta["fixation hold"] = args.fixation
     results = evaluate(agents, specs, config, args.out, meta, progress=not args.no_progress)
     report = render_report(args.out)
     summary = {}

@@ -124,6 +124,12 @@ class ControllerConfig:
     """Without a depth image or robot depth, estimate depth by matching the stereo pair."""
     max_horizon: int = 0
     """Execute at most this many steps of a global trajectory before re-planning (0 = all)."""
+    fixation_frac: float = 0.0
+    """Hold the fixation: a predicted left gaze within this fraction of the fovea side of
+    the current fixation keeps the fixation where it is; a farther one is a saccade and
+    moves it. 0 follows every prediction (the paper). The demonstrator's gaze stays on
+    the object through a manipulation; a predicted gaze that wanders a cell at a time
+    as the gripper covers the object would drag the crop, and the hand, after it."""
 
     def __post_init__(self):
         if not 0 < self.side_frac <= 1:
@@ -134,6 +140,8 @@ class ControllerConfig:
             raise ConfigError(f"controller fallback_depth must be positive, got {self.fallback_depth}")
         if self.max_horizon < 0:
             raise ConfigError(f"controller max_horizon must be >= 0, got {self.max_horizon}")
+        if not 0 <= self.fixation_frac <= 4:
+            raise ConfigError(f"controller fixation_frac must be in [0, 4], got {self.fixation_frac}")
 
 
 @dataclass
@@ -174,17 +182,33 @@ class DualActionController:
         self.trajectory: np.ndarray | None = None
         self.cursor = 0
         self.mode: int | None = None
+        self.fixation: np.ndarray | None = None
         self.instruction = ""
 
     def reset(self, instruction: str) -> None:
         """Start an episode: encode the instruction once, forget the previous plan and mode."""
         self.instruction = instruction
         self.lang = self.policy.encode(instruction)
-        self.trajectory, self.cursor, self.mode = None, 0, None
+        self.trajectory, self.cursor, self.mode, self.fixation = None, 0, None, None
         if self.mode_source is not None:
             self.mode_source.reset()
 
     # --- the pieces of one step ----------------------------------------------------------
+
+    def fixate(self, left_xy: np.ndarray) -> np.ndarray:
+        """The left gaze to use this step: the held fixation, or `left_xy` after a saccade."""
+        left_xy = np.asarray(left_xy, np.float64).reshape(2)
+        frac = self.config.fixation_frac
+        if frac <= 0 or not np.all(np.isfinite(left_xy)):
+            self.fixation = None
+            return left_xy
+        if self.fixation is not None:
+            aspect = self.calibration.left.width / self.calibration.left.height
+            side = self.config.side_frac * np.array([1.0, aspect])  # the fovea in [0, 1] units
+            if np.all(np.abs(left_xy - self.fixation) <= frac * side):
+                return self.fixation
+        self.fixation = left_xy
+        return left_xy
 
     def _depth(self, obs: dict[str, np.ndarray], left_xy: np.ndarray) -> float:
         if DEPTH_LEFT in obs:
@@ -238,7 +262,7 @@ class DualActionController:
             self.reset("")
         t0 = time.perf_counter()
         state = np.asarray(obs[STATE], np.float64)
-        gaze = self.stereo_gaze(obs, self.policy.gaze(obs, self.lang))
+        gaze = self.stereo_gaze(obs, self.fixate(self.policy.gaze(obs, self.lang)))
         mode, p_local = self.decide_mode(obs, gaze)
         changed = mode != self.mode
         self.mode = mode

@@ -119,6 +119,8 @@ def run_episode(
     side = getattr(policy, "side_frac", None)
     if side is not None and side != ctrl_cfg.side_frac:
         ctrl_cfg = ControllerConfig(**{**asdict(ctrl_cfg), "side_frac": side})
+    if agent.kind in ("expert", "oracle") and ctrl_cfg.fixation_frac:  # recorded gaze: no hold
+        ctrl_cfg = ControllerConfig(**{**asdict(ctrl_cfg), "fixation_frac": 0.0})
     ctrl = DualActionController(policy, u.calibration, ctrl_cfg, mode_source)
     ctrl.reset(u.instruction)
     max_steps = spec.max_steps or config.max_steps

@@ -97,5 +97,24 @@ class GazePredictor(nn.Module):
             index = torch.multinomial(prob.cpu(), 1, generator=generator).squeeze(-1).to(prob.device)
         else:
             index = prob.argmax(-1)
-        xy = cell_center(index, self.cfg.grid_rows, self.cfg.grid_cols)
-        return prob.view(-1, self.cfg.grid_rows, self.cfg.grid_cols), xy
+        grid = prob.view(-1, self.cfg.grid_rows, self.cfg.grid_cols)
+        if self.cfg.refine:
+            return grid, refine_cell(grid, index)
+        return grid, cell_center(index, self.cfg.grid_rows, self.cfg.grid_cols)
+
+
+def refine_cell(prob: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+    """[B,2] normalised gaze: the mean of the centres of the 3x3 cells around cell
+    `index` [B] of `prob` [B,rows,cols], weighted by their probabilities (sub-cell
+    precision from the spread of the distribution; the cell's centre where it has none)."""
+    b, rows, cols = prob.shape
+    d = torch.arange(-1, 2, device=prob.device)
+    r = (index // cols)[:, None] + d  # [B, 3]
+    c = (index % cols)[:, None] + d
+    inside = ((r >= 0) & (r < rows))[:, :, None] & ((c >= 0) & (c < cols))[:, None, :]
+    w = prob[torch.arange(b, device=prob.device)[:, None, None], r.clamp(0, rows - 1)[:, :, None],
+             c.clamp(0, cols - 1)[:, None, :]] * inside  # [B, 3, 3]
+    w = w / w.sum((1, 2), keepdim=True).clamp_min(1e-12)
+    x = ((c.to(w.dtype) + 0.5) / cols * w.sum(1)).sum(-1)
+    y = ((r.to(w.dtype) + 0.5) / rows * w.sum(2)).sum(-1)
+    return torch.stack([x, y], -1)

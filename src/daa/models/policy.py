@@ -12,8 +12,8 @@
 Gaze anchoring (`gaze_anchor`, on by default): the stereo gaze triangulates to the world
 point p it fixates (`daa.geometry.triangulate_gaze`, with the camera the trainer stores by
 `set_camera`); every arm's predicted position in the goal and the global steps is
-s + g (p - s) + r, a learned gate g in (0, 1) and a residual r, and each arm token also
-gets its offset to p. The crop has lost where on the table it was cut; anchored outputs
+s + g (p - s) + r, and its local delta g (p - s) + r, each with its own learned gate g in
+(0, 1) and residual r; each arm token also gets its offset to p. The crop has lost where on the table it was cut; anchored outputs
 let "reach what I look at" be learned once instead of once per table position. A lost
 gaze (NaN) closes the gates.
 
@@ -132,7 +132,7 @@ class PolicyPredictor(nn.Module):
             decoder_layer(w, cfg.heads, cfg.ffn, cfg.dropout) for _ in range(cfg.dec_layers)
         )
         self.decoder_norm = nn.LayerNorm(w)
-        self.local_head = nn.Linear(w, STATE_DIM)
+        self.local_head = nn.Linear(w, STATE_DIM + self.gates)
         if cfg.dual_action:
             self.global_head = nn.Linear(w, STATE_DIM + self.gates)
             self.valid_head = nn.Linear(w, 1)
@@ -141,25 +141,33 @@ class PolicyPredictor(nn.Module):
         if anchor:  # the left camera (fx, fy, cx, cy, width, height, baseline) and its pose
             self.register_buffer("camera", torch.zeros(7))
             self.register_buffer("world_from_left", torch.eye(4))
+            self.register_buffer("delta_std", torch.ones(STATE_DIM))  # the local delta's units
         # Small output heads: predictions start near "stay where you are".
         for head in (self.goal_head, self.local_head, getattr(self, "global_head", None)):
             if head is not None:
                 head.weight.data.mul_(0.1)
                 head.bias.data.zero_()
         if anchor:  # gates start almost closed: "stay where you are"
+            self.local_head.bias.data[-self.gates:] = -3.0
             self.goal_head.bias.data[k:].view(k, -1)[:, -self.gates:] = -3.0
             if cfg.dual_action:
                 self.global_head.bias.data[-self.gates:] = -3.0
 
-    def set_state_stats(self, mean, std) -> None:
+    def set_state_stats(self, mean, std, delta_std=None) -> None:
         """The normaliser's state statistics [20] (z = (s - mean) / std), so predicted
-        rotations can be orthonormalised in the state's own units."""
+        rotations can be orthonormalised in the state's own units, and the std of the
+        local delta (the units an anchored local pull is written in)."""
         mean = torch.as_tensor(mean, dtype=torch.float32).reshape(STATE_DIM)
         std = torch.as_tensor(std, dtype=torch.float32).reshape(STATE_DIM)
         if not bool((std > 0).all()):
             raise ValueError("state std must be positive")
         self.state_mean.copy_(mean)
         self.state_std.copy_(std)
+        if delta_std is not None and self.gates:
+            delta_std = torch.as_tensor(delta_std, dtype=torch.float32).reshape(STATE_DIM)
+            if not bool((delta_std > 0).all()):
+                raise ValueError("delta std must be positive")
+            self.delta_std.copy_(delta_std)
 
     def set_camera(self, calibration) -> None:
         """The stereo calibration (`StereoCalibration`) gaze anchoring triangulates with;
@@ -198,6 +206,18 @@ class PolicyPredictor(nn.Module):
         a = anchor.view(anchor.shape[0], *([1] * (base.dim() - 2)), 2, 3)
         pull = gate[..., None] * (a - base[..., idx].view(shape))
         return out.index_add(-1, idx, pull.reshape(*base.shape[:-1], 6))
+
+    def _anchored_delta(self, raw: torch.Tensor, state: torch.Tensor, anchor, ok) -> torch.Tensor:
+        """The local delta [B,20]: residual + each arm's gated pull toward the anchor,
+        g (p - s), converted from state units to the delta's."""
+        out = raw[:, :STATE_DIM]
+        if not self.gates:
+            return out
+        gate = torch.sigmoid(raw[:, STATE_DIM:]) * ok[:, None]
+        idx = POSITION_INDEX.to(out.device)
+        scale = (self.state_std[idx] / self.delta_std[idx]).view(2, 3).to(out.dtype)
+        pull = gate[..., None] * (anchor - state[:, idx].view(-1, 2, 3)) * scale
+        return out.index_add(-1, idx, pull.reshape(-1, 6))
 
     def _valid_states(self, z: torch.Tensor) -> torch.Tensor:
         """Normalised states [..., 20] -> the same with orthonormal rotation parts."""
@@ -277,7 +297,7 @@ class PolicyPredictor(nn.Module):
         for layer in self.decoder:
             q = layer(q, memory, memory_key_padding_mask=pad)
         q = self.decoder_norm(q)
-        local = self.local_head(q[:, -1])
+        local = self._anchored_delta(self.local_head(q[:, -1]), state, anchor, ok)
         global_traj = valid = None
         if cfg.dual_action:
             steps = q[:, : cfg.horizon]

@@ -45,7 +45,7 @@ class TrainModule(nn.Module):
         self.gaze = gaze
         self.policy = policy
         if policy is not None and normalizer is not None:
-            policy.set_state_stats(normalizer.state_mean, normalizer.state_std)
+            policy.set_state_stats(normalizer.state_mean, normalizer.state_std, normalizer.delta_std)
         if policy is not None and policy.cfg.gaze_anchor:
             if calibration is None:
                 raise TrainingError("policy.gaze_anchor needs the dataset's stereo calibration, and "
