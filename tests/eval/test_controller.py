@@ -226,3 +226,22 @@ def test_stereo_matching_recovers_depth_of_a_shifted_texture():
 def test_controller_config_rejects_bad_values():
     with pytest.raises(ConfigError, match="side_frac"):
         ControllerConfig(side_frac=0.0)
+
+
+def test_fixation_hold_ignores_drift_inside_the_fovea_and_follows_a_saccade():
+    # fovea side 0.2 of the width; hold within half a side: 0.1 in x, 0.1 * W / H in y
+    drift = [np.array([0.5, 0.5]), np.array([0.55, 0.5]), np.array([0.59, 0.45]), np.array([0.8, 0.5]),
+             np.array([0.82, 0.5])]
+    held = DualActionController(ScriptedPolicy(drift), CAL, ControllerConfig(fixation_frac=0.5))
+    follows = DualActionController(ScriptedPolicy(drift), CAL)
+    obs = obs_of(make_state(left_pos=(3.0, 0.0, 1.0)))
+    used = [held.step(obs).gaze[:2] for _ in drift]
+    np.testing.assert_allclose(used, [[0.5, 0.5]] * 3 + [[0.8, 0.5]] * 2)
+    np.testing.assert_allclose([follows.step(obs).gaze[:2] for _ in drift], drift)
+    held.reset("again")  # a new episode starts without a fixation
+    assert held.fixation is None
+
+
+def test_fixation_hold_must_be_a_sane_fraction():
+    with pytest.raises(ConfigError, match="fixation_frac"):
+        ControllerConfig(fixation_frac=-0.1)
