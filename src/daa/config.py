@@ -178,6 +178,13 @@ class PolicyConfig:
     """`foveated` (crops around the gaze) or `global` (No-gaze ablation: resized whole frames)."""
     dual_action: bool = True
     """True: global trajectory + local delta; False (No-dual ablation): local head only."""
+    previous_command: bool = False
+    """Take the previous command a(t-1) as an input and predict relative to it instead of
+    the measured state. An arm that lags its command (the simulator's operational-space
+    controller covers about 0.7 of each step) leads the state by an amount that depends
+    on its velocity, which one frame does not show: at rest and mid-reach the same pose
+    has commands 2 mm and 60 mm ahead. The previous command carries that; on a
+    position-servoed arm it equals the state. False: the paper's inputs."""
     gaze_anchor: bool = False
     """Let predicted positions move toward the fixated point: each arm's goal and global
     steps are s + g (p - s) + r, with p the world point the stereo gaze triangulates to
@@ -441,7 +448,7 @@ def preset(name: str) -> DaaConfig:
             ),
             fovea=FoveaConfig(side_frac=0.2, size=64),
             policy=PolicyConfig(
-                gaze_anchor=True,
+                gaze_anchor=True, previous_command=True,
                 backbone="tf_efficientnetv2_b0", backbone_channels=0.25, backbone_depth=0.34,
                 width=64, ffn=128, heads=2, enc_layers=2, dec_layers=2, mdn_components=3,
                 dropout=0.0,
@@ -457,7 +464,7 @@ def preset(name: str) -> DaaConfig:
             ),
             fovea=FoveaConfig(side_frac=0.2, size=128),
             policy=PolicyConfig(
-                gaze_anchor=True,
+                gaze_anchor=True, previous_command=True,
                 backbone="tf_efficientnetv2_b0", backbone_channels=0.5, backbone_depth=0.5,
                 width=128, ffn=512, heads=4, enc_layers=4, dec_layers=4, mdn_components=5,
                 dropout=0.05,

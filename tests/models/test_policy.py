@@ -27,7 +27,9 @@ def _inputs(cfg, lang, b=B, size=None):
     s = size or cfg.fovea.size
     gaze = torch.rand(b, 4)
     gaze[0] = float("nan")  # a lost eye
-    return torch.rand(b, 3, s, s), torch.rand(b, 3, s, s), _state(b), gaze, lang
+    state = _state(b)
+    previous = orthonormalize_state(state + 0.05 * torch.randn(b, 20))  # the last command sent
+    return torch.rand(b, 3, s, s), torch.rand(b, 3, s, s), state, gaze, lang, previous
 
 
 def _targets(b=B):
@@ -127,9 +129,9 @@ def test_rotation_mask_marks_both_arms_6d_entries():
 
 def test_instruction_changes_the_action(cfg, lang):
     policy = build_policy(cfg).eval()
-    a, b, s, g, _ = _inputs(cfg, lang)
-    same = [x[:1].expand(B, *x.shape[1:]) for x in (a, b, s, g)]
-    out = policy(*same, lang)
+    a, b, s, g, _, p = _inputs(cfg, lang)
+    same = [x[:1].expand(B, *x.shape[1:]) for x in (a, b, s, g, p)]
+    out = policy(*same[:4], lang, same[4])
     assert not torch.allclose(out.local[0], out.local[1])
 
 
@@ -169,6 +171,7 @@ def test_open_anchor_gates_send_both_arms_to_the_point_the_stereo_gaze_fixates(c
         policy.local_head.bias[-2:] = 30.0
     inputs = list(_inputs(cfg, lang))
     inputs[3] = g
+    inputs[5] = inputs[2]  # the arm is where it was sent
     out = policy(*inputs)
     raw_traj = out.global_traj * std + mean
     raw_state = inputs[2] * std + mean
@@ -188,3 +191,23 @@ def test_anchoring_without_a_camera_is_an_error_not_a_silent_origin(cfg, lang):
     policy = _build_policy(cfg).eval()
     with pytest.raises(RuntimeError, match="set_camera"):
         policy(*_inputs(cfg, lang))
+
+
+def test_outputs_are_relative_to_the_previous_command_not_to_the_lagging_state(cfg, lang):
+    policy = build_policy(cfg).eval()
+    std, delta_std = torch.rand(20) + 0.5, torch.rand(20) * 0.02 + 0.01
+    policy.set_state_stats(torch.zeros(20), std, delta_std)
+    with torch.no_grad():  # no residual, gates shut: "keep sending what you sent"
+        for head in (policy.goal_head, policy.global_head, policy.local_head):
+            head.weight.zero_()
+            head.bias.zero_()
+            head.bias[-2:] = -30.0
+        policy.goal_head.bias[cfg.policy.mdn_components:].view(cfg.policy.mdn_components, -1)[:, -2:] = -30.0
+    *rest, previous = _inputs(cfg, lang)
+    out = policy(*rest, previous)
+    state = rest[2]
+    want = orthonormalize_state(previous * std)
+    assert torch.allclose(out.global_traj * std, want[:, None].expand_as(out.global_traj), atol=1e-4)
+    assert torch.allclose(out.local * delta_std, (previous - state) * std, atol=1e-4)
+    with pytest.raises(ValueError, match="previous command"):
+        policy(*rest)

@@ -95,7 +95,7 @@ def control_step_seconds(cfg: DaaConfig, height: int, width: int, repeats: int, 
         else:
             fl = resize_global(left, cfg.fovea.size, cfg.fovea.size)
             fr = resize_global(right, cfg.fovea.size, cfg.fovea.size)
-        return policy(fl, fr, state, g, lang)
+        return policy(fl, fr, state, g, lang, state)
 
     return _median_time(step, repeats, device)
 
@@ -129,7 +129,7 @@ def train_step_seconds(cfg: DaaConfig, batch: int, repeats: int, device) -> dict
 
     def policy_step():
         opt_p.zero_grad(set_to_none=True)
-        policy.loss(policy(fl, fr, state, g4, lang), targets)["total"].backward()
+        policy.loss(policy(fl, fr, state, g4, lang, state), targets)["total"].backward()
         opt_p.step()
 
     return {

@@ -26,7 +26,7 @@ import torch
 from daa.data.schema import IMAGE_LEFT, IMAGE_RIGHT, STATE
 from daa.data.views import crop_squares, resize_frames
 from daa.errors import CheckpointError
-from daa.eval.controller import Plan
+from daa.eval.controller import PREVIOUS_COMMAND, Plan
 
 
 def _chw(images: np.ndarray, device: torch.device) -> torch.Tensor:
@@ -84,10 +84,12 @@ class DaaPolicy:
             fl = crop_squares(left, g[None, :2], side_px, size)
             fr = crop_squares(right, g[None, 2:], side_px, size)
         state = np.asarray(obs[STATE], np.float32)[None]
-        z = torch.from_numpy(nrm.normalize_state(state).astype(np.float32)).to(self.device)
+        previous = np.asarray(obs.get(PREVIOUS_COMMAND, obs[STATE]), np.float32)[None]
+        z, zp = (torch.from_numpy(nrm.normalize_state(x).astype(np.float32)).to(self.device)
+                 for x in (state, previous))
         out = self.policy_model(
             _chw(fl, self.device), _chw(fr, self.device), z,
-            torch.from_numpy(g[None].astype(np.float32)).to(self.device), lang,
+            torch.from_numpy(g[None].astype(np.float32)).to(self.device), lang, zp,
         )
         local = nrm.unnormalize_delta(out.local[0].float().cpu().numpy().astype(np.float64))
         if out.global_traj is None:

@@ -79,7 +79,7 @@ class TrainModule(nn.Module):
             total = total + losses["gaze"]
         if self.policy is not None:
             out = self.policy(images(batch["fovea_left"]), images(batch["fovea_right"]),
-                              batch["state"], batch["gaze"], lang)
+                              batch["state"], batch["gaze"], lang, batch.get("previous"))
             out = _float(out)
             terms = self.policy.loss(out, batch)
             losses["policy"] = terms.pop("total")
