@@ -347,9 +347,11 @@ class DaaConfig:
         if isinstance(text_or_path, Path) or not text.lstrip().startswith("{"):
             where = f"{text}: "
             try:
-                text = Path(text).read_text()
+                text = Path(text).read_bytes().decode("utf-8")
             except OSError as e:
                 raise ConfigError(f"{where}cannot read config ({e.strerror})") from e
+            except UnicodeDecodeError as e:
+                raise ConfigError(f"{where}config is not UTF-8 text (byte {e.start})") from e
         try:
             d = json.loads(text)
         except json.JSONDecodeError as e:

@@ -1,3 +1,5 @@
+import pytest
+
 from daa.cli import main
 from daa.eval.metrics import EpisodeResult
 from daa.eval.results import save_results
@@ -37,3 +39,13 @@ def test_eval_oracle_needs_the_dataset_it_replays(tmp_path, capsys):
     assert len(err) == 1 and "--oracle replays --data" in err[0]
     assert main(["eval", "--expert-only", "--max-steps", "0", "--out", str(tmp_path / "e")]) == 1
     assert "--max-steps" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("flag, value", [("--workers", "0"), ("--workers", "-1"),
+                                         ("--device", "bogus"), ("--device", "cuda:x")])
+def test_eval_names_a_bad_workers_or_device_flag_before_any_work(flag, value, tmp_path, capsys):
+    out = tmp_path / "e"
+    assert main(["eval", "--expert-only", "--tasks", "grasp", "--out", str(out), flag, value]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and flag in err[0] and value in err[0], err
+    assert not out.exists()

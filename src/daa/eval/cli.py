@@ -68,7 +68,9 @@ def run_eval(args: argparse.Namespace) -> int:
     )
     from daa.eval.report import render_report
     from daa.eval.runner import AgentSpec, RunnerConfig, evaluate
+    from daa.outdir import prepare_out_dir
     from daa.sim import TASKS
+    from daa.train.distributed import check_device
 
     tasks = args.tasks or list(TASKS)
     for t in tasks:
@@ -84,6 +86,10 @@ def run_eval(args: argparse.Namespace) -> int:
         raise ConfigError(f"{args.run}: not a training run folder (no config.json)")
     if args.max_steps is not None and args.max_steps < 1:
         raise ConfigError(f"--max-steps must be >= 1, got {args.max_steps}")
+    if args.workers < 1:
+        raise ConfigError(f"--workers must be >= 1, got {args.workers}")
+    check_device(args.device, "--device")
+    prepare_out_dir(args.out, "--out")
     agents = []
     if args.oracle:
         agents.append(AgentSpec("oracle", "oracle", data_dir=str(args.data)))

@@ -26,8 +26,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from daa.outdir import prepare_out_dir
     from daa.sim.generate import generate
 
+    prepare_out_dir(args.out, "--out")
     summary = generate(
         args.out, args.tasks, args.episodes, workers=args.workers, variations=args.variations,
         seed=args.seed, height=args.height, width=args.width, depth=not args.no_depth,

@@ -55,12 +55,95 @@ def read_tensors(path: Path) -> dict[str, torch.Tensor]:
 
 
 def read_json(path: Path) -> Any:
+    """The JSON document in `path`; a missing, unreadable, non-UTF-8 or invalid (e.g.
+    truncated) file is a CheckpointError naming it."""
     if not path.is_file():
         raise CheckpointError(f"{path}: missing")
     try:
-        return json.loads(path.read_text())
-    except (json.JSONDecodeError, OSError) as e:
-        raise CheckpointError(f"{path}: cannot read ({e})") from e
+        text = path.read_bytes().decode("utf-8")
+    except OSError as e:
+        raise CheckpointError(f"{path}: cannot read ({e.strerror or e})") from e
+    except UnicodeDecodeError as e:
+        raise CheckpointError(f"{path}: not UTF-8 text (byte {e.start}); damaged?") from e
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as e:
+        raise CheckpointError(f"{path}: not valid JSON ({e.msg}, line {e.lineno} column "
+                              f"{e.colno}); truncated or damaged?") from e
+
+
+def read_json_object(path: Path) -> dict:
+    doc = read_json(path)
+    if not isinstance(doc, dict):
+        raise CheckpointError(f"{path}: not a JSON object (a {type(doc).__name__})")
+    return doc
+
+
+TRAINER_FIELDS = {
+    "step": "count", "epoch": "count", "step_in_epoch": "count", "global_batch": "positive",
+    "train_episodes": "counts", "val_episodes": "counts", "view_key": "text",
+}
+"""What resuming needs from trainer.json, by kind of value; `scaler` and `last_val` may be
+null or an object."""
+
+
+def _is_count(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool) and v >= 0
+
+
+def read_trainer_state(ckpt: Path) -> dict:
+    """`ckpt/trainer.json`, checked for every value `daa train --resume` reads."""
+    path = ckpt / "trainer.json"
+    state = read_json_object(path)
+    missing = [k for k in TRAINER_FIELDS if k not in state]
+    if missing:
+        raise CheckpointError(f"{path}: incomplete, missing {', '.join(missing)} "
+                              "(not written by daa train?)")
+    checks = {
+        "count": (_is_count, "a non-negative integer"),
+        "positive": (lambda v: _is_count(v) and v > 0, "a positive integer"),
+        "counts": (lambda v: isinstance(v, list) and all(map(_is_count, v)),
+                   "a list of episode indices"),
+        "text": (lambda v: isinstance(v, str), "a string"),
+    }
+    for key, kind in TRAINER_FIELDS.items():
+        ok, what = checks[kind]
+        if not ok(state[key]):
+            raise CheckpointError(f"{path}: {key} must be {what}, got {_brief(state[key])}")
+    for key in ("scaler", "last_val"):
+        if not isinstance(state.get(key), dict | None):
+            raise CheckpointError(f"{path}: {key} must be null or an object, got "
+                                  f"{_brief(state[key])}")
+    return state
+
+
+def read_optimizer_meta(ckpt: Path) -> dict:
+    """`ckpt/optimizer.json`: param groups (objects with a `params` list) and `state_extra`."""
+    path = ckpt / "optimizer.json"
+    meta = read_json_object(path)
+    groups = meta.get("param_groups")
+    if not isinstance(groups, list) or not all(
+            isinstance(g, dict) and isinstance(g.get("params"), list) for g in groups):
+        raise CheckpointError(f"{path}: param_groups must be a list of objects, each with a "
+                              f"params list; got {_brief(groups)}")
+    extra = meta.get("state_extra", {})
+    if not isinstance(extra, dict) or not all(isinstance(v, dict) for v in extra.values()):
+        raise CheckpointError(f"{path}: state_extra must be an object of objects, got "
+                              f"{_brief(extra)}")
+    return meta
+
+
+def check_resumable(ckpt: Path) -> dict:
+    """Read and check the checkpoint's JSON files before a resume builds anything; returns
+    trainer.json."""
+    state = read_trainer_state(ckpt)
+    read_optimizer_meta(ckpt)
+    return state
+
+
+def _brief(value: Any) -> str:
+    text = json.dumps(value) if value is not None else "nothing"
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def checkpoint_dir(run_dir: str | Path) -> Path | None:
@@ -138,7 +221,7 @@ def save_checkpoint(run_dir: str | Path, module: nn.Module, optimizer: torch.opt
 
 def load_checkpoint(ckpt: Path, module: nn.Module, optimizer: torch.optim.Optimizer | None) -> dict:
     """Restore weights (and the optimiser) from `ckpt` into `module`; returns trainer.json."""
-    state = read_json(ckpt / "trainer.json")
+    state = read_json_object(ckpt / "trainer.json")
     model_sd: dict[str, torch.Tensor] = {}
     inner = getattr(module, "module", module)  # inside a DDP wrapper
     for part in PARTS:
@@ -151,7 +234,7 @@ def load_checkpoint(ckpt: Path, module: nn.Module, optimizer: torch.optim.Optimi
         raise CheckpointError(f"{ckpt}: weights do not match the model ({_short(e)})") from e
     if optimizer is not None:
         osd = _unflatten_optimizer(read_tensors(ckpt / "optimizer.safetensors"),
-                                   read_json(ckpt / "optimizer.json"))
+                                   read_optimizer_meta(ckpt))
         try:
             set_optimizer_state_dict(module, optimizer, optim_state_dict=osd, options=FULL)
         except (RuntimeError, KeyError, ValueError) as e:

@@ -62,18 +62,30 @@ def load_config(name: str) -> DaaConfig:
     return DaaConfig.from_json(path)
 
 
+def check_workers(workers: int | None) -> None:
+    if workers is not None and workers < 0:
+        raise ConfigError(f"--workers must be >= 0 (0 = load in the training process), got {workers}")
+
+
 def run(args: argparse.Namespace) -> int:
+    from daa.outdir import prepare_out_dir
+    from daa.train.distributed import check_device
     from daa.train.trainer import train
 
-    cfg = load_config(args.config).override(args.set)
+    # Flags first, before the config, the dataset or the output folder are touched.
     if args.threads < 0:
         raise ConfigError(f"--threads must be >= 0, got {args.threads}")
+    if args.max_steps is not None and args.max_steps <= 0:
+        raise ConfigError(f"--max-steps must be positive, got {args.max_steps}")
+    check_workers(args.workers)
+    check_device(args.device, "--device")
+    cfg = load_config(args.config).override(args.set)
     if args.threads:
         import torch
 
         torch.set_num_threads(args.threads)
-    if args.max_steps is not None and args.max_steps <= 0:
-        raise ConfigError(f"--max-steps must be positive, got {args.max_steps}")
+    if not args.resume or args.out.exists():  # a resume of nothing is train's error to name
+        prepare_out_dir(args.out, "--out")
     result = train(
         cfg, args.data, args.out, args.part, tasks=args.tasks, task_groups=args.task_groups,
         resume=args.resume, epochs=args.epochs, max_steps=args.max_steps, device=args.device,
@@ -93,6 +105,7 @@ def run_views(args: argparse.Namespace) -> int:
     from daa.data.views import ViewStore, build_views
     from daa.train.trainer import view_settings
 
+    check_workers(args.workers)
     cfg = load_config(args.config).override(args.set)
     path = build_views(DaaDataset(args.data), view_settings(cfg), args.views_dir, progress=True,
                        workers=args.workers)

@@ -43,15 +43,39 @@ class DistEnv:
         return self.rank == 0
 
 
+DEVICES = "cpu, cuda or cuda:N"
+"""The devices training runs on."""
+
+
+def check_device(device: str | None, flag: str = "--device") -> torch.device | None:
+    """`device` as a torch.device, or a ConfigError naming `flag` when it is no device, not
+    one training runs on, or not on this machine. None (pick one) stays None."""
+    if device is None:
+        return None
+    where = f"{flag} {device!r}"
+    try:
+        dev = torch.device(device)
+    except (RuntimeError, ValueError, TypeError) as e:
+        raise ConfigError(f"{where}: not a device; use {DEVICES}") from e
+    if dev.type not in ("cpu", "cuda"):
+        raise ConfigError(f"{where}: not a device daa trains on; use {DEVICES}")
+    if dev.type == "cuda":
+        if not torch.cuda.is_available():
+            raise ConfigError(f"{where}: CUDA is not available on this machine; use cpu")
+        if dev.index is not None and dev.index >= torch.cuda.device_count():
+            raise ConfigError(f"{where}: this machine has {torch.cuda.device_count()} GPU(s), "
+                              f"cuda:0 to cuda:{torch.cuda.device_count() - 1}")
+    return dev
+
+
 def init(device: str | None = None) -> DistEnv:
     """Join the process group torchrun describes (if any) and pick this process's device."""
     world = int(os.environ.get("WORLD_SIZE", "1"))
     rank = int(os.environ.get("RANK", "0"))
     local = int(os.environ.get("LOCAL_RANK", "0"))
+    check_device(device, "device")
     want = device or ("cuda" if torch.cuda.is_available() else "cpu")
     if want.startswith("cuda"):
-        if not torch.cuda.is_available():
-            raise ConfigError(f"device {want!r} asked for but CUDA is not available")
         dev = torch.device("cuda", local if world > 1 else torch.device(want).index or 0)
         torch.cuda.set_device(dev)
     else:

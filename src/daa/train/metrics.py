@@ -2,16 +2,50 @@
 
 `metrics.jsonl` has one object per line: `{"kind": "train", "step", "epoch", "lr",
 "samples_per_s", "loss": {name: value}}` for every optimiser step and `{"kind": "val",
-...}` after every epoch. It is the record the plot and the resume test read.
+...}` after every epoch. It is the record the plot and the resume test read. A kill in the
+middle of a write leaves a last line without its newline: readers skip it (and a resume
+drops it); a damaged line anywhere else is a CheckpointError naming the file and the line.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 from pathlib import Path
+
+from daa.errors import CheckpointError
 
 METRICS = "metrics.jsonl"
 PLOT = "curves.png"
+
+
+def _records(path: Path) -> list[tuple[bytes, dict]]:
+    """(line, record) of every complete record of a metrics file, in order (see the module's
+    docstring)."""
+    try:
+        data = path.read_bytes()
+    except OSError as e:
+        raise CheckpointError(f"{path}: cannot read ({e.strerror or e})") from e
+    lines = data.split(b"\n")
+    partial = lines.pop()  # b"" when the file ends with its newline
+    records = [(raw, _record(path, n, raw)) for n, raw in enumerate(lines, start=1) if raw.strip()]
+    if partial.strip():
+        with contextlib.suppress(CheckpointError):  # else half-written by a kill: skipped
+            records.append((partial, _record(path, len(lines) + 1, partial)))
+    return records
+
+
+def _record(path: Path, number: int, raw: bytes) -> dict:
+    try:
+        r = json.loads(raw.decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise CheckpointError(f"{path}: line {number} is damaged ({e})") from e
+    step = r.get("step") if isinstance(r, dict) else None
+    if not (isinstance(step, int) and not isinstance(step, bool) and isinstance(r.get("kind"), str)):
+        raise CheckpointError(f"{path}: line {number} is not a record (an object with a kind "
+                              "and an integer step)")
+    return r
 
 
 class RunLog:
@@ -31,9 +65,10 @@ class RunLog:
         path = self.run / METRICS
         if not self.enabled or not path.is_file():
             return
-        keep = [line for line in path.read_text().splitlines()
-                if line.strip() and json.loads(line)["step"] <= step]
-        path.write_text("".join(line + "\n" for line in keep))
+        keep = b"".join(raw + b"\n" for raw, r in _records(path) if r["step"] <= step)
+        tmp = path.with_name(f".{path.name}.tmp")
+        tmp.write_bytes(keep)
+        os.replace(tmp, path)  # a kill now leaves the old file or the new one
 
     def write(self, record: dict) -> None:
         if not self.enabled:
@@ -59,7 +94,7 @@ def read_metrics(run_dir: str | Path) -> list[dict]:
     path = Path(run_dir) / METRICS
     if not path.is_file():
         return []
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    return [r for _, r in _records(path)]
 
 
 def plot_curves(run_dir: str | Path) -> Path | None:
@@ -74,20 +109,20 @@ def plot_curves(run_dir: str | Path) -> Path | None:
         return None
     train = [r for r in records if r["kind"] == "train"]
     val = [r for r in records if r["kind"] == "val"]
-    names = sorted({k for r in records for k in r["loss"] if "/" not in k})
+    names = sorted({k for r in records for k in r.get("loss", {}) if "/" not in k})
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for name in names:
-        pts = [(r["step"], r["loss"][name]) for r in train if name in r["loss"]]
+        pts = [(r["step"], r["loss"][name]) for r in train if name in r.get("loss", {})]
         if pts:
             axes[0].plot(*zip(*pts, strict=True), label=f"train {name}", lw=0.8)
-        pts = [(r["step"], r["loss"][name]) for r in val if name in r["loss"]]
+        pts = [(r["step"], r["loss"][name]) for r in val if name in r.get("loss", {})]
         if pts:
             axes[0].plot(*zip(*pts, strict=True), "o--", label=f"val {name}")
     axes[0].set_xlabel("step")
     axes[0].set_ylabel("loss")
     axes[0].set_yscale("symlog", linthresh=1e-2)
     axes[0].legend(fontsize=7)
-    pts = [(r["step"], r["lr"]) for r in train]
+    pts = [(r["step"], r["lr"]) for r in train if "lr" in r]
     if pts:
         axes[1].plot(*zip(*pts, strict=True))
     axes[1].set_xlabel("step")

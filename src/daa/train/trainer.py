@@ -39,7 +39,14 @@ from daa.data.views import ViewSettings, ViewStore, build_views, view_dir, view_
 from daa.errors import ConfigError, TrainingError, UnknownNameError
 from daa.models.language import build_language_encoder
 from daa.train import distributed as dist_
-from daa.train.checkpoint import checkpoint_dir, load_checkpoint, load_config, save_checkpoint
+from daa.train.checkpoint import (
+    check_resumable,
+    checkpoint_dir,
+    load_checkpoint,
+    load_config,
+    read_trainer_state,
+    save_checkpoint,
+)
 from daa.train.metrics import RunLog, plot_curves
 from daa.train.modules import PART_CHOICES, TrainModule
 from daa.train.schedule import lr_at
@@ -121,6 +128,7 @@ def _prepare_run(cfg: DaaConfig, out: Path, resume: bool) -> tuple[DaaConfig, Pa
         if ckpt is None:
             raise TrainingError(f"{out}: nothing to resume (no checkpoint)")
         saved = load_config(out)
+        check_resumable(ckpt)  # damaged JSON is named before the dataset is opened
         saved.train.epochs = cfg.train.epochs  # the one setting a resume may extend
         return saved, ckpt
     if ckpt is not None:
@@ -165,6 +173,8 @@ def train(
         cfg.data.tasks = tuple(tasks)
     if task_groups is not None:
         cfg.data.task_groups = tuple(task_groups)
+    if num_workers is not None and num_workers < 0:
+        raise ConfigError(f"num_workers must be >= 0, got {num_workers}")
     out = Path(out_dir)
     cfg, ckpt = _prepare_run(cfg, out, resume)
     env = dist_.init(device)
@@ -188,7 +198,7 @@ def _train(cfg, ds, out, parts, ckpt, env, max_steps, views_dir, num_workers, pr
     key = view_key(ds.root, settings)
 
     # Which frames.
-    state = json.loads((ckpt / "trainer.json").read_text()) if ckpt else None
+    state = read_trainer_state(ckpt) if ckpt else None
     if state and state.get("view_key") != key:
         raise TrainingError(f"{ds.root}: the dataset (or its view settings) changed since the "
                             f"checkpoint in {ckpt}; cannot resume exactly")
@@ -237,7 +247,9 @@ def _train(cfg, ds, out, parts, ckpt, env, max_steps, views_dir, num_workers, pr
         step, start_epoch, start_in_epoch = state["step"], state["epoch"], state["step_in_epoch"]
         if scaler is not None and state.get("scaler"):
             scaler.load_state_dict(state["scaler"])
-        log.truncate_after(step)
+    # Records past the checkpoint (or, in a fresh run, those of an earlier run killed before
+    # its first checkpoint) go, and with them a line half-written by a kill.
+    log.truncate_after(step)
 
     grid = (cfg.gaze.grid_rows, cfg.gaze.grid_cols)
     samples = TrainingSamples(store_path, train_frames, normalizer, SampleSettings(
