@@ -21,8 +21,10 @@ from daa.data.schema import (
     IMAGE_LEFT,
     IMAGE_RIGHT,
     STATE,
+    CameraIntrinsics,
     EpisodeMeta,
     Schema,
+    StereoCalibration,
 )
 from daa.errors import ConfigError
 
@@ -112,6 +114,17 @@ def make_episode(
     return frames
 
 
+def sample_calibration(schema: Schema, baseline: float = 0.063) -> StereoCalibration:
+    """A rectified head camera for the synthetic images (about 60 degrees across), so
+    that what needs a calibration (gaze anchoring, triangulation) runs on sample data."""
+    w, h = schema.image_width, schema.image_height
+    K = CameraIntrinsics(0.9 * w, 0.9 * w, w / 2, h / 2, w, h)
+    left, right = np.eye(4), np.eye(4)
+    left[0, 3], right[0, 3] = -baseline / 2, baseline / 2
+    as_rows = lambda T: tuple(tuple(float(v) for v in row) for row in T)  # noqa: E731
+    return StereoCalibration(K, K, baseline, as_rows(left), as_rows(right))
+
+
 def write_sample_dataset(
     root: str | Path,
     episodes: int = 4,
@@ -133,7 +146,7 @@ def write_sample_dataset(
 
     schema = schema or Schema(image_height=90, image_width=160)
     rng = np.random.default_rng(seed)
-    with DatasetWriter(root, schema) as writer:
+    with DatasetWriter(root, schema, sample_calibration(schema)) as writer:
         for ep in tqdm(
             range(writer.num_episodes, episodes), desc="sample episodes", disable=not progress
         ):
