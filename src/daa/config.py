@@ -178,13 +178,13 @@ class PolicyConfig:
     """`foveated` (crops around the gaze) or `global` (No-gaze ablation: resized whole frames)."""
     dual_action: bool = True
     """True: global trajectory + local delta; False (No-dual ablation): local head only."""
-    velocity: bool = False
-    """Give each arm token its measured velocity s(t) - s(t-1) (two observed states, as
-    Diffusion Policy's observation horizon of 2). The targets are commands, and an arm
-    that lags its command (the simulator's operational-space controller covers about
-    0.7 of each step) leads the state by an amount that depends on its velocity, which
-    one frame does not show: at rest and mid-reach the same pose has commands 2 mm and
-    60 mm ahead. False: the paper's inputs."""
+    previous_command: bool = False
+    """Take the previous command a(t-1) as an input and predict relative to it instead of
+    the measured state. An arm that lags its command (the simulator's operational-space
+    controller covers about 0.7 of each step) leads the state by an amount that depends
+    on its velocity, which one frame does not show: at rest and mid-reach the same pose
+    has commands 2 mm and 60 mm ahead. The previous command carries that; on a
+    position-servoed arm it equals the state. False: the paper's inputs."""
     gaze_anchor: bool = False
     """Let predicted positions move toward the fixated point: each arm's goal and global
     steps are s + g (p - s) + r, with p the world point the stereo gaze triangulates to
@@ -450,7 +450,7 @@ def preset(name: str) -> DaaConfig:
             ),
             fovea=FoveaConfig(side_frac=0.2, size=64),
             policy=PolicyConfig(
-                gaze_anchor=True, velocity=True,
+                gaze_anchor=True, previous_command=True,
                 backbone="tf_efficientnetv2_b0", backbone_channels=0.25, backbone_depth=0.34,
                 width=64, ffn=128, heads=2, enc_layers=2, dec_layers=2, mdn_components=3,
                 dropout=0.0,
@@ -466,7 +466,7 @@ def preset(name: str) -> DaaConfig:
             ),
             fovea=FoveaConfig(side_frac=0.2, size=128),
             policy=PolicyConfig(
-                gaze_anchor=True, velocity=True,
+                gaze_anchor=True, previous_command=True,
                 backbone="tf_efficientnetv2_b0", backbone_channels=0.5, backbone_depth=0.5,
                 width=128, ffn=512, heads=4, enc_layers=4, dec_layers=4, mdn_components=5,
                 dropout=0.05,

@@ -117,12 +117,15 @@ def test_targets_are_the_normalised_commands_and_command_deltas(store_path):
     assert np.allclose(ds.normalizer.unnormalize_state(s["goal"].numpy()), store["action"][5], atol=1e-5)
 
 
-def test_the_previous_state_is_the_step_before_and_the_state_itself_at_an_episode_start(store_path):
+def test_the_previous_command_is_the_last_one_sent_and_the_state_at_an_episode_start(store_path):
     ds = samples(store_path)
     store, nrm = ds.store, ds.normalizer
     previous = [nrm.unnormalize_state(ds[i]["previous"].numpy()) for i in (0, 1, 5, 6, 7)]
-    for got, frame in zip(previous, (0, 0, 4, 6, 6), strict=True):  # episode 1 starts at frame 6
-        assert np.allclose(got, store["state"][frame], atol=1e-5)
+    assert np.allclose(previous[0], store["state"][0], atol=1e-5)  # episode 0 starts
+    assert np.allclose(previous[1], store["action"][0], atol=1e-5)
+    assert np.allclose(previous[2], store["action"][4], atol=1e-5)
+    assert np.allclose(previous[3], store["state"][6], atol=1e-5)  # episode 1 starts at frame 6
+    assert np.allclose(previous[4], store["action"][6], atol=1e-5)
 
 
 def test_without_jitter_the_fovea_is_the_centre_of_the_stored_crop(store_path):

@@ -28,7 +28,7 @@ def _inputs(cfg, lang, b=B, size=None):
     gaze = torch.rand(b, 4)
     gaze[0] = float("nan")  # a lost eye
     state = _state(b)
-    previous = orthonormalize_state(state + 0.05 * torch.randn(b, 20))  # the state a step ago
+    previous = orthonormalize_state(state + 0.05 * torch.randn(b, 20))  # the last command sent
     return torch.rand(b, 3, s, s), torch.rand(b, 3, s, s), state, gaze, lang, previous
 
 
@@ -193,10 +193,21 @@ def test_anchoring_without_a_camera_is_an_error_not_a_silent_origin(cfg, lang):
         policy(*_inputs(cfg, lang))
 
 
-def test_the_arm_velocity_reaches_the_policy_and_is_required(cfg, lang):
+def test_outputs_are_relative_to_the_previous_command_not_to_the_lagging_state(cfg, lang):
     policy = build_policy(cfg).eval()
+    std, delta_std = torch.rand(20) + 0.5, torch.rand(20) * 0.02 + 0.01
+    policy.set_state_stats(torch.zeros(20), std, delta_std)
+    with torch.no_grad():  # no residual, gates shut: "keep sending what you sent"
+        for head in (policy.goal_head, policy.global_head, policy.local_head):
+            head.weight.zero_()
+            head.bias.zero_()
+            head.bias[-2:] = -30.0
+        policy.goal_head.bias[cfg.policy.mdn_components:].view(cfg.policy.mdn_components, -1)[:, -2:] = -30.0
     *rest, previous = _inputs(cfg, lang)
-    still, moving = policy(*rest, rest[2]), policy(*rest, previous)  # same frame, other velocity
-    assert not torch.allclose(still.local, moving.local)
-    with pytest.raises(ValueError, match="previous state"):
+    out = policy(*rest, previous)
+    state = rest[2]
+    want = orthonormalize_state(previous * std)
+    assert torch.allclose(out.global_traj * std, want[:, None].expand_as(out.global_traj), atol=1e-4)
+    assert torch.allclose(out.local * delta_std, (previous - state) * std, atol=1e-4)
+    with pytest.raises(ValueError, match="previous command"):
         policy(*rest)

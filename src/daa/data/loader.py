@@ -1,7 +1,7 @@
 """Torch samples from a training-view store: jittered fovea, augmentation, targets, order.
 
 A sample of frame t holds the model inputs (the left global view, both fovea crops, the
-normalised state and the previous one, the gaze at the crop centre, the task index for the language table) and
+normalised state, the previous command, the gaze at the crop centre, the task index for the language table) and
 the targets (goal, global trajectory + mask, local delta, dual-action label, gaze cell).
 Every random choice of a sample (jitter, colour, lighting) comes from a generator seeded
 by (seed, epoch, frame), so a sample does not depend on the worker that made it, on the
@@ -165,7 +165,7 @@ class TrainingSamples(Dataset):
         mask = k <= last
         traj = st["action"][np.minimum(k, last)]  # commanded targets (daa.data.targets)
         state = st["state"][i]
-        previous = st["state"][i if st["frame"][i] == 0 else i - 1]  # with state: the velocity
+        previous = state if st["frame"][i] == 0 else st["action"][i - 1]  # what the arm was last sent
         cell, valid = gaze_cell(raw_left, self.grid)
         out = {
             "global_image": _chw(gl),

@@ -46,9 +46,9 @@ from daa.geometry import orthonormalize_state, right_gaze_from_left
 
 MODE_NAMES = {GLOBAL: "global", LOCAL: "local"}
 
-PREVIOUS_STATE = "observation.state.previous"
-"""Key under which `Policy.plan` finds the (20,) state of the previous step (this step's
-own at an episode's first step): two states give the arms' velocity."""
+PREVIOUS_COMMAND = "action.previous"
+"""Key under which `Policy.plan` finds the (20,) target the controller sent last step (the
+state itself at an episode's first step)."""
 
 
 @dataclass
@@ -81,7 +81,7 @@ class Policy(Protocol):
 
     def plan(self, obs: dict[str, np.ndarray], gaze: np.ndarray, lang: Any) -> Plan:
         """The dual action for this observation and 4-D gaze (left x, y, right x, y);
-        `obs[PREVIOUS_STATE]` holds the previous step's state."""
+        `obs[PREVIOUS_COMMAND]` holds the last target sent."""
         ...
 
 
@@ -269,8 +269,7 @@ class DualActionController:
             self.reset("")
         t0 = time.perf_counter()
         state = np.asarray(obs[STATE], np.float64)
-        obs = {**obs, PREVIOUS_STATE: obs[STATE] if self.previous is None else self.previous}
-        self.previous = np.asarray(obs[STATE], np.float32)
+        obs = {**obs, PREVIOUS_COMMAND: state.astype(np.float32) if self.previous is None else self.previous}
         gaze = self.stereo_gaze(obs, self.fixate(self.policy.gaze(obs, self.lang)))
         mode, p_local = self.decide_mode(obs, gaze)
         changed = mode != self.mode
@@ -296,8 +295,9 @@ class DualActionController:
         for arm in ARMS:
             g = ARM_OFFSET[arm] + GRIPPER
             target[g] = np.clip(target[g], 0.0, 1.0)
+        self.previous = target.astype(np.float32)
         return StepInfo(
-            target.astype(np.float32), gaze, mode, replanned, time.perf_counter() - t0, p_local
+            self.previous, gaze, mode, replanned, time.perf_counter() - t0, p_local
         )
 
     def drive(

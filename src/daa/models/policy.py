@@ -113,9 +113,9 @@ class PolicyPredictor(nn.Module):
             channel_multiplier=cfg.backbone_channels, depth_multiplier=cfg.backbone_depth,
         )
         self.vision_proj = nn.Conv2d(self.backbone.channels[0], w, 1)
-        anchor = cfg.gaze_anchor
-        # per arm: state, + its velocity, + its offset to the anchor
-        self.state_proj = nn.Linear(ARM_STATE_DIM * (1 + cfg.velocity) + 3 * anchor, w)
+        anchor, previous = cfg.gaze_anchor, cfg.previous_command
+        # per arm: state, + its previous command's lead over it, + its offset to the anchor
+        self.state_proj = nn.Linear(ARM_STATE_DIM * (1 + previous) + 3 * anchor, w)
         self.gaze_proj = nn.Linear(GAZE_DIM, w)
         self.gaze_lost = nn.Parameter(torch.zeros(w))
         self.lang_proj = nn.Linear(lang_dim, w)
@@ -142,6 +142,7 @@ class PolicyPredictor(nn.Module):
         if anchor:  # the left camera (fx, fy, cx, cy, width, height, baseline) and its pose
             self.register_buffer("camera", torch.zeros(7))
             self.register_buffer("world_from_left", torch.eye(4))
+        if anchor or previous:
             self.register_buffer("delta_std", torch.ones(STATE_DIM))  # the local delta's units
         # Small output heads: predictions start near "stay where you are".
         for head in (self.goal_head, self.local_head, getattr(self, "global_head", None)):
@@ -208,17 +209,23 @@ class PolicyPredictor(nn.Module):
         pull = gate[..., None] * (a - base[..., idx].view(shape))
         return out.index_add(-1, idx, pull.reshape(*base.shape[:-1], 6))
 
-    def _local_delta(self, raw: torch.Tensor, state: torch.Tensor, anchor, ok) -> torch.Tensor:
-        """The local delta a(t) - s(t) [B,20] in the delta's units: the residual plus, with
-        `gaze_anchor`, each arm's gated pull toward the anchor, g (p - s), converted from
-        state units."""
+    def _local_delta(self, raw: torch.Tensor, state: torch.Tensor, base: torch.Tensor,
+                     anchor, ok) -> torch.Tensor:
+        """The local delta a(t) - s(t) [B,20] in the delta's units: the residual, plus the
+        base's lead over the state (with `previous_command`), plus each arm's gated pull
+        from the base toward the anchor (with `gaze_anchor`); the last two are written in
+        state units and converted."""
         out = raw[:, :STATE_DIM]
+        if not (self.gates or self.cfg.previous_command):
+            return out
+        scale = (self.state_std / self.delta_std).to(out.dtype)
+        if self.cfg.previous_command:
+            out = out + (base - state) * scale
         if not self.gates:
             return out
         gate = torch.sigmoid(raw[:, STATE_DIM:]) * ok[:, None]
         idx = POSITION_INDEX.to(out.device)
-        scale = (self.state_std[idx] / self.delta_std[idx]).view(2, 3).to(out.dtype)
-        pull = gate[..., None] * (anchor - state[:, idx].view(-1, 2, 3)) * scale
+        pull = gate[..., None] * (anchor - base[:, idx].view(-1, 2, 3)) * scale[idx].view(2, 3)
         return out.index_add(-1, idx, pull.reshape(-1, 6))
 
     def _valid_states(self, z: torch.Tensor) -> torch.Tensor:
@@ -245,9 +252,9 @@ class PolicyPredictor(nn.Module):
         pooled = lang.pooled.to(state.dtype)
         vis_l, vis_r = self._vision_tokens(fovea_left, fovea_right, pooled)
         arm_states = state.view(b, 2, ARM_STATE_DIM)
-        if self.cfg.velocity:
-            velocity = (state - previous).view(b, 2, ARM_STATE_DIM)
-            arm_states = torch.cat([arm_states, velocity], -1)
+        if self.cfg.previous_command:
+            lead = (previous - state).view(b, 2, ARM_STATE_DIM)
+            arm_states = torch.cat([arm_states, lead], -1)
         if self.gates:
             anchor, ok = self.anchor(gaze)
             offset = (state.view(b, 2, ARM_STATE_DIM)[..., POS] - anchor) * ok.view(b, 1, 1)
@@ -283,11 +290,12 @@ class PolicyPredictor(nn.Module):
     ) -> PolicyOutput:
         """fovea_left/right [B,3,S,S] float in [0,1]; state [B,20] (normalised);
         gaze [B,4] in [0,1] (NaN = lost); lang: B instructions; previous [B,20] the
-        previous state s(t-1), normalised (needed with `velocity`; the state itself at an
-        episode's first step) -> PolicyOutput."""
+        previous command a(t-1), normalised as states (needed with `previous_command`;
+        the state itself at an episode's first step) -> PolicyOutput."""
         cfg, b = self.cfg, state.shape[0]
-        if cfg.velocity and previous is None:
-            raise ValueError("policy.velocity needs the previous state s(t-1)")
+        if cfg.previous_command and previous is None:
+            raise ValueError("policy.previous_command needs the previous command a(t-1)")
+        base = previous if cfg.previous_command else state  # what the outputs are relative to
         memory, pad = self.encode(fovea_left, fovea_right, state, gaze, lang, previous)
 
         anchor, ok = self.anchor(gaze) if self.gates else (None, None)
@@ -299,7 +307,7 @@ class PolicyPredictor(nn.Module):
         mean_raw = torch.cat([comp[..., :STATE_DIM], comp[..., 2 * STATE_DIM:]], -1)
         goal = MixtureParams(
             logits,
-            self._valid_states(self._anchored(state[:, None].expand(b, k, -1), mean_raw, anchor, ok)),
+            self._valid_states(self._anchored(base[:, None].expand(b, k, -1), mean_raw, anchor, ok)),
             log_std.clamp(LOG_STD_MIN, LOG_STD_MAX),
         )
 
@@ -307,12 +315,12 @@ class PolicyPredictor(nn.Module):
         for layer in self.decoder:
             q = layer(q, memory, memory_key_padding_mask=pad)
         q = self.decoder_norm(q)
-        local = self._local_delta(self.local_head(q[:, -1]), state, anchor, ok)
+        local = self._local_delta(self.local_head(q[:, -1]), state, base, anchor, ok)
         global_traj = valid = None
         if cfg.dual_action:
             steps = q[:, : cfg.horizon]
-            base = state[:, None].expand(b, cfg.horizon, -1)
-            global_traj = self._valid_states(self._anchored(base, self.global_head(steps), anchor, ok))
+            steps_base = base[:, None].expand(b, cfg.horizon, -1)
+            global_traj = self._valid_states(self._anchored(steps_base, self.global_head(steps), anchor, ok))
             valid = self.valid_head(steps).squeeze(-1)
         return PolicyOutput(goal, global_traj, valid, local)
 
