@@ -287,6 +287,12 @@ class DataConfig:
     gaze_shift: float = 0.0
     """Largest random translation of the gaze predictor's input view, as a fraction of
     its width and height, the gaze label moving with it (0 disables)."""
+    previous_noise: float = 0.01
+    """Std (m) of noise added to the arm positions of the previous-command input (never to
+    a target), and ten times it to the gripper openings. The recorded commands always lie
+    on the demonstrated path and a policy's own at test time do not: without noise the
+    policy learns to continue its last command and never corrects it (with
+    `policy.previous_command` it ran away in local mode, docs/training.md §6)."""
     tasks: tuple[str, ...] = ()
     """Only episodes whose instruction is one of these; empty = every task."""
     task_groups: tuple[str, ...] = ()
@@ -298,6 +304,7 @@ class DataConfig:
     def __post_init__(self):
         _fraction("data", "view_margin", self.view_margin, 0.0, 2.0)
         _fraction("data", "fovea_jitter", self.fovea_jitter, 0.0, 1.0)
+        _fraction("data", "previous_noise", self.previous_noise, 0.0, 0.1)
         _fraction("data", "color_jitter", self.color_jitter, 0.0, 1.0)
         _fraction("data", "lighting_jitter", self.lighting_jitter, 0.0, 1.0)
         _fraction("data", "gaze_shift", self.gaze_shift, 0.0, 0.5)

@@ -217,3 +217,19 @@ def test_shifted_gaze_view_moves_the_label_with_the_pixels():
         dx = np.round(np.random.default_rng(seed).uniform(-0.25, 0.25, 2)[0] * 32)
         _, moved = shift_view(img, edge, np.random.default_rng(seed), 0.25)
         assert np.isnan(moved).all() == (0.99 + dx / 32 > 1)
+
+
+def test_previous_command_noise_moves_positions_and_grippers_only_and_is_reproducible(store_path):
+    from daa.data.loader import perturb_command
+
+    command = np.zeros(20, np.float32)
+    command[[3, 7, 13, 17]] = 1.0  # identity 6D rotations
+    command[[9, 19]] = 0.5
+    a = perturb_command(command, np.random.default_rng(3), 0.01)
+    b = perturb_command(command, np.random.default_rng(3), 0.01)
+    assert np.array_equal(a, b)
+    moved = np.flatnonzero(a != command)
+    assert set(moved) <= {0, 1, 2, 9, 10, 11, 12, 19} and len(moved) >= 6
+    assert np.abs(a[[0, 1, 2, 10, 11, 12]]).max() < 0.06  # 6 sigma
+    noisy = samples(store_path, previous_noise=0.01)
+    assert not np.allclose(noisy[1]["previous"].numpy(), samples(store_path)[1]["previous"].numpy())

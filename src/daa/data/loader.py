@@ -23,6 +23,7 @@ import torch
 from torch.utils.data import DataLoader, Dataset, Sampler
 
 from daa.data.normalize import Normalizer
+from daa.data.schema import ARM_OFFSET, GRIPPER, POS
 from daa.data.targets import GAZE_GRID, GLOBAL_HORIZON, gaze_cell
 from daa.data.views import ViewStore
 from daa.errors import ConfigError, DatasetError
@@ -94,6 +95,9 @@ class SampleSettings:
     """Seed of the per-sample generators."""
     whole: bool = False
     """Give the whole frames (store built with `whole`) in place of the fovea crops."""
+    previous_noise: float = 0.0
+    """Std (m) of noise on the previous command's arm positions (ten times it on the
+    gripper openings, clipped to [0, 1]); 0 disables."""
     gaze_shift: float = 0.0
     """Largest translation of the gaze predictor's global view, as a fraction of its width
     and height (the gaze label moves with it; uncovered pixels are black); 0 disables.
@@ -166,6 +170,8 @@ class TrainingSamples(Dataset):
         traj = st["action"][np.minimum(k, last)]  # commanded targets (daa.data.targets)
         state = st["state"][i]
         previous = state if st["frame"][i] == 0 else st["action"][i - 1]  # what the arm was last sent
+        if s.previous_noise > 0:
+            previous = perturb_command(previous, rng, s.previous_noise)
         cell, valid = gaze_cell(raw_left, self.grid)
         out = {
             "global_image": _chw(gl),
@@ -188,6 +194,16 @@ class TrainingSamples(Dataset):
         if aug is not None:
             out["augment"] = torch.from_numpy(aug)
         return out
+
+
+def perturb_command(command: np.ndarray, rng: np.random.Generator, sigma: float) -> np.ndarray:
+    """A copy of the 20-D `command` with N(0, sigma) on both arms' positions and
+    N(0, 10 sigma) on their gripper openings (clipped to [0, 1])."""
+    out = np.array(command, np.float64)
+    for offset in ARM_OFFSET.values():
+        out[offset + POS.start:offset + POS.stop] += rng.normal(0.0, sigma, 3)
+        out[offset + GRIPPER] = np.clip(out[offset + GRIPPER] + rng.normal(0.0, 10 * sigma), 0.0, 1.0)
+    return out.astype(np.float32)
 
 
 def shift_view(image: np.ndarray, gaze_xy: np.ndarray, rng: np.random.Generator,

@@ -255,7 +255,8 @@ def _train(cfg, ds, out, parts, ckpt, env, max_steps, views_dir, num_workers, pr
     samples = TrainingSamples(store_path, train_frames, normalizer, SampleSettings(
         jitter=cfg.data.fovea_jitter, color=cfg.data.color_jitter,
         lighting=cfg.data.lighting_jitter, horizon=cfg.policy.horizon, seed=tc.seed,
-        whole=cfg.policy.vision == "global", gaze_shift=cfg.data.gaze_shift), grid)
+        whole=cfg.policy.vision == "global", gaze_shift=cfg.data.gaze_shift,
+        previous_noise=cfg.data.previous_noise), grid)
     val_samples = TrainingSamples(store_path, val_frames, normalizer, SampleSettings(
         jitter=0.0, horizon=cfg.policy.horizon, seed=tc.seed, whole=cfg.policy.vision == "global"),
         grid)
