@@ -292,7 +292,7 @@ class DataConfig:
     a target), and ten times it to the gripper openings. The recorded commands always lie
     on the demonstrated path and a policy's own at test time do not: without noise the
     policy learns to continue its last command and never corrects it (with
-    `policy.previous_command` it ran away in local mode, docs/training.md §6)."""
+    `policy.previous_command` it ran away in local mode, docs/training.md §7)."""
     tasks: tuple[str, ...] = ()
     """Only episodes whose instruction is one of these; empty = every task."""
     task_groups: tuple[str, ...] = ()

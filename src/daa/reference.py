@@ -38,8 +38,8 @@ class ReferenceConfig:
     """Where the evaluation files and provenance go (None = leave them in `out/run`)."""
     tasks: tuple[str, ...] = ()
     """Simulator tasks (empty = every task)."""
-    train_episodes: int = 48
-    """Demonstrations per task."""
+    train_episodes: int = 24
+    """Demonstrations per task (the measured recipe's; more is the next thing to measure)."""
     height: int = 180
     """Image height the policy is trained (and must be evaluated) at."""
     width: int = 320
