@@ -46,6 +46,11 @@ class CorruptFileError(DatasetError):
     """A parquet, JSON or video file that cannot be decoded."""
 
 
+class ChecksumError(CorruptFileError):
+    """A data or video file whose bytes differ from the SHA-256 recorded when it was written
+    (`daa dataset validate --deep`): damaged on disk or in a copy."""
+
+
 class TimestampError(DatasetError):
     """Timestamps that drift from the dataset's fps beyond the tolerance."""
 

@@ -18,11 +18,15 @@ def _info(args) -> int:
 def _validate(args) -> int:
     from daa.data.validate import validate_dataset
 
+    notes: list[str] = []
     problems = validate_dataset(
-        args.path, decode_video=not args.no_video, progress=sys.stderr.isatty()
+        args.path, decode_video=not args.no_video, progress=sys.stderr.isatty(),
+        deep=args.deep, notes=notes,
     )
     for p in problems:
         print(p)
+    for note in notes:
+        print(f"note: {note}")
     print(f"{args.path}: {'valid' if not problems else f'{len(problems)} problem(s)'}")
     return 1 if problems else 0
 
@@ -72,6 +76,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = sub.add_parser("validate", help="full integrity check; exit 1 listing every problem")
     p.add_argument("path")
     p.add_argument("--no-video", action="store_true", help="skip decoding every video frame")
+    p.add_argument("--deep", action="store_true",
+                   help="also verify every data and video file against the SHA-256 recorded "
+                        "when it was written")
     p.set_defaults(func=_validate)
 
     p = sub.add_parser(

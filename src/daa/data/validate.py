@@ -1,4 +1,8 @@
-"""Full integrity check of a dataset: every problem found, one line each."""
+"""Full integrity check of a dataset: every problem found, one line each.
+
+`deep=True` also hashes every data and video file and compares it with the SHA-256 the
+writer recorded (daa.data.checksums): byte flips inside video frame data decode without an
+error and parquet pages can too, so only the digest catches them."""
 
 from __future__ import annotations
 
@@ -7,7 +11,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from daa.data import layout
+from daa.data import checksums, layout
 from daa.data.confine import confined_file
 from daa.data.reader import DaaDataset
 from daa.data.schema import EPISODE_INDEX, INDEX, TASK_INDEX
@@ -16,9 +20,17 @@ from daa.errors import DaaError
 
 
 def validate_dataset(
-    root: str | Path, decode_video: bool = True, progress: bool = False
+    root: str | Path,
+    decode_video: bool = True,
+    progress: bool = False,
+    deep: bool = False,
+    notes: list[str] | None = None,
 ) -> list[str]:
-    """Problems of the dataset at `root` (empty when valid). Decodes every video frame."""
+    """Problems of the dataset at `root` (empty when valid). Decodes every video frame.
+
+    `deep`: also verify every data and video file against its recorded SHA-256; a mismatch
+    is a problem naming the file. What is worth knowing but not wrong (a dataset written
+    before checksums were recorded) is appended to `notes` when given."""
     root = Path(root)
     try:
         ds = DaaDataset(root)
@@ -85,6 +97,11 @@ def validate_dataset(
         ]
     except DaaError as e:  # a file pointer that names no file: orphans cannot be told
         problems.append(str(e))
+    if deep:
+        found, said = checksums.verify_dataset(ds)
+        problems += found
+        if notes is not None:
+            notes += said
     ds.close()
     return list(dict.fromkeys(problems))  # a bad row can be met by two checks
 

@@ -5,6 +5,8 @@ the tasks, the episodes table and stats.json are replaced atomically, and last
 `meta/info.json` (whose `total_episodes` is the commit point). A writer killed at any moment
 leaves the committed episodes readable; the next writer removes what the dead one left.
 One writer at a time: an exclusive `flock` on `.daa-writer.lock` in the dataset root.
+Each finished data and video file's SHA-256 goes into info.json with the episode's commit
+(daa.data.checksums), for `daa dataset validate --deep`.
 
 A writer deletes only what it can prove a writer made: files named like the layout's data,
 video and episode files (or its temp files) that no committed episode uses, in a dataset
@@ -24,7 +26,8 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from daa.data import layout, stats, tables
+from daa.checksum import sha256_file
+from daa.data import checksums, layout, stats, tables
 from daa.data.episode import meta_from_row, meta_to_row, row_stats, validate_frames
 from daa.data.meta import read_episode_rows, read_tasks
 from daa.data.schema import (
@@ -87,6 +90,7 @@ class DatasetWriter:
         self._tasks: list[str] = []
         self._ep_stats: dict[str, dict] = {}  # running aggregate per feature
         self._video_info: dict[str, dict] = {}
+        self._checksums: dict[str, str] = {}  # relative path -> SHA-256 of committed files
         info_path = self.root / layout.INFO_PATH
         if not info_path.exists():
             self._claim_folder()
@@ -110,6 +114,11 @@ class DatasetWriter:
             used = max((index.get(t, -1) for r in self._rows for t in r["tasks"]), default=-1)
             self._tasks = self._tasks[: used + 1]
             self._video_info = {k: f["info"] for k, f in info["features"].items() if "info" in f}
+            recorded = checksums.read_recorded(info, info_path)
+            if recorded is not None and recorded.total_episodes == n:
+                used = {checksums.relative(self.root, p) for p in self._used_files()}
+                self._checksums = {k: v for k, v in recorded.files.items() if k in used}
+            # else none, or stale (another tool changed the dataset): only new files get one
         self._ep_stats = {}
         for row in self._rows:
             self._merge_stats(row_stats(row))
@@ -240,11 +249,12 @@ class DatasetWriter:
             dict(self._ep_stats),
             dict(self._video_info),
             list(self._columns),
+            dict(self._checksums),
         )
         try:
             self._write(ep, frames, task, meta)
         except BaseException:  # leave the writer as before: the files left are orphans
-            self._tasks, self._ep_stats, self._video_info, self._columns = saved
+            self._tasks, self._ep_stats, self._video_info, self._columns, self._checksums = saved
             del self._rows[ep:]
             raise
         self._file_no += 1
@@ -270,6 +280,7 @@ class DatasetWriter:
         columns[TASK_INDEX] = pa.array(np.full(length, task_index, np.int64))
         table = pa.table(columns).replace_schema_metadata(tables.hf_metadata(self.schema))
         layout.write_parquet_atomic(layout.data_path(self.root, file_no), table, compression="zstd")
+        self._record(layout.data_path(self.root, file_no))
         for key, feat in feats.items():
             if feat.kind != "video":
                 continue
@@ -278,6 +289,7 @@ class DatasetWriter:
             tmp = layout.tmp_path(path)
             encode_video(tmp, frames[key], self.schema.fps, self.codec)
             layout.commit_file(tmp, path)
+            self._record(path)
             h, w = feat.shape[:2]
             self._video_info[key] = self.codec.info(h, w, self.schema.fps)
 
@@ -347,6 +359,10 @@ class DatasetWriter:
         self._meta_cache = {m: table}
         return table
 
+    def _record(self, path: Path) -> None:
+        """Keep the SHA-256 of a finished data or video file for the next commit."""
+        self._checksums[checksums.relative(self.root, path)] = sha256_file(path)
+
     def _merge_stats(self, ep_stats: dict[str, dict]) -> None:
         for key, s in ep_stats.items():
             prev = self._ep_stats.get(key)
@@ -383,6 +399,9 @@ class DatasetWriter:
             "gop": self.codec.gop,
             "crf": self.codec.crf,
         }
+        info[layout.DAA_KEY][checksums.KEY] = checksums.Recorded(
+            len(self._rows), self._checksums
+        ).to_info()
         layout.write_json_atomic(self.root / layout.INFO_PATH, info)
 
 

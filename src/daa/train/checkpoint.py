@@ -6,7 +6,11 @@ A run folder holds `config.json` (the `DaaConfig` that made it), the normaliser
 - `optimizer.safetensors` (per-parameter AdamW moments, keyed `<param name>::<slot>`) and
   `optimizer.json` (param groups, non-tensor state);
 - `rng.safetensors`: the torch generator states;
-- `trainer.json`: step, epoch, position in the epoch's order, split, grad-scaler state.
+- `trainer.json`: step, epoch, position in the epoch's order, split, grad-scaler state, and
+  `sha256`: the SHA-256 of every `.safetensors` file above, checked whenever one is loaded
+  (`load_checkpoint`, `load_models`), so a damaged file is a CheckpointError naming it rather
+  than weights that load and are silently wrong. A checkpoint written before has none and
+  loads unchecked.
 Nothing is ever unpickled: reading back uses `safetensors` and `json` only. A checkpoint is
 written into `checkpoint.tmp/` and swapped in whole, so the last good one survives a crash
 (or a non-finite loss) at any point.
@@ -31,6 +35,7 @@ from torch.distributed.checkpoint.state_dict import (
     set_optimizer_state_dict,
 )
 
+from daa.checksum import is_sha256, sha256_file, short
 from daa.config import DaaConfig
 from daa.data.normalize import Normalizer
 from daa.errors import CheckpointError
@@ -38,6 +43,8 @@ from daa.errors import CheckpointError
 PARTS = ("gaze", "policy")
 FULL = StateDictOptions(full_state_dict=True, cpu_offload=True)
 SEP = "::"
+CHECKSUMS = "sha256"
+"""Key of trainer.json that maps each tensor file's name to its SHA-256."""
 
 
 def save_tensors(tensors: dict[str, torch.Tensor], path: Path) -> None:
@@ -45,13 +52,52 @@ def save_tensors(tensors: dict[str, torch.Tensor], path: Path) -> None:
     save_file({k: v.detach().cpu().contiguous().clone() for k, v in tensors.items()}, str(path))
 
 
-def read_tensors(path: Path) -> dict[str, torch.Tensor]:
+def read_tensors(path: Path, digest: str | None = None) -> dict[str, torch.Tensor]:
+    """The tensors of a safetensors file; with `digest`, only if the file's SHA-256 is it."""
     if not path.is_file():
         raise CheckpointError(f"{path}: missing")
+    if digest is not None:
+        verify_file(path, digest)
     try:
         return load_file(str(path))
     except (SafetensorError, OSError, ValueError) as e:
         raise CheckpointError(f"{path}: cannot read ({e})") from e
+
+
+def verify_file(path: Path, digest: str) -> None:
+    """CheckpointError naming `path` when its SHA-256 is not `digest` (from trainer.json)."""
+    try:
+        got = sha256_file(path)
+    except OSError as e:
+        raise CheckpointError(f"{path}: cannot read ({e.strerror or e})") from e
+    if got != digest:
+        raise CheckpointError(f"{path}: SHA-256 {short(got)}... differs from the "
+                              f"{short(digest)}... recorded in trainer.json when it was saved: "
+                              "the file is damaged")
+
+
+def recorded_checksums(ckpt: Path, state: dict) -> dict[str, str] | None:
+    """trainer.json's file name -> SHA-256 map (None for a checkpoint saved before they
+    were recorded); a malformed one is a CheckpointError naming trainer.json."""
+    sums = state.get(CHECKSUMS)
+    if sums is None:
+        return None
+    if not isinstance(sums, dict) or not all(
+            isinstance(k, str) and is_sha256(v) for k, v in sums.items()):
+        raise CheckpointError(f"{ckpt / 'trainer.json'}: {CHECKSUMS} must map file names to "
+                              f"SHA-256 digests (64 lowercase hex digits), got {_brief(sums)}")
+    return sums
+
+
+def expected_digest(ckpt: Path, name: str, sums: dict[str, str] | None) -> str | None:
+    """The digest a tensor file must have: None if the checkpoint records none at all; a
+    checkpoint that records digests must record one for every tensor file it is read from."""
+    if sums is None:
+        return None
+    if name not in sums:
+        raise CheckpointError(f"{ckpt / name}: no SHA-256 recorded for it in trainer.json (the "
+                              "checkpoint records one for every tensor file it saved)")
+    return sums[name]
 
 
 def read_json(path: Path) -> Any:
@@ -114,6 +160,7 @@ def read_trainer_state(ckpt: Path) -> dict:
         if not isinstance(state.get(key), dict | None):
             raise CheckpointError(f"{path}: {key} must be null or an object, got "
                                   f"{_brief(state[key])}")
+    recorded_checksums(ckpt, state)
     return state
 
 
@@ -210,7 +257,8 @@ def save_checkpoint(run_dir: str | Path, module: nn.Module, optimizer: torch.opt
     if torch.cuda.is_available():
         rng |= {f"cuda{i}": s for i, s in enumerate(torch.cuda.get_rng_state_all())}
     save_tensors(rng, tmp / "rng.safetensors")
-    (tmp / "trainer.json").write_text(json.dumps(trainer_state, indent=1) + "\n")
+    sums = {p.name: sha256_file(p) for p in sorted(tmp.glob("*.safetensors"))}
+    (tmp / "trainer.json").write_text(json.dumps(trainer_state | {CHECKSUMS: sums}, indent=1) + "\n")
     if final.exists():
         shutil.rmtree(old, ignore_errors=True)
         final.rename(old)
@@ -222,24 +270,28 @@ def save_checkpoint(run_dir: str | Path, module: nn.Module, optimizer: torch.opt
 def load_checkpoint(ckpt: Path, module: nn.Module, optimizer: torch.optim.Optimizer | None) -> dict:
     """Restore weights (and the optimiser) from `ckpt` into `module`; returns trainer.json."""
     state = read_json_object(ckpt / "trainer.json")
+    sums = recorded_checksums(ckpt, state)
+
+    def read(name: str) -> dict[str, torch.Tensor]:
+        return read_tensors(ckpt / name, expected_digest(ckpt, name, sums))
+
     model_sd: dict[str, torch.Tensor] = {}
     inner = getattr(module, "module", module)  # inside a DDP wrapper
     for part in PARTS:
         if getattr(inner, part, None) is not None:
-            weights = read_tensors(ckpt / f"{part}.safetensors")
+            weights = read(f"{part}.safetensors")
             model_sd |= {f"{part}.{k}": v for k, v in weights.items()}
     try:
         set_model_state_dict(module, model_sd, options=StateDictOptions(full_state_dict=True, strict=True))
     except (RuntimeError, KeyError) as e:
         raise CheckpointError(f"{ckpt}: weights do not match the model ({_short(e)})") from e
     if optimizer is not None:
-        osd = _unflatten_optimizer(read_tensors(ckpt / "optimizer.safetensors"),
-                                   read_optimizer_meta(ckpt))
+        osd = _unflatten_optimizer(read("optimizer.safetensors"), read_optimizer_meta(ckpt))
         try:
             set_optimizer_state_dict(module, optimizer, optim_state_dict=osd, options=FULL)
         except (RuntimeError, KeyError, ValueError) as e:
             raise CheckpointError(f"{ckpt}: optimizer state does not match ({_short(e)})") from e
-    rng = read_tensors(ckpt / "rng.safetensors")
+    rng = read("rng.safetensors")
     torch.set_rng_state(rng["torch"])
     return state
 
@@ -271,7 +323,13 @@ def load_models(run_dir: str | Path, device: str | torch.device = "cpu"):
     ckpt = checkpoint_dir(run)
     if ckpt is None:
         raise CheckpointError(f"{run}: no complete checkpoint")
+    sums = recorded_checksums(ckpt, read_json_object(ckpt / "trainer.json"))
     parts = tuple(p for p in PARTS if (ckpt / f"{p}.safetensors").is_file())
+    for part in parts:  # before the models are built: a damaged file costs no build
+        name = f"{part}.safetensors"
+        digest = expected_digest(ckpt, name, sums)
+        if digest is not None:
+            verify_file(ckpt / name, digest)
     language, gaze, policy = build_models(cfg, parts)
     for part, model in (("gaze", gaze), ("policy", policy)):
         if model is None:
