@@ -184,7 +184,8 @@ class PolicyConfig:
     controller covers about 0.7 of each step) leads the state by an amount that depends
     on its velocity, which one frame does not show: at rest and mid-reach the same pose
     has commands 2 mm and 60 mm ahead. The previous command carries that; on a
-    position-servoed arm it equals the state. False: the paper's inputs."""
+    position-servoed arm it equals the state. Off everywhere: it fits the demonstrations
+    far better but its commands run away in local mode (docs/training.md §7)."""
     gaze_anchor: bool = False
     """Let predicted positions move toward the fixated point: each arm's goal and global
     steps are s + g (p - s) + r, with p the world point the stereo gaze triangulates to
@@ -287,12 +288,11 @@ class DataConfig:
     gaze_shift: float = 0.0
     """Largest random translation of the gaze predictor's input view, as a fraction of
     its width and height, the gaze label moving with it (0 disables)."""
-    previous_noise: float = 0.01
-    """Std (m) of noise added to the arm positions of the previous-command input (never to
-    a target), and ten times it to the gripper openings. The recorded commands always lie
-    on the demonstrated path and a policy's own at test time do not: without noise the
-    policy learns to continue its last command and never corrects it (with
-    `policy.previous_command` it ran away in local mode, docs/training.md §7)."""
+    previous_noise: float = 0.0
+    """Std (m) of noise on the arm positions of the previous-command input (never on a
+    target; used only with `policy.previous_command`), ten times it on the gripper
+    openings. Recorded commands always lie on the demonstrated path and a policy's own do
+    not; 1 cm did not stop the run-away in local mode (docs/training.md §7)."""
     tasks: tuple[str, ...] = ()
     """Only episodes whose instruction is one of these; empty = every task."""
     task_groups: tuple[str, ...] = ()
@@ -457,7 +457,7 @@ def preset(name: str) -> DaaConfig:
             ),
             fovea=FoveaConfig(side_frac=0.2, size=64),
             policy=PolicyConfig(
-                gaze_anchor=True, previous_command=True,
+                gaze_anchor=True,
                 backbone="tf_efficientnetv2_b0", backbone_channels=0.25, backbone_depth=0.34,
                 width=64, ffn=128, heads=2, enc_layers=2, dec_layers=2, mdn_components=3,
                 dropout=0.0,
@@ -473,7 +473,7 @@ def preset(name: str) -> DaaConfig:
             ),
             fovea=FoveaConfig(side_frac=0.2, size=128),
             policy=PolicyConfig(
-                gaze_anchor=True, previous_command=True,
+                gaze_anchor=True,
                 backbone="tf_efficientnetv2_b0", backbone_channels=0.5, backbone_depth=0.5,
                 width=128, ffn=512, heads=4, enc_layers=4, dec_layers=4, mdn_components=5,
                 dropout=0.05,

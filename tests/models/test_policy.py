@@ -194,6 +194,7 @@ def test_anchoring_without_a_camera_is_an_error_not_a_silent_origin(cfg, lang):
 
 
 def test_outputs_are_relative_to_the_previous_command_not_to_the_lagging_state(cfg, lang):
+    cfg = cfg.override(["policy.previous_command=true"])
     policy = build_policy(cfg).eval()
     std, delta_std = torch.rand(20) + 0.5, torch.rand(20) * 0.02 + 0.01
     policy.set_state_stats(torch.zeros(20), std, delta_std)
