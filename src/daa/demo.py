@@ -190,6 +190,27 @@ def usable_reference(path: Path | None, height: int, width: int) -> Path | None:
     return Path(path)
 
 
+def add_recipe_arguments(p: argparse.ArgumentParser, d) -> None:
+    """The data-and-training flags `daa demo` and `daa reference` share; `d` is the
+    command's config with its defaults (a DemoConfig or a ReferenceConfig)."""
+    p.add_argument("--tasks", nargs="+", default=None, help="simulator tasks (default: all)")
+    p.add_argument("--train-episodes", type=int, default=d.train_episodes,
+                   help=f"demonstrations per task (default {d.train_episodes})")
+    p.add_argument("--preset", default=d.preset, help=f"model preset (default {d.preset})")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                   help="override a config field of the preset (repeatable)")
+    p.add_argument("--height", type=int, default=d.height, help=f"image height (default {d.height})")
+    p.add_argument("--width", type=int, default=d.width, help=f"image width (default {d.width})")
+    p.add_argument("--workers", type=int, default=d.workers, help=f"worker processes (default {d.workers})")
+    p.add_argument("--seed", type=int, default=d.seed, help=f"data generation seed (default {d.seed})")
+    p.add_argument("--noise", type=float, default=d.noise, metavar="METRES",
+                   help=f"DART-style command noise while the expert records (default {d.noise})")
+    p.add_argument("--device", default=d.device, help="torch device (default cpu)")
+    p.add_argument("--threads", type=int, default=d.threads,
+                   help=f"torch CPU threads for training (default {d.threads}; 0 = torch's)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     d = DemoConfig()
     p = subparsers.add_parser(
@@ -198,32 +219,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "evaluate it against the scripted expert and write the report (about 30 min on a 2-core CPU).",
     )
     p.add_argument("--out", type=Path, default=d.out, help=f"output folder (default {d.out})")
-    p.add_argument("--tasks", nargs="+", default=None, help="simulator tasks (default: all)")
-    p.add_argument("--train-episodes", type=int, default=d.train_episodes,
-                   help=f"demonstrations per task (default {d.train_episodes})")
+    add_recipe_arguments(p, d)
     p.add_argument("--eval-episodes", type=int, default=d.eval_episodes,
                    help=f"evaluation episodes per task (default {d.eval_episodes})")
-    p.add_argument("--preset", default=d.preset, help=f"model preset (default {d.preset})")
-    p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
-                   help="override a config field of the preset (repeatable)")
     p.add_argument("--epochs", type=int, default=None, help="training epochs (default: the preset's)")
     p.add_argument("--train-steps", type=int, default=None, help="stop training after N steps")
-    p.add_argument("--height", type=int, default=d.height, help=f"image height (default {d.height})")
-    p.add_argument("--width", type=int, default=d.width, help=f"image width (default {d.width})")
     p.add_argument("--max-steps", type=int, default=None,
                    help="steps per evaluation episode (default 1.5 x the task's longest demonstration)")
-    p.add_argument("--workers", type=int, default=d.workers, help=f"worker processes (default {d.workers})")
     p.add_argument("--videos", type=int, default=d.videos, help="videos per agent and task")
-    p.add_argument("--seed", type=int, default=d.seed, help="data generation seed")
-    p.add_argument("--noise", type=float, default=d.noise, metavar="METRES",
-                   help=f"DART-style command noise while the expert records (default {d.noise})")
-    p.add_argument("--device", default=d.device, help="torch device (default cpu)")
-    p.add_argument("--threads", type=int, default=d.threads,
-                   help=f"torch CPU threads for training (default {d.threads}; 0 = torch's)")
     p.add_argument("--reference", type=Path, default=d.reference,
                    help="a trained run to evaluate beside the fresh one (default: the shipped reference)")
     p.add_argument("--no-reference", action="store_true", help="do not evaluate a reference policy")
-    p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
 
 

@@ -20,7 +20,7 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from daa.demo import REFERENCE_DIR
+from daa.demo import REFERENCE_DIR, add_recipe_arguments
 from daa.errors import ConfigError
 
 SHIPPED_FILES = ("config.json", "normalizer.json", "normalizer.safetensors", "run.json",
@@ -163,22 +163,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, default=d.out, help=f"work folder (default {d.out})")
     p.add_argument("--ship", type=Path, default=d.ship, help="where the reference goes (default models/reference)")
     p.add_argument("--no-ship", action="store_true", help="keep the run in --out only")
-    p.add_argument("--tasks", nargs="+", default=None, help="simulator tasks (default: all)")
-    p.add_argument("--train-episodes", type=int, default=d.train_episodes,
-                   help=f"demonstrations per task (default {d.train_episodes})")
+    add_recipe_arguments(p, d)
     p.add_argument("--epochs", type=int, default=d.epochs, help=f"training epochs (default {d.epochs})")
-    p.add_argument("--preset", default=d.preset, help=f"model preset (default {d.preset})")
-    p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
-                   help="override a config field of the preset (repeatable)")
-    p.add_argument("--height", type=int, default=d.height, help=f"image height (default {d.height})")
-    p.add_argument("--width", type=int, default=d.width, help=f"image width (default {d.width})")
-    p.add_argument("--noise", type=float, default=d.noise, metavar="METRES",
-                   help=f"command noise while the expert reaches (default {d.noise})")
-    p.add_argument("--seed", type=int, default=d.seed, help=f"data seed (default {d.seed})")
-    p.add_argument("--workers", type=int, default=d.workers, help=f"simulator workers (default {d.workers})")
-    p.add_argument("--threads", type=int, default=d.threads, help=f"torch CPU threads (default {d.threads})")
-    p.add_argument("--device", default=d.device, help="torch device (default cpu)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
 
 
