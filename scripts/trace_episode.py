@@ -1,0 +1,64 @@
+"""Step-by-step closed-loop trace of a trained run on one recorded episode, against the recording.
+
+    python scripts/trace_episode.py RUN DATA EPISODE [--steps 45]
+
+Resets the simulator to the recorded episode's seed and variation, drives it with the
+run's policy through the dual-action controller, and prints per step: the mode chosen
+and the recorded label, the gaze error (px) against the recorded gaze, how far the acting
+and the other arm are from the recorded states, how far the sent target is from the
+recorded command, and the gripper (sent / recorded command, measured / recorded state).
+This is how docs/training.md §7 found that the policy fails on its own training seeds:
+the first target 44 mm from the recorded command, the gripper closing 12 steps early.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+import torch
+
+from daa.data.reader import DaaDataset
+from daa.data.schema import STATE
+from daa.eval.controller import DualActionController
+from daa.eval.policies import DaaPolicy
+from daa.sim import make
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("run")
+    p.add_argument("data")
+    p.add_argument("episode", type=int)
+    p.add_argument("--steps", type=int, default=45)
+    args = p.parse_args()
+    torch.set_num_threads(1)
+    ds = DaaDataset(args.data)
+    rec, meta = ds.numeric(args.episode), ds.episode_meta(args.episode)
+    policy = DaaPolicy.from_run(args.run)
+    h, w = ds.schema.image_height, ds.schema.image_width
+    env = make(meta.task_group, height=h, width=w, max_steps=10**6)
+    obs, _ = env.reset(seed=int(meta.seed), options={"object_set": meta.object_set,
+                                                     "lighting": meta.lighting, "background": meta.background})
+    u = env.unwrapped
+    ctrl = DualActionController(policy, u.calibration)
+    ctrl.reset(u.instruction)
+    st, act, gz, lab = rec["observation.state"], rec["action"], rec["gaze"], rec["dual_action"]
+    moved = [np.abs(act[-1, o:o + 3] - st[0, o:o + 3]).sum() for o in (0, 10)]
+    arm, other = (0, 10) if moved[0] >= moved[1] else (10, 0)
+    print(f"{meta.task_group} seed {meta.seed}: {u.instruction!r}; acting arm offset {arm}")
+    for t in range(min(len(st), args.steps)):
+        info = ctrl.step(obs)
+        s, target = obs[STATE], info.target
+        mm = lambda x: 1000 * float(np.linalg.norm(x))  # noqa: E731
+        gaze_px = float(np.hypot(*((info.gaze[:2] - gz[t, :2]) * (w, h))))
+        print(f"t={t:2d} mode {info.mode}/{int(np.ravel(lab[t])[0])}  gaze {gaze_px:5.1f} px  "
+              f"arm {mm(s[arm:arm + 3] - st[t, arm:arm + 3]):6.1f} mm  other {mm(s[other:other + 3] - st[t, other:other + 3]):6.1f} mm  "
+              f"target vs command {mm(target[arm:arm + 3] - act[t, arm:arm + 3]):6.1f} mm  "
+              f"gripper sent {target[arm + 9]:.2f}/{act[t, arm + 9]:.2f} measured {s[arm + 9]:.2f}/{st[t, arm + 9]:.2f}")
+        obs, *_ = env.step(target)
+    env.close()
+
+
+if __name__ == "__main__":
+    main()
