@@ -9,7 +9,7 @@
             global queries -> commands a(t..t+H-1) [B,H,20] and per-step validity logits
             local query    -> delta a(t) - s(t) [B,20]
 
-Gaze anchoring (`gaze_anchor`, on by default): the stereo gaze triangulates to the world
+Gaze anchoring (`gaze_anchor`; on in the tiny and small presets): the stereo gaze triangulates to the world
 point p it fixates (`daa.geometry.triangulate_gaze`, with the camera the trainer stores by
 `set_camera`); every arm's predicted position in the goal and the global steps is
 s + g (p - s) + r, and its local delta g (p - s) + r, each with its own learned gate g in
@@ -183,11 +183,17 @@ class PolicyPredictor(nn.Module):
     def has_camera(self) -> bool:
         return bool(self.gates) and bool(self.camera[0] > 0)
 
+    def _check_camera(self) -> None:
+        """Once per model (not per step: reading the buffer syncs a GPU)."""
+        if not getattr(self, "_camera_ok", False):
+            if not self.has_camera:
+                raise RuntimeError("gaze anchoring needs the camera: call set_camera(calibration)")
+            self._camera_ok = True
+
     def anchor(self, gaze: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """gaze [B,4] -> (the fixated point as a normalised position of each arm [B,2,3],
         [B] whether the gaze is there to anchor to)."""
-        if not self.has_camera:
-            raise RuntimeError("gaze anchoring needs the camera: call set_camera(calibration)")
+        self._check_camera()
         ok = ~torch.isnan(gaze).any(-1)
         g = torch.nan_to_num(gaze.float(), nan=0.5)
         p = triangulate_gaze(g, self.camera, self.world_from_left)  # [B, 3] metres
@@ -245,9 +251,11 @@ class PolicyPredictor(nn.Module):
         return tokens[:b], tokens[b:]
 
     def encode(
-        self, fovea_left, fovea_right, state, gaze, lang: LanguageEmbedding, previous=None
+        self, fovea_left, fovea_right, state, gaze, lang: LanguageEmbedding, previous=None,
+        anchored=None,
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Encoder output [B, N, w] and its padding mask [B, N] (True = padding)."""
+        """Encoder output [B, N, w] and its padding mask [B, N] (True = padding);
+        `anchored` is `anchor(gaze)` when the caller has it already."""
         b, dev = state.shape[0], state.device
         pooled = lang.pooled.to(state.dtype)
         vis_l, vis_r = self._vision_tokens(fovea_left, fovea_right, pooled)
@@ -256,7 +264,7 @@ class PolicyPredictor(nn.Module):
             lead = (previous - state).view(b, 2, ARM_STATE_DIM)
             arm_states = torch.cat([arm_states, lead], -1)
         if self.gates:
-            anchor, ok = self.anchor(gaze)
+            anchor, ok = anchored if anchored is not None else self.anchor(gaze)
             offset = (state.view(b, 2, ARM_STATE_DIM)[..., POS] - anchor) * ok.view(b, 1, 1)
             arm_states = torch.cat([arm_states, offset.to(state.dtype)], -1)
         arms = self.state_proj(arm_states)  # [B, 2, w]
@@ -296,9 +304,8 @@ class PolicyPredictor(nn.Module):
         if cfg.previous_command and previous is None:
             raise ValueError("policy.previous_command needs the previous command a(t-1)")
         base = previous if cfg.previous_command else state  # what the outputs are relative to
-        memory, pad = self.encode(fovea_left, fovea_right, state, gaze, lang, previous)
-
         anchor, ok = self.anchor(gaze) if self.gates else (None, None)
+        memory, pad = self.encode(fovea_left, fovea_right, state, gaze, lang, previous, (anchor, ok))
         k = cfg.mdn_components
         g = self.goal_head(memory[:, 0])
         logits = g[:, :k]
