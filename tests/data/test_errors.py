@@ -141,6 +141,33 @@ def test_validate_lists_every_problem(root):
     assert any("orphan" in p for p in problems)
 
 
+def _edit_episode_stats(root, edits: dict):
+    """Rewrite `stats/...` cells of episode 1 in meta/episodes: {column: new value}."""
+    path = next((root / layout.EPISODES_DIR).glob("*/*.parquet"))
+    rows = pq.read_table(path).to_pylist()
+    for column, value in edits.items():
+        rows[1][column] = value
+    table = pa.Table.from_pylist(rows, schema=pa.Table.from_pylist(rows).schema)
+    pq.write_table(table, path)
+
+
+def test_validate_checks_every_episode_statistic_lerobot_reads(root):
+    """Corrupt `stats/...` columns broke LeRobot's loading and daa's resume, and passed."""
+    assert validate_dataset(root) == []
+    _edit_episode_stats(root, {
+        "stats/observation.state/mean": [0.0, 1.0],  # wrong length
+        "stats/action/std": [-1.0] * 20,
+        "stats/gaze/count": [10**6],
+        "stats/action/max": None,
+    })
+    problems = validate_dataset(root)
+    assert all("episode 1: stats/" in p for p in problems), problems
+    joined = "\n".join(problems)
+    for fault in ("observation.state: mean has shape (2,), expected (20,)", "action: std < 0",
+                  "gaze: count [1000000] is not one integer in 1..8", "action: no max"):
+        assert fault in joined, problems
+
+
 def test_cli_reports_a_bad_dataset_in_one_line(tmp_path, capsys):
     assert main(["dataset", "info", str(tmp_path / "nowhere")]) == 1
     err = capsys.readouterr().err

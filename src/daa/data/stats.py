@@ -146,3 +146,45 @@ def to_json(stats: dict[str, dict[str, np.ndarray]]) -> dict:
 
 def from_json(d: dict) -> dict[str, dict[str, np.ndarray]]:
     return {k: {n: np.asarray(v) for n, v in s.items()} for k, s in d.items()}
+
+
+REQUIRED = ("min", "max", "mean", "std", "count")
+"""Statistics every feature of an episode has (LeRobot reads them to merge datasets)."""
+
+
+def stats_problems(raw: dict[str, object], shape: tuple[int, ...], length: int) -> list[str]:
+    """What is wrong with one feature's stored episode statistics (raw column values).
+
+    `shape`: the statistics' shape ((3, 1, 1) for images, (D,) for vectors); `length`: the
+    episode's frames. Values must be numbers of that shape, finite (a mean may be NaN where
+    no sample was valid, like a gaze lost all episode), min <= max, std >= 0, and the count
+    a positive integer no larger than the episode."""
+    out = [f"no {name}" for name in REQUIRED if raw.get(name) is None]
+    parsed = {}
+    for name, value in raw.items():
+        if value is None:
+            continue
+        try:
+            parsed[name] = np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError):
+            out.append(f"{name} is not numeric")
+    mean = parsed.get("mean")
+    seen = np.isfinite(mean) if mean is not None and mean.shape == tuple(shape) else True
+    for name, v in parsed.items():
+        if name == "count":
+            if v.shape != (1,) or not (np.isfinite(v[0]) and v[0] == int(v[0]) and 1 <= v[0] <= length):
+                out.append(f"count {raw[name]} is not one integer in 1..{length}")
+        elif v.shape != tuple(shape):
+            out.append(f"{name} has shape {v.shape}, expected {tuple(shape)}")
+        elif name != "valid" and not np.isfinite(np.where(seen, v, 0.0)).all():
+            out.append(f"{name} is not finite")
+    lo, hi, std = parsed.get("min"), parsed.get("max"), parsed.get("std")
+    if lo is not None and hi is not None and lo.shape == hi.shape == tuple(shape):
+        with np.errstate(invalid="ignore"):
+            if (lo > hi).any():
+                out.append("min > max")
+    if std is not None and std.shape == tuple(shape):
+        with np.errstate(invalid="ignore"):
+            if (std < 0).any():
+                out.append("std < 0")
+    return out

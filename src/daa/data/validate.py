@@ -13,8 +13,10 @@ from tqdm import tqdm
 
 from daa.data import checksums, layout
 from daa.data.confine import confined_file
+from daa.data.meta import read_episode_rows
 from daa.data.reader import DaaDataset
 from daa.data.schema import EPISODE_INDEX, INDEX, TASK_INDEX
+from daa.data.stats import stats_problems
 from daa.data.video import VideoFile
 from daa.errors import DaaError
 
@@ -91,6 +93,7 @@ def validate_dataset(
                 problems.append(f"{root / layout.STATS_PATH}: no stats for {', '.join(missing)}")
         except DaaError as e:
             problems.append(str(e))
+    problems += _check_episode_stats(ds)
     try:
         problems += [
             f"{p}: orphan file (not in meta; the next writer removes it)" for p in _orphans(ds)
@@ -104,6 +107,25 @@ def validate_dataset(
             notes += said
     ds.close()
     return list(dict.fromkeys(problems))  # a bad row can be met by two checks
+
+
+def _check_episode_stats(ds: DaaDataset) -> list[str]:
+    """Every feature's `stats/...` columns of every episode: LeRobot merges them when it
+    loads the dataset and the writer when it resumes, so a corrupt one breaks both."""
+    where = ds.root / layout.EPISODES_DIR
+    try:
+        rows = read_episode_rows(ds.root, ds.num_episodes, with_stats=True)
+    except DaaError as e:
+        return [str(e)]
+    problems = []
+    for row in rows:
+        for key, feat in ds.schema.features.items():
+            shape = (3, 1, 1) if feat.kind in ("video", "image") else (int(np.prod(feat.shape)),)
+            raw = {c.rsplit("/", 1)[1]: v for c, v in row.items() if c.startswith(f"stats/{key}/")
+                   and c.count("/") == key.count("/") + 2}
+            problems += [f"{where}: episode {row[EPISODE_INDEX]}: stats/{key}: {p}"
+                         for p in stats_problems(raw, shape, int(row["length"]))]
+    return problems
 
 
 def _check_video(ds: DaaDataset, ep: int, key: str, length: int, decode: bool) -> list[str]:
