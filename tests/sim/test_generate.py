@@ -1,7 +1,10 @@
 import pytest
 
+from daa.data.schema import EpisodeMeta
 from daa.data.writer import DatasetWriter
 from daa.errors import ConfigError, UnknownNameError
+from daa.eval.experiments import training_facts
+from daa.sim.config import LEGACY_CONTROLLER_KP, SimConfig, recorded_controller_kp
 from daa.sim.generate import candidate_seed, episode_variation, generate, parse_variations
 
 
@@ -42,3 +45,23 @@ def test_generate_writes_then_resumes_without_redoing_episodes(tmp_path):
         metas = w.episode_metas()
     assert len(metas) == 1 and metas[0].seed is not None and metas[0].task_group == "grasp"
     assert "grasp" in first.table()
+
+
+def test_the_arm_stiffness_is_recorded_and_a_dataset_keeps_one(tmp_path):
+    """Commands are learnt for one arm's dynamics: evaluation must simulate the same arm."""
+    out = tmp_path / "ds"
+    generate(out, ["grasp"], 1, height=36, width=64, depth=False, progress=False, controller_kp=2500.0)
+    facts = training_facts(out)
+    assert facts.controller_kp == 2500.0 and facts.size == (36, 64)
+    with pytest.raises(ConfigError, match="arm stiffness 2500.0"):
+        generate(out, ["grasp"], 2, height=36, width=64, depth=False, progress=False, controller_kp=700.0)
+    again = generate(out, ["grasp"], 1, height=36, width=64, depth=False, progress=False)  # resumes at 2500
+    assert again.tasks["grasp"].existing == 1
+
+
+def test_episodes_from_before_the_stiffness_was_recorded_read_as_the_old_arm():
+    assert recorded_controller_kp(EpisodeMeta(task_group="grasp", source="sim")) == LEGACY_CONTROLLER_KP
+    assert recorded_controller_kp(EpisodeMeta(task_group="grasp", source="real")) is None
+    assert recorded_controller_kp(EpisodeMeta(task_group="grasp", extra={"controller_kp": 2500})) == 2500.0
+    with pytest.raises(ConfigError, match="controller_kp must be positive"):
+        SimConfig(controller_kp=0)

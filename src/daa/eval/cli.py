@@ -29,6 +29,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="the training dataset: its image size is used and its seeds are excluded")
     p.add_argument("--height", type=int, default=None, help="rendered image height (default 360 or --data's)")
     p.add_argument("--width", type=int, default=None, help="rendered image width (default 640 or --data's)")
+    p.add_argument("--kp", type=float, default=None, metavar="KP",
+                   help="stiffness of the simulated arms (default: --data's, else the simulator's)")
     p.add_argument("--max-steps", type=int, default=None,
                    help="steps before an episode fails (default: 1.5 x the task's longest episode "
                    "in --data, else 80)")
@@ -97,13 +99,13 @@ def run_eval(args: argparse.Namespace) -> int:
         agents.append(AgentSpec("daa", "daa", str(args.run), str(args.annotator or "")))
     if not args.no_expert:
         agents.append(AgentSpec("expert", "expert"))
-    size = (360, 640)
+    size, kp = (360, 640), None
     meta: dict = {"run": str(args.run) if args.run else "", "mode source":
                   str(args.annotator) if args.annotator else "fovea rule"}
     horizons: dict[str, int] = {}
     if args.data is not None:
         facts = training_facts(args.data)
-        size = facts.size
+        size, kp = facts.size, facts.controller_kp
         horizons = task_horizons(facts.lengths)
         meta["training data"] = str(args.data)
     if args.max_steps is not None:
@@ -117,7 +119,11 @@ def run_eval(args: argparse.Namespace) -> int:
         if args.data is not None:
             check_disjoint(specs, facts.seeds)
     height, width = args.height or size[0], args.width or size[1]
-    config = RunnerConfig(height=height, width=width, workers=args.workers,
+    kp = args.kp if args.kp is not None else (kp if kp is not None else RunnerConfig.controller_kp)
+    if kp <= 0:
+        raise ConfigError(f"--kp must be positive, got {kp}")
+    meta["arm stiffness (kp)"] = kp
+    config = RunnerConfig(height=height, width=width, controller_kp=kp, workers=args.workers,
                           videos_per_task=args.videos, device=args.device,
                           controller=ControllerConfig(fixation_frac=args.fixation))
     meta["fixation hold"] = args.fixation

@@ -32,6 +32,7 @@ from daa.eval.experiments import EpisodeSpec
 from daa.eval.metrics import EpisodeResult, rate_of
 from daa.eval.results import save_results
 from daa.fovea import end_effector_xy
+from daa.sim.config import SimConfig
 
 AGENT_KINDS = ("daa", "expert", "oracle")
 
@@ -69,6 +70,9 @@ class RunnerConfig:
     """Rendered image height; use the training data's resolution."""
     width: int = 640
     """Rendered image width."""
+    controller_kp: float = SimConfig.controller_kp
+    """Stiffness of the simulated arms; use the training data's (`TrainingFacts.controller_kp`):
+    a policy learns the commands of an arm with the dynamics it was recorded on."""
     max_steps: int = 80
     """Control steps (10 Hz) before an episode counts as failed, where the episode spec
     sets none (`EpisodeSpec.max_steps`, from the task's expert episodes)."""
@@ -213,6 +217,7 @@ class _Worker:
 
             self.envs[spec.task] = make(  # episodes are bounded by run_episode, not the env
                 spec.task, height=self.config.height, width=self.config.width, max_steps=10**6,
+                controller_kp=self.config.controller_kp,
             )
         return self.envs[spec.task]
 

@@ -22,6 +22,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--noise", type=float, default=0.0, metavar="METRES",
                    help="DART-style command noise: std of a drifting offset added to the executed "
                    "command (the clean one is recorded); default 0")
+    p.add_argument("--kp", type=float, default=None, metavar="KP",
+                   help="stiffness of the arms' operational-space controller (default: the "
+                   "simulator's, or the resumed dataset's); recorded in each episode")
     p.set_defaults(func=run)
 
 
@@ -33,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
     summary = generate(
         args.out, args.tasks, args.episodes, workers=args.workers, variations=args.variations,
         seed=args.seed, height=args.height, width=args.width, depth=not args.no_depth,
-        image_kind=args.image_kind, noise=args.noise,
+        image_kind=args.image_kind, noise=args.noise, controller_kp=args.kp,
     )
     print(summary.table())
     for line in summary.errors[:20]:

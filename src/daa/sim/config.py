@@ -52,6 +52,8 @@ class SimConfig:
             raise ConfigError(f"image size {self.height}x{self.width} outside 16x16 .. 720x1280")
         if not 0 < self.fovea_frac <= 1:
             raise ConfigError(f"fovea_frac must be in (0, 1], got {self.fovea_frac}")
+        if not self.controller_kp > 0:
+            raise ConfigError(f"controller_kp must be positive, got {self.controller_kp}")
         if self.max_steps <= 0:
             raise ConfigError(f"max_steps must be positive, got {self.max_steps}")
 
@@ -66,3 +68,14 @@ class SimConfig:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+
+LEGACY_CONTROLLER_KP = 700.0
+"""The arms' stiffness of simulated datasets written before episodes recorded it."""
+
+
+def recorded_controller_kp(meta) -> float | None:
+    """The arm stiffness a dataset episode (`EpisodeMeta`) was simulated with; None if real."""
+    if meta.source != "sim":
+        return None
+    return float((meta.extra or {}).get("controller_kp", LEGACY_CONTROLLER_KP))

@@ -208,6 +208,7 @@ class DaaEnv(gym.Env):
                 "objects": {k: (v.to_dict() if hasattr(v, "to_dict") else v) for k, v in spec.objects.items()},
                 "details": dict(spec.extra),  # task-specific draws, e.g. bottle's goal (knock / upright)
                 "simulator": "robosuite-dual-ur5e",
+                "controller_kp": self.config.controller_kp,  # the arm's dynamics: evaluation must match
             },
         )
 

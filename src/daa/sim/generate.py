@@ -23,6 +23,7 @@ from tqdm import tqdm
 from daa.data.schema import LIGHTINGS, Schema
 from daa.errors import ConfigError, UnknownNameError
 from daa.sim.camera import StereoRig, calibration
+from daa.sim.config import SimConfig, recorded_controller_kp
 from daa.sim.tasks import GROUPS
 from daa.sim.variations import TRAIN_BACKGROUNDS, check_variation
 
@@ -140,6 +141,19 @@ def _simulate(task: str, seed: int, variation: dict, sim_options: dict, noise: f
 # --- parent side ---------------------------------------------------------------------------
 
 
+def _dataset_kp(metas, requested: float | None, out) -> float:
+    """The arm stiffness to record with: the existing episodes' (which must agree with
+    `requested`), else `requested`, else the simulator's default."""
+    recorded = {recorded_controller_kp(m) for m in metas} - {None}
+    if len(recorded) > 1 or (recorded and requested is not None and recorded != {float(requested)}):
+        raise ConfigError(f"{out}: its episodes were recorded with arm stiffness "
+                          f"{', '.join(map(str, sorted(recorded)))}; a dataset holds one arm "
+                          f"(got --kp {requested})")
+    if recorded:
+        return recorded.pop()
+    return float(SimConfig.controller_kp if requested is None else requested)
+
+
 def generate(
     out: str | Path,
     tasks: list[str],
@@ -154,6 +168,7 @@ def generate(
     max_attempts: float = 3.0,
     progress: bool = True,
     noise: float = 0.0,
+    controller_kp: float | None = None,
 ) -> GenerateSummary:
     """Write `episodes` successful expert episodes per task to the dataset at `out`.
 
@@ -161,6 +176,9 @@ def generate(
     `max_attempts * episodes + 5` candidates of this run if its expert keeps failing.
     `noise`: std (m) of the DART-style command noise (`daa.sim.experts.CommandNoise`),
     recorded in each episode's metadata; 0 = clean demonstrations.
+    `controller_kp`: the arms' stiffness (`SimConfig.controller_kp`), recorded in each
+    episode; None = the resumed dataset's, else the simulator's default. One dataset holds
+    one arm: a resume with another stiffness is a ConfigError.
     """
     from daa.data.writer import DatasetWriter
 
@@ -174,7 +192,6 @@ def generate(
     allowed = parse_variations(variations)
     schema = Schema(image_height=height, image_width=width, depth=depth, image_kind=image_kind)
     calib = calibration(StereoRig(), width, height)
-    sim_options = {"height": height, "width": width, "depth": depth}
     summary = GenerateSummary(tasks={t: TaskStats() for t in tasks})
 
     with DatasetWriter(out, schema, calib, robot_type="dual_ur5e") as writer:
@@ -183,6 +200,8 @@ def generate(
             name = meta.extra.get("task", meta.task_group) if meta.extra else meta.task_group
             if name in done and meta.seed is not None:
                 done[name].add(int(meta.seed))
+        kp = _dataset_kp(writer.episode_metas(), controller_kp, out)
+        sim_options = {"height": height, "width": width, "depth": depth, "controller_kp": kp}
         for t in tasks:
             summary.tasks[t].existing = len(done[t])
         need = {t: max(0, episodes - len(done[t])) for t in tasks}
