@@ -40,7 +40,7 @@ def test_projected_point_lands_on_the_rendered_pixel(grasp_env):
     """The object's top centre, projected with our calibration, is where MuJoCo draws it."""
     env = grasp_env.unwrapped
     obs, _ = grasp_env.reset(seed=3, options={"background": "gray"})
-    obj = env.spec.objects["object"]
+    obj = env.episode_spec.objects["object"]
     top = env.scene.body_pose("object")[0] + np.array([0.0, 0.0, obj.half_height])
     left_xy, right_xy = env.project(top)
     W, H = env.config.width, env.config.height

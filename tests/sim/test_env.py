@@ -58,7 +58,7 @@ def test_episode_meta_records_task_variation_and_seed(grasp_env):
     assert (meta.task_group, meta.lighting, meta.background, meta.object_set, meta.seed) == (
         "grasp", "difficult", "gray", "novel", 4)
     assert meta.extra["arm"] in ("left", "right")
-    assert meta.extra["details"] == grasp_env.unwrapped.spec.extra  # e.g. the object's yaw
+    assert meta.extra["details"] == grasp_env.unwrapped.episode_spec.extra  # e.g. the object's yaw
 
 
 def test_bad_action_is_one_sim_error(grasp_env):
@@ -83,3 +83,25 @@ def test_unknown_names_list_the_valid_ones():
 def test_tasks_and_groups_are_listed():
     assert "grasp" in daa.sim.TASKS
     assert all(t in daa.sim.TASKS for tasks in daa.sim.task_groups.values() for t in tasks)
+
+
+def test_every_task_group_is_a_gymnasium_id():
+    import gymnasium as gym
+
+    for task in daa.sim.TASKS:
+        env = gym.make(daa.sim.gym_id(task), height=36, width=64)  # builds nothing until reset
+        assert env.spec.id == daa.sim.gym_id(task) and env.unwrapped.task_group.name == task
+        env.close()
+    assert daa.sim.gym_id("move-bowl") == "daa/MoveBowl-v0"
+
+
+def test_gymnasiums_own_env_checker_passes():
+    import gymnasium as gym
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make("daa/Grasp-v0", height=36, width=64, depth=False)
+    check_env(env.unwrapped, skip_render_check=False)
+    obs, _ = env.reset(seed=3)
+    *_, info = env.step(obs[STATE])
+    assert info["is_success"] is False
+    env.close()

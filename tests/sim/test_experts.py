@@ -81,10 +81,10 @@ def test_upright_success_needs_the_bottle_standing_on_the_table():
     try:
         env.reset(seed=first_seed_with_goal("upright"))
         u = env.unwrapped
-        scene, half = u.scene, u.spec.objects["bottle"]["half_height"]
+        scene, half = u.scene, u.episode_spec.objects["bottle"]["half_height"]
         assert not u.success()
         joint = scene.objects["bottle"].joints[0]
-        xy = u.spec.poses["bottle"][0][:2]
+        xy = u.episode_spec.poses["bottle"][0][:2]
         for quat in ([1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]):  # standing, and upside down
             scene.sim.data.set_joint_qpos(joint, np.concatenate([xy, [TABLE_TOP_Z + half], quat]))
             mujoco.mj_forward(scene.mj_model, scene.mj_data)

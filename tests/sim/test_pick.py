@@ -56,7 +56,7 @@ def test_fingertips_pressed_on_the_table_slide_closed(pick_env):
     the pick expert needs; with the table's own friction they stick, dig in, then snap."""
     pick_env.reset(seed=0)
     env = pick_env.unwrapped
-    arm = "left" if env.spec.arm == "right" else "right"  # the idle arm, away from the object
+    arm = "left" if env.episode_spec.arm == "right" else "right"  # the idle arm, away from the object
     o = ARM_OFFSET[arm]
     action = env.state().copy()
     site = env.scene.eef_pose(arm)[0]

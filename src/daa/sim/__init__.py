@@ -10,6 +10,7 @@ import importlib.util
 
 import gymnasium as gym
 
+from daa.errors import ConfigError
 from daa.sim.config import SimConfig
 from daa.sim.tasks import GROUPS, get_task
 
@@ -34,8 +35,13 @@ task_groups: dict[str, tuple[str, ...]] = {name: (name,) for name in GROUPS}
 """Task group -> its tasks (one task per group for now)."""
 
 
-def make(task: str, **options) -> gym.Env:
-    """A gymnasium environment of `task` (see SimConfig for the options)."""
+def make(task: str, render_mode: str | None = "rgb_array", **options) -> gym.Env:
+    """A gymnasium environment of `task` (see SimConfig for the options).
+
+    `render_mode`: gymnasium's; the env renders only `rgb_array` (the left image), which is
+    also what None gives."""
+    if render_mode not in (None, "rgb_array"):
+        raise ConfigError(f"render_mode {render_mode!r}: the simulator renders only 'rgb_array'")
     group = get_task(task)
     config = SimConfig.from_options(**options)
     from daa.sim.env import DaaEnv  # robosuite and OpenGL only load when an env is made
@@ -43,4 +49,19 @@ def make(task: str, **options) -> gym.Env:
     return DaaEnv(group, config)
 
 
-__all__ = ["TASKS", "SimConfig", "make", "task_groups"]
+def gym_id(task: str) -> str:
+    """The gymnasium id of a task: `gym.make(gym_id("move-bowl"))` is `daa/MoveBowl-v0`."""
+    return "daa/" + "".join(part.capitalize() for part in task.split("-")) + "-v0"
+
+
+def _register() -> None:
+    """One gymnasium id per task group, so `gym.make("daa/Grasp-v0", height=180)` works.
+    Episodes end on the env's own `max_steps` (no TimeLimit wrapper on top)."""
+    for task in TASKS:
+        if gym_id(task) not in gym.registry:
+            gym.register(gym_id(task), entry_point="daa.sim:make", kwargs={"task": task})
+
+
+_register()
+
+__all__ = ["TASKS", "SimConfig", "gym_id", "make", "task_groups"]

@@ -62,7 +62,7 @@ class DaaEnv(gym.Env):
         self.action_space = spaces.Box(low, high, dtype=np.float32)
         self._scene: TabletopScene | None = None
         self._renderer: StereoRenderer | None = None
-        self.spec: EpisodeSpec | None = None
+        self.episode_spec: EpisodeSpec | None = None
         self._seed: int | None = None
         self._steps = 0
         self._depth_m: np.ndarray | None = None
@@ -82,12 +82,12 @@ class DaaEnv(gym.Env):
                 raise UnknownNameError("reset option", key, variation)
             variation[key] = value
         check_variation(**variation)
-        self.spec = self.task_group.sample(self.np_random, **variation)
+        self.episode_spec = self.task_group.sample(self.np_random, **variation)
         if self._scene is None:
-            self._scene = TabletopScene(self.task_group, self.spec, self.rig, cfg.mesh_faces, cfg.controller_kp,
+            self._scene = TabletopScene(self.task_group, self.episode_spec, self.rig, cfg.mesh_faces, cfg.controller_kp,
                                         cfg.physics_timestep, torque_every=cfg.torque_every)
         else:
-            self._scene.spec = self.spec
+            self._scene.spec = self.episode_spec
         self._scene.reset()
         if self._renderer is None:
             self._renderer = StereoRenderer(cfg.width, cfg.height, cfg.shadows, cfg.reflections)
@@ -107,7 +107,7 @@ class DaaEnv(gym.Env):
         self._last_obs = self._observe()
         success = self.success()
         truncated = self._steps >= self.config.max_steps
-        return self._last_obs, float(success), success, truncated, {"success": success}
+        return self._last_obs, float(success), success, truncated, {"is_success": success}
 
     def render(self):
         return None if self._last_obs is None else self._last_obs[IMAGE_LEFT]
@@ -179,7 +179,7 @@ class DaaEnv(gym.Env):
 
     @property
     def instruction(self) -> str:
-        return "" if self.spec is None else self.spec.instruction
+        return "" if self.episode_spec is None else self.episode_spec.instruction
 
     @property
     def steps(self) -> int:
@@ -193,7 +193,7 @@ class DaaEnv(gym.Env):
         return self.scene.holding()
 
     def episode_meta(self) -> EpisodeMeta:
-        spec = self.spec
+        spec = self.episode_spec
         return EpisodeMeta(
             task_group=self.task_group.name,
             object_set=spec.object_set,

@@ -222,7 +222,7 @@ def rollout(env, seed: int, options: dict | None = None, gaze: GazeConfig | None
             for i, arm in enumerate(ARMS):
                 executed[ARM_OFFSET[arm] : ARM_OFFSET[arm] + 3] += offset[i].astype(np.float32)
         obs, _, terminated, truncated, info = env.step(executed)
-        success = info["success"]
+        success = info["is_success"]
         if truncated:
             break
     frames = {k: np.stack(v) for k, v in rows.items()}

@@ -100,7 +100,7 @@ class Bottle(TaskGroup):
         return bool(abs(R[2, 2]) > UPRIGHT and standing and not scene.is_grasping(scene.spec.arm, "bottle"))
 
     def make_expert(self, env, rng):
-        if env.unwrapped.spec.extra.get("goal", "knock") == "upright":
+        if env.unwrapped.episode_spec.extra.get("goal", "knock") == "upright":
             return UprightExpert(env, rng)
         return BottleExpert(env, rng)
 
@@ -116,13 +116,13 @@ class BottleExpert(Expert):
 
     def attention_points(self):
         pos, R = self.env.scene.body_pose("bottle")
-        half = self.env.spec.objects["bottle"]["half_height"]
+        half = self.env.episode_spec.objects["bottle"]["half_height"]
         return {"bottle": pos + R[:, 2] * half * 0.6, "fall": pos + np.array([2 * half, 0.0, 0.0])}
 
     def plan(self):
-        arm = self.env.spec.arm
-        b = self.env.spec.objects["bottle"]
-        base = self.env.spec.poses["bottle"][0]
+        arm = self.env.episode_spec.arm
+        b = self.env.episode_spec.objects["bottle"]
+        base = self.env.episode_spec.poses["bottle"][0]
         push_z = TABLE_TOP_Z + 2 * b["half_height"] * 0.75
         behind = base - np.array([b["radius"] + 0.045, 0.0, 0.0])
 
@@ -156,13 +156,13 @@ class UprightExpert(Expert):
 
     def attention_points(self):
         pos = self.env.scene.body_pose("bottle")[0]
-        start = self.env.spec.poses["bottle"][0]
+        start = self.env.episode_spec.poses["bottle"][0]
         return {"bottle": pos, "stand": np.array([start[0], start[1], TABLE_TOP_Z])}
 
     def plan(self):
-        arm = self.env.spec.arm
+        arm = self.env.episode_spec.arm
         scene = self.env.scene
-        half = self.env.spec.objects["bottle"]["half_height"]
+        half = self.env.episode_spec.objects["bottle"]["half_height"]
 
         def grasp_pose(height: float):
             def targets():

@@ -80,8 +80,8 @@ class GraspExpert(Expert):
 
     def grasp_phases(self) -> list[Phase]:
         """approach, pre-grasp, settle, grasp, lift: the opening of every pick-up."""
-        arm = self.env.spec.arm
-        obj = self.env.spec.objects["object"]
+        arm = self.env.episode_spec.arm
+        obj = self.env.episode_spec.objects["object"]
 
         def grasp_pose(height: float, opening: float):
             def targets():
@@ -108,5 +108,5 @@ class GraspExpert(Expert):
         ]
 
     def plan(self):
-        arm = self.env.spec.arm
+        arm = self.env.episode_spec.arm
         return self.grasp_phases() + [Phase("hold", 2, "lift", lambda: {arm: self.command[arm]})]

@@ -96,11 +96,11 @@ class MoveBowlExpert(Expert):
     def attention_points(self):
         pos = self.env.scene.body_pose("pot")[0]
         return {"pot": pos + np.array([0.0, 0.0, POT_HALF[2]]),
-                "plate": self.env.spec.poses["plate"][0] + np.array([0.0, 0.0, POT_HALF[2]])}
+                "plate": self.env.episode_spec.poses["plate"][0] + np.array([0.0, 0.0, POT_HALF[2]])}
 
     def plan(self):
         scene = self.env.scene
-        delta = self.env.spec.poses["plate"][0][:2] - self.env.spec.poses["pot"][0][:2]
+        delta = self.env.episode_spec.poses["plate"][0][:2] - self.env.episode_spec.poses["pot"][0][:2]
 
         def at_handles(height: float, opening: float):
             def targets():

@@ -156,8 +156,8 @@ class PickExpert(Expert):
         return {"object": pos, "lift": pos + np.array([0.0, 0.0, 0.04])}
 
     def plan(self):
-        arm = self.env.spec.arm
-        obj = self.env.spec.objects["object"]
+        arm = self.env.episode_spec.arm
+        obj = self.env.episode_spec.objects["object"]
         scene = self.env.scene
         across = 2 * obj["size"][0]
         preshape = float(np.clip(opening_for(across + 0.024), 0.0, 1.0))

@@ -99,13 +99,13 @@ class PlaceExpert(GraspExpert):
 
     def attention_points(self):
         points = super().attention_points()
-        points["plate"] = self.env.spec.poses["plate"][0] + np.array([0.0, 0.0, PLATE_HALF_THICKNESS])
+        points["plate"] = self.env.episode_spec.poses["plate"][0] + np.array([0.0, 0.0, PLATE_HALF_THICKNESS])
         return points
 
     def plan(self):
-        arm = self.env.spec.arm
-        obj = self.env.spec.objects["object"]
-        plate = self.env.spec.poses["plate"][0]
+        arm = self.env.episode_spec.arm
+        obj = self.env.episode_spec.objects["object"]
+        plate = self.env.episode_spec.poses["plate"][0]
         top = TABLE_TOP_Z + 2 * PLATE_HALF_THICKNESS
 
         def above_plate(clearance: float):
