@@ -55,8 +55,8 @@ def test_the_arm_stiffness_is_recorded_and_a_dataset_keeps_one(tmp_path):
     assert facts.controller_kp == 2500.0 and facts.size == (36, 64)
     with pytest.raises(ConfigError, match="arm stiffness 2500.0"):
         generate(out, ["grasp"], 2, height=36, width=64, depth=False, progress=False, controller_kp=700.0)
-    again = generate(out, ["grasp"], 1, height=36, width=64, depth=False, progress=False)  # resumes at 2500
-    assert again.tasks["grasp"].existing == 1
+    again = generate(out, ["grasp"], 1, progress=False)  # the dataset's size, depth and arm
+    assert again.tasks["grasp"].existing == 1 and again.tasks["grasp"].attempted == 0
 
 
 def test_episodes_from_before_the_stiffness_was_recorded_read_as_the_old_arm():

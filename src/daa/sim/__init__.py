@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 import importlib.util
+import logging
 
 import gymnasium as gym
 
@@ -27,6 +28,24 @@ def _load_triton_before_opengl() -> None:
 
 
 _load_triton_before_opengl()
+
+
+class _RobosuiteNoise(logging.Filter):
+    """Drops what robosuite logs on every import and env build: INFO lines, and the warnings
+    about optional robots, GR1's IK and a private macro file, none of which this simulator
+    uses (every generate worker printed them). Other warnings and errors pass."""
+
+    OPTIONAL = ("Could not import robosuite_models", "Could not load the mink-based",
+                "No private macro file found", "It is recommended to use a private macro",
+                "To setup, run: python")
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if record.levelno < logging.WARNING:
+            return False
+        return not str(record.msg).startswith(self.OPTIONAL)
+
+
+logging.getLogger("robosuite_logs").addFilter(_RobosuiteNoise())  # before robosuite loads
 
 TASKS: tuple[str, ...] = tuple(GROUPS)
 """Every task name `make` accepts (each task group is one task)."""

@@ -15,10 +15,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="allowed variations, e.g. lighting=easy,medium background=green object_set=train "
                         "(default: every lighting, tablecloths green/yellow/complex, training objects)")
     p.add_argument("--seed", type=int, default=0, help="base seed; episode seeds derive from it")
-    p.add_argument("--height", type=int, default=360, help="image height per eye")
-    p.add_argument("--width", type=int, default=640, help="image width per eye")
-    p.add_argument("--no-depth", action="store_true", help="do not store the left depth")
-    p.add_argument("--image-kind", choices=("video", "image"), default="video", help="mp4 video or PNG images")
+    p.add_argument("--height", type=int, default=None,
+                   help="image height per eye (default 360, or the resumed dataset's)")
+    p.add_argument("--width", type=int, default=None,
+                   help="image width per eye (default 640, or the resumed dataset's)")
+    p.add_argument("--no-depth", action="store_const", const=False, default=None, dest="depth",
+                   help="do not store the left depth (default: stored, or as the resumed dataset)")
+    p.add_argument("--image-kind", choices=("video", "image"), default=None,
+                   help="mp4 video or PNG images (default video, or the resumed dataset's)")
     p.add_argument("--noise", type=float, default=0.0, metavar="METRES",
                    help="DART-style command noise: std of a drifting offset added to the executed "
                    "command (the clean one is recorded); default 0")
@@ -35,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
     prepare_out_dir(args.out, "--out")
     summary = generate(
         args.out, args.tasks, args.episodes, workers=args.workers, variations=args.variations,
-        seed=args.seed, height=args.height, width=args.width, depth=not args.no_depth,
+        seed=args.seed, height=args.height, width=args.width, depth=args.depth,
         image_kind=args.image_kind, noise=args.noise, controller_kp=args.kp,
     )
     print(summary.table())

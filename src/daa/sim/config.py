@@ -34,7 +34,7 @@ class SimConfig:
     """Steps (10 Hz) after which an episode is truncated."""
     mesh_faces: int = 400
     """Visual meshes are decimated to at most this many triangles each (0 = original meshes)."""
-    controller_kp: float = 700.0
+    controller_kp: float = 2500.0
     """Stiffness of the arms' operational-space controller."""
     physics_timestep: float = 0.002
     """MuJoCo timestep (s), robosuite's default. 0.004 would halve the controller cost per

@@ -141,6 +141,19 @@ def _simulate(task: str, seed: int, variation: dict, sim_options: dict, noise: f
 # --- parent side ---------------------------------------------------------------------------
 
 
+def _dataset_schema(out: Path, height, width, depth, image_kind) -> Schema:
+    """The schema to write with: what is given, the rest from a resumed dataset's info.json
+    (else the defaults), so `generate --out EXISTING` needs no repeated size."""
+    from daa.data import layout
+
+    given = {"image_height": height, "image_width": width, "depth": depth, "image_kind": image_kind}
+    base = {"image_height": 360, "image_width": 640, "depth": True, "image_kind": "video"}
+    if (out / layout.INFO_PATH).is_file():
+        stored = layout.schema_from_info(layout.load_info(out), out / layout.INFO_PATH)
+        base = {k: getattr(stored, k) for k in base}
+    return Schema(**{k: base[k] if v is None else v for k, v in given.items()})
+
+
 def _dataset_kp(metas, requested: float | None, out) -> float:
     """The arm stiffness to record with: the existing episodes' (which must agree with
     `requested`), else `requested`, else the simulator's default."""
@@ -161,10 +174,10 @@ def generate(
     workers: int = 1,
     variations: list[str] | dict | None = None,
     seed: int = 0,
-    height: int = 360,
-    width: int = 640,
-    depth: bool = True,
-    image_kind: str = "video",
+    height: int | None = None,
+    width: int | None = None,
+    depth: bool | None = None,
+    image_kind: str | None = None,
     max_attempts: float = 3.0,
     progress: bool = True,
     noise: float = 0.0,
@@ -176,6 +189,9 @@ def generate(
     `max_attempts * episodes + 5` candidates of this run if its expert keeps failing.
     `noise`: std (m) of the DART-style command noise (`daa.sim.experts.CommandNoise`),
     recorded in each episode's metadata; 0 = clean demonstrations.
+    `height`, `width`, `depth`, `image_kind`: the dataset's schema; None = the resumed
+    dataset's, else 360, 640, True, "video" (a given value that differs from a resumed
+    dataset's is a SchemaError).
     `controller_kp`: the arms' stiffness (`SimConfig.controller_kp`), recorded in each
     episode; None = the resumed dataset's, else the simulator's default. One dataset holds
     one arm: a resume with another stiffness is a ConfigError.
@@ -190,7 +206,8 @@ def generate(
     if episodes < 0 or workers < 1:
         raise ConfigError(f"episodes must be >= 0 and workers >= 1, got {episodes} and {workers}")
     allowed = parse_variations(variations)
-    schema = Schema(image_height=height, image_width=width, depth=depth, image_kind=image_kind)
+    schema = _dataset_schema(Path(out), height, width, depth, image_kind)
+    height, width, depth = schema.image_height, schema.image_width, schema.depth
     calib = calibration(StereoRig(), width, height)
     summary = GenerateSummary(tasks={t: TaskStats() for t in tasks})
 
