@@ -149,6 +149,7 @@ def run_demo(cfg: DemoConfig, progress: bool = True) -> dict:
     if reference is not None:
         agents.insert(1, AgentSpec("reference", "daa", str(reference)))
     runner = RunnerConfig(height=cfg.height, width=cfg.width, workers=cfg.workers,
+                          controller_kp=facts.controller_kp or RunnerConfig.controller_kp,
                           videos_per_task=cfg.videos, device=cfg.device)
     meta = {"run": str(run), "training data": str(data), "preset": cfg.preset,
             "training steps": result.get("steps"), "training epochs": result.get("epochs"),
