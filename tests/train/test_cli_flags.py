@@ -66,3 +66,14 @@ def test_the_library_refuses_negative_workers_and_bad_devices(make_config, tmp_p
     with pytest.raises(ConfigError, match="bogus"):
         train(make_config(), tmp_path / "no-data", tmp_path / "run", device="bogus")
     assert not (tmp_path / "run").exists()
+
+
+def test_a_failed_run_leaves_no_empty_out_folder(tmp_path, capsys):
+    assert main(train_args(tmp_path)) == 1  # the dataset does not exist
+    assert "no-data" in one_line(capsys)
+    assert not (tmp_path / "run").exists()
+
+
+def test_resume_refuses_set_instead_of_ignoring_it(tmp_path, capsys):
+    assert main(train_args(tmp_path, "--resume", "--set", "train.batch_size=4")) == 1
+    assert "--set would be ignored" in one_line(capsys)

@@ -43,5 +43,5 @@ def run_summary(args: argparse.Namespace) -> int:
             print("-" * (width + 16))
         print(f"  {name:<{width}} {n:>12,d}  ({n / 1e6:7.2f}M)")
     n = paper_comparable(counts)
-    print(f"  {'policy + language':<{width}} {n:>12,d}  ({n / 1e6:7.2f}M, the paper's 350M)")
+    print(f"  {'policy + language':<{width}} {n:>12,d}  ({n / 1e6:7.2f}M; counted as the paper counts its 350M model)")
     return 0

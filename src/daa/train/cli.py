@@ -79,18 +79,27 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--max-steps must be positive, got {args.max_steps}")
     check_workers(args.workers)
     check_device(args.device, "--device")
+    if args.resume and args.set:
+        raise ConfigError("--resume continues the run with its own config.json; --set would be "
+                          "ignored (start a new run to change the config)")
     cfg = load_config(args.config).override(args.set)
     if args.threads:
         import torch
 
         torch.set_num_threads(args.threads)
-    if not args.resume or args.out.exists():  # a resume of nothing is train's error to name
+    created = not args.out.exists()
+    if not args.resume or not created:  # a resume of nothing is train's error to name
         prepare_out_dir(args.out, "--out")
-    result = train(
-        cfg, args.data, args.out, args.part, tasks=args.tasks, task_groups=args.task_groups,
-        resume=args.resume, epochs=args.epochs, max_steps=args.max_steps, device=args.device,
-        views_dir=args.views_dir, num_workers=args.workers, progress=not args.no_progress,
-    )
+    try:
+        result = train(
+            cfg, args.data, args.out, args.part, tasks=args.tasks, task_groups=args.task_groups,
+            resume=args.resume, epochs=args.epochs, max_steps=args.max_steps, device=args.device,
+            views_dir=args.views_dir, num_workers=args.workers, progress=not args.no_progress,
+        )
+    except BaseException:
+        if created and args.out.is_dir() and not any(args.out.iterdir()):
+            args.out.rmdir()  # a run that failed before writing anything leaves no folder
+        raise
     if int(os.environ.get("RANK", "0")) != 0:  # one summary line per torchrun job
         return 0
     print(json.dumps({"run": str(result.run_dir), "steps": result.steps, "stopped": result.stopped,
