@@ -35,3 +35,13 @@ def test_demo_evaluates_a_reference_only_at_the_image_size_it_was_trained_on(tmp
     assert usable_reference(dest, 180, 320) == dest
     assert usable_reference(dest, 360, 640) is None
     assert "trained on 320x180 images" in capsys.readouterr().out
+
+
+def test_demo_evaluates_a_reference_only_on_the_arm_it_was_trained_on(tmp_path, capsys):
+    dest = tmp_path / "ref"
+    ship(_fake_run(tmp_path / "run"), dest, {"image_size": [180, 320], "data": {"controller_kp": 2500.0}})
+    assert usable_reference(dest, 180, 320, 2500.0) == dest
+    assert usable_reference(dest, 180, 320, 700.0) is None
+    assert "arms of stiffness 2500.0" in capsys.readouterr().out
+    ship(_fake_run(tmp_path / "run"), dest, {"image_size": [180, 320]})  # from before kp was recorded
+    assert usable_reference(dest, 180, 320, 700.0) == dest

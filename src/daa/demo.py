@@ -23,6 +23,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from daa.errors import ConfigError
+from daa.sim.config import LEGACY_CONTROLLER_KP
 
 REFERENCE_DIR = Path(__file__).resolve().parents[2] / "models" / "reference"
 """The shipped reference policy (a training run's checkpoint, `daa reference` writes it)."""
@@ -68,11 +69,11 @@ class DemoConfig:
     machine the demo is sized for, two OpenMP threads trained the tiny preset 8x slower
     (2.9 against 22 samples/s) as soon as any other process wanted a core."""
     overrides: list[str] = field(default_factory=list)
+    """Config overrides `section.field=value` applied to the preset."""
     reference: Path | None = REFERENCE_DIR
     """A trained run evaluated beside the fresh one on the same seeds (None = none); it
     is skipped, with a line saying why, where it is missing or was trained at another
-    image size."""
-    """Config overrides `section.field=value` applied to the preset."""
+    image size or arm stiffness."""
 
     def __post_init__(self):
         self.out = Path(self.out)
@@ -145,7 +146,7 @@ def run_demo(cfg: DemoConfig, progress: bool = True) -> dict:
     specs = episode_specs(tasks, cfg.eval_episodes, horizons=horizons)
     check_disjoint(specs, facts.seeds)
     agents = [AgentSpec("daa", "daa", str(run)), AgentSpec("expert", "expert")]
-    reference = usable_reference(cfg.reference, cfg.height, cfg.width)
+    reference = usable_reference(cfg.reference, cfg.height, cfg.width, facts.controller_kp)
     if reference is not None:
         agents.insert(1, AgentSpec("reference", "daa", str(reference)))
     runner = RunnerConfig(height=cfg.height, width=cfg.width, workers=cfg.workers,
@@ -174,8 +175,10 @@ def run_demo(cfg: DemoConfig, progress: bool = True) -> dict:
     return doc
 
 
-def usable_reference(path: Path | None, height: int, width: int) -> Path | None:
-    """`path` if it holds a trained run for images of height x width, else None (and why)."""
+def usable_reference(path: Path | None, height: int, width: int,
+                     controller_kp: float | None = None) -> Path | None:
+    """`path` if it holds a trained run for images of height x width and arms of stiffness
+    `controller_kp` (None: any), else None (and why)."""
     if path is None:
         return None
     cfg_file = Path(path) / "config.json"
@@ -183,10 +186,16 @@ def usable_reference(path: Path | None, height: int, width: int) -> Path | None:
         print(f"no reference policy in {path}: evaluating the fresh policy and the expert only")
         return None
     prov = Path(path) / "provenance.json"
-    size = json.loads(prov.read_text()).get("image_size") if prov.is_file() else None
+    facts = json.loads(prov.read_text()) if prov.is_file() else {}
+    size = facts.get("image_size")
     if size is not None and list(size) != [height, width]:
         print(f"the reference policy in {path} was trained on {size[1]}x{size[0]} images, "
               f"the demo renders {width}x{height}: not evaluated")
+        return None
+    kp = facts.get("data", {}).get("controller_kp", LEGACY_CONTROLLER_KP)
+    if controller_kp is not None and kp != controller_kp:
+        print(f"the reference policy in {path} was trained on arms of stiffness {kp}, the "
+              f"demo simulates {controller_kp}: not evaluated")
         return None
     return Path(path)
 

@@ -114,6 +114,7 @@ def run_reference(cfg: ReferenceConfig, argv: list[str] | None = None, progress:
     import torch
 
     from daa.config import preset
+    from daa.eval.experiments import training_facts
     from daa.sim import TASKS
     from daa.sim.generate import generate
     from daa.train.trainer import train
@@ -138,7 +139,7 @@ def run_reference(cfg: ReferenceConfig, argv: list[str] | None = None, progress:
         "command": " ".join(["daa", "reference", *(argv if argv is not None else sys.argv[2:])]),
         "recipe": {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(cfg).items()},
         "data": {"tasks": tasks, "episodes_per_task": cfg.train_episodes, "seed": cfg.seed,
-                 "noise_m": cfg.noise},
+                 "noise_m": cfg.noise, "controller_kp": training_facts(data).controller_kp},
         "image_size": [cfg.height, cfg.width],
         "training": {k: result.get(k) for k in ("steps", "epochs", "train_loss", "val_loss", "samples_per_s")},
         "wall_time_s": {"generate": round(t_gen, 1), "train": round(t_train, 1)},
