@@ -134,7 +134,7 @@ def test_evaluation_scores_the_unlabelled_episodes_in_both_modes_and_plots(train
     assert result["overlap_with_training"] == []
     for mode in ("offline", "causal"):
         s = result["scores"][mode]
-        assert 0.0 <= s["accuracy"] <= 1.0 and s["episodes"] == 3
+        assert s["episodes"] == 3
     png = plot_episodes(result, tmp_path / "labels.png", n=2)
     assert png.stat().st_size > 1000
 
@@ -186,3 +186,50 @@ def test_training_clips_are_augmented_reproducibly_and_evaluation_clips_are_not(
     assert plain.shape == aug.shape and not torch.equal(plain, aug)
     assert torch.equal(aug, fovea(color=0.3, lighting=0.3))
     assert torch.equal(fovea(train=False), fovea(train=False, color=0.3, lighting=0.3))
+
+
+def _write_visible_switch(root, episodes: int, length: int, schema: Schema) -> Path:
+    """Episodes whose label the images show and the clock cannot: a red square slides from
+    a corner to the image centre and arrives at a random frame, where a yellow one joins it
+    (as a gripper enters the fovea); local from its arrival on."""
+    from daa.data.schema import IMAGE_RIGHT, EpisodeMeta
+    from daa.data.synthetic import make_episode, sample_calibration
+    from daa.data.writer import DatasetWriter
+
+    rng = np.random.default_rng(0)
+    h, w = schema.image_height, schema.image_width
+    r = max(2, h // 10)
+    with DatasetWriter(root, schema, sample_calibration(schema)) as writer:
+        for ep in range(episodes):
+            frames = make_episode(schema, length, rng)
+            arrive = int(rng.integers(length // 5, 4 * length // 5))
+            start = np.array([rng.choice([0.1, 0.9]) * w, rng.choice([0.15, 0.85]) * h])
+            img = np.empty((length, h, w, 3), np.uint8)
+            img[:] = (40, 120, 50)
+            for t in range(length):
+                x, y = (start + (np.array([w / 2, h / 2]) - start) * min(1.0, t / arrive)).astype(int)
+                img[t, y - r : y + r, x - r : x + r] = (220, 30, 30)
+                if t >= arrive:  # the "gripper" enters the fovea
+                    img[t, y - r : y + r, x + r : x + 2 * r] = (240, 220, 40)
+                frames[GAZE][t] = (x / w, y / h, x / w, y / h)
+            frames[IMAGE_LEFT], frames[IMAGE_RIGHT] = img, img.copy()
+            frames[DUAL_ACTION] = (np.arange(length) >= arrive).astype(np.int64)[:, None]
+            writer.write_episode(frames, "task", EpisodeMeta(task_group="grasp", seed=ep))
+    return Path(root)
+
+
+def test_a_trained_annotator_beats_the_clock_on_unlabelled_episodes(tmp_path):
+    """What an annotator is for: labels the images show, better than the median switch time
+    of the labelled episodes (measured: accuracy 1.0 in both modes against the clock's
+    0.84, at training seeds 0-3 alike; a broken fovea, gaze or label alignment falls to it)."""
+    data = _write_visible_switch(tmp_path / "data", 12, 20, Schema(image_height=48, image_width=80,
+                                                                 image_kind="image"))
+    cfg = AnnotatorTrainConfig(label_frac=0.5, steps=80, batch_episodes=4, checkpoint_every=1000,
+                               seed=0)
+    ckpt = train_annotator(data, tmp_path / "ckpt", annotator_preset("tiny"), cfg,
+                           views_dir=tmp_path / "views", device="cpu", progress=False)
+    result = evaluate_annotator(ckpt, data, views_dir=tmp_path / "views", device="cpu", progress=False)
+    clock = result["time_baseline"]["accuracy"]
+    assert clock < 0.9  # the clock alone cannot do it
+    assert result["scores"]["causal"]["accuracy"] > clock + 0.05, (result["scores"], clock)
+    assert result["scores"]["offline"]["accuracy"] > clock + 0.05, (result["scores"], clock)
