@@ -186,6 +186,13 @@ class PolicyConfig:
     has commands 2 mm and 60 mm ahead. The previous command carries that; on a
     position-servoed arm it equals the state. Off everywhere: it fits the demonstrations
     far better but its commands run away in local mode (docs/training.md §7)."""
+    velocity: bool = False
+    """Give each arm token its measured velocity s(t) - s(t-1) (two observed states, as
+    Diffusion Policy's observation horizon of 2); outputs stay relative to s(t). With an
+    arm that reaches its command, a command is the state plus the arm's step, and the
+    expert's step follows its reach's speed profile: the local phase starts mid-reach
+    (the gripper enters the fovea at 60-77 mm a step) and decelerates, which one frame
+    cannot tell from rest. Excludes `previous_command`."""
     gaze_anchor: bool = False
     """Let predicted positions move toward the fixated point: each arm's goal and global
     steps are s + g (p - s) + r, with p the world point the stereo gaze triangulates to
@@ -215,6 +222,9 @@ class PolicyConfig:
         _fraction("policy", "dropout", self.dropout, 0.0, 0.9)
         if self.vision not in VISION_MODES:
             raise UnknownNameError("policy vision", self.vision, VISION_MODES)
+        if self.velocity and self.previous_command:
+            raise ConfigError("policy.velocity and policy.previous_command exclude each other "
+                              "(one previous input)")
         for name in ("goal_weight", "global_weight", "valid_weight", "local_weight"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"policy.{name} must be >= 0, got {getattr(self, name)!r}")

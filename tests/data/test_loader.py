@@ -128,6 +128,16 @@ def test_the_previous_command_is_the_last_one_sent_and_the_state_at_an_episode_s
     assert np.allclose(previous[4], store["action"][6], atol=1e-5)
 
 
+def test_with_velocity_the_previous_is_the_last_state_and_the_state_at_an_episode_start(store_path):
+    ds = samples(store_path, previous="state")
+    store, nrm = ds.store, ds.normalizer
+    previous = [nrm.unnormalize_state(ds[i]["previous"].numpy()) for i in (0, 1, 6, 7)]
+    assert np.allclose(previous[0], store["state"][0], atol=1e-5)
+    assert np.allclose(previous[1], store["state"][0], atol=1e-5)
+    assert np.allclose(previous[2], store["state"][6], atol=1e-5)  # episode 1 starts at frame 6
+    assert np.allclose(previous[3], store["state"][6], atol=1e-5)
+
+
 def test_without_jitter_the_fovea_is_the_centre_of_the_stored_crop(store_path):
     ds = samples(store_path, jitter=0.0)
     s = ds[2]

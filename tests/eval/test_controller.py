@@ -245,3 +245,25 @@ def test_fixation_hold_ignores_drift_inside_the_fovea_and_follows_a_saccade():
 def test_fixation_hold_must_be_a_sane_fraction():
     with pytest.raises(ConfigError, match="fixation_frac"):
         ControllerConfig(fixation_frac=-0.1)
+
+
+def test_the_policy_is_handed_the_previous_state_and_the_last_command():
+    from daa.eval.controller import PREVIOUS_COMMAND, PREVIOUS_STATE
+
+    seen = []
+
+    class Recorder(ScriptedPolicy):
+        def plan(self, obs, gaze, lang):
+            seen.append((obs[PREVIOUS_STATE].copy(), obs[PREVIOUS_COMMAND].copy()))
+            return super().plan(obs, gaze, lang)
+
+    ctrl = DualActionController(Recorder([CENTRE_GAZE], global_head=False), CAL)
+    ctrl.reset("go")
+    s0, s1 = make_state(), make_state(left_pos=ON_AXIS + [0.0, 0.02, 0.0])
+    first = ctrl.step(obs_of(s0))
+    ctrl.step(obs_of(s1))
+    assert np.array_equal(seen[0][0], s0) and np.array_equal(seen[0][1], s0)  # an episode's start
+    assert np.array_equal(seen[1][0], s0) and np.array_equal(seen[1][1], first.target)
+    ctrl.reset("again")
+    ctrl.step(obs_of(s1))
+    assert np.array_equal(seen[2][0], s1)  # a new episode forgets the last one

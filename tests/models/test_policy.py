@@ -212,3 +212,18 @@ def test_outputs_are_relative_to_the_previous_command_not_to_the_lagging_state(c
     assert torch.allclose(out.local * delta_std, (previous - state) * std, atol=1e-4)
     with pytest.raises(ValueError, match="previous command"):
         policy(*rest)
+
+
+def test_velocity_is_an_input_and_outputs_stay_relative_to_the_state(cfg, lang):
+    from daa.errors import ConfigError
+
+    cfg = cfg.override(["policy.velocity=true", "policy.gaze_anchor=false"])
+    policy = build_policy(cfg).eval()
+    *rest, previous = _inputs(cfg, lang)
+    with torch.no_grad():
+        moving, resting = policy(*rest, previous), policy(*rest, rest[2])
+    assert not torch.allclose(moving.local, resting.local)  # the velocity reaches the heads
+    with pytest.raises(ValueError, match="previous state"):
+        policy(*rest)
+    with pytest.raises(ConfigError, match="exclude each other"):
+        cfg.override(["policy.previous_command=true"])

@@ -1,7 +1,7 @@
 """Torch samples from a training-view store: jittered fovea, augmentation, targets, order.
 
 A sample of frame t holds the model inputs (the left global view, both fovea crops, the
-normalised state, the previous command, the gaze at the crop centre, the task index for the language table) and
+normalised state, the previous command or state, the gaze at the crop centre, the task index for the language table) and
 the targets (goal, global trajectory + mask, local delta, dual-action label, gaze cell).
 Every random choice of a sample (jitter, colour, lighting) comes from a generator seeded
 by (seed, epoch, frame), so a sample does not depend on the worker that made it, on the
@@ -95,6 +95,9 @@ class SampleSettings:
     """Seed of the per-sample generators."""
     whole: bool = False
     """Give the whole frames (store built with `whole`) in place of the fovea crops."""
+    previous: str = "command"
+    """What the sample's `previous` holds: `command` a(t-1) (`policy.previous_command`) or
+    `state` s(t-1) (`policy.velocity`); the state s(t) at an episode's first frame."""
     previous_noise: float = 0.0
     """Std (m) of noise on the previous command's arm positions (ten times it on the
     gripper openings, clipped to [0, 1]); 0 disables."""
@@ -169,7 +172,8 @@ class TrainingSamples(Dataset):
         mask = k <= last
         traj = st["action"][np.minimum(k, last)]  # commanded targets (daa.data.targets)
         state = st["state"][i]
-        previous = state if st["frame"][i] == 0 else st["action"][i - 1]  # what the arm was last sent
+        column = "action" if s.previous == "command" else "state"  # a(t-1) or s(t-1)
+        previous = state if st["frame"][i] == 0 else st[column][i - 1]
         if s.previous_noise > 0:
             previous = perturb_command(previous, rng, s.previous_noise)
         cell, valid = gaze_cell(raw_left, self.grid)

@@ -46,6 +46,10 @@ from daa.geometry import orthonormalize_state, right_gaze_from_left
 
 MODE_NAMES = {GLOBAL: "global", LOCAL: "local"}
 
+PREVIOUS_STATE = "observation.state.previous"
+"""Key under which `Policy.plan` finds the previous step's (20,) state (this step's own at
+an episode's first step): two states give the arms' velocity."""
+
 PREVIOUS_COMMAND = "action.previous"
 """Key under which `Policy.plan` finds the (20,) target the controller sent last step (the
 state itself at an episode's first step)."""
@@ -189,6 +193,7 @@ class DualActionController:
         self.mode: int | None = None
         self.fixation: np.ndarray | None = None
         self.previous: np.ndarray | None = None
+        self.previous_state: np.ndarray | None = None
         self.instruction = ""
 
     def reset(self, instruction: str) -> None:
@@ -196,7 +201,7 @@ class DualActionController:
         self.instruction = instruction
         self.lang = self.policy.encode(instruction)
         self.trajectory, self.cursor, self.mode, self.fixation = None, 0, None, None
-        self.previous = None
+        self.previous = self.previous_state = None
         if self.mode_source is not None:
             self.mode_source.reset()
 
@@ -269,7 +274,10 @@ class DualActionController:
             self.reset("")
         t0 = time.perf_counter()
         state = np.asarray(obs[STATE], np.float64)
-        obs = {**obs, PREVIOUS_COMMAND: state.astype(np.float32) if self.previous is None else self.previous}
+        now = state.astype(np.float32)
+        obs = {**obs, PREVIOUS_COMMAND: now if self.previous is None else self.previous,
+               PREVIOUS_STATE: now if self.previous_state is None else self.previous_state}
+        self.previous_state = now
         gaze = self.stereo_gaze(obs, self.fixate(self.policy.gaze(obs, self.lang)))
         mode, p_local = self.decide_mode(obs, gaze)
         changed = mode != self.mode

@@ -26,7 +26,7 @@ import torch
 from daa.data.schema import IMAGE_LEFT, IMAGE_RIGHT, STATE
 from daa.data.views import crop_squares, resize_frames
 from daa.errors import CheckpointError
-from daa.eval.controller import PREVIOUS_COMMAND, Plan
+from daa.eval.controller import PREVIOUS_COMMAND, PREVIOUS_STATE, Plan
 
 
 def _chw(images: np.ndarray, device: torch.device) -> torch.Tensor:
@@ -84,7 +84,8 @@ class DaaPolicy:
             fl = crop_squares(left, g[None, :2], side_px, size)
             fr = crop_squares(right, g[None, 2:], side_px, size)
         state = np.asarray(obs[STATE], np.float32)[None]
-        previous = np.asarray(obs.get(PREVIOUS_COMMAND, obs[STATE]), np.float32)[None]
+        key = PREVIOUS_STATE if cfg.policy.velocity else PREVIOUS_COMMAND
+        previous = np.asarray(obs.get(key, obs[STATE]), np.float32)[None]
         z, zp = (torch.from_numpy(nrm.normalize_state(x).astype(np.float32)).to(self.device)
                  for x in (state, previous))
         out = self.policy_model(

@@ -114,8 +114,8 @@ class PolicyPredictor(nn.Module):
         )
         self.vision_proj = nn.Conv2d(self.backbone.channels[0], w, 1)
         anchor, previous = cfg.gaze_anchor, cfg.previous_command
-        # per arm: state, + its previous command's lead over it, + its offset to the anchor
-        self.state_proj = nn.Linear(ARM_STATE_DIM * (1 + previous) + 3 * anchor, w)
+        # per arm: state, + its previous command's lead or its velocity, + its offset to the anchor
+        self.state_proj = nn.Linear(ARM_STATE_DIM * (1 + (previous or cfg.velocity)) + 3 * anchor, w)
         self.gaze_proj = nn.Linear(GAZE_DIM, w)
         self.gaze_lost = nn.Parameter(torch.zeros(w))
         self.lang_proj = nn.Linear(lang_dim, w)
@@ -263,6 +263,8 @@ class PolicyPredictor(nn.Module):
         if self.cfg.previous_command:
             lead = (previous - state).view(b, 2, ARM_STATE_DIM)
             arm_states = torch.cat([arm_states, lead], -1)
+        if self.cfg.velocity:
+            arm_states = torch.cat([arm_states, (state - previous).view(b, 2, ARM_STATE_DIM)], -1)
         if self.gates:
             anchor, ok = anchored if anchored is not None else self.anchor(gaze)
             offset = (state.view(b, 2, ARM_STATE_DIM)[..., POS] - anchor) * ok.view(b, 1, 1)
@@ -298,11 +300,14 @@ class PolicyPredictor(nn.Module):
     ) -> PolicyOutput:
         """fovea_left/right [B,3,S,S] float in [0,1]; state [B,20] (normalised);
         gaze [B,4] in [0,1] (NaN = lost); lang: B instructions; previous [B,20] the
-        previous command a(t-1), normalised as states (needed with `previous_command`;
-        the state itself at an episode's first step) -> PolicyOutput."""
+        previous command a(t-1) (with `previous_command`) or state s(t-1) (with
+        `velocity`), normalised as states; the state itself at an episode's first step
+        -> PolicyOutput."""
         cfg, b = self.cfg, state.shape[0]
         if cfg.previous_command and previous is None:
             raise ValueError("policy.previous_command needs the previous command a(t-1)")
+        if cfg.velocity and previous is None:
+            raise ValueError("policy.velocity needs the previous state s(t-1)")
         base = previous if cfg.previous_command else state  # what the outputs are relative to
         anchor, ok = self.anchor(gaze) if self.gates else (None, None)
         memory, pad = self.encode(fovea_left, fovea_right, state, gaze, lang, previous, (anchor, ok))

@@ -252,14 +252,15 @@ def _train(cfg, ds, out, parts, ckpt, env, max_steps, views_dir, num_workers, pr
     log.truncate_after(step)
 
     grid = (cfg.gaze.grid_rows, cfg.gaze.grid_cols)
+    previous = "state" if cfg.policy.velocity else "command"
     samples = TrainingSamples(store_path, train_frames, normalizer, SampleSettings(
         jitter=cfg.data.fovea_jitter, color=cfg.data.color_jitter,
         lighting=cfg.data.lighting_jitter, horizon=cfg.policy.horizon, seed=tc.seed,
         whole=cfg.policy.vision == "global", gaze_shift=cfg.data.gaze_shift,
-        previous_noise=cfg.data.previous_noise), grid)
+        previous=previous, previous_noise=cfg.data.previous_noise), grid)
     val_samples = TrainingSamples(store_path, val_frames, normalizer, SampleSettings(
-        jitter=0.0, horizon=cfg.policy.horizon, seed=tc.seed, whole=cfg.policy.vision == "global"),
-        grid)
+        jitter=0.0, horizon=cfg.policy.horizon, seed=tc.seed, whole=cfg.policy.vision == "global",
+        previous=previous), grid)
     per_epoch = StepBatches.steps_per_epoch(len(train_frames), global_batch)
     total = per_epoch * tc.epochs
     micro = tc.batch_size // tc.grad_accum
