@@ -49,3 +49,12 @@ def test_eval_names_a_bad_workers_or_device_flag_before_any_work(flag, value, tm
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and flag in err[0] and value in err[0], err
     assert not out.exists()
+
+
+def test_eval_names_a_bad_agent_flag_before_any_work(tmp_path, capsys):
+    out = tmp_path / "e"
+    assert main(["eval", "--agent", "small", "--out", str(out)]) == 1
+    assert "--agent 'small': expected NAME=RUN" in capsys.readouterr().err
+    assert main(["eval", "--agent", f"small={tmp_path}", "--out", str(out)]) == 1
+    assert "not a training run folder" in capsys.readouterr().err
+    assert not out.exists()

@@ -72,23 +72,32 @@ class Pusher:
         return Plan(np.zeros(20), traj, 4)
 
 
+class PusherAgent:
+    """An agent of the registry's shape whose every episode's policy is a Pusher."""
+
+    recorded_gaze = False
+
+    def policy_for(self, env, episode):
+        return Pusher()
+
+
 SPEC = episode_specs(["grasp"], 1)[0]
 
 
 def test_run_episode_counts_steps_modes_replans_and_success(tmp_path):
-    r = run_episode(FakeEnv(), AgentSpec("daa", "daa", run_dir="x"), SPEC, Pusher(), RunnerConfig())
+    r = run_episode(FakeEnv(), AgentSpec("daa", "daa", run_dir="x"), SPEC, PusherAgent(), RunnerConfig())
     assert r.success and r.steps == 3 and r.local_steps == 0 and r.replans == 1
     assert r.latency_s > 0 and r.instruction == "push the cube" and r.task_group == "grasp"
 
 
 def test_run_episode_writes_an_overlay_video(tmp_path):
     path = tmp_path / "v.mp4"
-    run_episode(FakeEnv(), AgentSpec("daa", "daa", run_dir="x"), SPEC, Pusher(), RunnerConfig(), path)
+    run_episode(FakeEnv(), AgentSpec("daa", "daa", run_dir="x"), SPEC, PusherAgent(), RunnerConfig(), path)
     assert path.stat().st_size > 0 and path.with_suffix(".png").is_file()
 
 
 def test_a_crashing_episode_is_a_failure_with_its_error_kept():
-    r = run_episode(FakeEnv(fail_at=2), AgentSpec("daa", "daa", run_dir="x"), SPEC, Pusher(), RunnerConfig())
+    r = run_episode(FakeEnv(fail_at=2), AgentSpec("daa", "daa", run_dir="x"), SPEC, PusherAgent(), RunnerConfig())
     assert not r.success and "arm out of reach" in r.extra["error"]
 
 
@@ -132,3 +141,16 @@ def test_each_task_gets_one_and_a_half_times_its_longest_demonstration():
     specs = episode_specs(["grasp", "place"], 2, horizons=horizons)
     assert {(s.task, s.max_steps) for s in specs} == {("grasp", 59), ("place", 99)}
     assert episode_specs(["bottle"], 1, horizons=horizons)[0].max_steps == 0  # the runner's default
+
+
+def test_agents_are_built_by_kind_and_named_on_the_command_line():
+    from daa.eval.agents import AGENT_KINDS, ExpertAgent, build_agent, parse_agent
+
+    assert set(AGENT_KINDS) >= {"daa", "expert", "oracle"}
+    assert isinstance(build_agent(AgentSpec("expert", "expert")), ExpertAgent)
+    assert parse_agent("small=runs/small") == AgentSpec("small", "daa", run_dir="runs/small")
+    for bad in ("small", "=runs/x", "small=", "expert=runs/x"):
+        with pytest.raises(ConfigError, match="--agent"):
+            parse_agent(bad)
+    with pytest.raises(ConfigError, match="unknown agent kind 'rt9'"):
+        AgentSpec("x", "rt9")

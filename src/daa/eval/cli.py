@@ -17,7 +17,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "evaluation seeds never used for training data; write results.json and report.md.",
     )
     p.add_argument("--run", type=Path, default=None,
-                   help="training run folder (omit with --expert-only or --oracle)")
+                   help="training run folder (omit with --expert-only, --oracle or --agent)")
+    p.add_argument("--agent", action="append", default=[], metavar="NAME=RUN",
+                   help="another trained run, evaluated as agent NAME on the same seeds "
+                   "(repeatable; with --run its agent is named daa)")
     p.add_argument("--tasks", nargs="+", default=None, metavar="TASK",
                    help="simulator tasks (default: every task)")
     p.add_argument("--episodes", type=int, default=10, help="episodes per task and variation (default 10)")
@@ -60,6 +63,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run_eval(args: argparse.Namespace) -> int:
+    from daa.eval.agents import AgentSpec, parse_agent
     from daa.eval.controller import ControllerConfig
     from daa.eval.experiments import (
         check_disjoint,
@@ -69,7 +73,7 @@ def run_eval(args: argparse.Namespace) -> int:
         training_facts,
     )
     from daa.eval.report import render_report
-    from daa.eval.runner import AgentSpec, RunnerConfig, evaluate
+    from daa.eval.runner import RunnerConfig, evaluate
     from daa.outdir import prepare_out_dir
     from daa.sim import TASKS
     from daa.train.distributed import check_device
@@ -82,10 +86,15 @@ def run_eval(args: argparse.Namespace) -> int:
         raise ConfigError("--expert-only and --no-expert exclude each other")
     if args.oracle and (args.data is None or args.run is not None or args.expert_only):
         raise ConfigError("--oracle replays --data DATA; it takes no --run or --expert-only")
-    if args.run is None and not (args.expert_only or args.oracle):
-        raise ConfigError("--run RUN is required (or --expert-only, or --oracle --data DATA)")
-    if args.run is not None and not (args.run / "config.json").is_file():
-        raise ConfigError(f"{args.run}: not a training run folder (no config.json)")
+    named = [parse_agent(a) for a in args.agent]
+    if args.oracle and named:
+        raise ConfigError("--oracle replays --data DATA; it takes no --agent")
+    if args.run is None and not (args.expert_only or args.oracle or named):
+        raise ConfigError("--run RUN is required (or --agent NAME=RUN, --expert-only, or "
+                          "--oracle --data DATA)")
+    for run in ([args.run] if args.run is not None else []) + [Path(a.run_dir) for a in named]:
+        if not (run / "config.json").is_file():
+            raise ConfigError(f"{run}: not a training run folder (no config.json)")
     if args.max_steps is not None and args.max_steps < 1:
         raise ConfigError(f"--max-steps must be >= 1, got {args.max_steps}")
     if args.workers < 1:
@@ -96,11 +105,15 @@ def run_eval(args: argparse.Namespace) -> int:
     if args.oracle:
         agents.append(AgentSpec("oracle", "oracle", data_dir=str(args.data)))
     elif not args.expert_only:
-        agents.append(AgentSpec("daa", "daa", str(args.run), str(args.annotator or "")))
+        if args.run is not None:
+            agents.append(AgentSpec("daa", "daa", str(args.run), str(args.annotator or "")))
+        agents += [AgentSpec(a.name, a.kind, a.run_dir, annotator=str(args.annotator or ""))
+                   for a in named]
     if not args.no_expert:
         agents.append(AgentSpec("expert", "expert"))
     size, kp = (360, 640), None
-    meta: dict = {"run": str(args.run) if args.run else "", "mode source":
+    meta: dict = {"run": str(args.run) if args.run else ", ".join(a.run_dir for a in named),
+                  "mode source":
                   str(args.annotator) if args.annotator else "fovea rule"}
     horizons: dict[str, int] = {}
     if args.data is not None:

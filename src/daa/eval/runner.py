@@ -27,39 +27,13 @@ from tqdm import tqdm
 
 from daa.data.schema import ARM_OFFSET, ARMS, IMAGE_LEFT, STATE
 from daa.errors import ConfigError, DaaError
+from daa.eval.agents import AgentSpec, build_agent
 from daa.eval.controller import ControllerConfig, DualActionController, ModeSource
 from daa.eval.experiments import EpisodeSpec
 from daa.eval.metrics import EpisodeResult, rate_of
 from daa.eval.results import save_results
 from daa.fovea import end_effector_xy
 from daa.sim.config import SimConfig
-
-AGENT_KINDS = ("daa", "expert", "oracle")
-
-
-@dataclass(frozen=True)
-class AgentSpec:
-    """Who acts, described so a worker process can build it."""
-
-    name: str
-    """Row label in the results (`daa`, `expert`, `daa-no-dual`, ...)."""
-    kind: str = "daa"
-    """`daa` (a trained run), `expert` (the scripted expert) or `oracle` (replays the
-    recorded episode of each spec's `episode` from `data_dir`)."""
-    run_dir: str = ""
-    """Training run folder (kind `daa`)."""
-    data_dir: str = ""
-    """Dataset whose episodes the oracle replays (kind `oracle`)."""
-    annotator: str = ""
-    """Annotator checkpoint used as the online mode source; empty = the fovea rule."""
-
-    def __post_init__(self):
-        if self.kind not in AGENT_KINDS:
-            raise ConfigError(f"unknown agent kind {self.kind!r}; valid: {', '.join(AGENT_KINDS)}")
-        if self.kind == "daa" and not self.run_dir:
-            raise ConfigError(f"agent {self.name!r} needs a training run folder")
-        if self.kind == "oracle" and not self.data_dir:
-            raise ConfigError(f"agent {self.name!r} needs the dataset it replays")
 
 
 @dataclass
@@ -103,27 +77,24 @@ def run_episode(
     env,
     agent: AgentSpec,
     spec: EpisodeSpec,
-    policy,
+    actor,
     config: RunnerConfig,
     video_path: Path | None = None,
     mode_source: ModeSource | None = None,
 ) -> EpisodeResult:
-    """One episode of `spec` on `env` (made with the spec's options) driven by `policy`.
-
-    `policy` None means the scripted expert, built after the reset (it plans from the scene).
-    """
+    """One episode of `spec` on `env` (made with the spec's options) by `actor`, the agent
+    `build_agent(agent)` built: it gives its policy after the reset (the scripted expert
+    plans from the scene it finds)."""
     from daa.eval.draw import draw_overlay, write_video
-    from daa.eval.policies import ExpertPolicy
 
     obs, _ = env.reset(seed=spec.seed, options=spec.sim_options())
     u = env.unwrapped
-    if policy is None:
-        policy = ExpertPolicy(u, np.random.default_rng([spec.seed, 7]))
+    policy = actor.policy_for(u, spec)
     ctrl_cfg = config.controller
     side = getattr(policy, "side_frac", None)
     if side is not None and side != ctrl_cfg.side_frac:
         ctrl_cfg = ControllerConfig(**{**asdict(ctrl_cfg), "side_frac": side})
-    if agent.kind in ("expert", "oracle") and ctrl_cfg.fixation_frac:  # recorded gaze: no hold
+    if actor.recorded_gaze and ctrl_cfg.fixation_frac:  # a recorded gaze is never held
         ctrl_cfg = ControllerConfig(**{**asdict(ctrl_cfg), "fixation_frac": 0.0})
     ctrl = DualActionController(policy, u.calibration, ctrl_cfg, mode_source)
     ctrl.reset(u.instruction)
@@ -195,16 +166,9 @@ class _Worker:
         if threads > 0:
             torch.set_num_threads(threads)
         self.config, self.out_dir = config, Path(out_dir)
-        self.policies, self.modes, self.datasets = {}, {}, {}
+        self.actors, self.modes = {}, {}
         for a in agents:
-            if a.kind == "daa":
-                from daa.eval.policies import DaaPolicy
-
-                self.policies[a.name] = DaaPolicy.from_run(a.run_dir, config.device)
-            if a.kind == "oracle":
-                from daa.data.reader import DaaDataset
-
-                self.datasets[a.name] = DaaDataset(a.data_dir)
+            self.actors[a.name] = build_agent(a, config.device)
             if a.annotator:
                 from daa.annotate.online import AnnotatorModeSource
 
@@ -221,20 +185,10 @@ class _Worker:
             )
         return self.envs[spec.task]
 
-    def policy(self, agent: AgentSpec, spec: EpisodeSpec):
-        if agent.kind == "oracle":
-            from daa.eval.policies import OraclePolicy
-
-            if spec.episode < 0:
-                raise ConfigError(f"the oracle replays recorded episodes; {spec.task} seed "
-                                  f"{spec.seed} names none (use daa eval --oracle)")
-            return OraclePolicy(self.datasets[agent.name].numeric(spec.episode))
-        return self.policies.get(agent.name)
-
     def run(self, agent: AgentSpec, spec: EpisodeSpec, video: str) -> EpisodeResult:
         try:
             video_path = self.out_dir / video if video else None
-            r = run_episode(self.env(spec), agent, spec, self.policy(agent, spec), self.config,
+            r = run_episode(self.env(spec), agent, spec, self.actors[agent.name], self.config,
                             video_path, self.modes.get(agent.name))
             if video_path is not None and video_path.is_file():
                 r.video = video
@@ -357,4 +311,4 @@ def evaluate(
     return results
 
 
-__all__ = ["AGENT_KINDS", "AgentSpec", "RunnerConfig", "evaluate", "jobs_of", "run_episode"]
+__all__ = ["AgentSpec", "RunnerConfig", "evaluate", "jobs_of", "run_episode"]

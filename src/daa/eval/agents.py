@@ -1,0 +1,121 @@
+"""Who can act in an evaluation: agent kinds by name, each built lazily in a worker.
+
+An agent is built once per worker process (loading weights, opening a dataset) and gives a
+controller `Policy` for each episode after the environment's reset (the scripted expert
+plans from the scene it finds). A new baseline is its own module with a class of this
+shape and one line in `AGENT_KINDS`:
+
+    class MyAgent:
+        recorded_gaze = False            # True: gaze comes from a recording, never held
+        def __init__(self, spec: AgentSpec, device: str): ...
+        def policy_for(self, env, episode: EpisodeSpec) -> Policy: ...
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+
+import numpy as np
+
+from daa.errors import ConfigError
+from daa.eval.experiments import EpisodeSpec
+
+AGENT_KINDS: dict[str, str] = {
+    "daa": "daa.eval.agents:DaaAgent",
+    "expert": "daa.eval.agents:ExpertAgent",
+    "oracle": "daa.eval.agents:OracleAgent",
+}
+"""Agent kind -> "module:Class", imported only where an agent of that kind is built."""
+
+NEEDS = {"daa": "run_dir", "oracle": "data_dir"}
+"""What an `AgentSpec` of a kind must name (a training run, a dataset)."""
+
+
+@dataclass(frozen=True)
+class AgentSpec:
+    """Who acts, described so a worker process can build it."""
+
+    name: str
+    """Row label in the results (`daa`, `expert`, `daa-no-dual`, ...)."""
+    kind: str = "daa"
+    """A key of `AGENT_KINDS`: `daa` (a trained run), `expert` (the scripted expert) or
+    `oracle` (replays the recorded episode of each spec's `episode` from `data_dir`)."""
+    run_dir: str = ""
+    """Training run folder (kind `daa`)."""
+    data_dir: str = ""
+    """Dataset whose episodes the oracle replays (kind `oracle`)."""
+    annotator: str = ""
+    """Annotator checkpoint used as the online mode source; empty = the fovea rule."""
+
+    def __post_init__(self):
+        if self.kind not in AGENT_KINDS:
+            raise ConfigError(f"unknown agent kind {self.kind!r}; valid: {', '.join(AGENT_KINDS)}")
+        need = NEEDS.get(self.kind)
+        if need == "run_dir" and not self.run_dir:
+            raise ConfigError(f"agent {self.name!r} needs a training run folder")
+        if need == "data_dir" and not self.data_dir:
+            raise ConfigError(f"agent {self.name!r} needs the dataset it replays")
+
+
+def build_agent(spec: AgentSpec, device: str = "cpu"):
+    """The agent of `spec`, its kind's module imported now."""
+    module, cls = AGENT_KINDS[spec.kind].split(":")
+    return getattr(importlib.import_module(module), cls)(spec, device)
+
+
+def parse_agent(text: str) -> AgentSpec:
+    """`NAME=RUN` (a trained run, kind `daa`) from the command line, as an AgentSpec."""
+    name, sep, run = text.partition("=")
+    if not sep or not name or not run:
+        raise ConfigError(f"--agent {text!r}: expected NAME=RUN, e.g. --agent small=runs/small")
+    if name in ("expert", "oracle"):
+        raise ConfigError(f"--agent {text!r}: {name!r} names the scripted agent; pick another name")
+    return AgentSpec(name, "daa", run_dir=run)
+
+
+class DaaAgent:
+    """A trained DAA run (gaze predictor + policy), loaded once per worker."""
+
+    recorded_gaze = False
+
+    def __init__(self, spec: AgentSpec, device: str):
+        from daa.eval.policies import DaaPolicy
+
+        self.policy = DaaPolicy.from_run(spec.run_dir, device)
+
+    def policy_for(self, env, episode: EpisodeSpec):
+        return self.policy
+
+
+class ExpertAgent:
+    """The simulator's scripted expert, planned anew from each episode's scene."""
+
+    recorded_gaze = True
+
+    def __init__(self, spec: AgentSpec, device: str):
+        pass
+
+    def policy_for(self, env, episode: EpisodeSpec):
+        from daa.eval.policies import ExpertPolicy
+
+        return ExpertPolicy(env, np.random.default_rng([episode.seed, 7]))
+
+
+class OracleAgent:
+    """Replays each recorded episode's own training targets (the seam's invariant)."""
+
+    recorded_gaze = True
+
+    def __init__(self, spec: AgentSpec, device: str):
+        from daa.data.reader import DaaDataset
+
+        self.dataset = DaaDataset(spec.data_dir)
+
+    def policy_for(self, env, episode: EpisodeSpec):
+        from daa.eval.policies import OraclePolicy
+
+        if episode.episode < 0:
+            raise ConfigError(f"the oracle replays recorded episodes; {episode.task} seed "
+                              f"{episode.seed} names none (use daa eval --oracle)")
+        return OraclePolicy(self.dataset.numeric(episode.episode))
