@@ -161,3 +161,14 @@ def test_worker_processes_build_the_same_store_as_one_process(tmp_path):
     two = ViewStore(build_views(ds, SETTINGS, views_dir=tmp_path / "other", progress=False, workers=2))
     for name in ("global", "fovea_left", "fovea_right", "last_global"):
         assert np.array_equal(one[name], two[name]), name
+
+
+def test_the_view_store_lives_in_the_cache_never_in_the_dataset(tmp_path, monkeypatch):
+    from daa.data.synthetic import write_sample_dataset
+    from daa.data.views import ViewSettings, view_dir
+
+    data = write_sample_dataset(tmp_path / "data", episodes=1, length=5)
+    monkeypatch.setenv("DAA_VIEWS_CACHE", str(tmp_path / "cache"))
+    where = view_dir(data, ViewSettings())
+    assert where.parent == tmp_path / "cache" and where.name.startswith("data-")
+    assert view_dir(data, ViewSettings(), tmp_path / "mine").parent == tmp_path / "mine"

@@ -36,7 +36,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     tr.add_argument("--workers", type=int, default=0)
     tr.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                     help="override an annotator config field (JSON value), e.g. window=16")
-    tr.add_argument("--views-dir", help="where training views are cached (default: in the dataset)")
+    tr.add_argument("--views-dir", help="where training views are cached (default: ~/.cache/daa/views, $DAA_VIEWS_CACHE)")
     tr.add_argument("--device", default="auto")
     tr.add_argument("--tensorboard", action="store_true", help="also log to OUT/tb")
     tr.add_argument("--no-resume", action="store_true", help="start over even if --out has a checkpoint")

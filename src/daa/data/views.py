@@ -35,6 +35,7 @@ import torch
 import torch.nn.functional as F
 from tqdm import tqdm
 
+from daa.cache import views_cache
 from daa.data.schema import ACTION, DUAL_ACTION, GAZE, IMAGE_LEFT, IMAGE_RIGHT, STATE, STATE_DIM
 from daa.data.targets import fill_gaze, last_global_step
 from daa.errors import DatasetError
@@ -139,11 +140,14 @@ def view_key(root: str | Path, settings: ViewSettings) -> str:
 
 
 def view_dir(root: str | Path, settings: ViewSettings, views_dir: str | Path | None = None) -> Path:
-    """Where the store for `root` and `settings` lives."""
+    """Where the store for `root` and `settings` lives: under `views_dir`, else the user's
+    cache (`daa.cache.views_cache()`), never inside the dataset. The key hashes the
+    dataset's meta files, so a changed dataset gets a new store; the name also hashes
+    where the dataset is, so two copies never share one (one of them may have been changed
+    in a way its meta files do not show)."""
     key = view_key(root, settings)
-    if views_dir:
-        return Path(views_dir) / f"{Path(root).resolve().name}-{key}"
-    return Path(root) / "views" / key
+    where = hashlib.sha256(str(Path(root).resolve()).encode()).hexdigest()[:8]
+    return Path(views_dir or views_cache()) / f"{Path(root).resolve().name}-{where}-{key}"
 
 
 # --- building -------------------------------------------------------------------------------

@@ -16,13 +16,12 @@ from pathlib import Path
 
 import numpy as np
 
+from daa.cache import cache_root
+
 
 def cache_dir() -> Path:
-    """Where decimated meshes live: $DAA_CACHE/meshes, else ~/.cache/daa/meshes."""
-    root = os.environ.get("DAA_CACHE") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "daa"
-    )
-    return Path(root) / "meshes"
+    """Where decimated meshes live: `daa.cache.cache_root()/meshes`."""
+    return cache_root() / "meshes"
 
 
 def _is_visual(geom: ET.Element) -> bool:

@@ -33,7 +33,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="stop (with a checkpoint) after this many steps in total")
     p.add_argument("--device", default=None, help="cpu, cuda or cuda:N (default: cuda if present)")
     p.add_argument("--views-dir", type=Path, default=None,
-                   help="keep training views here instead of <data>/views")
+                   help="keep training views here instead of ~/.cache/daa/views ($DAA_VIEWS_CACHE)")
     p.add_argument("--workers", type=int, default=None, help="override train.num_workers")
     p.add_argument("--threads", type=int, default=0,
                    help="torch CPU threads per process (0 = torch's default; 1 on a shared CPU)")
@@ -48,7 +48,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     v.add_argument("--config", default="tiny", help="preset or config JSON file (default tiny)")
     v.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE")
     v.add_argument("--data", required=True, type=Path, help="dataset folder")
-    v.add_argument("--views-dir", type=Path, default=None, help="store here instead of <data>/views")
+    v.add_argument("--views-dir", type=Path, default=None, help="store here instead of ~/.cache/daa/views ($DAA_VIEWS_CACHE)")
     v.add_argument("--workers", type=int, default=0, help="decoding processes (0 = this one)")
     v.set_defaults(func=run_views)
 
