@@ -14,8 +14,8 @@ every frame of a dataset:
   from which `daa.data.loader` assembles the targets (`daa.data.targets`: built from the
   commanded `action` column) without a loop.
 
-The store lives in `<dataset>/views/<key>/` (or `<views_dir>/<dataset name>-<key>/`), where
-the key hashes the content of the dataset's `meta/` files and the view settings: it is
+The store lives in `<views_dir or the user's cache>/<dataset name>-<path hash>-<key>/`
+(`view_dir`), never inside the dataset, where the key hashes the content of the dataset's `meta/` files and the view settings: it is
 built once with a progress bar, reused by every later run, and rebuilt only when the
 dataset or the settings change. Writes go to a temporary folder renamed at the end, so a
 store is either complete or absent.
