@@ -74,6 +74,15 @@ def test_a_failed_run_leaves_no_empty_out_folder(tmp_path, capsys):
     assert not (tmp_path / "run").exists()
 
 
-def test_resume_refuses_set_instead_of_ignoring_it(tmp_path, capsys):
+def test_resume_refuses_a_set_that_differs_from_the_run_instead_of_ignoring_it(tmp_path, capsys):
+    from daa.config import preset
+
+    run = tmp_path / "run"
+    run.mkdir()
+    preset("tiny").override(["train.batch_size=4"]).to_json(run / "config.json")
+    assert main(train_args(tmp_path, "--resume", "--set", "train.batch_size=2")) == 1
+    line = one_line(capsys)
+    assert "train.batch_size = 4" in line and "--set train.batch_size=2 would be ignored" in line
+    # the same value again (the same command line with --resume) passes on to the resume itself
     assert main(train_args(tmp_path, "--resume", "--set", "train.batch_size=4")) == 1
-    assert "--set would be ignored" in one_line(capsys)
+    assert "nothing to resume" in one_line(capsys)

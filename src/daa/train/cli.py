@@ -62,6 +62,22 @@ def load_config(name: str) -> DaaConfig:
     return DaaConfig.from_json(path)
 
 
+def check_resume_overrides(cfg: DaaConfig, out: Path, assignments: list[str]) -> None:
+    """A resume continues with the run's own config.json: `--set` values that agree with it
+    are fine (the same command line again), one that differs is refused, not ignored."""
+    saved_file = out / "config.json"
+    if not saved_file.is_file():
+        return  # nothing to resume: train names that
+    saved = DaaConfig.from_json(saved_file).to_dict()
+    new = cfg.to_dict()
+    for item in assignments:
+        section, name = item.partition("=")[0].strip().split(".")
+        if new[section][name] != saved[section][name]:
+            raise ConfigError(f"--resume continues {saved_file} ({section}.{name} = "
+                              f"{saved[section][name]!r}); --set {item} would be ignored: start "
+                              "a new run to change the config")
+
+
 def check_workers(workers: int | None) -> None:
     if workers is not None and workers < 0:
         raise ConfigError(f"--workers must be >= 0 (0 = load in the training process), got {workers}")
@@ -79,15 +95,14 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--max-steps must be positive, got {args.max_steps}")
     check_workers(args.workers)
     check_device(args.device, "--device")
-    if args.resume and args.set:
-        raise ConfigError("--resume continues the run with its own config.json; --set would be "
-                          "ignored (start a new run to change the config)")
     cfg = load_config(args.config).override(args.set)
+    if args.resume and args.set:
+        check_resume_overrides(cfg, args.out, args.set)
     if args.threads:
         import torch
 
         torch.set_num_threads(args.threads)
-    created = not args.out.exists()
+    created = not os.path.lexists(args.out)
     if not args.resume or not created:  # a resume of nothing is train's error to name
         prepare_out_dir(args.out, "--out")
     try:
