@@ -22,7 +22,8 @@ from daa.data.reader import DaaDataset
 from daa.data.schema import STATE
 from daa.eval.controller import DualActionController
 from daa.eval.policies import DaaPolicy
-from daa.sim import make
+from daa.sim import SimConfig, make
+from daa.sim.config import recorded_controller_kp
 
 
 def main() -> None:
@@ -37,7 +38,8 @@ def main() -> None:
     rec, meta = ds.numeric(args.episode), ds.episode_meta(args.episode)
     policy = DaaPolicy.from_run(args.run)
     h, w = ds.schema.image_height, ds.schema.image_width
-    env = make(meta.task_group, height=h, width=w, max_steps=10**6)
+    kp = recorded_controller_kp(meta) or SimConfig.controller_kp  # the arm it was recorded on
+    env = make(meta.task_group, height=h, width=w, max_steps=10**6, controller_kp=kp)
     obs, _ = env.reset(seed=int(meta.seed), options={"object_set": meta.object_set,
                                                      "lighting": meta.lighting, "background": meta.background})
     u = env.unwrapped
