@@ -192,7 +192,16 @@ class PolicyConfig:
     arm that reaches its command, a command is the state plus the arm's step, and the
     expert's step follows its reach's speed profile: the local phase starts mid-reach
     (the gripper enters the fovea at 60-77 mm a step) and decelerates, which one frame
-    cannot tell from rest. Excludes `previous_command`."""
+    cannot tell from rest. The input is in the local delta's units (divided by its std),
+    so a step of a few millimetres reads as order one, not as 0.05 of the workspace's
+    spread. Excludes `previous_command`."""
+    local_chunk: int = 1
+    """Steps of the local action predicted at once: the deltas a(t+k) - s(t), k <
+    local_chunk, each normalised by its own spread. 1 is the paper's one-step reactive
+    delta. With more, the controller blends every prediction made for the current step
+    (ACT's temporal ensembling, `ControllerConfig.ensemble_decay`): a one-step policy in
+    closed loop compounds its errors (in the simulator's demonstrations 78% of frames are
+    local), and a chunk commits it to a motion that stays consistent from step to step."""
     gaze_anchor: bool = False
     """Let predicted positions move toward the fixated point: each arm's goal and global
     steps are s + g (p - s) + r, with p the world point the stereo gaze triangulates to
@@ -202,6 +211,14 @@ class PolicyConfig:
     before this field reads as; the presets turn it on."""
     dropout: float = 0.1
     """Dropout inside the Transformer layers."""
+    goal_min_std: float = 0.05
+    """Floor of the goal mixture's component std, in normalised state units (0.05 is
+    5-10 mm of position). Every frame of an episode has the same goal, so without a floor
+    the mixture memorises the training goals ever more sharply (NLL -55 against +3.7 on
+    validation) and its gradient grows as 1/std^2: at std e^-7 it had a norm of 13-47
+    at weight 0.01, against 0.4-1.6 for the local loss, and took the whole gradient-norm
+    clip, so the action heads learnt at a thirtieth of the set rate. 0.05 brings it to
+    0.7-1.5."""
     goal_weight: float = 0.01
     """Weight of the goal MDN negative log-likelihood in the total loss."""
     global_weight: float = 1.0
@@ -216,10 +233,11 @@ class PolicyConfig:
             "policy", width=self.width, ffn=self.ffn, heads=self.heads,
             enc_layers=self.enc_layers, dec_layers=self.dec_layers, horizon=self.horizon,
             mdn_components=self.mdn_components, backbone_channels=self.backbone_channels,
-            backbone_depth=self.backbone_depth,
+            backbone_depth=self.backbone_depth, local_chunk=self.local_chunk,
         )
         _divisible("policy", self.width, self.heads)
         _fraction("policy", "dropout", self.dropout, 0.0, 0.9)
+        _positive("policy", goal_min_std=self.goal_min_std)
         if self.vision not in VISION_MODES:
             raise UnknownNameError("policy vision", self.vision, VISION_MODES)
         if self.velocity and self.previous_command:

@@ -117,6 +117,22 @@ def test_targets_are_the_normalised_commands_and_command_deltas(store_path):
     assert np.allclose(ds.normalizer.unnormalize_state(s["goal"].numpy()), store["action"][5], atol=1e-5)
 
 
+def test_a_chunked_local_target_is_the_next_commands_minus_the_state_in_per_step_units(store_path):
+    from daa.data.targets import local_chunk
+
+    store = ViewStore(store_path)
+    frames = np.arange(store.num_frames)
+    chunks = local_chunk(store["state"], store["action"], 4, frames, store["episode_end"])
+    nrm = Normalizer.from_arrays(store["state"], chunks[:, 0], chunks=chunks)
+    ds = TrainingSamples(store_path, frames, nrm, SampleSettings(chunk=4))
+    s = ds[4]  # frame 4 of a 6-frame episode: a4, a5, then a5 held
+    assert s["local_chunk"].shape == (4, 20)
+    raw = nrm.unnormalize_chunk(s["local_chunk"].numpy())
+    expected = store["action"][[4, 5, 5, 5]] - store["state"][4]
+    assert np.allclose(raw, expected, atol=1e-5)
+    assert "local_chunk" not in samples(store_path)[4]
+
+
 def test_the_previous_command_is_the_last_one_sent_and_the_state_at_an_episode_start(store_path):
     ds = samples(store_path)
     store, nrm = ds.store, ds.normalizer

@@ -45,3 +45,16 @@ def test_from_stats_reads_the_dataset_state_statistics():
     assert np.allclose(n.state_mean, 1.0) and np.allclose(n.state_std, 2.0)
     with pytest.raises(DatasetError, match="stats"):
         Normalizer.from_stats({}, np.zeros((3, 20)))
+
+
+def test_chunk_statistics_are_per_step_and_survive_save_and_load(tmp_path):
+    rng = np.random.default_rng(2)
+    chunks = rng.normal(0, 1e-3, (500, 3, 20)) * np.array([1.0, 2.0, 3.0])[None, :, None]
+    n = Normalizer.from_arrays(rng.normal(size=(500, 20)), chunks[:, 0], chunks=chunks)
+    assert n.chunk == 3 and make().chunk == 1
+    assert n.chunk_std[2].mean() == pytest.approx(3 * n.chunk_std[0].mean(), rel=0.1)
+    z = n.normalize_chunk(chunks[:4])
+    assert abs(z).mean() < 2 and np.allclose(n.unnormalize_chunk(z), chunks[:4], atol=1e-7)
+    n.save(tmp_path)
+    back = Normalizer.load(tmp_path)
+    assert back.equals(n) and not back.equals(make())

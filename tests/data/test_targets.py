@@ -7,6 +7,7 @@ from daa.data.targets import (
     gaze_cell,
     global_action,
     local_action,
+    local_chunk,
 )
 
 
@@ -54,6 +55,18 @@ def test_global_action_horizon_truncates_long_reaches():
 def test_local_action_is_the_command_minus_the_current_state():
     states, actions = hand_episode()
     assert np.allclose(local_action(states, actions), 100.0)
+
+
+def test_local_chunk_is_each_later_command_minus_the_current_state_holding_at_the_end():
+    states, actions = hand_episode()
+    chunk = local_chunk(states, actions, 3)
+    assert chunk.shape == (8, 3, 20)
+    assert chunk[0, :, 0].tolist() == [100, 101, 102]  # a(0), a(1), a(2) minus s(0) = 0
+    assert chunk[6, :, 0].tolist() == [100, 101, 101]  # a(6), a(7), then a(7) again, minus s(6)
+    assert np.array_equal(chunk[:, 0], local_action(states, actions))
+    assert "local_chunk" not in episode_targets(states, actions, np.zeros(8), np.zeros((8, 4)))
+    t = episode_targets(states, actions, np.zeros(8), np.zeros((8, 4)), chunk=3)
+    assert np.array_equal(t["local_chunk"], chunk)
 
 
 def test_targets_keep_a_squeeze_the_measured_state_never_shows():

@@ -267,3 +267,47 @@ def test_the_policy_is_handed_the_previous_state_and_the_last_command():
     ctrl.reset("again")
     ctrl.step(obs_of(s1))
     assert np.array_equal(seen[2][0], s1)  # a new episode forgets the last one
+
+
+class ChunkPolicy(ScriptedPolicy):
+    """Local chunks whose step k moves the left arm's y by (plan number) * (k + 1) mm."""
+
+    def plan(self, obs, gaze, lang):
+        self.plans += 1
+        chunk = np.zeros((3, 20))
+        chunk[:, 1] = self.plans * 0.001 * np.arange(1, 4)
+        traj = obs[STATE][None].astype(np.float64)
+        return Plan(chunk[0], traj, 1, local_chunk=chunk)
+
+
+def test_temporal_ensemble_blends_every_prediction_made_for_a_step():
+    from daa.eval.controller import TemporalEnsemble
+
+    ens = TemporalEnsemble(decay=0.0)
+    ens.add(0, np.zeros((3, 20)))
+    ens.add(1, np.ones((3, 20)))
+    np.testing.assert_allclose(ens.target(1), 0.5)  # step 1: the first chunk's 0, the second's 1
+    assert 0 not in ens.pending  # earlier steps are forgotten
+    weighted = TemporalEnsemble(decay=np.log(3.0))  # the older weighs 3 times the newer
+    weighted.add(0, np.zeros((2, 20)))
+    weighted.add(1, np.ones((2, 20)))
+    np.testing.assert_allclose(weighted.target(1), 0.25)
+
+
+def test_local_chunks_are_blended_across_steps_and_forgotten_in_global_mode():
+    # the state stays put, so the targets show the blend: step t sees chunks 1..t+1
+    gazes = [CENTRE_GAZE] * 3 + [FAR_GAZE] + [CENTRE_GAZE]
+    ctrl = DualActionController(ChunkPolicy(gazes), CAL, ControllerConfig(ensemble_decay=0.0))
+    ctrl.reset("x")
+    state = make_state()
+    infos = run(ctrl, 5, state)
+    assert [i.mode for i in infos] == [LOCAL, LOCAL, LOCAL, GLOBAL, LOCAL]
+    y = [1000 * (float(i.target[1]) - float(state[1])) for i in infos]
+    # step 0: chunk 1 step 0 (1 mm); step 1: mean(chunk 1 step 1 = 2, chunk 2 step 0 = 2);
+    # step 2: mean(3, 4, 3); after the global step, chunk 5 alone (5 mm)
+    np.testing.assert_allclose([y[0], y[1], y[2], y[4]], [1.0, 2.0, 10 / 3, 5.0], atol=1e-4)
+
+
+def test_ensemble_decay_must_not_be_negative():
+    with pytest.raises(ConfigError, match="ensemble_decay"):
+        ControllerConfig(ensemble_decay=-1.0)

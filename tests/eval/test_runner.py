@@ -154,3 +154,31 @@ def test_agents_are_built_by_kind_and_named_on_the_command_line():
             parse_agent(bad)
     with pytest.raises(ConfigError, match="unknown agent kind 'rt9'"):
         AgentSpec("x", "rt9")
+
+
+def test_expert_gaze_policy_looks_where_the_expert_looks_and_acts_as_the_policy():
+    from daa.eval.policies import ExpertGazePolicy
+
+    class Learned:
+        name = "daa"
+
+        def encode(self, instruction):
+            return f"lang:{instruction}"
+
+        def gaze(self, obs, lang):
+            raise AssertionError("the learned gaze must not be asked")
+
+        def plan(self, obs, gaze, lang):
+            return Plan(np.full(20, gaze[0]))
+
+    class Expert:
+        def gaze(self, obs, lang):
+            return np.array([0.25, 0.75])
+
+    p = ExpertGazePolicy(Learned(), Expert())
+    lang = p.encode("grasp")
+    gaze = p.gaze({}, lang)
+    assert lang == "lang:grasp" and gaze.tolist() == [0.25, 0.75] and p.name == "daa-expert-gaze"
+    assert p.plan({}, np.array([0.25, 0.75, 0.2, 0.75]), lang).local_delta[0] == 0.25
+    with pytest.raises(ConfigError, match="needs a training run"):
+        AgentSpec("x", "expert-gaze")

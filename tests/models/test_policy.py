@@ -227,3 +227,29 @@ def test_velocity_is_an_input_and_outputs_stay_relative_to_the_state(cfg, lang):
         policy(*rest)
     with pytest.raises(ConfigError, match="exclude each other"):
         cfg.override(["policy.previous_command=true"])
+
+
+def test_a_chunked_local_action_has_k_steps_in_their_own_units_and_every_step_is_trained(cfg, lang):
+    cfg.policy.local_chunk = 3
+    policy = build_policy(cfg)
+    chunk_std = torch.tensor([1.0, 2.0, 3.0])[:, None] * (torch.rand(20) * 0.02 + 0.01)
+    policy.set_state_stats(torch.zeros(20), torch.ones(20), chunk_std[0], chunk_std)
+    assert torch.equal(policy.chunk_std, chunk_std)
+    out = policy(*_inputs(cfg, lang))
+    assert out.local_chunk.shape == (B, 3, 20) and out.local.shape == (B, 20)
+    assert torch.equal(out.local, out.local_chunk[:, 0])
+    t = _targets() | {"local_chunk": torch.randn(B, 3, 20)}
+    later = t | {"local_chunk": t["local_chunk"].clone()}
+    later["local_chunk"][:, 2] += 1.0  # only the last step's target moves
+    assert policy.loss(out, later)["local"] > policy.loss(out, t)["local"]
+
+
+def test_the_goal_mixture_cannot_sharpen_below_its_std_floor(cfg, lang):
+    """A floor keeps a memorised goal's 1/std^2 gradient from taking the whole clip."""
+    import math
+
+    policy = build_policy(cfg)
+    with torch.no_grad():
+        policy.goal_head.bias.fill_(-50.0)  # every log-std asks for far below the floor
+    out = policy(*_inputs(cfg, lang))
+    assert torch.allclose(out.goal.log_std, torch.full_like(out.goal.log_std, math.log(cfg.policy.goal_min_std)))

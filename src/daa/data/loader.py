@@ -1,8 +1,9 @@
 """Torch samples from a training-view store: jittered fovea, augmentation, targets, order.
 
 A sample of frame t holds the model inputs (the left global view, both fovea crops, the
-normalised state, the previous command or state, the gaze at the crop centre, the task index for the language table) and
-the targets (goal, global trajectory + mask, local delta, dual-action label, gaze cell).
+normalised state, the previous command or state, the gaze at the crop centre, the task
+index for the language table) and the targets (goal, global trajectory + mask, local
+delta or chunk of deltas, dual-action label, gaze cell).
 Every random choice of a sample (jitter, colour, lighting) comes from a generator seeded
 by (seed, epoch, frame), so a sample does not depend on the worker that made it, on the
 number of workers or on where a run was resumed. `StepBatches` fixes the order: one
@@ -24,7 +25,7 @@ from torch.utils.data import DataLoader, Dataset, Sampler
 
 from daa.data.normalize import Normalizer
 from daa.data.schema import ARM_OFFSET, GRIPPER, POS
-from daa.data.targets import GAZE_GRID, GLOBAL_HORIZON, gaze_cell
+from daa.data.targets import GAZE_GRID, GLOBAL_HORIZON, gaze_cell, local_chunk
 from daa.data.views import ViewStore
 from daa.errors import ConfigError, DatasetError
 
@@ -91,6 +92,9 @@ class SampleSettings:
     """Strength of a global illumination gain and colour tint; 0 disables."""
     horizon: int = GLOBAL_HORIZON
     """Steps of the global-action target."""
+    chunk: int = 1
+    """Steps of the local-action target (`policy.local_chunk`); above 1 a sample also holds
+    `local_chunk` (K, 20)."""
     seed: int = 0
     """Seed of the per-sample generators."""
     whole: bool = False
@@ -195,6 +199,9 @@ class TrainingSamples(Dataset):
             "dual_action": torch.tensor(int(st["dual_action"][i])),
             "index": torch.tensor(i),
         }
+        if s.chunk > 1:
+            chunk = local_chunk(st["state"], st["action"], s.chunk, np.array([i]), st["episode_end"][i])[0]
+            out["local_chunk"] = torch.from_numpy(nrm.normalize_chunk(chunk).astype(np.float32))
         if aug is not None:
             out["augment"] = torch.from_numpy(aug)
         return out

@@ -2,7 +2,8 @@
 
 States (and the targets that are states: the global trajectory and the goal) share one
 set of statistics; the local action s(t+1) - s(t) is orders of magnitude smaller and has
-its own. Gaze stays in [0, 1] and is not normalised. A floor on the std keeps constant
+its own. A policy that predicts a chunk of local steps a(t+k) - s(t) (`policy.local_chunk`)
+has statistics per step k too: the k-step delta spreads about k times as far. Gaze stays in [0, 1] and is not normalised. A floor on the std keeps constant
 dimensions (a gripper that never moves) from blowing up at test time.
 
 Stored as `normalizer.safetensors` (the four vectors) + `normalizer.json` (the settings);
@@ -42,6 +43,10 @@ class Normalizer:
     """(20,) mean of s(t+1) - s(t)."""
     delta_std: np.ndarray
     """(20,) std of s(t+1) - s(t), floored."""
+    chunk_mean: np.ndarray | None = None
+    """(K, 20) mean of a(t+k) - s(t) for k < K (a chunked local action); None: one step."""
+    chunk_std: np.ndarray | None = None
+    """(K, 20) std of a(t+k) - s(t), floored."""
 
     def __post_init__(self):
         for name in ("state_mean", "state_std", "delta_mean", "delta_std"):
@@ -49,25 +54,49 @@ class Normalizer:
             if v.shape != (STATE_DIM,) or not np.isfinite(v).all():
                 raise CheckpointError(f"normaliser {name}: need {STATE_DIM} finite values, got {v}")
             object.__setattr__(self, name, v)
+        if (self.chunk_mean is None) != (self.chunk_std is None):
+            raise CheckpointError("normaliser chunk_mean and chunk_std come together")
+        if self.chunk_mean is not None:
+            for name in ("chunk_mean", "chunk_std"):
+                v = np.asarray(getattr(self, name), dtype=np.float32)
+                if v.ndim != 2 or v.shape[1] != STATE_DIM or not np.isfinite(v).all():
+                    raise CheckpointError(f"normaliser {name}: need (K, {STATE_DIM}) finite values, "
+                                          f"got shape {v.shape}")
+                object.__setattr__(self, name, v)
+            if self.chunk_mean.shape != self.chunk_std.shape or (self.chunk_std <= 0).any():
+                raise CheckpointError("normaliser chunk statistics: equal shapes, positive std")
         if (self.state_std <= 0).any() or (self.delta_std <= 0).any():
             raise CheckpointError("normaliser std must be positive")
+
+    @property
+    def chunk(self) -> int:
+        """Local steps the statistics cover (1 without chunk statistics)."""
+        return 1 if self.chunk_std is None else len(self.chunk_std)
 
     # --- construction -------------------------------------------------------------------
 
     @staticmethod
     def from_arrays(
-        states: np.ndarray, deltas: np.ndarray, min_std: float = MIN_STD, delta_min_std: float = DELTA_MIN_STD
+        states: np.ndarray, deltas: np.ndarray, min_std: float = MIN_STD,
+        delta_min_std: float = DELTA_MIN_STD, chunks: np.ndarray | None = None,
     ) -> Normalizer:
-        """Statistics of (N, 20) states and (N, 20) deltas."""
+        """Statistics of (N, 20) states and (N, 20) deltas, and of (N, K, 20) chunked local
+        actions a(t+k) - s(t) when given."""
         states = np.asarray(states, dtype=np.float64).reshape(-1, STATE_DIM)
         deltas = np.asarray(deltas, dtype=np.float64).reshape(-1, STATE_DIM)
         if len(states) == 0:
             raise DatasetError(None, "no frames to compute normalisation statistics from")
+        chunk_mean = chunk_std = None
+        if chunks is not None:
+            chunks = np.asarray(chunks, dtype=np.float64)
+            chunk_mean, chunk_std = chunks.mean(0), np.maximum(chunks.std(0), delta_min_std)
         return Normalizer(
             states.mean(0),
             np.maximum(states.std(0), min_std),
             deltas.mean(0),
             np.maximum(deltas.std(0), delta_min_std),
+            chunk_mean,
+            chunk_std,
         )
 
     @staticmethod
@@ -102,14 +131,29 @@ class Normalizer:
     def unnormalize_delta(self, z: Array) -> Array:
         return z * _like(self.delta_std, z) + _like(self.delta_mean, z)
 
+    def _chunk_stats(self) -> tuple[np.ndarray, np.ndarray]:
+        if self.chunk_std is None:
+            return self.delta_mean[None], self.delta_std[None]
+        return self.chunk_mean, self.chunk_std
+
+    def normalize_chunk(self, x: Array) -> Array:
+        """(..., K, 20) chunked local action a(t+k) - s(t) -> normalised, step by step."""
+        mean, std = self._chunk_stats()
+        return (x - _like(mean, x)) / _like(std, x)
+
+    def unnormalize_chunk(self, z: Array) -> Array:
+        mean, std = self._chunk_stats()
+        return z * _like(std, z) + _like(mean, z)
+
     # --- storage ------------------------------------------------------------------------
 
     def save(self, directory: str | Path) -> None:
         """Write `normalizer.safetensors` and `normalizer.json` into `directory`."""
         d = Path(directory)
         d.mkdir(parents=True, exist_ok=True)
-        save_file({k: getattr(self, k) for k in _FIELDS}, str(d / "normalizer.safetensors"))
-        info = {"format": 1, "fields": list(_FIELDS), "state": STATE, "dim": STATE_DIM}
+        fields = _FIELDS + (_CHUNK_FIELDS if self.chunk_std is not None else ())
+        save_file({k: getattr(self, k) for k in fields}, str(d / "normalizer.safetensors"))
+        info = {"format": 1, "fields": list(fields), "state": STATE, "dim": STATE_DIM}
         (d / "normalizer.json").write_text(json.dumps(info, indent=2) + "\n")
 
     @staticmethod
@@ -124,13 +168,17 @@ class Normalizer:
         missing = [k for k in _FIELDS if k not in arrays]
         if missing:
             raise CheckpointError(f"{path}: lacks {', '.join(missing)}")
-        return Normalizer(**{k: arrays[k] for k in _FIELDS})
+        return Normalizer(**{k: arrays[k] for k in _FIELDS + _CHUNK_FIELDS if k in arrays})
 
     def equals(self, other: Normalizer) -> bool:
-        return all(np.array_equal(getattr(self, k), getattr(other, k)) for k in _FIELDS)
+        if (self.chunk_std is None) != (other.chunk_std is None):
+            return False
+        fields = _FIELDS + (_CHUNK_FIELDS if self.chunk_std is not None else ())
+        return all(np.array_equal(getattr(self, k), getattr(other, k)) for k in fields)
 
 
 _FIELDS = ("state_mean", "state_std", "delta_mean", "delta_std")
+_CHUNK_FIELDS = ("chunk_mean", "chunk_std")
 
 
 def _like(v: np.ndarray, x: Array) -> Array:

@@ -6,7 +6,9 @@ a(0..T-1) (the `action` column: the absolute target the demonstrator sent at t):
   i.e. up to the frame before the first local-action frame after t (at that frame the
   controller switches to local action and stops executing the trajectory); entries beyond
   it, or beyond the episode's end, are masked out;
-- local action: a(t) - s(t), the reactive delta from the current state;
+- local action: a(t) - s(t), the reactive delta from the current state; chunked
+  (`policy.local_chunk` = K), the deltas a(t+k) - s(t) for k < K, the episode's last
+  command repeated past its end (the arm holds);
 - goal: the episode's last command a(T-1);
 - gaze cell: the cell of the 18x32 grid (row-major) that holds the left gaze.
 
@@ -81,6 +83,19 @@ def local_action(states: np.ndarray, actions: np.ndarray) -> np.ndarray:
     return (np.asarray(actions, np.float32) - np.asarray(states, np.float32)).astype(np.float32)
 
 
+def local_chunk(states: np.ndarray, actions: np.ndarray, steps: int,
+                frames: np.ndarray | None = None, last: np.ndarray | int | None = None) -> np.ndarray:
+    """The chunked local action a(t+k) - s(t), k < `steps`, for the frames `frames`
+    (default: all) -> (N, steps, 20) float32. `last` is each frame's episode end (default:
+    the end of `actions`), past which the last command repeats."""
+    states = np.asarray(states, np.float32)
+    actions = np.asarray(actions, np.float32)
+    frames = np.arange(len(actions)) if frames is None else np.asarray(frames, np.int64)
+    last = len(actions) - 1 if last is None else np.asarray(last, np.int64)
+    index = np.minimum(frames[:, None] + np.arange(steps)[None], np.reshape(last, (-1, 1)))
+    return (actions[index] - states[frames][:, None]).astype(np.float32)
+
+
 def goal(actions: np.ndarray) -> np.ndarray:
     """The episode's last command: (T, 20) -> (20,)."""
     return np.asarray(actions[-1], dtype=np.float32).copy()
@@ -131,19 +146,22 @@ def episode_targets(
     dual: np.ndarray,
     gaze: np.ndarray,
     horizon: int = GLOBAL_HORIZON,
+    chunk: int = 1,
 ) -> dict[str, np.ndarray]:
     """Every target of every frame of one episode, as arrays keyed like the policy's loss.
 
     states (T, 20), actions (T, 20), dual (T,), gaze (T, 4) -> goal (T, 20), global
     (T, H, 20), global_mask (T, H), local (T, 20), dual_action (T,), gaze_cell (T,),
-    gaze_valid (T,). The reference the training loader and the oracle agent are checked by.
+    gaze_valid (T,), and with `chunk` > 1 local_chunk (T, chunk, 20). The reference the
+    training loader and the oracle agent are checked by.
     """
     states = np.asarray(states, dtype=np.float32).reshape(-1, STATE_DIM)
     actions = np.asarray(actions, dtype=np.float32).reshape(-1, STATE_DIM)
     dual = np.asarray(dual).reshape(-1).astype(np.int64)
     traj, mask = global_action(actions, dual, horizon)
     cell, valid = gaze_cell(np.asarray(gaze, dtype=np.float32).reshape(-1, 4)[:, :2])
-    return {
+    extra = {"local_chunk": local_chunk(states, actions, chunk)} if chunk > 1 else {}
+    return extra | {
         "goal": np.broadcast_to(goal(actions), states.shape).copy(),
         "global": traj,
         "global_mask": mask,

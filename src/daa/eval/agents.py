@@ -25,10 +25,11 @@ AGENT_KINDS: dict[str, str] = {
     "daa": "daa.eval.agents:DaaAgent",
     "expert": "daa.eval.agents:ExpertAgent",
     "oracle": "daa.eval.agents:OracleAgent",
+    "expert-gaze": "daa.eval.agents:ExpertGazeAgent",
 }
 """Agent kind -> "module:Class", imported only where an agent of that kind is built."""
 
-NEEDS = {"daa": "run_dir", "oracle": "data_dir"}
+NEEDS = {"daa": "run_dir", "oracle": "data_dir", "expert-gaze": "run_dir"}
 """What an `AgentSpec` of a kind must name (a training run, a dataset)."""
 
 
@@ -39,8 +40,9 @@ class AgentSpec:
     name: str
     """Row label in the results (`daa`, `expert`, `daa-no-dual`, ...)."""
     kind: str = "daa"
-    """A key of `AGENT_KINDS`: `daa` (a trained run), `expert` (the scripted expert) or
-    `oracle` (replays the recorded episode of each spec's `episode` from `data_dir`)."""
+    """A key of `AGENT_KINDS`: `daa` (a trained run), `expert` (the scripted expert),
+    `oracle` (replays the recorded episode of each spec's `episode` from `data_dir`) or
+    `expert-gaze` (a trained run's policy, looking where the scripted expert looks)."""
     run_dir: str = ""
     """Training run folder (kind `daa`)."""
     data_dir: str = ""
@@ -119,3 +121,21 @@ class OracleAgent:
             raise ConfigError(f"the oracle replays recorded episodes; {episode.task} seed "
                               f"{episode.seed} names none (use daa eval --oracle)")
         return OraclePolicy(self.dataset.numeric(episode.episode))
+
+
+class ExpertGazeAgent:
+    """A trained run's policy predictor fed the scripted expert's gaze instead of its own
+    gaze predictor's: with the demonstrator's attention given, what is left of a failure
+    is the policy's (the gaze predictor's share is the difference to agent `daa`)."""
+
+    recorded_gaze = True
+
+    def __init__(self, spec: AgentSpec, device: str):
+        from daa.eval.policies import DaaPolicy
+
+        self.policy = DaaPolicy.from_run(spec.run_dir, device)
+
+    def policy_for(self, env, episode: EpisodeSpec):
+        from daa.eval.policies import ExpertGazePolicy, ExpertPolicy
+
+        return ExpertGazePolicy(self.policy, ExpertPolicy(env, np.random.default_rng([episode.seed, 7])))

@@ -49,6 +49,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="replay --episodes recorded episodes per task of --data (their own seeds "
                    "and variations) with their ground-truth training targets through the "
                    "controller, beside the expert: must reproduce the recordings")
+    p.add_argument("--expert-gaze", action="store_true",
+                   help="also evaluate each trained run with the scripted expert's gaze in "
+                   "place of its gaze predictor (agent NAME-expert-gaze): what then fails is "
+                   "the policy's")
     p.add_argument("--fixation", type=float, default=0.0, metavar="FRAC",
                    help="hold the learned policy's gaze while predictions stay within FRAC of "
                    "the fovea side (default 0: follow every prediction)")
@@ -109,6 +113,9 @@ def run_eval(args: argparse.Namespace) -> int:
             agents.append(AgentSpec("daa", "daa", str(args.run), str(args.annotator or "")))
         agents += [AgentSpec(a.name, a.kind, a.run_dir, annotator=str(args.annotator or ""))
                    for a in named]
+        if args.expert_gaze:
+            agents += [AgentSpec(f"{a.name}-expert-gaze", "expert-gaze", a.run_dir, a.annotator)
+                       for a in list(agents)]
     if not args.no_expert:
         agents.append(AgentSpec("expert", "expert"))
     size, kp = (360, 640), None

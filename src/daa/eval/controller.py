@@ -11,7 +11,9 @@ control step the controller
    (`daa.fovea.dual_action_mode`, the very function that labelled the recordings);
 4. in **global** mode executes the predicted trajectory open-loop, one state per step,
    and asks the policy for a new one (`Policy.plan`) only when it runs out or the mode
-   changed; in **local** mode asks the policy every step and applies its delta.
+   changed; in **local** mode asks the policy every step and applies its delta, or, for a
+   policy that predicts a chunk of local steps, the blend of every prediction made for
+   this step so far (ACT's temporal ensembling, `TemporalEnsemble`).
 
 The inference state (the trajectory being executed and the position in it, the current
 mode, the language embedding of the instruction) lives here, not in the network, so the
@@ -65,6 +67,9 @@ class Plan:
     """(H, 20) absolute commands a(t..t+H-1), one per step; None without a global head."""
     length: int = 0
     """Leading steps of `trajectory` that belong to the global action (at least 1 if any)."""
+    local_chunk: np.ndarray | None = None
+    """(K, 20) the local commands of this and the next K-1 steps, relative to the current
+    state (row 0 is `local_delta`); None for a one-step local action."""
 
 
 @runtime_checkable
@@ -133,6 +138,9 @@ class ControllerConfig:
     """Without a depth image or robot depth, estimate depth by matching the stereo pair."""
     max_horizon: int = 0
     """Execute at most this many steps of a global trajectory before re-planning (0 = all)."""
+    ensemble_decay: float = 0.01
+    """ACT's m: a chunked local action blends the predictions made for a step with weights
+    exp(-m i), i = 0 for the oldest (0.01, ACT's value, is nearly an even mean)."""
     fixation_frac: float = 0.0
     """Hold the fixation: a predicted left gaze within this fraction of the fovea side of
     the current fixation keeps the fixation where it is; a farther one is a saccade and
@@ -149,6 +157,8 @@ class ControllerConfig:
             raise ConfigError(f"controller fallback_depth must be positive, got {self.fallback_depth}")
         if self.max_horizon < 0:
             raise ConfigError(f"controller max_horizon must be >= 0, got {self.max_horizon}")
+        if self.ensemble_decay < 0:
+            raise ConfigError(f"controller ensemble_decay must be >= 0, got {self.ensemble_decay}")
         if not 0 <= self.fixation_frac <= 4:
             raise ConfigError(f"controller fixation_frac must be in [0, 4], got {self.fixation_frac}")
 
@@ -169,6 +179,35 @@ class StepInfo:
     """Wall time of this step's inference (gaze, mode, policy), seconds."""
     p_local: float | None = None
     """The mode source's p(local), or None under the fovea rule."""
+
+
+class TemporalEnsemble:
+    """The targets several chunked predictions made for the same steps, blended (ACT).
+
+    A prediction made at step t for steps t..t+K-1 is added once; `target(t)` is the mean
+    of every prediction for step t, weighted exp(-m i) with i = 0 for the oldest, so a
+    chunk commits the arm to a motion and each new observation still corrects it.
+    """
+
+    def __init__(self, decay: float):
+        self.decay = decay
+        self.pending: dict[int, list[np.ndarray]] = {}
+
+    def clear(self) -> None:
+        self.pending.clear()
+
+    def add(self, step: int, targets: np.ndarray) -> None:
+        """Absolute (K, 20) targets for steps step .. step + K - 1."""
+        for k, target in enumerate(np.asarray(targets, np.float64)):
+            self.pending.setdefault(step + k, []).append(target)
+
+    def target(self, step: int) -> np.ndarray:
+        """The blended target of `step`; forgets it and every earlier step."""
+        found = self.pending.pop(step)
+        for old in [s for s in self.pending if s < step]:
+            del self.pending[old]
+        w = np.exp(-self.decay * np.arange(len(found)))
+        return np.tensordot(w / w.sum(), np.stack(found), axes=1)
 
 
 class DualActionController:
@@ -194,6 +233,8 @@ class DualActionController:
         self.fixation: np.ndarray | None = None
         self.previous: np.ndarray | None = None
         self.previous_state: np.ndarray | None = None
+        self.ensemble = TemporalEnsemble(self.config.ensemble_decay)
+        self.t = 0
         self.instruction = ""
 
     def reset(self, instruction: str) -> None:
@@ -202,6 +243,8 @@ class DualActionController:
         self.lang = self.policy.encode(instruction)
         self.trajectory, self.cursor, self.mode, self.fixation = None, 0, None, None
         self.previous = self.previous_state = None
+        self.ensemble.clear()
+        self.t = 0
         if self.mode_source is not None:
             self.mode_source.reset()
 
@@ -266,6 +309,13 @@ class DualActionController:
         self.cursor = 0
         return True
 
+    def _local_target(self, plan: Plan, state: np.ndarray) -> np.ndarray:
+        """This step's local command: state + delta, or the blend of the chunks so far."""
+        if plan.local_chunk is None:
+            return state + np.asarray(plan.local_delta, np.float64)
+        self.ensemble.add(self.t, state + np.asarray(plan.local_chunk, np.float64))
+        return self.ensemble.target(self.t)
+
     # --- one step -------------------------------------------------------------------------
 
     def step(self, obs: dict[str, np.ndarray]) -> StepInfo:
@@ -290,20 +340,22 @@ class DualActionController:
                 plan = self.policy.plan(obs, gaze, self.lang)
                 replanned = True
                 if not self._new_trajectory(plan):  # no global head (No-dual): act locally
-                    target = state + np.asarray(plan.local_delta, np.float64)
+                    target = self._local_target(plan, state)
             if target is None:
+                self.ensemble.clear()  # a later local phase starts from fresh predictions
                 target = self.trajectory[self.cursor]
                 self.cursor += 1
         else:
             plan = self.policy.plan(obs, gaze, self.lang)
             replanned = True
             self.trajectory = None  # a later global phase starts from a fresh plan
-            target = state + np.asarray(plan.local_delta, np.float64)
+            target = self._local_target(plan, state)
         target = np.asarray(orthonormalize_state(np.asarray(target, np.float64)))
         for arm in ARMS:
             g = ARM_OFFSET[arm] + GRIPPER
             target[g] = np.clip(target[g], 0.0, 1.0)
         self.previous = target.astype(np.float32)
+        self.t += 1
         return StepInfo(
             self.previous, gaze, mode, replanned, time.perf_counter() - t0, p_local
         )

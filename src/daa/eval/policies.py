@@ -93,13 +93,16 @@ class DaaPolicy:
             torch.from_numpy(g[None].astype(np.float32)).to(self.device), lang, zp,
         )
         local = nrm.unnormalize_delta(out.local[0].float().cpu().numpy().astype(np.float64))
+        chunk = None
+        if out.local_chunk is not None:
+            chunk = nrm.unnormalize_chunk(out.local_chunk[0].float().cpu().numpy().astype(np.float64))
         if out.global_traj is None:
-            return Plan(local)
+            return Plan(local, local_chunk=chunk)
         from daa.models.policy import global_length
 
         traj = nrm.unnormalize_state(out.global_traj[0].float().cpu().numpy().astype(np.float64))
         length = int(global_length(out.global_valid_logits.float())[0])
-        return Plan(local, traj, length)
+        return Plan(local, traj, length, chunk)
 
 
 class ExpertPolicy:
@@ -131,6 +134,26 @@ class ExpertPolicy:
         action = self._action
         state = np.asarray(obs[STATE], np.float64)
         return Plan(action - state, action[None], 1)
+
+
+class ExpertGazePolicy:
+    """A policy's actions with the scripted expert's gaze (`ExpertGazeAgent`).
+
+    The expert runs beside the policy on its own schedule, so its gaze follows the phases
+    it planned at the reset (where it attends), not the policy's progress."""
+
+    def __init__(self, policy, expert: ExpertPolicy):
+        self.policy, self.expert = policy, expert
+        self.name = f"{policy.name}-expert-gaze"
+
+    def encode(self, instruction: str) -> Any:
+        return self.policy.encode(instruction)
+
+    def gaze(self, obs: dict[str, np.ndarray], lang: Any) -> np.ndarray:
+        return self.expert.gaze(obs, lang)
+
+    def plan(self, obs: dict[str, np.ndarray], gaze: np.ndarray, lang: Any) -> Plan:
+        return self.policy.plan(obs, gaze, lang)
 
 
 class OraclePolicy:

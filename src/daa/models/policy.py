@@ -5,9 +5,9 @@
     [goal token, visual L, visual R, state L, state R, gaze, language tokens] + type embeddings
         -> Transformer encoder
             goal token  -> MDN head: the episode's goal state as a K-component mixture
-        -> Transformer decoder, learned queries (H global steps + 1 local)
+        -> Transformer decoder, learned queries (H global steps + K local)
             global queries -> commands a(t..t+H-1) [B,H,20] and per-step validity logits
-            local query    -> delta a(t) - s(t) [B,20]
+            local queries  -> deltas a(t+k) - s(t) [B,K,20] (K = `local_chunk`, 1 in the paper)
 
 Gaze anchoring (`gaze_anchor`; on in the tiny and small presets): the stereo gaze triangulates to the world
 point p it fixates (`daa.geometry.triangulate_gaze`, with the camera the trainer stores by
@@ -37,6 +37,7 @@ Contract with the caller (training normaliser, controller):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import torch
@@ -76,7 +77,7 @@ class MixtureParams:
     mean: torch.Tensor
     """[B, K, 20] component means (rotation parts orthonormal)."""
     log_std: torch.Tensor
-    """[B, K, 20] component log standard deviations, clamped to [-7, 5]."""
+    """[B, K, 20] component log standard deviations, clamped to [log goal_min_std, 5]."""
 
 
 @dataclass
@@ -91,6 +92,9 @@ class PolicyOutput:
     """[B, H] logit that step h belongs to the global action; None when dual_action is off."""
     local: torch.Tensor
     """[B, 20] the reactive delta a(t) - s(t)."""
+    local_chunk: torch.Tensor | None = None
+    """[B, K, 20] the deltas a(t+k) - s(t), k < K, each step in its own normalised units
+    (step 0 is `local`); None when `local_chunk` is 1."""
 
 
 def global_length(valid_logits: torch.Tensor, threshold: float = 0.5) -> torch.Tensor:
@@ -127,7 +131,7 @@ class PolicyPredictor(nn.Module):
         self.encoder_norm = nn.LayerNorm(w)
         self.gates = 2 * anchor  # one anchor gate per arm
         self.goal_head = nn.Linear(w, k * (1 + 2 * STATE_DIM + self.gates))
-        n_queries = cfg.horizon + 1 if cfg.dual_action else 1
+        n_queries = cfg.local_chunk + (cfg.horizon if cfg.dual_action else 0)
         self.queries = nn.Parameter(torch.randn(n_queries, w) * 0.02)
         self.decoder = nn.ModuleList(
             decoder_layer(w, cfg.heads, cfg.ffn, cfg.dropout) for _ in range(cfg.dec_layers)
@@ -142,8 +146,10 @@ class PolicyPredictor(nn.Module):
         if anchor:  # the left camera (fx, fy, cx, cy, width, height, baseline) and its pose
             self.register_buffer("camera", torch.zeros(7))
             self.register_buffer("world_from_left", torch.eye(4))
-        if anchor or previous:
+        if anchor or previous or cfg.velocity:
             self.register_buffer("delta_std", torch.ones(STATE_DIM))  # the local delta's units
+        if cfg.local_chunk > 1:  # the units of each local step
+            self.register_buffer("chunk_std", torch.ones(cfg.local_chunk, STATE_DIM))
         # Small output heads: predictions start near "stay where you are".
         for head in (self.goal_head, self.local_head, getattr(self, "global_head", None)):
             if head is not None:
@@ -155,10 +161,11 @@ class PolicyPredictor(nn.Module):
             if cfg.dual_action:
                 self.global_head.bias.data[-self.gates:] = -3.0
 
-    def set_state_stats(self, mean, std, delta_std=None) -> None:
+    def set_state_stats(self, mean, std, delta_std=None, chunk_std=None) -> None:
         """The normaliser's state statistics [20] (z = (s - mean) / std), so predicted
         rotations can be orthonormalised in the state's own units, and the std of the
-        local delta (the units an anchored local pull is written in)."""
+        local delta [20] and of each chunked local step [K, 20] (the units an anchored
+        local pull is written in)."""
         mean = torch.as_tensor(mean, dtype=torch.float32).reshape(STATE_DIM)
         std = torch.as_tensor(std, dtype=torch.float32).reshape(STATE_DIM)
         if not bool((std > 0).all()):
@@ -170,6 +177,11 @@ class PolicyPredictor(nn.Module):
             if not bool((delta_std > 0).all()):
                 raise ValueError("delta std must be positive")
             self.delta_std.copy_(delta_std)
+        if chunk_std is not None and hasattr(self, "chunk_std"):
+            chunk_std = torch.as_tensor(chunk_std, dtype=torch.float32).reshape(self.chunk_std.shape)
+            if not bool((chunk_std > 0).all()):
+                raise ValueError("chunk std must be positive")
+            self.chunk_std.copy_(chunk_std)
 
     def set_camera(self, calibration) -> None:
         """The stereo calibration (`StereoCalibration`) gaze anchoring triangulates with;
@@ -217,22 +229,24 @@ class PolicyPredictor(nn.Module):
 
     def _local_delta(self, raw: torch.Tensor, state: torch.Tensor, base: torch.Tensor,
                      anchor, ok) -> torch.Tensor:
-        """The local delta a(t) - s(t) [B,20] in the delta's units: the residual, plus the
-        base's lead over the state (with `previous_command`), plus each arm's gated pull
-        from the base toward the anchor (with `gaze_anchor`); the last two are written in
-        state units and converted."""
-        out = raw[:, :STATE_DIM]
+        """The local deltas a(t+k) - s(t) [B,K,20], each in its step's units: the residual,
+        plus the base's lead over the state (with `previous_command`), plus each arm's
+        gated pull from the base toward the anchor (with `gaze_anchor`); the last two are
+        written in state units and converted. raw [B,K,20+gates]."""
+        out = raw[..., :STATE_DIM]
         if not (self.gates or self.cfg.previous_command):
             return out
-        scale = (self.state_std / self.delta_std).to(out.dtype)
+        units = self.chunk_std if self.cfg.local_chunk > 1 else self.delta_std[None]
+        scale = (self.state_std / units).to(out.dtype)  # [K, 20]
         if self.cfg.previous_command:
-            out = out + (base - state) * scale
+            out = out + (base - state)[:, None] * scale
         if not self.gates:
             return out
-        gate = torch.sigmoid(raw[:, STATE_DIM:]) * ok[:, None]
+        gate = torch.sigmoid(raw[..., STATE_DIM:]) * ok[:, None, None]  # [B, K, 2]
         idx = POSITION_INDEX.to(out.device)
-        pull = gate[..., None] * (anchor - base[:, idx].view(-1, 2, 3)) * scale[idx].view(2, 3)
-        return out.index_add(-1, idx, pull.reshape(-1, 6))
+        to_anchor = (anchor - base[:, idx].view(-1, 2, 3))[:, None]  # [B, 1, 2, 3]
+        pull = gate[..., None] * to_anchor * scale[:, idx].view(-1, 2, 3)
+        return out.index_add(-1, idx, pull.reshape(*out.shape[:-1], 6))
 
     def _valid_states(self, z: torch.Tensor) -> torch.Tensor:
         """Normalised states [..., 20] -> the same with orthonormal rotation parts."""
@@ -263,8 +277,9 @@ class PolicyPredictor(nn.Module):
         if self.cfg.previous_command:
             lead = (previous - state).view(b, 2, ARM_STATE_DIM)
             arm_states = torch.cat([arm_states, lead], -1)
-        if self.cfg.velocity:
-            arm_states = torch.cat([arm_states, (state - previous).view(b, 2, ARM_STATE_DIM)], -1)
+        if self.cfg.velocity:  # in the units of one step's motion, not of the whole workspace
+            step = (state - previous) * (self.state_std / self.delta_std).to(state.dtype)
+            arm_states = torch.cat([arm_states, step.view(b, 2, ARM_STATE_DIM)], -1)
         if self.gates:
             anchor, ok = anchored if anchored is not None else self.anchor(gaze)
             offset = (state.view(b, 2, ARM_STATE_DIM)[..., POS] - anchor) * ok.view(b, 1, 1)
@@ -320,32 +335,38 @@ class PolicyPredictor(nn.Module):
         goal = MixtureParams(
             logits,
             self._valid_states(self._anchored(base[:, None].expand(b, k, -1), mean_raw, anchor, ok)),
-            log_std.clamp(LOG_STD_MIN, LOG_STD_MAX),
+            log_std.clamp(max(LOG_STD_MIN, math.log(cfg.goal_min_std)), LOG_STD_MAX),
         )
 
         q = self.queries.expand(b, -1, -1)
         for layer in self.decoder:
             q = layer(q, memory, memory_key_padding_mask=pad)
         q = self.decoder_norm(q)
-        local = self._local_delta(self.local_head(q[:, -1]), state, base, anchor, ok)
+        chunk = self._local_delta(self.local_head(q[:, -cfg.local_chunk:]), state, base, anchor, ok)
         global_traj = valid = None
         if cfg.dual_action:
             steps = q[:, : cfg.horizon]
             steps_base = base[:, None].expand(b, cfg.horizon, -1)
             global_traj = self._valid_states(self._anchored(steps_base, self.global_head(steps), anchor, ok))
             valid = self.valid_head(steps).squeeze(-1)
-        return PolicyOutput(goal, global_traj, valid, local)
+        return PolicyOutput(goal, global_traj, valid, chunk[:, 0],
+                            chunk if cfg.local_chunk > 1 else None)
 
     def loss(self, out: PolicyOutput, targets: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """Named losses and their weighted sum "total".
 
-        targets: "goal" [B,20], "local" [B,20], and with dual_action on "global" [B,H,20]
+        targets: "goal" [B,20], "local" [B,20] (with `local_chunk` > 1 "local_chunk"
+        [B,K,20], whose every step counts alike), and with dual_action on "global" [B,H,20]
         (anything, even NaN, where masked), "global_mask" [B,H] bool, "dual_action" [B]
         (0 global, 1 local)."""
         cfg = self.cfg
+        if out.local_chunk is not None:
+            local = F.mse_loss(out.local_chunk, targets["local_chunk"])
+        else:
+            local = F.mse_loss(out.local, targets["local"])
         losses = {
             "goal": mdn_nll(out.goal.logits, out.goal.mean, out.goal.log_std, targets["goal"]),
-            "local": F.mse_loss(out.local, targets["local"]),
+            "local": local,
         }
         total = cfg.goal_weight * losses["goal"] + cfg.local_weight * losses["local"]
         if cfg.dual_action:

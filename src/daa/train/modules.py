@@ -45,7 +45,11 @@ class TrainModule(nn.Module):
         self.gaze = gaze
         self.policy = policy
         if policy is not None and normalizer is not None:
-            policy.set_state_stats(normalizer.state_mean, normalizer.state_std, normalizer.delta_std)
+            if normalizer.chunk != policy.cfg.local_chunk:
+                raise TrainingError(f"the normaliser covers {normalizer.chunk} local steps, the "
+                                    f"policy predicts {policy.cfg.local_chunk}")
+            policy.set_state_stats(normalizer.state_mean, normalizer.state_std, normalizer.delta_std,
+                                   normalizer.chunk_std)
         if policy is not None and policy.cfg.gaze_anchor:
             if calibration is None:
                 raise TrainingError("policy.gaze_anchor needs the dataset's stereo calibration, and "

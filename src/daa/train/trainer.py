@@ -35,6 +35,7 @@ from daa.data.loader import (
     split_episodes,
 )
 from daa.data.normalize import Normalizer
+from daa.data.targets import local_chunk
 from daa.data.views import ViewSettings, ViewStore, build_views, view_dir, view_key
 from daa.errors import ConfigError, TrainingError, UnknownNameError
 from daa.models.language import build_language_encoder
@@ -221,8 +222,10 @@ def _train(cfg, ds, out, parts, ckpt, env, max_steps, views_dir, num_workers, pr
     if ckpt:
         normalizer = Normalizer.load(out)
     else:
-        s = store["state"][train_frames]
-        normalizer = Normalizer.from_arrays(s, store["action"][train_frames] - s)
+        s, k = store["state"][train_frames], cfg.policy.local_chunk
+        chunks = None if k == 1 else local_chunk(store["state"], store["action"], k, train_frames,
+                                                 store["episode_end"][train_frames])
+        normalizer = Normalizer.from_arrays(s, store["action"][train_frames] - s, chunks=chunks)
         if env.main:
             normalizer.save(out)
             cfg.to_json(out / "config.json")
@@ -256,10 +259,11 @@ def _train(cfg, ds, out, parts, ckpt, env, max_steps, views_dir, num_workers, pr
     samples = TrainingSamples(store_path, train_frames, normalizer, SampleSettings(
         jitter=cfg.data.fovea_jitter, color=cfg.data.color_jitter,
         lighting=cfg.data.lighting_jitter, horizon=cfg.policy.horizon, seed=tc.seed,
-        whole=cfg.policy.vision == "global", gaze_shift=cfg.data.gaze_shift,
+        chunk=cfg.policy.local_chunk, whole=cfg.policy.vision == "global", gaze_shift=cfg.data.gaze_shift,
         previous=previous, previous_noise=cfg.data.previous_noise), grid)
     val_samples = TrainingSamples(store_path, val_frames, normalizer, SampleSettings(
-        jitter=0.0, horizon=cfg.policy.horizon, seed=tc.seed, whole=cfg.policy.vision == "global",
+        jitter=0.0, horizon=cfg.policy.horizon, seed=tc.seed, chunk=cfg.policy.local_chunk,
+        whole=cfg.policy.vision == "global",
         previous=previous), grid)
     per_epoch = StepBatches.steps_per_epoch(len(train_frames), global_batch)
     total = per_epoch * tc.epochs
