@@ -195,6 +195,13 @@ class PolicyConfig:
     cannot tell from rest. The input is in the local delta's units (divided by its std),
     so a step of a few millimetres reads as order one, not as 0.05 of the workspace's
     spread. Excludes `previous_command`."""
+    global_step_norm: bool = False
+    """Measure each global step's error in the spread of its own offset a(t+k) - s(t)
+    (over the training frames' valid global steps) instead of the state's spread. The
+    first steps of a reach move 1-10 mm and the last 100-200 mm; in the state's units the
+    early steps' errors vanish beside the late ones', and a policy trained so plans its
+    first step 16-37 mm from the start where every demonstration moves 1-2 mm, which
+    jerks the arm ahead of the path it then follows (docs/training.md §7)."""
     local_chunk: int = 1
     """Steps of the local action predicted at once: the deltas a(t+k) - s(t), k <
     local_chunk, each normalised by its own spread. 1 is the paper's one-step reactive

@@ -6,6 +6,8 @@ from daa.data.targets import (
     first_local_after,
     gaze_cell,
     global_action,
+    global_offset_std,
+    last_global_step,
     local_action,
     local_chunk,
 )
@@ -67,6 +69,22 @@ def test_local_chunk_is_each_later_command_minus_the_current_state_holding_at_th
     assert "local_chunk" not in episode_targets(states, actions, np.zeros(8), np.zeros((8, 4)))
     t = episode_targets(states, actions, np.zeros(8), np.zeros((8, 4)), chunk=3)
     assert np.array_equal(t["local_chunk"], chunk)
+
+
+def test_global_offset_spread_is_per_step_and_never_shrinks_with_the_step():
+    rng = np.random.default_rng(0)
+    n = 400
+    step = rng.uniform(0.0, 0.002, (n, 20))  # each command a random step past the last
+    actions = np.cumsum(step, axis=0).astype(np.float32)
+    states = np.vstack([np.zeros((1, 20)), actions[:-1]]).astype(np.float32)  # the arm reaches it
+    dual = np.zeros(n, np.int64)
+    dual[::10] = 1  # short global phases: steps past 8 are reached by no frame
+    std = global_offset_std(states, actions, np.arange(n), last_global_step(dual), dual, horizon=12,
+                            min_frames=5)
+    assert std.shape == (12, 20)
+    assert (np.diff(std, axis=0) >= 0).all()  # never smaller than an earlier step's
+    assert np.allclose(std[9:], std[8])  # unreached steps repeat the last reached one
+    assert std[0, 0] < std[8, 0]
 
 
 def test_targets_keep_a_squeeze_the_measured_state_never_shows():

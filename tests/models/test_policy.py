@@ -253,3 +253,20 @@ def test_the_goal_mixture_cannot_sharpen_below_its_std_floor(cfg, lang):
         policy.goal_head.bias.fill_(-50.0)  # every log-std asks for far below the floor
     out = policy(*_inputs(cfg, lang))
     assert torch.allclose(out.goal.log_std, torch.full_like(out.goal.log_std, math.log(cfg.policy.goal_min_std)))
+
+
+def test_global_step_norm_weighs_each_steps_error_by_its_own_spread(cfg, lang):
+    cfg.policy.global_step_norm = True
+    policy = build_policy(cfg)
+    spread = torch.ones(H, 20)
+    spread[0] = 0.01  # the first step moves little: its errors count 100 times over
+    policy.set_state_stats(torch.zeros(20), torch.ones(20), global_step_std=spread)
+    out = policy(*_inputs(cfg, lang))
+    t = _targets() | {"global": out.global_traj.detach().clone()}  # no error anywhere
+    first, last = (t | {"global": t["global"].clone()} for _ in range(2))
+    first["global"][:, 0] += 0.1
+    last["global"][:, 4] += 0.1
+    both_valid = t["global_mask"][:, 4] & t["global_mask"][:, 0]
+    assert bool(both_valid[:2].all())  # frames 0 and 1 are global with steps 0 and 4 valid
+    assert policy.loss(out, t)["global"] == 0
+    assert policy.loss(out, first)["global"] > 1000 * policy.loss(out, last)["global"]

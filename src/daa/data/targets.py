@@ -96,6 +96,28 @@ def local_chunk(states: np.ndarray, actions: np.ndarray, steps: int,
     return (actions[index] - states[frames][:, None]).astype(np.float32)
 
 
+def global_offset_std(states: np.ndarray, actions: np.ndarray, frames: np.ndarray,
+                      last_global: np.ndarray, dual: np.ndarray, horizon: int = GLOBAL_HORIZON,
+                      floor: float = 1e-4, min_frames: int = 30) -> np.ndarray:
+    """(horizon, 20) std of a(t+k) - s(t) over the valid steps of the global-action frames
+    among `frames` (`last_global`, `dual`: per frame of the arrays), floored.
+
+    Never smaller than an earlier step's: few frames reach the far steps (most global
+    phases are shorter than the horizon) and those that do are slow ones, whose small
+    spread would otherwise weigh a rare step thousands of times over. A step fewer than
+    `min_frames` frames reach takes the step before's."""
+    frames = np.asarray(frames, np.int64)
+    frames = frames[np.asarray(dual).reshape(-1)[frames] == 0]
+    out = np.full((horizon, STATE_DIM), floor, np.float64)
+    for k in range(horizon):
+        ok = frames[frames + k <= np.asarray(last_global)[frames]]
+        if len(ok) >= min_frames:
+            out[k] = np.maximum((actions[ok + k] - states[ok]).std(0), floor)
+        if k > 0:
+            out[k] = np.maximum(out[k], out[k - 1])
+    return out.astype(np.float32)
+
+
 def goal(actions: np.ndarray) -> np.ndarray:
     """The episode's last command: (T, 20) -> (20,)."""
     return np.asarray(actions[-1], dtype=np.float32).copy()

@@ -148,6 +148,8 @@ class PolicyPredictor(nn.Module):
             self.register_buffer("world_from_left", torch.eye(4))
         if anchor or previous or cfg.velocity:
             self.register_buffer("delta_std", torch.ones(STATE_DIM))  # the local delta's units
+        if cfg.global_step_norm and cfg.dual_action:  # the spread of each global step's offset
+            self.register_buffer("global_step_std", torch.ones(cfg.horizon, STATE_DIM))
         if cfg.local_chunk > 1:  # the units of each local step
             self.register_buffer("chunk_std", torch.ones(cfg.local_chunk, STATE_DIM))
         # Small output heads: predictions start near "stay where you are".
@@ -161,11 +163,12 @@ class PolicyPredictor(nn.Module):
             if cfg.dual_action:
                 self.global_head.bias.data[-self.gates:] = -3.0
 
-    def set_state_stats(self, mean, std, delta_std=None, chunk_std=None) -> None:
+    def set_state_stats(self, mean, std, delta_std=None, chunk_std=None, global_step_std=None) -> None:
         """The normaliser's state statistics [20] (z = (s - mean) / std), so predicted
         rotations can be orthonormalised in the state's own units, and the std of the
         local delta [20] and of each chunked local step [K, 20] (the units an anchored
-        local pull is written in)."""
+        local pull is written in), and the spread of each global step's offset [H, 20]
+        (with `global_step_norm`)."""
         mean = torch.as_tensor(mean, dtype=torch.float32).reshape(STATE_DIM)
         std = torch.as_tensor(std, dtype=torch.float32).reshape(STATE_DIM)
         if not bool((std > 0).all()):
@@ -177,6 +180,12 @@ class PolicyPredictor(nn.Module):
             if not bool((delta_std > 0).all()):
                 raise ValueError("delta std must be positive")
             self.delta_std.copy_(delta_std)
+        if global_step_std is not None and hasattr(self, "global_step_std"):
+            global_step_std = torch.as_tensor(global_step_std, dtype=torch.float32).reshape(
+                self.global_step_std.shape)
+            if not bool((global_step_std > 0).all()):
+                raise ValueError("global step std must be positive")
+            self.global_step_std.copy_(global_step_std)
         if chunk_std is not None and hasattr(self, "chunk_std"):
             chunk_std = torch.as_tensor(chunk_std, dtype=torch.float32).reshape(self.chunk_std.shape)
             if not bool((chunk_std > 0).all()):
@@ -373,6 +382,8 @@ class PolicyPredictor(nn.Module):
             is_global = targets["dual_action"].view(-1) == 0
             mask = targets["global_mask"].bool() & is_global[:, None]  # [B, H]
             diff = torch.where(mask[..., None], out.global_traj - targets["global"], 0.0)
+            if cfg.global_step_norm:  # each step in the spread of its own offset
+                diff = diff * (self.state_std / self.global_step_std).to(diff.dtype)
             per_step = diff.pow(2).mean(-1)  # [B, H]
             losses["global"] = per_step.sum() / mask.sum().clamp_min(1)
             losses["valid"] = F.binary_cross_entropy_with_logits(

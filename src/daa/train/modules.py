@@ -40,7 +40,8 @@ class TrainModule(nn.Module):
     """forward(batch) -> {"gaze", "policy", "policy/<term>", ..., "total"} losses."""
 
     def __init__(self, gaze: nn.Module | None, policy: nn.Module | None, table: LanguageEmbedding,
-                 normalizer: Normalizer | None = None, calibration: StereoCalibration | None = None):
+                 normalizer: Normalizer | None = None, calibration: StereoCalibration | None = None,
+                 global_step_std=None):
         super().__init__()
         self.gaze = gaze
         self.policy = policy
@@ -49,7 +50,7 @@ class TrainModule(nn.Module):
                 raise TrainingError(f"the normaliser covers {normalizer.chunk} local steps, the "
                                     f"policy predicts {policy.cfg.local_chunk}")
             policy.set_state_stats(normalizer.state_mean, normalizer.state_std, normalizer.delta_std,
-                                   normalizer.chunk_std)
+                                   normalizer.chunk_std, global_step_std)
         if policy is not None and policy.cfg.gaze_anchor:
             if calibration is None:
                 raise TrainingError("policy.gaze_anchor needs the dataset's stereo calibration, and "

@@ -35,7 +35,7 @@ from daa.data.loader import (
     split_episodes,
 )
 from daa.data.normalize import Normalizer
-from daa.data.targets import local_chunk
+from daa.data.targets import global_offset_std, local_chunk
 from daa.data.views import ViewSettings, ViewStore, build_views, view_dir, view_key
 from daa.errors import ConfigError, TrainingError, UnknownNameError
 from daa.models.language import build_language_encoder
@@ -235,7 +235,11 @@ def _train(cfg, ds, out, parts, ckpt, env, max_steps, views_dir, num_workers, pr
     table = language.encode(list(store.tasks))  # once per distinct task, by task index
     torch.manual_seed(tc.seed)
     gaze, policy = build_models_weights(cfg, parts)
-    module = TrainModule(gaze, policy, table, normalizer, ds.calibration).to(env.device)
+    step_std = None
+    if policy is not None and cfg.policy.global_step_norm and cfg.policy.dual_action:
+        step_std = global_offset_std(store["state"], store["action"], train_frames, store["last_global"],
+                                     store["dual_action"], cfg.policy.horizon)
+    module = TrainModule(gaze, policy, table, normalizer, ds.calibration, step_std).to(env.device)
     wrapped = dist_.wrap(module, env, tc.distributed)
     optimizer = torch.optim.AdamW(_param_groups(module, cfg), lr=tc.lr_min, betas=(0.9, 0.999))
     autocast, scaler = _autocast(cfg, env.device)

@@ -1,0 +1,100 @@
+"""Open-loop fit of a run on its own training (or validation) frames, in millimetres.
+
+    python scripts/fit_on_frames.py RUN [--split train|val] [--frames 1500]
+
+Feeds recorded frames (the fovea centred on the recorded gaze, no augmentation) through
+the run's policy and prints, per task group, medians for the acting arm (the one whose
+commands move farther over the horizon):
+  local frames:  |predicted - recorded local delta| (loc_err), the recorded delta's size
+                 (loc_mag) and the prediction's (loc_pred), the gripper error;
+  global frames: the first planned step's error (g1_err) and size (g1_mag), the error of
+                 the last valid step (gend), and the predicted global length's error in
+                 steps (len).
+A model that fits its data has loc_err and g1_err well under loc_mag and g1_mag; one whose
+errors equal the magnitudes predicts nothing (docs/model.md "A floor under the goal's std").
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections import defaultdict
+
+import numpy as np
+import torch
+
+from daa.data.loader import SampleSettings, TrainingSamples
+from daa.data.views import ViewStore
+from daa.models.language import LanguageEmbedding
+from daa.models.policy import global_length
+from daa.train.checkpoint import checkpoint_dir, load_models, read_trainer_state
+from daa.train.modules import to_float
+
+COLUMNS = ("loc_err", "loc_mag", "loc_pred", "grip", "g1_err", "g1_mag", "gend", "len")
+
+
+def _mm(x: np.ndarray) -> float:
+    return 1000.0 * float(np.linalg.norm(x))
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("run")
+    p.add_argument("--split", choices=("train", "val"), default="train")
+    p.add_argument("--frames", type=int, default=1500, help="frames sampled (default 1500)")
+    args = p.parse_args()
+    torch.set_num_threads(2)
+    cfg, _gaze, policy, nrm, language = load_models(args.run, "cpu")
+    state = read_trainer_state(checkpoint_dir(args.run))
+    store = ViewStore(state["view"])
+    frames = store.episode_frames(state[f"{args.split}_episodes"])
+    if len(frames) > args.frames:
+        frames = np.sort(np.random.default_rng(0).choice(frames, args.frames, replace=False))
+    samples = TrainingSamples(state["view"], frames, nrm, SampleSettings(
+        jitter=0.0, horizon=cfg.policy.horizon, chunk=cfg.policy.local_chunk,
+        previous="state" if cfg.policy.velocity else "command"))
+    table = language.encode(list(store.tasks))
+    groups = [e["task_group"] for e in store.episodes]
+    rows: dict[str, dict[str, list]] = defaultdict(lambda: defaultdict(list))
+    with torch.no_grad():
+        for a in range(0, len(frames), 32):
+            items = [samples[i] for i in range(a, min(a + 32, len(frames)))]
+            batch = {k: torch.stack([x[k] for x in items]) for k in items[0]}
+            i = batch["task_index"].long()
+            lang = LanguageEmbedding(table.tokens[i], table.mask[i], table.pooled[i])
+            out = policy(to_float(batch["fovea_left"]), to_float(batch["fovea_right"]), batch["state"],
+                         batch["gaze"], lang, batch.get("previous"))
+            s = nrm.unnormalize_state(batch["state"].numpy())
+            local_p, local_t = (nrm.unnormalize_delta(x.numpy()) for x in (out.local, batch["local"]))
+            mask, label = batch["global_mask"].numpy(), batch["dual_action"].numpy()
+            has_global = out.global_traj is not None
+            if has_global:
+                traj_p, traj_t = (nrm.unnormalize_state(x.numpy()) for x in (out.global_traj, batch["global"]))
+                length = global_length(out.global_valid_logits).numpy()
+            for j in range(len(items)):
+                group = groups[int(store["episode"][int(batch["index"][j])])]
+                last = int(store["episode_end"][int(batch["index"][j])])
+                end = store["action"][last]
+                o = 0 if np.abs(end[:3] - s[j, :3]).sum() >= np.abs(end[10:13] - s[j, 10:13]).sum() else 10
+                pos = slice(o, o + 3)
+                for r in (rows[group], rows["ALL"]):
+                    if label[j] == 1 or not has_global:
+                        r["loc_err"].append(_mm(local_p[j, pos] - local_t[j, pos]))
+                        r["loc_mag"].append(_mm(local_t[j, pos]))
+                        r["loc_pred"].append(_mm(local_p[j, pos]))
+                        r["grip"].append(abs(local_p[j, o + 9] - local_t[j, o + 9]))
+                    else:
+                        n = int(mask[j].sum())
+                        r["g1_err"].append(_mm(traj_p[j, 0, pos] - traj_t[j, 0, pos]))
+                        r["g1_mag"].append(_mm(traj_t[j, 0, pos] - s[j, pos]))
+                        r["gend"].append(_mm(traj_p[j, n - 1, pos] - traj_t[j, n - 1, pos]))
+                        r["len"].append(abs(int(length[j]) - n))
+    print(f"{args.run}: {args.split} frames {len(frames)} (medians; mm, gripper fraction, steps)")
+    print(f"{'group':10s} " + " ".join(f"{c:>8s}" for c in COLUMNS) + f" {'local n':>8s}")
+    for group, r in sorted(rows.items()):
+        cells = [np.median(r[c]) if r[c] else float("nan") for c in COLUMNS]
+        print(f"{group:10s} " + " ".join(f"{v:8.1f}" if c != "grip" else f"{v:8.3f}"
+                                         for c, v in zip(COLUMNS, cells, strict=True)) + f" {len(r['loc_err']):8d}")
+
+
+if __name__ == "__main__":
+    main()
