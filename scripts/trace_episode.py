@@ -1,12 +1,15 @@
 """Step-by-step closed-loop trace of a trained run on one recorded episode, against the recording.
 
-    python scripts/trace_episode.py RUN DATA EPISODE [--steps 45]
+    python scripts/trace_episode.py RUN DATA EPISODE [--steps 45] [--recorded-gaze]
 
 Resets the simulator to the recorded episode's seed and variation, drives it with the
 run's policy through the dual-action controller, and prints per step: the mode chosen
 and the recorded label, the gaze error (px) against the recorded gaze, how far the acting
 and the other arm are from the recorded states, how far the sent target is from the
-recorded command, and the gripper (sent / recorded command, measured / recorded state).
+recorded command, the acting arm's rotation error against the recorded state (degrees),
+and the gripper (sent / recorded command, measured / recorded state). With
+`--recorded-gaze` the policy looks where the demonstrator looked (the gaze predictor is
+left out), so what goes wrong is the policy predictor's.
 This is how docs/training.md §7 found that the policy fails on its own training seeds:
 the first target 44 mm from the recorded command, the gripper closing 12 steps early.
 """
@@ -26,12 +29,38 @@ from daa.sim import SimConfig, make
 from daa.sim.config import recorded_controller_kp
 
 
+class RecordedGaze:
+    """A policy that looks where the recording looked (one step per `gaze` call)."""
+
+    def __init__(self, policy, gaze: np.ndarray):
+        self.policy, self.gazes, self.t = policy, np.asarray(gaze, np.float64), -1
+
+    def encode(self, instruction: str):
+        return self.policy.encode(instruction)
+
+    def gaze(self, obs, lang) -> np.ndarray:
+        self.t += 1
+        return self.gazes[min(self.t, len(self.gazes) - 1), :2]
+
+    def plan(self, obs, gaze, lang):
+        return self.policy.plan(obs, gaze, lang)
+
+
+def _angle_deg(a: np.ndarray, b: np.ndarray) -> float:
+    """Geodesic angle between two 6D rotations."""
+    from daa.geometry import matrix_from_rot6d
+
+    r = matrix_from_rot6d(np.asarray(a, np.float64)).T @ matrix_from_rot6d(np.asarray(b, np.float64))
+    return float(np.degrees(np.arccos(np.clip((np.trace(r) - 1) / 2, -1.0, 1.0))))
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("run")
     p.add_argument("data")
     p.add_argument("episode", type=int)
     p.add_argument("--steps", type=int, default=45)
+    p.add_argument("--recorded-gaze", action="store_true", help="use the recorded gaze")
     args = p.parse_args()
     torch.set_num_threads(1)
     ds = DaaDataset(args.data)
@@ -43,9 +72,9 @@ def main() -> None:
     obs, _ = env.reset(seed=int(meta.seed), options={"object_set": meta.object_set,
                                                      "lighting": meta.lighting, "background": meta.background})
     u = env.unwrapped
-    ctrl = DualActionController(policy, u.calibration)
-    ctrl.reset(u.instruction)
     st, act, gz, lab = rec["observation.state"], rec["action"], rec["gaze"], rec["dual_action"]
+    ctrl = DualActionController(RecordedGaze(policy, gz) if args.recorded_gaze else policy, u.calibration)
+    ctrl.reset(u.instruction)
     moved = [np.abs(act[-1, o:o + 3] - st[0, o:o + 3]).sum() for o in (0, 10)]
     arm, other = (0, 10) if moved[0] >= moved[1] else (10, 0)
     print(f"{meta.task_group} seed {meta.seed}: {u.instruction!r}; acting arm offset {arm}")
@@ -54,10 +83,11 @@ def main() -> None:
         s, target = obs[STATE], info.target
         mm = lambda x: 1000 * float(np.linalg.norm(x))  # noqa: E731
         gaze_px = float(np.hypot(*((info.gaze[:2] - gz[t, :2]) * (w, h))))
+        rot = _angle_deg(s[arm + 3:arm + 9], st[t, arm + 3:arm + 9])
         print(f"t={t:2d} mode {info.mode}/{int(np.ravel(lab[t])[0])}  gaze {gaze_px:5.1f} px  "
               f"arm {mm(s[arm:arm + 3] - st[t, arm:arm + 3]):6.1f} mm  other {mm(s[other:other + 3] - st[t, other:other + 3]):6.1f} mm  "
               f"target vs command {mm(target[arm:arm + 3] - act[t, arm:arm + 3]):6.1f} mm  "
-              f"gripper sent {target[arm + 9]:.2f}/{act[t, arm + 9]:.2f} measured {s[arm + 9]:.2f}/{st[t, arm + 9]:.2f}")
+              f"rot {rot:5.1f} deg  gripper sent {target[arm + 9]:.2f}/{act[t, arm + 9]:.2f} measured {s[arm + 9]:.2f}/{st[t, arm + 9]:.2f}")
         obs, *_ = env.step(target)
     env.close()
 
