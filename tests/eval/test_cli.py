@@ -58,3 +58,9 @@ def test_eval_names_a_bad_agent_flag_before_any_work(tmp_path, capsys):
     assert main(["eval", "--agent", f"small={tmp_path}", "--out", str(out)]) == 1
     assert "not a training run folder" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_eval_expert_gaze_needs_a_trained_run_to_feed(tmp_path, capsys):
+    assert main(["eval", "--expert-only", "--expert-gaze", "--out", str(tmp_path / "e")]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--expert-gaze" in err[0]

@@ -131,11 +131,9 @@ class ExpertGazeAgent:
     recorded_gaze = True
 
     def __init__(self, spec: AgentSpec, device: str):
-        from daa.eval.policies import DaaPolicy
-
-        self.policy = DaaPolicy.from_run(spec.run_dir, device)
+        self.learned, self.expert = DaaAgent(spec, device), ExpertAgent(spec, device)
 
     def policy_for(self, env, episode: EpisodeSpec):
-        from daa.eval.policies import ExpertGazePolicy, ExpertPolicy
+        from daa.eval.policies import ExpertGazePolicy
 
-        return ExpertGazePolicy(self.policy, ExpertPolicy(env, np.random.default_rng([episode.seed, 7])))
+        return ExpertGazePolicy(self.learned.policy_for(env, episode), self.expert.policy_for(env, episode))

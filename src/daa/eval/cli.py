@@ -90,6 +90,9 @@ def run_eval(args: argparse.Namespace) -> int:
         raise ConfigError("--expert-only and --no-expert exclude each other")
     if args.oracle and (args.data is None or args.run is not None or args.expert_only):
         raise ConfigError("--oracle replays --data DATA; it takes no --run or --expert-only")
+    if args.expert_gaze and (args.oracle or args.expert_only):
+        raise ConfigError("--expert-gaze runs trained runs with the expert's gaze; it takes --run "
+                          "or --agent, not --oracle or --expert-only")
     named = [parse_agent(a) for a in args.agent]
     if args.oracle and named:
         raise ConfigError("--oracle replays --data DATA; it takes no --agent")

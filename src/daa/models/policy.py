@@ -169,28 +169,17 @@ class PolicyPredictor(nn.Module):
         local delta [20] and of each chunked local step [K, 20] (the units an anchored
         local pull is written in), and the spread of each global step's offset [H, 20]
         (with `global_step_norm`)."""
-        mean = torch.as_tensor(mean, dtype=torch.float32).reshape(STATE_DIM)
-        std = torch.as_tensor(std, dtype=torch.float32).reshape(STATE_DIM)
-        if not bool((std > 0).all()):
-            raise ValueError("state std must be positive")
-        self.state_mean.copy_(mean)
-        self.state_std.copy_(std)
-        if delta_std is not None and hasattr(self, "delta_std"):
-            delta_std = torch.as_tensor(delta_std, dtype=torch.float32).reshape(STATE_DIM)
-            if not bool((delta_std > 0).all()):
-                raise ValueError("delta std must be positive")
-            self.delta_std.copy_(delta_std)
-        if global_step_std is not None and hasattr(self, "global_step_std"):
-            global_step_std = torch.as_tensor(global_step_std, dtype=torch.float32).reshape(
-                self.global_step_std.shape)
-            if not bool((global_step_std > 0).all()):
-                raise ValueError("global step std must be positive")
-            self.global_step_std.copy_(global_step_std)
-        if chunk_std is not None and hasattr(self, "chunk_std"):
-            chunk_std = torch.as_tensor(chunk_std, dtype=torch.float32).reshape(self.chunk_std.shape)
-            if not bool((chunk_std > 0).all()):
-                raise ValueError("chunk std must be positive")
-            self.chunk_std.copy_(chunk_std)
+        self.state_mean.copy_(torch.as_tensor(mean, dtype=torch.float32).reshape(STATE_DIM))
+        given = {"state_std": std, "delta_std": delta_std, "chunk_std": chunk_std,
+                 "global_step_std": global_step_std}
+        for name, value in given.items():  # buffers this configuration lacks are skipped
+            if value is None or not hasattr(self, name):
+                continue
+            buffer = getattr(self, name)
+            value = torch.as_tensor(value, dtype=torch.float32).reshape(buffer.shape)
+            if not bool((value > 0).all()):
+                raise ValueError(f"{name.replace('_', ' ')} must be positive")
+            buffer.copy_(value)
 
     def set_camera(self, calibration) -> None:
         """The stereo calibration (`StereoCalibration`) gaze anchoring triangulates with;
