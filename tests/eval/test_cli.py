@@ -64,3 +64,15 @@ def test_eval_expert_gaze_needs_a_trained_run_to_feed(tmp_path, capsys):
     assert main(["eval", "--expert-only", "--expert-gaze", "--out", str(tmp_path / "e")]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--expert-gaze" in err[0]
+
+
+def test_eval_gaze_run_must_be_a_run_and_feed_a_trained_policy(tmp_path, capsys):
+    assert main(["eval", "--expert-only", "--gaze-run", str(tmp_path), "--out", str(tmp_path / "e")]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--gaze-run" in err[0]
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "config.json").write_text("{}")
+    assert main(["eval", "--run", str(tmp_path / "run"), "--gaze-run", str(tmp_path / "none"),
+                 "--out", str(tmp_path / "e2")]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "not a training run folder" in err[0]

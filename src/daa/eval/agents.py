@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from daa.errors import ConfigError
+from daa.errors import CheckpointError, ConfigError
 from daa.eval.experiments import EpisodeSpec
 
 AGENT_KINDS: dict[str, str] = {
@@ -49,6 +49,9 @@ class AgentSpec:
     """Dataset whose episodes the oracle replays (kind `oracle`)."""
     annotator: str = ""
     """Annotator checkpoint used as the online mode source; empty = the fovea rule."""
+    gaze_run: str = ""
+    """Training run whose gaze predictor the run's policy looks with (kinds `daa`); empty =
+    the run's own."""
 
     def __post_init__(self):
         if self.kind not in AGENT_KINDS:
@@ -84,7 +87,11 @@ class DaaAgent:
     def __init__(self, spec: AgentSpec, device: str):
         from daa.eval.policies import DaaPolicy
 
-        self.policy = DaaPolicy.from_run(spec.run_dir, device)
+        self.policy = DaaPolicy.from_run(spec.run_dir, device, spec.gaze_run or None)
+        if self.policy.gaze_model is None:
+            raise CheckpointError(f"{spec.run_dir}: the run has no trained gaze model; train with "
+                                  "`daa train all` or `daa train gaze`, or look with another run's "
+                                  "(daa eval --gaze-run RUN)")
 
     def policy_for(self, env, episode: EpisodeSpec):
         return self.policy
@@ -131,9 +138,13 @@ class ExpertGazeAgent:
     recorded_gaze = True
 
     def __init__(self, spec: AgentSpec, device: str):
-        self.learned, self.expert = DaaAgent(spec, device), ExpertAgent(spec, device)
+        from daa.eval.policies import DaaPolicy
+
+        # the run's gaze predictor is not needed: a run of `daa train policy` alone will do
+        self.learned = DaaPolicy.from_run(spec.run_dir, device, spec.gaze_run or None)
+        self.expert = ExpertAgent(spec, device)
 
     def policy_for(self, env, episode: EpisodeSpec):
         from daa.eval.policies import ExpertGazePolicy
 
-        return ExpertGazePolicy(self.learned.policy_for(env, episode), self.expert.policy_for(env, episode))
+        return ExpertGazePolicy(self.learned, self.expert.policy_for(env, episode))

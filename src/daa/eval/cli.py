@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import replace
 from pathlib import Path
 
 from daa.errors import ConfigError, UnknownNameError
@@ -57,6 +58,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="hold the learned policy's gaze while predictions stay within FRAC of "
                    "the fovea side (default 0: follow every prediction)")
     p.add_argument("--device", default="cpu", help="torch device of the policy (default cpu)")
+    p.add_argument("--gaze-run", type=Path, default=None, metavar="RUN",
+                   help="look with the gaze predictor of this run (for runs trained with `daa "
+                   "train policy` alone, or several policies under one gaze predictor)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run_eval)
 
@@ -99,7 +103,11 @@ def run_eval(args: argparse.Namespace) -> int:
     if args.run is None and not (args.expert_only or args.oracle or named):
         raise ConfigError("--run RUN is required (or --agent NAME=RUN, --expert-only, or "
                           "--oracle --data DATA)")
-    for run in ([args.run] if args.run is not None else []) + [Path(a.run_dir) for a in named]:
+    if args.gaze_run is not None and (args.oracle or args.expert_only):
+        raise ConfigError("--gaze-run gives trained runs a gaze predictor; it takes --run or "
+                          "--agent, not --oracle or --expert-only")
+    gaze_run = [args.gaze_run] if args.gaze_run is not None else []
+    for run in ([args.run] if args.run is not None else []) + [Path(a.run_dir) for a in named] + gaze_run:
         if not (run / "config.json").is_file():
             raise ConfigError(f"{run}: not a training run folder (no config.json)")
     if args.max_steps is not None and args.max_steps < 1:
@@ -116,6 +124,8 @@ def run_eval(args: argparse.Namespace) -> int:
             agents.append(AgentSpec("daa", "daa", str(args.run), str(args.annotator or "")))
         agents += [AgentSpec(a.name, a.kind, a.run_dir, annotator=str(args.annotator or ""))
                    for a in named]
+        if args.gaze_run is not None:
+            agents = [replace(a, gaze_run=str(args.gaze_run)) for a in agents]
         if args.expert_gaze:
             agents += [AgentSpec(f"{a.name}-expert-gaze", "expert-gaze", a.run_dir, a.annotator)
                        for a in list(agents)]
@@ -125,6 +135,8 @@ def run_eval(args: argparse.Namespace) -> int:
     meta: dict = {"run": str(args.run) if args.run else ", ".join(a.run_dir for a in named),
                   "mode source":
                   str(args.annotator) if args.annotator else "fovea rule"}
+    if args.gaze_run is not None:
+        meta["gaze predictor"] = str(args.gaze_run)
     horizons: dict[str, int] = {}
     if args.data is not None:
         facts = training_facts(args.data)

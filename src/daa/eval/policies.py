@@ -40,9 +40,9 @@ class DaaPolicy:
     name = "daa"
 
     def __init__(self, cfg, gaze_model, policy_model, normalizer, language, device: str = "cpu"):
-        if gaze_model is None or policy_model is None:
-            missing = "gaze" if gaze_model is None else "policy"
-            raise CheckpointError(f"the run has no trained {missing} model; train with `daa train all`")
+        if policy_model is None:
+            raise CheckpointError("the run has no trained policy model; train with `daa train all` "
+                                  "or `daa train policy`")
         self.cfg, self.gaze_model, self.policy_model = cfg, gaze_model, policy_model
         self.normalizer, self.language = normalizer, language
         self.device = torch.device(device)
@@ -50,10 +50,22 @@ class DaaPolicy:
         """The gaze distribution [rows, cols] of the last step, for drawing."""
 
     @staticmethod
-    def from_run(run_dir: str | Path, device: str = "cpu") -> DaaPolicy:
+    def from_run(run_dir: str | Path, device: str = "cpu", gaze_run: str | Path | None = None) -> DaaPolicy:
+        """The run's networks; with `gaze_run`, the gaze predictor of that run instead (the
+        two networks never share weights, so each may be trained by its own `daa train`)."""
+        from dataclasses import replace
+
         from daa.train.checkpoint import load_models
 
         cfg, gaze, policy, normalizer, language = load_models(run_dir, device)
+        if gaze_run:
+            gcfg, gaze, _policy, _nrm, _lang = load_models(gaze_run, device)
+            if gaze is None:
+                raise CheckpointError(f"{gaze_run}: the run has no trained gaze model")
+            if gcfg.language != cfg.language:
+                raise CheckpointError(f"{gaze_run}: its language encoder differs from {run_dir}'s "
+                                      f"({gcfg.language} vs {cfg.language})")
+            cfg = replace(cfg, gaze=gcfg.gaze)
         return DaaPolicy(cfg, gaze, policy, normalizer, language, device)
 
     @property
@@ -65,6 +77,9 @@ class DaaPolicy:
 
     @torch.no_grad()
     def gaze(self, obs: dict[str, np.ndarray], lang: Any) -> np.ndarray:
+        if self.gaze_model is None:
+            raise CheckpointError("the run has no trained gaze model; train with `daa train all` "
+                                  "or `daa train gaze`, or look with another run's (--gaze-run)")
         g = self.cfg.gaze
         small = resize_frames(obs[IMAGE_LEFT][None], g.image_height, g.image_width)
         prob, xy = self.gaze_model.predict(_chw(small, self.device), lang)

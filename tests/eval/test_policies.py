@@ -1,0 +1,67 @@
+"""A policy trained alone looks with another run's gaze predictor (`daa eval --gaze-run`)."""
+
+import numpy as np
+import pytest
+import torch
+
+from daa.config import preset
+from daa.data.schema import IMAGE_LEFT, IMAGE_RIGHT, STATE, Schema
+from daa.data.synthetic import write_sample_dataset
+from daa.errors import CheckpointError
+from daa.eval.agents import AgentSpec, DaaAgent
+from daa.eval.policies import DaaPolicy
+from daa.train import train
+from daa.train.checkpoint import load_models
+
+SMALL = ["language.encoder=hash", "language.dim=32", "gaze.image_height=48", "gaze.image_width=64",
+         "gaze.grid_rows=6", "gaze.grid_cols=8", "fovea.size=32", "train.batch_size=4"]
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """A gaze-only run, a policy-only run and a gaze-only run with another language encoder."""
+    root = tmp_path_factory.mktemp("split")
+    data = write_sample_dataset(root / "ds", episodes=4, length=12,
+                                schema=Schema(image_height=64, image_width=96))
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    out = {}
+    try:
+        for name, part, extra in (("gaze", "gaze", []), ("policy", "policy", []),
+                                  ("other", "gaze", ["language.dim=16"])):
+            cfg = preset("tiny").override(SMALL + extra)
+            out[name] = root / name
+            train(cfg, data, out[name], part, max_steps=1, progress=False, tensorboard=False)
+    finally:
+        torch.set_num_threads(threads)
+    return out
+
+
+def _obs(rng):
+    return {IMAGE_LEFT: rng.integers(0, 255, (64, 96, 3), dtype=np.uint8),
+            IMAGE_RIGHT: rng.integers(0, 255, (64, 96, 3), dtype=np.uint8),
+            STATE: np.r_[0.4, 0.2, 0.3, 1, 0, 0, 0, 1, 0, 1.0, 0.4, -0.2, 0.3, 1, 0, 0, 0, 1, 0, 1.0]}
+
+
+def test_a_policy_trained_alone_looks_with_the_gaze_run_and_acts(runs):
+    alone = DaaPolicy.from_run(runs["policy"])
+    assert alone.gaze_model is None
+    with pytest.raises(CheckpointError, match="--gaze-run"):
+        DaaAgent(AgentSpec("daa", "daa", str(runs["policy"])), "cpu")
+
+    p = DaaAgent(AgentSpec("daa", "daa", str(runs["policy"]), gaze_run=str(runs["gaze"])), "cpu").policy
+    _cfg, gaze_model, _policy, _nrm, _lang = load_models(runs["gaze"])
+    for k, v in gaze_model.state_dict().items():
+        assert torch.equal(v, p.gaze_model.state_dict()[k]), k
+    for k, v in alone.policy_model.state_dict().items():
+        assert torch.equal(v, p.policy_model.state_dict()[k]), k
+    obs, lang = _obs(np.random.default_rng(0)), p.encode("grasp the red nut")
+    left = p.gaze(obs, lang)  # the controller makes the stereo gaze from the left one
+    plan = p.plan(obs, np.r_[left, left[0] - 0.05, left[1]], lang)
+    assert left.shape == (2,) and np.isfinite(left).all()
+    assert plan.local_delta.shape == (20,) and np.isfinite(plan.local_delta).all()
+
+
+def test_a_gaze_run_with_another_language_encoder_is_refused(runs):
+    with pytest.raises(CheckpointError, match="language encoder differs"):
+        DaaPolicy.from_run(runs["policy"], gaze_run=runs["other"])
