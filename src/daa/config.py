@@ -24,6 +24,8 @@ LANGUAGE_ENCODERS = ("minilm", "declutr", "hash")
 LANGUAGE_DIMS = {"minilm": 384, "declutr": 768}
 GAZE_SAMPLING = ("argmax", "sample")
 VISION_MODES = ("foveated", "global")
+VISION_STRIDES = (8, 16, 32)
+"""Backbone strides the policy can take its vision tokens from."""
 
 
 def _positive(owner: str, **values: float) -> None:
@@ -160,6 +162,11 @@ class PolicyConfig:
     """Depth multiplier of the backbone."""
     pretrained_path: str = ""
     """Local safetensors file with timm weights for the backbone; empty = random init."""
+    vision_stride: int = 32
+    """Stride of the backbone feature map that becomes the vision tokens: 32 (the whole
+    backbone; a 64-px fovea gives 2x2 tokens per eye) or 16 / 8 (the backbone cut there:
+    cheaper, and 4x4 / 8x8 tokens that keep where in the fovea the gripper and the
+    object are)."""
     width: int = 768
     """Transformer width (d_model)."""
     ffn: int = 3072
@@ -245,6 +252,9 @@ class PolicyConfig:
         _divisible("policy", self.width, self.heads)
         _fraction("policy", "dropout", self.dropout, 0.0, 0.9)
         _positive("policy", goal_min_std=self.goal_min_std)
+        if self.vision_stride not in VISION_STRIDES:
+            raise ConfigError(f"policy.vision_stride must be one of {VISION_STRIDES}, got "
+                              f"{self.vision_stride!r}")
         if self.vision not in VISION_MODES:
             raise UnknownNameError("policy vision", self.vision, VISION_MODES)
         if self.velocity and self.previous_command:

@@ -270,3 +270,22 @@ def test_global_step_norm_weighs_each_steps_error_by_its_own_spread(cfg, lang):
     assert bool(both_valid[:2].all())  # frames 0 and 1 are global with steps 0 and 4 valid
     assert policy.loss(out, t)["global"] == 0
     assert policy.loss(out, first)["global"] > 1000 * policy.loss(out, last)["global"]
+
+
+def test_a_finer_vision_stride_gives_more_tokens_from_a_shorter_backbone(cfg, lang):
+    from dataclasses import replace
+
+    from daa.errors import ConfigError
+
+    def tokens_and_blocks(stride):
+        c = replace(cfg, policy=replace(cfg.policy, vision_stride=stride))
+        p = build_policy(c).eval()
+        left, right = p._vision_tokens(*_inputs(c, lang)[:2], lang.pooled)
+        assert p(*_inputs(c, lang)).local.shape == (B, 20)
+        return left.shape[1], sum(1 for _ in p.backbone.blocks.modules())
+
+    s = cfg.fovea.size
+    (n32, blocks32), (n16, blocks16) = tokens_and_blocks(32), tokens_and_blocks(16)
+    assert (n32, n16) == ((s // 32) ** 2, (s // 16) ** 2) and blocks16 < blocks32
+    with pytest.raises(ConfigError, match="vision_stride"):
+        replace(cfg.policy, vision_stride=4)

@@ -1,6 +1,6 @@
 """The policy predictor: foveated vision + arm states + gaze + language -> dual action.
 
-    fovea L/R [B,3,S,S] --FiLM-EfficientNetV2(pooled language)--> [B,C,S/32,S/32] each
+    fovea L/R [B,3,S,S] --FiLM-EfficientNetV2(pooled language)--> [B,C,S/r,S/r] each (r = vision_stride)
         -> 1x1 projection + 2-D sine-cosine position -> visual tokens
     [goal token, visual L, visual R, state L, state R, gaze, language tokens] + type embeddings
         -> Transformer encoder
@@ -113,7 +113,7 @@ class PolicyPredictor(nn.Module):
         self.cfg = cfg
         w, k = cfg.width, cfg.mdn_components
         self.backbone = build_backbone(
-            cfg.backbone, cfg.pretrained_path or None, film_dim=lang_dim, strides=(32,),
+            cfg.backbone, cfg.pretrained_path or None, film_dim=lang_dim, strides=(cfg.vision_stride,),
             channel_multiplier=cfg.backbone_channels, depth_multiplier=cfg.backbone_depth,
         )
         self.vision_proj = nn.Conv2d(self.backbone.channels[0], w, 1)
