@@ -1,6 +1,6 @@
 """Open-loop fit of a run on its own training (or validation) frames, in millimetres.
 
-    python scripts/fit_on_frames.py RUN [--split train|val] [--frames 1500]
+    python scripts/fit_on_frames.py RUN [--split train|val] [--frames 1500] [--shuffle-images]
 
 Feeds recorded frames (the fovea centred on the recorded gaze, no augmentation) through
 the run's policy and prints, per task group, medians for the acting arm (the one whose
@@ -12,6 +12,8 @@ commands move farther over the horizon):
                  steps (len).
 A model that fits its data has loc_err and g1_err well under loc_mag and g1_mag; one whose
 errors equal the magnitudes predicts nothing (docs/model.md "A floor under the goal's std").
+`--shuffle-images` gives every frame the fovea crops of another frame of its batch: a
+policy whose errors do not grow uses no vision (docs/training.md §7, row 20).
 """
 
 from __future__ import annotations
@@ -41,6 +43,8 @@ def main() -> None:
     p.add_argument("run")
     p.add_argument("--split", choices=("train", "val"), default="train")
     p.add_argument("--frames", type=int, default=1500, help="frames sampled (default 1500)")
+    p.add_argument("--shuffle-images", action="store_true",
+                   help="feed each frame another frame's fovea crops (does the policy look?)")
     args = p.parse_args()
     torch.set_num_threads(2)
     cfg, _gaze, policy, nrm, language = load_models(args.run, "cpu")
@@ -61,8 +65,11 @@ def main() -> None:
             batch = {k: torch.stack([x[k] for x in items]) for k in items[0]}
             i = batch["task_index"].long()
             lang = LanguageEmbedding(table.tokens[i], table.mask[i], table.pooled[i])
-            out = policy(to_float(batch["fovea_left"]), to_float(batch["fovea_right"]), batch["state"],
-                         batch["gaze"], lang, batch.get("previous"))
+            left, right = to_float(batch["fovea_left"]), to_float(batch["fovea_right"])
+            if args.shuffle_images:
+                other = torch.roll(torch.arange(len(items)), len(items) // 2)  # another episode's
+                left, right = left[other], right[other]
+            out = policy(left, right, batch["state"], batch["gaze"], lang, batch.get("previous"))
             s = nrm.unnormalize_state(batch["state"].numpy())
             local_p, local_t = (nrm.unnormalize_delta(x.numpy()) for x in (out.local, batch["local"]))
             mask, label = batch["global_mask"].numpy(), batch["dual_action"].numpy()
