@@ -79,3 +79,12 @@ def test_corrupt_results_file_is_a_dataset_error(tmp_path):
     (tmp_path / "results.json").write_text("{not json")
     with pytest.raises(DatasetError, match="cannot read"):
         load_results(tmp_path)
+
+
+def test_failure_stages_are_shown_only_beside_the_expert(tmp_path):
+    results = _synthetic_results()
+    meta = {"run": "runs/x", "image size": "180x320"}
+    save_results(tmp_path / "with", results, meta)
+    save_results(tmp_path / "without", [r for r in results if r.agent != "expert"], meta)
+    assert "Where the failures happen" in render_report(tmp_path / "with").read_text()
+    assert "Where the failures happen" not in render_report(tmp_path / "without").read_text()

@@ -163,6 +163,10 @@ def _videos(results: list[EpisodeResult], out: Path, per_kind: int) -> list[str]
 
 
 def _stages(results: list[EpisodeResult], meta: dict) -> dict:
+    """Failure stages, measured against the expert on the same seeds: none without it (every
+    failure would land at the last stage, `task`, which says nothing)."""
+    if not any(r.agent == "expert" for r in results):
+        return {}
     try:
         height, width = (int(v) for v in str(meta.get("image size", "")).split("x"))
     except ValueError:
