@@ -3,6 +3,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 from safetensors.numpy import load_file
 
 from daa.train import train
@@ -43,3 +44,16 @@ def test_two_gloo_processes_match_one_process_accumulating_two_micro_batches(
         for k in wa:
             if not k.endswith(BUFFERS):
                 assert np.allclose(wa[k], wb[k], rtol=1e-4, atol=1e-5), k
+
+
+def test_pick_device_takes_cuda_where_there_is_one_and_names_a_bad_flag():
+    import torch
+
+    from daa.errors import ConfigError
+    from daa.train.distributed import pick_device
+
+    expected = "cuda" if torch.cuda.is_available() else "cpu"
+    assert pick_device().type == pick_device("auto").type == expected
+    assert pick_device("cpu") == torch.device("cpu")
+    with pytest.raises(ConfigError, match="--device 'bogus'"):
+        pick_device("bogus")

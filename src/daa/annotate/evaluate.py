@@ -36,9 +36,9 @@ def evaluate_annotator(
     progress: bool = True,
 ) -> dict:
     """Scores per mode on `episodes` (default: those the checkpoint did not train on)."""
-    from daa.annotate.train import pick_device
     from daa.data.reader import DaaDataset
     from daa.data.views import build_views, dataset_fingerprint
+    from daa.train.distributed import pick_device
 
     model, meta = load_annotator(model_path, pick_device(device))
     with DaaDataset(data) as ds:

@@ -34,7 +34,7 @@ class AnnotatorModeSource:
     @classmethod
     def from_checkpoint(cls, path: str | Path, device: str | None = "auto") -> AnnotatorModeSource:
         from daa.annotate.checkpoint import load_annotator
-        from daa.annotate.train import pick_device
+        from daa.train.distributed import pick_device
 
         model, _ = load_annotator(path, pick_device(device or "auto"))
         return cls(model)

@@ -85,10 +85,10 @@ def annotate_dataset(
     progress: bool = True,
 ) -> dict:
     """Write `out`: `data` with predicted labels for unlabelled episodes. Returns a summary."""
-    from daa.annotate.train import pick_device
     from daa.data.reader import DaaDataset
     from daa.data.views import dataset_fingerprint
     from daa.data.writer import DatasetWriter
+    from daa.train.distributed import pick_device
 
     data, out = Path(data), Path(out)
     if out.resolve() == data.resolve():

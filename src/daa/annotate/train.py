@@ -31,6 +31,7 @@ from daa.annotate.sequences import (
 )
 from daa.errors import CheckpointError, ConfigError, TrainingError
 from daa.models.annotator import Annotator, AnnotatorConfig
+from daa.train.distributed import pick_device
 from daa.train.metrics import RunLog
 from daa.train.schedule import lr_at
 
@@ -105,12 +106,6 @@ def annotator_loss(model: Annotator, batch: dict, causal_weight: float) -> tuple
         total = total + weight * loss
         logs[f"loss_{mode}"], logs[f"acc_{mode}"] = float(loss.detach()), float(acc)
     return total, logs
-
-
-def pick_device(name: str = "auto") -> torch.device:
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    return torch.device(name)
 
 
 def train_annotator(

@@ -40,8 +40,9 @@ def _best(fn, repeats: int, sync) -> float:
 
 
 def run(args: argparse.Namespace) -> int:
-    dev = torch.device("cuda" if args.device == "auto" and torch.cuda.is_available()
-                       else "cpu" if args.device == "auto" else args.device)
+    from daa.train.distributed import pick_device
+
+    dev = pick_device(args.device)
     if args.threads > 0:
         torch.set_num_threads(args.threads)
     cfg = annotator_preset(args.preset)

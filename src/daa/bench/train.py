@@ -162,7 +162,9 @@ def run(args: argparse.Namespace) -> int:
 
     if args.threads:
         torch.set_num_threads(args.threads)
-    device = torch.device(args.device or ("cuda" if torch.cuda.is_available() else "cpu"))
+    from daa.train.distributed import pick_device
+
+    device = pick_device(args.device)
     work = args.workdir or Path(tempfile.mkdtemp(prefix="daa-bench-train-"))
     root = work / "dataset"
     if not (root / "meta").is_dir():

@@ -68,18 +68,25 @@ def check_device(device: str | None, flag: str = "--device") -> torch.device | N
     return dev
 
 
+def pick_device(device: str | None = None, flag: str = "--device") -> torch.device:
+    """The device to run on: `device` checked as `check_device` does, or, for None or
+    "auto", CUDA where this machine has it and the CPU otherwise."""
+    if device in (None, "auto"):
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return check_device(device, flag)
+
+
 def init(device: str | None = None) -> DistEnv:
     """Join the process group torchrun describes (if any) and pick this process's device."""
     world = int(os.environ.get("WORLD_SIZE", "1"))
     rank = int(os.environ.get("RANK", "0"))
     local = int(os.environ.get("LOCAL_RANK", "0"))
-    check_device(device, "device")
-    want = device or ("cuda" if torch.cuda.is_available() else "cpu")
-    if want.startswith("cuda"):
-        dev = torch.device("cuda", local if world > 1 else torch.device(want).index or 0)
+    want = pick_device(device, "device")
+    if want.type == "cuda":
+        dev = torch.device("cuda", local if world > 1 else want.index or 0)
         torch.cuda.set_device(dev)
     else:
-        dev = torch.device(want)
+        dev = want
     if world > 1 and not dist.is_initialized():
         backend = "nccl" if dev.type == "cuda" else "gloo"
         dist.init_process_group(backend, rank=rank, world_size=world,
