@@ -24,7 +24,8 @@ def recorded(tmp_path_factory):
     return root
 
 
-def test_oracle_replay_reproduces_every_recorded_episode_and_its_labels(recorded, tmp_path):
+@pytest.mark.parametrize("chunk", [1, 10])  # 10: through the temporal ensemble
+def test_oracle_replay_reproduces_every_recorded_episode_and_its_labels(recorded, tmp_path, chunk):
     from daa.data.reader import DaaDataset
     from daa.eval.experiments import replay_specs
     from daa.eval.runner import AgentSpec, RunnerConfig, evaluate
@@ -33,7 +34,7 @@ def test_oracle_replay_reproduces_every_recorded_episode_and_its_labels(recorded
     ds = DaaDataset(recorded)
     specs = replay_specs(ds, TASKS, 2)
     assert {s.task for s in specs} == set(TASKS) and len(specs) == 2 * len(TASKS)
-    results = evaluate([AgentSpec("oracle", "oracle", data_dir=str(recorded))], specs,
+    results = evaluate([AgentSpec("oracle", "oracle", data_dir=str(recorded), local_chunk=chunk)], specs,
                        RunnerConfig(height=36, width=64, videos_per_task=0), tmp_path, progress=False)
     by_seed = {s.seed: s for s in specs}
     for r in results:

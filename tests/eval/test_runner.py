@@ -182,3 +182,8 @@ def test_expert_gaze_policy_looks_where_the_expert_looks_and_acts_as_the_policy(
     assert p.plan({}, np.array([0.25, 0.75, 0.2, 0.75]), lang).local_delta[0] == 0.25
     with pytest.raises(ConfigError, match="needs a training run"):
         AgentSpec("x", "expert-gaze")
+
+
+def test_the_oracle_replays_chunks_of_at_least_one_step():
+    with pytest.raises(ConfigError, match="local_chunk"):
+        AgentSpec("oracle", "oracle", data_dir="d", local_chunk=0)

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from daa.errors import CheckpointError, ConfigError
+from daa.errors import ConfigError
 from daa.eval.experiments import EpisodeSpec
 
 AGENT_KINDS: dict[str, str] = {
@@ -49,6 +49,9 @@ class AgentSpec:
     """Dataset whose episodes the oracle replays (kind `oracle`)."""
     annotator: str = ""
     """Annotator checkpoint used as the online mode source; empty = the fovea rule."""
+    local_chunk: int = 1
+    """Local steps per plan the oracle replays (kind `oracle`): more than 1 sends the
+    recording's chunked targets through the controller's temporal ensemble."""
     gaze_run: str = ""
     """Training run whose gaze predictor the run's policy looks with (kinds `daa`); empty =
     the run's own."""
@@ -61,6 +64,8 @@ class AgentSpec:
             raise ConfigError(f"agent {self.name!r} needs a training run folder")
         if need == "data_dir" and not self.data_dir:
             raise ConfigError(f"agent {self.name!r} needs the dataset it replays")
+        if self.local_chunk < 1:
+            raise ConfigError(f"agent {self.name!r}: local_chunk must be >= 1, got {self.local_chunk}")
 
 
 def build_agent(spec: AgentSpec, device: str = "cpu"):
@@ -88,10 +93,7 @@ class DaaAgent:
         from daa.eval.policies import DaaPolicy
 
         self.policy = DaaPolicy.from_run(spec.run_dir, device, spec.gaze_run or None)
-        if self.policy.gaze_model is None:
-            raise CheckpointError(f"{spec.run_dir}: the run has no trained gaze model; train with "
-                                  "`daa train all` or `daa train gaze`, or look with another run's "
-                                  "(daa eval --gaze-run RUN)")
+        self.policy.require_gaze(spec.run_dir)
 
     def policy_for(self, env, episode: EpisodeSpec):
         return self.policy
@@ -119,7 +121,7 @@ class OracleAgent:
     def __init__(self, spec: AgentSpec, device: str):
         from daa.data.reader import DaaDataset
 
-        self.dataset = DaaDataset(spec.data_dir)
+        self.dataset, self.chunk = DaaDataset(spec.data_dir), spec.local_chunk
 
     def policy_for(self, env, episode: EpisodeSpec):
         from daa.eval.policies import OraclePolicy
@@ -127,7 +129,7 @@ class OracleAgent:
         if episode.episode < 0:
             raise ConfigError(f"the oracle replays recorded episodes; {episode.task} seed "
                               f"{episode.seed} names none (use daa eval --oracle)")
-        return OraclePolicy(self.dataset.numeric(episode.episode))
+        return OraclePolicy(self.dataset.numeric(episode.episode), self.chunk)
 
 
 class ExpertGazeAgent:

@@ -59,7 +59,7 @@ class DaaPolicy:
 
         cfg, gaze, policy, normalizer, language = load_models(run_dir, device)
         if gaze_run:
-            gcfg, gaze, _policy, _nrm, _lang = load_models(gaze_run, device)
+            gcfg, gaze, _policy, _nrm, _lang = load_models(gaze_run, device, parts=("gaze",))
             if gaze is None:
                 raise CheckpointError(f"{gaze_run}: the run has no trained gaze model")
             if gcfg.language != cfg.language:
@@ -75,11 +75,16 @@ class DaaPolicy:
     def encode(self, instruction: str) -> Any:
         return self.language.encode([instruction]).to(self.device)
 
+    def require_gaze(self, run: str | Path = "the run") -> None:
+        """A CheckpointError unless there is a gaze predictor to look with."""
+        if self.gaze_model is None:
+            raise CheckpointError(f"{run}: the run has no trained gaze model; train with `daa "
+                                  "train all` or `daa train gaze`, or look with another run's "
+                                  "(daa eval --gaze-run RUN)")
+
     @torch.no_grad()
     def gaze(self, obs: dict[str, np.ndarray], lang: Any) -> np.ndarray:
-        if self.gaze_model is None:
-            raise CheckpointError("the run has no trained gaze model; train with `daa train all` "
-                                  "or `daa train gaze`, or look with another run's (--gaze-run)")
+        self.require_gaze()
         g = self.cfg.gaze
         small = resize_frames(obs[IMAGE_LEFT][None], g.image_height, g.image_width)
         prob, xy = self.gaze_model.predict(_chw(small, self.device), lang)
@@ -178,18 +183,21 @@ class OraclePolicy:
     gaze recorded at t and a plan whose local delta and global trajectory are the
     episode's targets at t. Past the recording's end it keeps answering with the last
     frame. `labels` holds the recorded dual-action labels, which the controller's mode
-    must match step by step.
+    must match step by step. With `chunk` > 1 it also answers the chunked local targets
+    a(t+k) - s(t), so the replay goes through the controller's temporal ensemble as a
+    chunked policy's actions do.
     """
 
     name = "oracle"
 
-    def __init__(self, numeric: dict[str, np.ndarray]):
+    def __init__(self, numeric: dict[str, np.ndarray], chunk: int = 1):
         from daa.data.schema import ACTION, DUAL_ACTION, GAZE
         from daa.data.targets import episode_targets
 
         self.gazes = np.asarray(numeric[GAZE], np.float64).reshape(-1, 4)
         self.labels = np.asarray(numeric[DUAL_ACTION]).reshape(-1).astype(np.int64)
-        self.targets = episode_targets(numeric[STATE], numeric[ACTION], self.labels, self.gazes)
+        self.targets = episode_targets(numeric[STATE], numeric[ACTION], self.labels, self.gazes,
+                                       chunk=chunk)
         self.t = -1
 
     def encode(self, instruction: str) -> Any:
@@ -204,4 +212,6 @@ class OraclePolicy:
         t = min(self.t, len(self.gazes) - 1)
         traj = self.targets["global"][t].astype(np.float64)
         length = int(self.targets["global_mask"][t].sum())
-        return Plan(self.targets["local"][t].astype(np.float64), traj, length)
+        chunk = self.targets.get("local_chunk")
+        return Plan(self.targets["local"][t].astype(np.float64), traj, length,
+                    None if chunk is None else chunk[t].astype(np.float64))

@@ -310,11 +310,13 @@ def load_config(run_dir: str | Path) -> DaaConfig:
     return DaaConfig.from_json(path)
 
 
-def load_models(run_dir: str | Path, device: str | torch.device = "cpu"):
+def load_models(run_dir: str | Path, device: str | torch.device = "cpu",
+                parts: tuple[str, ...] = PARTS):
     """(cfg, gaze_model | None, policy_model | None, normalizer, language) of a run.
 
-    Models come back in eval mode on `device`; a part the run did not train is None.
-    `language` is the run's (cached) language encoder.
+    Models come back in eval mode on `device`; a part the run did not train, or one not
+    in `parts`, is None (neither read nor built). `language` is the run's (cached)
+    language encoder.
     """
     from daa.train.modules import build_models  # the models import torch-heavy code
 
@@ -324,7 +326,7 @@ def load_models(run_dir: str | Path, device: str | torch.device = "cpu"):
     if ckpt is None:
         raise CheckpointError(f"{run}: no complete checkpoint")
     sums = recorded_checksums(ckpt, read_json_object(ckpt / "trainer.json"))
-    parts = tuple(p for p in PARTS if (ckpt / f"{p}.safetensors").is_file())
+    parts = tuple(p for p in PARTS if p in parts and (ckpt / f"{p}.safetensors").is_file())
     for part in parts:  # before the models are built: a damaged file costs no build
         name = f"{part}.safetensors"
         digest = expected_digest(ckpt, name, sums)
