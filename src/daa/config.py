@@ -144,10 +144,17 @@ class FoveaConfig:
     """Side of the square crop as a fraction of the image width (256 of 1280 px)."""
     size: int = 256
     """Side in pixels of the crop as the policy sees it (after resizing)."""
+    vergence_hold: float = 0.5
+    """The right gaze comes from the left one and the fixation's depth, measured where the
+    gaze lands and held while it stays within this fraction of the fovea side
+    (`daa.vergence`); the training views and the controller both use it. 0 measures
+    every step."""
 
     def __post_init__(self):
         _fraction("fovea", "side_frac", self.side_frac, 1e-3, 1.0)
         _positive("fovea", size=self.size)
+        if not 0 <= self.vergence_hold <= 4:
+            raise ConfigError(f"fovea.vergence_hold must be in [0, 4], got {self.vergence_hold!r}")
 
 
 @dataclass

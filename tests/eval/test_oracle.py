@@ -3,7 +3,10 @@
 Replaying each recorded episode's own training targets (the oracle) through the unchanged
 controller and runner, on the episode's seed and variation, must reproduce the recording:
 the expert's success, and the recorded dual-action label as the controller's mode on every
-step. Targets built from measured states failed this (4 of 36 demo episodes).
+step. Targets built from measured states failed this (4 of 36 demo episodes). The stereo
+gaze the controller hands the policy must be the one the training views hold: a right gaze
+measured at the arm passing in front of the object put the policy's gaze anchor on its own
+arm (`daa.vergence`).
 """
 
 import os
@@ -15,12 +18,12 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
-    """Two expert demonstrations of every task, at a small size."""
+    """Two expert demonstrations of every task, at a small size, with depth."""
     from daa.sim import TASKS
     from daa.sim.generate import generate
 
     root = tmp_path_factory.mktemp("oracle") / "data"
-    generate(root, list(TASKS), 2, workers=2, height=36, width=64, depth=False, progress=False)
+    generate(root, list(TASKS), 2, workers=2, height=36, width=64, depth=True, progress=False)
     return root
 
 
@@ -41,6 +44,7 @@ def test_oracle_replay_reproduces_every_recorded_episode_and_its_labels(recorded
         recorded_meta = ds.episode_meta(by_seed[r.seed].episode)
         assert r.success == recorded_meta.success, (r.task, r.seed, r.extra)
         assert r.extra["label_mismatches"] == 0, (r.task, r.seed, r.extra["modes"])
+        assert r.extra["gaze_mismatch_px"] < 0.01, (r.task, r.seed, r.extra["gaze_mismatch_px"])
     assert all(r.success for r in results)
 
 

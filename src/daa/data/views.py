@@ -36,14 +36,27 @@ import torch.nn.functional as F
 from tqdm import tqdm
 
 from daa.cache import views_cache
-from daa.data.schema import ACTION, DUAL_ACTION, GAZE, IMAGE_LEFT, IMAGE_RIGHT, STATE, STATE_DIM
+from daa.data.schema import (
+    ACTION,
+    DEPTH_LEFT,
+    DUAL_ACTION,
+    GAZE,
+    IMAGE_LEFT,
+    IMAGE_RIGHT,
+    STATE,
+    STATE_DIM,
+)
 from daa.data.targets import fill_gaze, last_global_step
 from daa.errors import DatasetError
+from daa.vergence import FALLBACK_DEPTH, stereo_gaze_track
 
-FORMAT = 2
-"""Version of the store layout; part of the key, so a layout change rebuilds. 2: targets
-from the commanded `action` column (1 held measured next states, which the simulator's arms
-never reach: a store of format 1 is refused, never reused)."""
+FORMAT = 3
+"""Version of the store layout; part of the key, so a layout change rebuilds. 3: the
+policy's stereo gaze (`gaze_filled`, the crop centres) has its right eye derived from the
+left gaze and the recorded depth by the controller's rule (`policy_gaze`); 2 held the
+recorded right gaze, which the controller never computes. 2: targets from the commanded
+`action` column (1 held measured next states, which the simulator's arms never reach).
+A store of another format is refused, never reused."""
 IMAGE_ARRAYS = ("global", "fovea_left", "fovea_right")
 WHOLE_ARRAYS = ("whole_left", "whole_right")
 NUMERIC_ARRAYS = (
@@ -68,6 +81,8 @@ class ViewSettings:
     """Extra fraction of the fovea side stored around it, room for the jitter."""
     whole: bool = False
     """Also store both whole frames resized to size x size (the No-gaze ablation's input)."""
+    vergence_hold: float = 0.5
+    """FoveaConfig.vergence_hold: how the right gaze is derived from the left (`policy_gaze`)."""
     chunk: int = 64
     """Frames decoded at once while building (memory bound, not part of the content)."""
 
@@ -170,6 +185,22 @@ def episode_numeric(numeric: dict, where: str) -> dict[str, np.ndarray]:
     return out
 
 
+def policy_gaze(ds, ep: int, gaze: np.ndarray, settings: ViewSettings) -> np.ndarray:
+    """The stereo gaze [T, 4] the policy is given for episode `ep` of `ds`: the recorded
+    gaze with lost samples filled (`fill_gaze`) and, where the dataset has depth, its right
+    eye derived from the left gaze and the recorded depth by the controller's rule
+    (`daa.vergence.stereo_gaze_track`), so that training sees the gaze execution computes.
+    Without depth the recorded right gaze stays (the controller then matches the stereo
+    pair)."""
+    filled = fill_gaze(gaze)
+    if not ds.schema.depth or ds.calibration is None:
+        return filled
+    depth = ds.episode(ep, cameras=[DEPTH_LEFT])[DEPTH_LEFT]
+    derived = stereo_gaze_track(filled[:, :2], depth, ds.calibration, settings.side_frac,
+                                settings.vergence_hold, FALLBACK_DEPTH)
+    return derived.astype(np.float32)
+
+
 def build_views(
     ds,
     settings: ViewSettings,
@@ -214,7 +245,8 @@ def _write_store(ds, settings: ViewSettings, out: Path, progress: bool, workers:
     for name, key in (("state", "state"), ("action", "action"), ("gaze", "gaze"),
                       ("dual_action", "dual_action")):
         arrays[name] = np.concatenate([n[key] for n in numerics])
-    arrays["gaze_filled"] = np.concatenate([fill_gaze(n["gaze"]) for n in numerics])
+    arrays["gaze_filled"] = np.concatenate(
+        [policy_gaze(ds, ep, n["gaze"], settings) for ep, n in zip(episodes, numerics, strict=True)])
     arrays["episode"] = np.repeat(np.arange(len(episodes), dtype=np.int64), lengths)
     arrays["frame"] = np.concatenate([np.arange(n, dtype=np.int64) for n in lengths])
     # Global index (into action) of the last command of each frame's global action.

@@ -129,7 +129,13 @@ class OracleAgent:
         if episode.episode < 0:
             raise ConfigError(f"the oracle replays recorded episodes; {episode.task} seed "
                               f"{episode.seed} names none (use daa eval --oracle)")
-        return OraclePolicy(self.dataset.numeric(episode.episode), self.chunk)
+        from daa.data.schema import GAZE
+        from daa.data.views import ViewSettings, policy_gaze
+
+        numeric = self.dataset.numeric(episode.episode)
+        views = ViewSettings()  # the controller's defaults: fovea 0.2, vergence hold 0.5
+        trained = policy_gaze(self.dataset, episode.episode, numeric[GAZE], views)
+        return OraclePolicy(numeric, self.chunk, trained, views.side_frac, views.vergence_hold)
 
 
 class ExpertGazeAgent:

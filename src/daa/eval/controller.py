@@ -5,7 +5,9 @@ control step the controller
 
 1. asks the policy where to look in the left global view (`Policy.gaze`);
 2. finds the right gaze by triangulation, x_r = x_l - f B / Z, with Z the depth at the
-   left gaze (the depth image, a robot-supplied depth, or stereo matching of the pair);
+   fixation (the depth image, a robot-supplied depth, or stereo matching of the pair),
+   measured where the gaze lands and held through the fixation (`daa.vergence`: the arm
+   reaching in front of the object must not move the gaze the policy is given);
 3. decides the mode: p(local) from a `ModeSource` (the online dual-action annotator)
    when one is given, else the paper's rule "an end effector is inside the fovea"
    (`daa.fovea.dual_action_mode`, the very function that labelled the recordings);
@@ -44,7 +46,8 @@ from daa.data.schema import (
 from daa.errors import ConfigError
 from daa.eval.depth import depth_from_map, depth_from_stereo
 from daa.fovea import GLOBAL, LOCAL, dual_action_mode
-from daa.geometry import orthonormalize_state, right_gaze_from_left
+from daa.geometry import orthonormalize_state
+from daa.vergence import FALLBACK_DEPTH, Vergence
 
 MODE_NAMES = {GLOBAL: "global", LOCAL: "local"}
 
@@ -132,8 +135,13 @@ class ControllerConfig:
     """Fovea side as a fraction of the image width; must match the policy's training."""
     mode_threshold: float = 0.5
     """A mode source's p(local) at or above this selects local mode."""
-    fallback_depth: float = 0.8
+    fallback_depth: float = FALLBACK_DEPTH
     """Depth (m) used for the right gaze where none can be measured at the left gaze."""
+    vergence_hold: float = 0.5
+    """The fixation's depth is measured where the gaze lands and held while the left gaze
+    stays within this fraction of the fovea side (`daa.vergence`); it must match the
+    policy's training (`FoveaConfig.vergence_hold`). 0 measures every step, and the arm
+    reaching in front of the object then drags the right gaze onto itself."""
     stereo_matching: bool = True
     """Without a depth image or robot depth, estimate depth by matching the stereo pair."""
     max_horizon: int = 0
@@ -153,6 +161,8 @@ class ControllerConfig:
             raise ConfigError(f"controller side_frac must be in (0, 1], got {self.side_frac}")
         if not 0 <= self.mode_threshold <= 1:
             raise ConfigError(f"controller mode_threshold must be in [0, 1], got {self.mode_threshold}")
+        if self.vergence_hold < 0:
+            raise ConfigError(f"controller vergence_hold must be >= 0, got {self.vergence_hold}")
         if self.fallback_depth <= 0:
             raise ConfigError(f"controller fallback_depth must be positive, got {self.fallback_depth}")
         if self.max_horizon < 0:
@@ -234,6 +244,8 @@ class DualActionController:
         self.previous: np.ndarray | None = None
         self.previous_state: np.ndarray | None = None
         self.ensemble = TemporalEnsemble(self.config.ensemble_decay)
+        self.vergence = Vergence(calibration, self.config.side_frac, self.config.vergence_hold,
+                                 self.config.fallback_depth)
         self.t = 0
         self.instruction = ""
 
@@ -244,6 +256,7 @@ class DualActionController:
         self.trajectory, self.cursor, self.mode, self.fixation = None, 0, None, None
         self.previous = self.previous_state = None
         self.ensemble.clear()
+        self.vergence.reset()
         self.t = 0
         if self.mode_source is not None:
             self.mode_source.reset()
@@ -277,16 +290,9 @@ class DualActionController:
         return float("nan")
 
     def stereo_gaze(self, obs: dict[str, np.ndarray], left_xy: np.ndarray) -> np.ndarray:
-        """(4,) left and right gaze from the left gaze, by triangulation at the measured depth."""
-        left_xy = np.asarray(left_xy, np.float64).reshape(2)
-        if not np.all(np.isfinite(left_xy)):
-            return np.full(4, np.nan)
-        cal = self.calibration
-        z = self._depth(obs, left_xy)
-        right = right_gaze_from_left(
-            left_xy, np.asarray(z), cal.left.fx, cal.baseline, cal.left.width, self.config.fallback_depth
-        )
-        return np.concatenate([left_xy, right]).astype(np.float64)
+        """(4,) left and right gaze from the left gaze, by triangulation at the fixation's
+        depth (measured where the gaze lands, then held: `daa.vergence`)."""
+        return self.vergence(left_xy, lambda xy: self._depth(obs, xy))
 
     def decide_mode(self, obs: dict[str, np.ndarray], gaze: np.ndarray) -> tuple[int, float | None]:
         """(mode, p_local): from the mode source when there is one, else the fovea rule."""

@@ -10,21 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from daa.vergence import depth_from_map
 
-def depth_from_map(depth_mm: np.ndarray, xy: np.ndarray, radius: int = 2) -> float:
-    """Median of the valid (non-zero) depths in a (2r+1)^2 patch at normalised `xy`, in m.
-
-    depth_mm: H x W uint16 millimetres, 0 = no depth. NaN outside the image or with no
-    valid depth in the patch.
-    """
-    h, w = depth_mm.shape[:2]
-    x, y = float(xy[0]), float(xy[1])
-    if not (np.isfinite(x) and np.isfinite(y) and 0 <= x < 1 and 0 <= y < 1):
-        return float("nan")
-    c, r = int(x * w), int(y * h)
-    patch = depth_mm[max(0, r - radius) : r + radius + 1, max(0, c - radius) : c + radius + 1]
-    valid = patch[patch > 0]
-    return float(np.median(valid)) / 1000.0 if valid.size else float("nan")
+__all__ = ["depth_from_map", "depth_from_stereo"]
 
 
 def depth_from_stereo(

@@ -72,6 +72,10 @@ class DaaPolicy:
     def side_frac(self) -> float:
         return self.cfg.fovea.side_frac
 
+    @property
+    def vergence_hold(self) -> float:
+        return self.cfg.fovea.vergence_hold
+
     def encode(self, instruction: str) -> Any:
         return self.language.encode([instruction]).to(self.device)
 
@@ -166,6 +170,14 @@ class ExpertGazePolicy:
         self.policy, self.expert = policy, expert
         self.name = f"{policy.name}-expert-gaze"
 
+    @property
+    def side_frac(self) -> float:
+        return self.policy.side_frac
+
+    @property
+    def vergence_hold(self) -> float:
+        return self.policy.vergence_hold
+
     def encode(self, instruction: str) -> Any:
         return self.policy.encode(instruction)
 
@@ -183,18 +195,26 @@ class OraclePolicy:
     gaze recorded at t and a plan whose local delta and global trajectory are the
     episode's targets at t. Past the recording's end it keeps answering with the last
     frame. `labels` holds the recorded dual-action labels, which the controller's mode
-    must match step by step. With `chunk` > 1 it also answers the chunked local targets
+    must match step by step; `given` the stereo gaze the controller handed each plan,
+    which must match the training views' (`trained_gaze`). With `chunk` > 1 it also answers the chunked local targets
     a(t+k) - s(t), so the replay goes through the controller's temporal ensemble as a
     chunked policy's actions do.
     """
 
     name = "oracle"
 
-    def __init__(self, numeric: dict[str, np.ndarray], chunk: int = 1):
+    def __init__(self, numeric: dict[str, np.ndarray], chunk: int = 1,
+                 trained_gaze: np.ndarray | None = None, side_frac: float = 0.2,
+                 vergence_hold: float = 0.5):
         from daa.data.schema import ACTION, DUAL_ACTION, GAZE
         from daa.data.targets import episode_targets
 
         self.gazes = np.asarray(numeric[GAZE], np.float64).reshape(-1, 4)
+        self.trained_gaze = trained_gaze
+        """[T, 4] the stereo gaze the training views give the policy at each frame (the
+        controller's, handed to `plan`, must equal it: `given`)."""
+        self.side_frac, self.vergence_hold = side_frac, vergence_hold
+        self.given: dict[int, np.ndarray] = {}
         self.labels = np.asarray(numeric[DUAL_ACTION]).reshape(-1).astype(np.int64)
         self.targets = episode_targets(numeric[STATE], numeric[ACTION], self.labels, self.gazes,
                                        chunk=chunk)
@@ -210,6 +230,7 @@ class OraclePolicy:
 
     def plan(self, obs: dict[str, np.ndarray], gaze: np.ndarray, lang: Any) -> Plan:
         t = min(self.t, len(self.gazes) - 1)
+        self.given.setdefault(self.t, np.asarray(gaze, np.float64).copy())
         traj = self.targets["global"][t].astype(np.float64)
         length = int(self.targets["global_mask"][t].sum())
         chunk = self.targets.get("local_chunk")

@@ -73,6 +73,20 @@ class RunnerConfig:
 # --- one episode ----------------------------------------------------------------------------
 
 
+def _gaze_mismatch_px(oracle, calibration) -> float:
+    """Largest distance (left-image pixels, either eye) between the stereo gaze the
+    controller gave the oracle's plans and the one its training views hold (0 when equal)."""
+    trained = getattr(oracle, "trained_gaze", None)
+    if trained is None or not oracle.given:
+        return 0.0
+    size = np.array([calibration.left.width, calibration.left.height] * 2, np.float64)
+    worst = 0.0
+    for t, g in oracle.given.items():
+        d = (np.asarray(g) - trained[min(t, len(trained) - 1)]) * size
+        worst = max(worst, float(np.nanmax(np.hypot(d[0::2], d[1::2]))))
+    return worst
+
+
 def run_episode(
     env,
     agent: AgentSpec,
@@ -91,9 +105,10 @@ def run_episode(
     u = env.unwrapped
     policy = actor.policy_for(u, spec)
     ctrl_cfg = config.controller
-    side = getattr(policy, "side_frac", None)
-    if side is not None and side != ctrl_cfg.side_frac:
-        ctrl_cfg = ControllerConfig(**{**asdict(ctrl_cfg), "side_frac": side})
+    for name in ("side_frac", "vergence_hold"):  # what the policy was trained with
+        value = getattr(policy, name, None)
+        if value is not None and value != getattr(ctrl_cfg, name):
+            ctrl_cfg = ControllerConfig(**{**asdict(ctrl_cfg), name: value})
     if actor.recorded_gaze and ctrl_cfg.fixation_frac:  # a recorded gaze is never held
         ctrl_cfg = ControllerConfig(**{**asdict(ctrl_cfg), "fixation_frac": 0.0})
     ctrl = DualActionController(policy, u.calibration, ctrl_cfg, mode_source)
@@ -137,6 +152,7 @@ def run_episode(
     if labels is not None:
         n = min(len(modes), len(labels))
         result.extra["label_mismatches"] = int(np.sum(np.asarray(modes[:n]) != labels[:n]))
+        result.extra["gaze_mismatch_px"] = _gaze_mismatch_px(policy, u.calibration)
     if video_path is not None and frames:
         last = draw_overlay(obs[IMAGE_LEFT], np.full(4, np.nan), ctrl.mode or 0, ctrl_cfg.side_frac,
                             result.steps, False, end_effector_xy(obs[STATE], u.calibration)[0], result.success,
