@@ -172,3 +172,25 @@ def test_the_view_store_lives_in_the_cache_never_in_the_dataset(tmp_path, monkey
     where = view_dir(data, ViewSettings())
     assert where.parent == tmp_path / "cache" and where.name.startswith("data-")
     assert view_dir(data, ViewSettings(), tmp_path / "mine").parent == tmp_path / "mine"
+
+
+def test_the_policy_gaze_takes_its_right_eye_from_the_depth_as_the_controller_does(tmp_path):
+    """With depth, the stored gaze's right eye is the controller's (left gaze + the
+    fixation's depth), not the recorded one; the left eye and the raw gaze stay."""
+    from daa.data.schema import DEPTH_LEFT, CameraIntrinsics, StereoCalibration
+    from daa.data.views import policy_gaze
+
+    ds = FakeDataset(tmp_path / "d")
+    w, h = ds.schema.image_width, ds.schema.image_height
+    eye = tuple(tuple(float(v) for v in row) for row in np.eye(4))
+    k = CameraIntrinsics(w, w, w / 2, h / 2, w, h)
+    ds.calibration = StereoCalibration(k, k, 0.063, eye, eye)
+    ds.schema = Schema(image_height=h, image_width=w, depth=True)
+    ds.episode = lambda ep, cameras=(): {DEPTH_LEFT: np.full((ds.lengths[ep], h, w), 2000, np.uint16)}
+    raw = ds.numeric(0)[GAZE]
+    g = policy_gaze(ds, 0, raw, SETTINGS)
+    assert np.isfinite(g).all()
+    np.testing.assert_allclose(g[:, 0], 0.5)  # the lost frame 1 filled from frame 0
+    np.testing.assert_allclose(g[:, 2], 0.5 - 0.063 / 2.0, atol=1e-6)  # disparity f B / Z
+    ds.schema = Schema(image_height=h, image_width=w)  # no depth: the recorded right eye
+    np.testing.assert_allclose(policy_gaze(ds, 0, raw, SETTINGS)[:, 2], 0.25)
