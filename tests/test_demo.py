@@ -20,7 +20,10 @@ def test_demo_end_to_end_smoke_writes_an_honest_report(tmp_path, monkeypatch):
     )
     doc = run_demo(cfg, progress=False)
     out = tmp_path / "demo"
-    assert doc["training"]["steps"] == 2
+    assert run_demo(cfg, progress=False)["training"] == doc["training"]  # finished runs reused
+    assert doc["training"]["steps"] == 2 and doc["gaze_training"]["steps"] == 2  # trained apart
+    assert (out / "run" / "checkpoint" / "policy.safetensors").is_file()
+    assert (out / "run-gaze" / "checkpoint" / "gaze.safetensors").is_file()
     assert set(doc["success"]) == {"daa", "expert"}
     from daa.sim import TASKS
 

@@ -3,14 +3,15 @@
 Four stages, each a library call shown with its own progress bar:
 
 1. `daa.sim.generate.generate`: scripted-expert demonstrations in the simulator;
-2. `daa.train.train`: the `tiny` preset, gaze predictor and policy together;
+2. `daa.train.apart.train_apart`: the `tiny` preset's gaze predictor and policy, trained
+   at once as two processes (`run-gaze/`, `run/`), one core each;
 3. `daa.eval.runner.evaluate`: the trained policy and, on the same seeds, the scripted
    expert, through the same dual-action controller;
 4. `daa.eval.report.render_report`: tables, charts and rollout videos.
 
 Sized to finish on a 2-core CPU in about half an hour; a policy trained on so little
 data for so few steps mostly fails, and the report says so next to the expert's rate.
-Stages resume: existing episodes are kept, a finished training run is reused.
+Stages resume: existing episodes are kept, finished training runs are reused.
 """
 
 from __future__ import annotations
@@ -47,10 +48,15 @@ class DemoConfig:
     """Rendered image width (pixels)."""
     preset: str = "tiny"
     """Model preset trained."""
-    epochs: int | None = None
-    """Training epochs (None = the preset's)."""
+    epochs: int | None = 6
+    """Policy training epochs (None = the preset's). The gaze predictor and the policy
+    train at once as two processes (`daa.train.apart`), each on one core, the policy for
+    as long as the gaze predictor takes for its `gaze_epochs`."""
+    gaze_epochs: int | None = 4
+    """Gaze predictor training epochs (None = the preset's); its validation loss is lowest
+    after about four (docs/training.md §7, row 20)."""
     train_steps: int | None = None
-    """Stop training after this many optimiser steps (None = all epochs)."""
+    """Stop each training after this many optimiser steps (None = all epochs)."""
     max_steps: int | None = None
     """Control steps per evaluation episode before it counts as failed (None = 1.5 x the
     task's longest demonstration, `daa.eval.experiments.task_horizons`)."""
@@ -60,14 +66,16 @@ class DemoConfig:
     """Evaluation episodes recorded per agent and task."""
     seed: int = 0
     """Seed of data generation (evaluation seeds are a disjoint range)."""
-    noise: float = 0.0
-    """DART-style command noise (m) while the expert records (`daa generate --noise`)."""
+    noise: float = 0.01
+    """DART-style command noise (m) while the expert records (`daa generate --noise`); 1 cm,
+    as every measured run of docs/training.md §7 since row 3 (it costs no attempts at the
+    simulator's arm stiffness: 144 kept of 144)."""
     device: str = "cpu"
     """Torch device for training and evaluation."""
     threads: int = 1
-    """Torch CPU threads for training (0 = torch's default). One, because on the 2-core
-    machine the demo is sized for, two OpenMP threads trained the tiny preset 8x slower
-    (2.9 against 22 samples/s) as soon as any other process wanted a core."""
+    """Torch CPU threads of each of the two training processes (0 = torch's default). One,
+    because on the 2-core machine the demo is sized for, two OpenMP threads trained the tiny
+    preset 8x slower (2.9 against 22 samples/s) as soon as any other process wanted a core."""
     overrides: list[str] = field(default_factory=list)
     """Config overrides `section.field=value` applied to the preset."""
     reference: Path | None = REFERENCE_DIR
@@ -104,13 +112,13 @@ def run_demo(cfg: DemoConfig, progress: bool = True) -> dict:
     from daa.eval.runner import AgentSpec, RunnerConfig, evaluate
     from daa.sim import TASKS
     from daa.sim.generate import generate
-    from daa.train.trainer import train
+    from daa.train.apart import train_apart
 
     logging.getLogger("robosuite_logs").setLevel(logging.ERROR)  # per-reset warnings drown the bars
     tasks = list(cfg.tasks or TASKS)
     out = cfg.out
     out.mkdir(parents=True, exist_ok=True)
-    data, run, ev = out / "data", out / "run", out / "eval"
+    data, run, gaze_run, ev = out / "data", out / "run", out / "run-gaze", out / "eval"
     timings: dict[str, float] = {}
     t_all = time.perf_counter()
 
@@ -123,20 +131,17 @@ def run_demo(cfg: DemoConfig, progress: bool = True) -> dict:
         print(f"error: {line}")
     timings["generate_s"] = time.perf_counter() - t
 
-    t = _stage(2, f"training the {cfg.preset} preset (gaze predictor + policy)")
-    if (run / "run.json").is_file():
-        print(f"using the finished training run in {run} (delete it to retrain)")
-        result = json.loads((run / "run.json").read_text())
+    t = _stage(2, f"training the {cfg.preset} preset: the gaze predictor ({gaze_run.name}/) and "
+                  f"the policy ({run.name}/) at once, as two processes")
+    runs = {"gaze": gaze_run, "policy": run}
+    if all((r / "run.json").is_file() for r in runs.values()):
+        print(f"using the finished training runs in {gaze_run} and {run} (delete them to retrain)")
+        trained = {part: json.loads((r / "run.json").read_text()) for part, r in runs.items()}
     else:
-        import torch
-
-        if cfg.threads:
-            torch.set_num_threads(cfg.threads)
         model_cfg = preset(cfg.preset).override(cfg.overrides)
-        resume = (run / "config.json").is_file()
-        r = train(model_cfg, data, run, "all", resume=resume, epochs=cfg.epochs,
-                  max_steps=cfg.train_steps, device=cfg.device, progress=progress)
-        result = r.to_dict()
+        trained = train_apart(model_cfg, data, runs, {"gaze": cfg.gaze_epochs, "policy": cfg.epochs},
+                              cfg.train_steps, cfg.device, cfg.threads, progress)
+    result = trained["policy"]
     timings["train_s"] = time.perf_counter() - t
 
     t = _stage(3, f"evaluating the policy and the scripted expert on {cfg.eval_episodes} "
@@ -145,15 +150,18 @@ def run_demo(cfg: DemoConfig, progress: bool = True) -> dict:
     horizons = task_horizons(facts.lengths) if cfg.max_steps is None else dict.fromkeys(tasks, cfg.max_steps)
     specs = episode_specs(tasks, cfg.eval_episodes, horizons=horizons)
     check_disjoint(specs, facts.seeds)
-    agents = [AgentSpec("daa", "daa", str(run)), AgentSpec("expert", "expert")]
+    agents = [AgentSpec("daa", "daa", str(run), gaze_run=str(gaze_run)), AgentSpec("expert", "expert")]
     reference = usable_reference(cfg.reference, cfg.height, cfg.width, facts.controller_kp)
     if reference is not None:
         agents.insert(1, AgentSpec("reference", "daa", str(reference)))
     runner = RunnerConfig(height=cfg.height, width=cfg.width, workers=cfg.workers,
                           controller_kp=facts.controller_kp or RunnerConfig.controller_kp,
                           videos_per_task=cfg.videos, device=cfg.device)
-    meta = {"run": str(run), "training data": str(data), "preset": cfg.preset,
-            "training steps": result.get("steps"), "training epochs": result.get("epochs"),
+    meta = {"run": str(run), "gaze predictor": str(gaze_run), "training data": str(data),
+            "preset": cfg.preset, "training steps": result.get("steps"),
+            "training epochs": result.get("epochs"),
+            "gaze training steps": trained["gaze"].get("steps"),
+            "gaze training epochs": trained["gaze"].get("epochs"),
             "training episodes per task": cfg.train_episodes, "mode source": "fovea rule"}
     results = evaluate(agents, specs, runner, ev, meta, progress=progress)
     timings["eval_s"] = time.perf_counter() - t
@@ -167,6 +175,8 @@ def run_demo(cfg: DemoConfig, progress: bool = True) -> dict:
     doc = {"config": {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(cfg).items()},
            "training": {k: result.get(k) for k in ("steps", "epochs", "train_loss", "val_loss",
                                                    "samples_per_s", "stopped")},
+           "gaze_training": {k: trained["gaze"].get(k) for k in ("steps", "epochs", "train_loss",
+                                                                 "val_loss", "samples_per_s", "stopped")},
            "success": rates, "timings_s": {k: round(v, 1) for k, v in timings.items()},
            "report": str(report)}
     (out / "demo.json").write_text(json.dumps(doc, indent=1) + "\n")
@@ -232,7 +242,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_recipe_arguments(p, d)
     p.add_argument("--eval-episodes", type=int, default=d.eval_episodes,
                    help=f"evaluation episodes per task (default {d.eval_episodes})")
-    p.add_argument("--epochs", type=int, default=None, help="training epochs (default: the preset's)")
+    p.add_argument("--epochs", type=int, default=d.epochs, help=f"policy training epochs (default {d.epochs})")
+    p.add_argument("--gaze-epochs", type=int, default=d.gaze_epochs,
+                   help=f"gaze predictor training epochs (default {d.gaze_epochs})")
     p.add_argument("--train-steps", type=int, default=None, help="stop training after N steps")
     p.add_argument("--max-steps", type=int, default=None,
                    help="steps per evaluation episode (default 1.5 x the task's longest demonstration)")
@@ -247,7 +259,7 @@ def run(args: argparse.Namespace) -> int:
     cfg = DemoConfig(
         out=args.out, tasks=tuple(args.tasks or ()), train_episodes=args.train_episodes,
         eval_episodes=args.eval_episodes, height=args.height, width=args.width, preset=args.preset,
-        epochs=args.epochs, train_steps=args.train_steps, max_steps=args.max_steps,
+        epochs=args.epochs, gaze_epochs=args.gaze_epochs, train_steps=args.train_steps, max_steps=args.max_steps,
         workers=args.workers, videos=args.videos, seed=args.seed, noise=args.noise, device=args.device,
         threads=args.threads,
         overrides=list(args.set), reference=None if args.no_reference else args.reference,
