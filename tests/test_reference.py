@@ -45,3 +45,28 @@ def test_demo_evaluates_a_reference_only_on_the_arm_it_was_trained_on(tmp_path, 
     assert "arms of stiffness 2500.0" in capsys.readouterr().out
     ship(_fake_run(tmp_path / "run"), dest, {"image_size": [180, 320]})  # from before kp was recorded
     assert usable_reference(dest, 180, 320, 700.0) == dest
+
+
+def test_a_policy_and_a_gaze_run_trained_apart_ship_as_one_reference(tmp_path):
+    """The gaze weights come from the gaze run, with its SHA-256, so the shipped folder
+    loads as one run; runs of different gaze configs are refused."""
+    import pytest
+
+    from daa.errors import ConfigError
+
+    policy, gaze = _fake_run(tmp_path / "run"), _fake_run(tmp_path / "run-gaze")
+    for run, tag in ((policy, "p"), (gaze, "g")):
+        (run / "config.json").write_text(json.dumps({"gaze": {"width": 8}, "language": {}, "tag": tag}))
+        (run / "checkpoint/trainer.json").write_text(json.dumps(
+            {"parts": ["policy" if tag == "p" else "gaze"],
+             "sha256": {f"{'policy' if tag == 'p' else 'gaze'}.safetensors": tag * 64}}))
+        (run / "checkpoint/gaze.safetensors").write_text(f"gaze of {tag}")
+    dest = ship(policy, tmp_path / "reference", {"commit": "abc"}, gaze_run=gaze)
+    assert (dest / "checkpoint/gaze.safetensors").read_text() == "gaze of g"
+    state = json.loads((dest / "checkpoint/trainer.json").read_text())
+    assert state["sha256"] == {"policy.safetensors": "p" * 64, "gaze.safetensors": "g" * 64}
+    assert state["parts"] == ["gaze", "policy"]
+    assert json.loads((dest / "config.json").read_text())["tag"] == "p"
+    (gaze / "config.json").write_text(json.dumps({"gaze": {"width": 16}, "language": {}}))
+    with pytest.raises(ConfigError, match="gaze config differs"):
+        ship(policy, tmp_path / "reference2", {}, gaze_run=gaze)

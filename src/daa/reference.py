@@ -1,9 +1,12 @@
 """`daa reference`: train the shipped reference policy, reproducibly, and record how.
 
-Two library calls (`daa.sim.generate.generate`, `daa.train.train`) with the measured best
-recipe of docs/training.md as defaults, then `ship`: the files evaluation needs (config,
-normaliser, gaze and policy weights; no optimiser state) copied into `models/reference/`
-with `provenance.json` beside them (commit, command, data seeds, wall time, machine).
+Two library calls (`daa.sim.generate.generate`, `daa.train.apart.train_apart`: the gaze
+predictor and the policy as two processes at once) with the measured best recipe of
+docs/training.md §7 as defaults (row 24: 48 demonstrations per task with 1 cm command
+noise, the policy 10 epochs with a chunk of 10 local steps and the velocity input, the
+gaze predictor 3), then `ship`: the files evaluation needs (config, normaliser, gaze and
+policy weights; no optimiser state) copied into `models/reference/` with
+`provenance.json` beside them (commit, command, data seeds, wall time, machine).
 `daa demo` evaluates that folder next to the policy it trains from scratch.
 """
 
@@ -25,7 +28,13 @@ from daa.errors import ConfigError
 
 SHIPPED_FILES = ("config.json", "normalizer.json", "normalizer.safetensors", "run.json",
                  "checkpoint/trainer.json", "checkpoint/gaze.safetensors", "checkpoint/policy.safetensors")
-"""What `load_models` reads from a run: enough to evaluate, too little to resume."""
+"""What `load_models` reads from a run: enough to evaluate, too little to resume. The
+gaze predictor's weights come from the gaze run, the rest from the policy run."""
+GAZE_WEIGHTS = "checkpoint/gaze.safetensors"
+
+
+RECIPE_OVERRIDES = ("policy.local_chunk=10", "policy.velocity=true")
+"""Row 24's policy: a chunk of 10 local steps with temporal ensembling, the velocity input."""
 
 
 @dataclass
@@ -38,32 +47,35 @@ class ReferenceConfig:
     """Where the evaluation files and provenance go (None = leave them in `out/run`)."""
     tasks: tuple[str, ...] = ()
     """Simulator tasks (empty = every task)."""
-    train_episodes: int = 24
-    """Demonstrations per task (the measured recipe's; more is the next thing to measure)."""
+    train_episodes: int = 48
+    """Demonstrations per task (docs/training.md §7 row 24: 48)."""
     height: int = 180
     """Image height the policy is trained (and must be evaluated) at."""
     width: int = 320
     """Image width."""
     preset: str = "tiny"
     """Model preset."""
-    epochs: int = 8
-    """Training epochs."""
+    epochs: int = 10
+    """Policy training epochs (row 24: 10, 17,730 steps on 48 per task)."""
+    gaze_epochs: int = 3
+    """Gaze predictor training epochs, in a second process beside the policy's
+    (`daa.train.apart`; row 24: 3)."""
     noise: float = 0.01
     """DART-style command noise (m) while the expert reaches."""
     seed: int = 0
     """Data generation seed (evaluation seeds start at 2^31 and never meet it)."""
     workers: int = 2
     """Simulator worker processes."""
-    threads: int = 2
-    """Torch CPU threads for training."""
+    threads: int = 1
+    """Torch CPU threads of each of the two training processes."""
     device: str = "cpu"
     """Torch device."""
-    overrides: list[str] = field(default_factory=list)
+    overrides: list[str] = field(default_factory=lambda: list(RECIPE_OVERRIDES))
     """Config overrides `section.field=value` applied to the preset."""
 
     def __post_init__(self):
         self.out = Path(self.out)
-        for name in ("train_episodes", "height", "width", "epochs", "workers"):
+        for name in ("train_episodes", "height", "width", "epochs", "gaze_epochs", "workers"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"reference {name} must be >= 1, got {getattr(self, name)}")
         if self.noise < 0:
@@ -94,19 +106,43 @@ def machine() -> dict:
             "cuda": torch.cuda.get_device_name(0) if torch.cuda.is_available() else None}
 
 
-def ship(run: Path, dest: Path, provenance: dict) -> Path:
-    """Copy the evaluation files of `run` and `provenance.json` into `dest` (replaced whole,
-    through a temporary sibling, so an interrupted copy never leaves a half reference)."""
+def ship(run: Path, dest: Path, provenance: dict, gaze_run: Path | None = None) -> Path:
+    """Copy the evaluation files of `run` (the gaze predictor's from `gaze_run` when the two
+    trained apart, with its recorded SHA-256) and `provenance.json` into `dest` (replaced
+    whole, through a temporary sibling, so an interrupted copy never leaves a half
+    reference)."""
+    from daa.train.checkpoint import CHECKSUMS
+
     tmp = dest.with_name(dest.name + ".tmp")
     shutil.rmtree(tmp, ignore_errors=True)
     for rel in SHIPPED_FILES:
+        source = gaze_run if gaze_run is not None and rel == GAZE_WEIGHTS else run
         (tmp / rel).parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy2(run / rel, tmp / rel)
+        shutil.copy2(source / rel, tmp / rel)
+    if gaze_run is not None:
+        _check_same_gaze(run, gaze_run)
+        state = json.loads((tmp / "checkpoint/trainer.json").read_text())
+        gaze_sums = json.loads((gaze_run / "checkpoint/trainer.json").read_text()).get(CHECKSUMS)
+        name = Path(GAZE_WEIGHTS).name
+        if state.get(CHECKSUMS) is not None and gaze_sums is not None:
+            state[CHECKSUMS][name] = gaze_sums[name]
+        state["parts"] = sorted({*state.get("parts", []), "gaze"})
+        (tmp / "checkpoint/trainer.json").write_text(json.dumps(state, indent=1) + "\n")
     (tmp / "provenance.json").write_text(json.dumps(provenance, indent=1) + "\n")
     if dest.exists():
         shutil.rmtree(dest)
     tmp.rename(dest)
     return dest
+
+
+def _check_same_gaze(run: Path, gaze_run: Path) -> None:
+    """The shipped config (the policy run's) must describe the gaze run's network."""
+    cfg = json.loads((run / "config.json").read_text())
+    other = json.loads((gaze_run / "config.json").read_text())
+    for section in ("gaze", "language"):
+        if cfg.get(section) != other.get(section):
+            raise ConfigError(f"{gaze_run}: its {section} config differs from {run}'s; the two "
+                              "runs cannot ship as one reference")
 
 
 def run_reference(cfg: ReferenceConfig, argv: list[str] | None = None, progress: bool = True) -> dict:
@@ -117,22 +153,22 @@ def run_reference(cfg: ReferenceConfig, argv: list[str] | None = None, progress:
     from daa.eval.experiments import training_facts
     from daa.sim import TASKS
     from daa.sim.generate import generate
-    from daa.train.trainer import train
+    from daa.train.apart import train_apart
 
     tasks = list(cfg.tasks or TASKS)
-    data, run = cfg.out / "data", cfg.out / "run"
+    data, run, gaze_run = cfg.out / "data", cfg.out / "run", cfg.out / "run-gaze"
     cfg.out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     summary = generate(data, tasks, cfg.train_episodes, workers=cfg.workers, seed=cfg.seed,
                        height=cfg.height, width=cfg.width, progress=progress, noise=cfg.noise)
     print(summary.table())
     t_gen = time.perf_counter() - t0
-    if cfg.threads:
-        torch.set_num_threads(cfg.threads)
     model_cfg = preset(cfg.preset).override(cfg.overrides)
     t1 = time.perf_counter()
-    result = train(model_cfg, data, run, "all", resume=(run / "config.json").is_file(),
-                   epochs=cfg.epochs, device=cfg.device, progress=progress).to_dict()
+    trained = train_apart(model_cfg, data, {"gaze": gaze_run, "policy": run},
+                          {"gaze": cfg.gaze_epochs, "policy": cfg.epochs}, device=cfg.device,
+                          threads=cfg.threads, progress=progress)
+    result = trained["policy"]
     t_train = time.perf_counter() - t1
     provenance = {
         "commit": git_commit(),
@@ -142,11 +178,14 @@ def run_reference(cfg: ReferenceConfig, argv: list[str] | None = None, progress:
                  "noise_m": cfg.noise, "controller_kp": training_facts(data).controller_kp},
         "image_size": [cfg.height, cfg.width],
         "training": {k: result.get(k) for k in ("steps", "epochs", "train_loss", "val_loss", "samples_per_s")},
+        "gaze_training": {k: trained["gaze"].get(k)
+                          for k in ("steps", "epochs", "train_loss", "val_loss", "samples_per_s")},
+        "torch_version": torch.__version__,
         "wall_time_s": {"generate": round(t_gen, 1), "train": round(t_train, 1)},
         "machine": machine(),
     }
     if cfg.ship is not None:
-        dest = ship(run, cfg.ship, provenance)
+        dest = ship(run, cfg.ship, provenance, gaze_run)
         size = sum(f.stat().st_size for f in dest.rglob("*") if f.is_file())
         print(f"reference policy: {dest} ({size / 2**20:.1f} MiB)")
     else:
@@ -165,7 +204,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--ship", type=Path, default=d.ship, help="where the reference goes (default models/reference)")
     p.add_argument("--no-ship", action="store_true", help="keep the run in --out only")
     add_recipe_arguments(p, d)
-    p.add_argument("--epochs", type=int, default=d.epochs, help=f"training epochs (default {d.epochs})")
+    p.add_argument("--epochs", type=int, default=d.epochs, help=f"policy training epochs (default {d.epochs})")
+    p.add_argument("--gaze-epochs", type=int, default=d.gaze_epochs,
+                   help=f"gaze predictor training epochs (default {d.gaze_epochs})")
     p.set_defaults(func=run)
 
 
@@ -173,8 +214,9 @@ def run(args: argparse.Namespace) -> int:
     cfg = ReferenceConfig(
         out=args.out, ship=None if args.no_ship else args.ship, tasks=tuple(args.tasks or ()),
         train_episodes=args.train_episodes, height=args.height, width=args.width, preset=args.preset,
-        epochs=args.epochs, noise=args.noise, seed=args.seed, workers=args.workers,
-        threads=args.threads, device=args.device, overrides=list(args.set),
+        epochs=args.epochs, gaze_epochs=args.gaze_epochs, noise=args.noise, seed=args.seed,
+        workers=args.workers, threads=args.threads, device=args.device,
+        overrides=[*RECIPE_OVERRIDES, *args.set],
     )
     run_reference(cfg, progress=not args.no_progress)
     return 0
