@@ -19,6 +19,15 @@ def pct(rate: dict) -> str:
             f"95% interval {100 * lo:.0f}-{100 * hi:.0f}%)")
 
 
+def horizons(steps) -> str:
+    """'59 (grasp) to 99 (bottle, move-bowl) steps' from the task -> horizon map."""
+    if not isinstance(steps, dict) or not steps:
+        return f"{steps} steps"
+    lo, hi = min(steps.values()), max(steps.values())
+    name = lambda v: ", ".join(t for t, n in steps.items() if n == v)  # noqa: E731
+    return f"{lo} ({name(lo)}) to {hi} ({name(hi)}) steps"
+
+
 def main(folder: str) -> None:
     root = Path(folder)
     demo = json.loads((root / "demo.json").read_text())
@@ -38,19 +47,23 @@ def main(folder: str) -> None:
         print(f"| train `{demo['config']['preset']}` | {tr['steps']:,} steps ({tr['epochs']:g} epochs), "
               f"{tr['samples_per_s']:.0f} samples/s; validation loss {tr['val_loss']['total']:.2f} "
               f"(gaze {tr['val_loss']['gaze']:.2f}) | {t['train_s'] / 60:.1f} min |")
-    print(f"| evaluate | **policy {pct(s['daa'])}**; expert {pct(s['expert'])} on the same seeds; "
-          f"horizons {results['meta'].get('max steps')} steps | {t['eval_s'] / 60:.1f} min |")
+    ref = f"; the shipped reference {pct(s['reference'])}" if "reference" in s else ""
+    print(f"| evaluate | **policy {pct(s['daa'])}**{ref}; expert {pct(s['expert'])} on the same seeds; "
+          f"horizons {horizons(results['meta'].get('max steps'))} | {t['eval_s'] / 60:.1f} min |")
     print(f"| total | | **{t['total_s'] / 60:.1f} min** |\n")
     summary = results["summary"]
-    print("| task | policy | expert | first-step gaze error | switch point vs expert | failed at |")
-    print("|---|---|---|---|---|---|")
-    for task, row in results.get("stages", {}).get("daa", {}).items():
-        p, e = summary["daa"]["by_task"][task], summary["expert"]["by_task"][task]
-        where = ", ".join(f"{k} {row[k]}" for k in ("crash", "gaze", "reach", "grasp", "task") if row[k])
-        g = "-" if row["gaze_error_px"] is None else f"{row['gaze_error_px']:.0f} px"
-        d = "-" if row["switch_distance_mm"] is None else f"{row['switch_distance_mm']:.0f} mm"
-        print(f"| {task} | {p['successes']}/{p['trials']} | {e['successes']}/{e['trials']} | {g} | {d} | "
-              f"{where or '-'} |")
+    agents = [a for a in ("daa", "reference") if a in results.get("stages", {})]
+    print("| agent | task | success | expert | first-step gaze error | switch point vs expert | failed at |")
+    print("|---|---|---|---|---|---|---|")
+    for agent in agents:
+        name = "policy" if agent == "daa" else agent
+        for task, row in results["stages"][agent].items():
+            p, e = summary[agent]["by_task"][task], summary["expert"]["by_task"][task]
+            where = ", ".join(f"{k} {row[k]}" for k in ("crash", "gaze", "reach", "grasp", "task") if row[k])
+            g = "-" if row["gaze_error_px"] is None else f"{row['gaze_error_px']:.0f} px"
+            d = "-" if row["switch_distance_mm"] is None else f"{row['switch_distance_mm']:.0f} mm"
+            print(f"| {name} | {task} | {p['successes']}/{p['trials']} | {e['successes']}/{e['trials']} | "
+                  f"{g} | {d} | {where or '-'} |")
 
 
 if __name__ == "__main__":
