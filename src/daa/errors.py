@@ -78,3 +78,8 @@ class TrainingError(DaaError):
 
 class SimError(DaaError):
     """The simulator was asked for something it cannot do."""
+
+
+class RenderError(SimError):
+    """The renderer could not start (no OpenGL context): no episode can run, so an
+    evaluation stops instead of recording every episode as a failure."""

@@ -187,3 +187,21 @@ def test_expert_gaze_policy_looks_where_the_expert_looks_and_acts_as_the_policy(
 def test_the_oracle_replays_chunks_of_at_least_one_step():
     with pytest.raises(ConfigError, match="local_chunk"):
         AgentSpec("oracle", "oracle", data_dir="d", local_chunk=0)
+
+
+def test_a_renderer_that_cannot_start_stops_the_evaluation_with_one_error(tmp_path, monkeypatch):
+    """No OpenGL context is no episode's outcome: `evaluate` raises it (the CLI prints one
+    line) instead of recording every episode, the expert's too, as a failure."""
+    import mujoco
+
+    from daa.errors import RenderError
+    from daa.eval.experiments import EpisodeSpec
+    from daa.eval.runner import evaluate
+
+    def no_gl(*args, **kwargs):
+        raise mujoco.FatalError("gladLoadGL error")
+
+    monkeypatch.setattr(mujoco, "MjrContext", no_gl)
+    with pytest.raises(RenderError, match="gladLoadGL error"):
+        evaluate([AgentSpec("expert", "expert")], [EpisodeSpec("grasp", 1)],
+                 RunnerConfig(height=36, width=64, videos_per_task=0), tmp_path, progress=False)

@@ -65,3 +65,17 @@ def test_episodes_from_before_the_stiffness_was_recorded_read_as_the_old_arm():
     assert recorded_controller_kp(EpisodeMeta(task_group="grasp", extra={"controller_kp": 2500})) == 2500.0
     with pytest.raises(ConfigError, match="controller_kp must be positive"):
         SimConfig(controller_kp=0)
+
+
+def test_a_renderer_that_cannot_start_stops_generation_instead_of_failing_every_seed(tmp_path, monkeypatch):
+    import mujoco
+
+    from daa.errors import RenderError
+
+    def no_gl(*args, **kwargs):
+        raise mujoco.FatalError("gladLoadGL error")
+
+    monkeypatch.setattr(mujoco, "MjrContext", no_gl)
+    monkeypatch.setattr("daa.sim.generate._ENVS", {})  # no environment cached by another test
+    with pytest.raises(RenderError, match="cannot render"):
+        generate(tmp_path / "d", ["grasp"], 2, workers=1, height=36, width=64, progress=False)

@@ -26,7 +26,7 @@ import numpy as np
 from tqdm import tqdm
 
 from daa.data.schema import ARM_OFFSET, ARMS, IMAGE_LEFT, STATE
-from daa.errors import ConfigError, DaaError
+from daa.errors import ConfigError, DaaError, RenderError
 from daa.eval.agents import AgentSpec, build_agent
 from daa.eval.controller import ControllerConfig, DualActionController, ModeSource
 from daa.eval.experiments import EpisodeSpec
@@ -209,6 +209,8 @@ class _Worker:
             if video_path is not None and video_path.is_file():
                 r.video = video
             return r
+        except RenderError:  # not this episode's outcome: nothing can run
+            raise
         except Exception as e:  # a bug: keep the episode as a failure, with the traceback
             r = EpisodeResult(agent=agent.name, task=spec.task, task_group=spec.task, seed=spec.seed,
                               success=False, steps=0, object_set=spec.object_set,

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import atexit
 import math
+import os
 import weakref
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
@@ -21,6 +22,7 @@ import mujoco
 import numpy as np
 
 from daa.data.schema import CameraIntrinsics, StereoCalibration
+from daa.errors import RenderError
 
 LEFT_CAMERA = "daa_head_left"
 RIGHT_CAMERA = "daa_head_right"
@@ -135,7 +137,12 @@ class StereoRenderer:
         if self._context is not None:
             self._context.free()
         self._model = model
-        self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        try:
+            self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        except mujoco.FatalError as e:
+            raise RenderError(f"MuJoCo cannot render ({e}; MUJOCO_GL="
+                              f"{os.environ.get('MUJOCO_GL', 'unset')}): EGL needs a working "
+                              "Mesa/GPU driver, e.g. libegl1 and libgl1-mesa-dri") from e
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
         self._scene = mujoco.MjvScene(model, maxgeom=2000)
         for cam, name in zip(self._cameras, (LEFT_CAMERA, RIGHT_CAMERA), strict=True):

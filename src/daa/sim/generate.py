@@ -21,7 +21,7 @@ import numpy as np
 from tqdm import tqdm
 
 from daa.data.schema import LIGHTINGS, Schema
-from daa.errors import ConfigError, UnknownNameError
+from daa.errors import ConfigError, RenderError, UnknownNameError
 from daa.sim.camera import StereoRig, calibration
 from daa.sim.config import SimConfig, recorded_controller_kp
 from daa.sim.tasks import GROUPS
@@ -134,6 +134,8 @@ def _simulate(task: str, seed: int, variation: dict, sim_options: dict, noise: f
         if noise:
             meta.extra["command_noise_m"] = noise
         return task, seed, frames if success else None, u.instruction, meta, success, None
+    except RenderError:  # no episode can be recorded: stop, do not count one failure per seed
+        raise
     except Exception as e:  # reported in the summary with the seed that reproduces it
         return task, seed, None, "", None, False, f"{type(e).__name__}: {e} | {traceback.format_exc(limit=3)!r}"
 
