@@ -1,0 +1,159 @@
+"""A trained DAA policy as one object with LeRobot's face: `from_pretrained`, `reset`,
+`select_action`, `save_pretrained`.
+
+    agent = PretrainedPolicy.from_pretrained("models/reference")   # a run folder or an export
+    agent.reset("pick up the small white cube using the right arm", calibration)
+    target = agent.select_action(observation)              # each 10 Hz step: 20-D target
+
+`select_action` is one step of the dual-action controller (`daa.eval.controller`), so the
+inference state (the global trajectory being executed, the mode, the fixation, the
+temporal ensemble) lives there and the networks stay pure functions of one observation.
+The observation is the dataset's frame: `observation.images.left` / `.right` (H x W x 3
+uint8), `observation.state` (20-D) and, where the robot has one, `observation.depth.left`
+(uint16 mm); the calibration is the stereo head's (`env.unwrapped.calibration` in the
+simulator, the robot's otherwise).
+
+`save_pretrained(path)` writes an export: `config.json` (the run's `DaaConfig`),
+`model.safetensors` (both networks, keys `gaze.*` and `policy.*`), the normaliser,
+`checksums.json` (SHA-256 of every tensor file, checked on load) and a model card
+`README.md`. Nothing is pickled and nothing downloads.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from daa.data.schema import StereoCalibration
+from daa.errors import CheckpointError, ConfigError
+from daa.eval.controller import ControllerConfig, DualActionController
+from daa.eval.policies import DaaPolicy
+
+MODEL_FILE = "model.safetensors"
+CHECKSUMS_FILE = "checksums.json"
+TENSOR_FILES = (MODEL_FILE, "normalizer.safetensors")
+
+
+class PretrainedPolicy:
+    """The gaze predictor, the policy and the controller that turns them into actions."""
+
+    def __init__(self, policy: DaaPolicy, controller: ControllerConfig | None = None):
+        policy.require_gaze()
+        self.policy = policy
+        base = controller or ControllerConfig()
+        self.controller_config = ControllerConfig(**{
+            **base.__dict__, "side_frac": policy.side_frac, "vergence_hold": policy.vergence_hold})
+        self.controller: DualActionController | None = None
+        self.calibration: StereoCalibration | None = None
+
+    # --- loading and saving ------------------------------------------------------------
+
+    @classmethod
+    def from_pretrained(cls, path: str | Path, device: str = "cpu",
+                        controller: ControllerConfig | None = None) -> PretrainedPolicy:
+        """An export written by `save_pretrained`, or a training run folder (one that
+        trained both networks, like `models/reference`)."""
+        path = Path(path)
+        if not path.is_dir():
+            raise CheckpointError(f"{path}: not a folder (an export or a training run)")
+        policy = _load_export(path, device) if (path / MODEL_FILE).is_file() else DaaPolicy.from_run(path, device)
+        return cls(policy, controller)
+
+    def save_pretrained(self, path: str | Path, card: str = "") -> Path:
+        """Write the export to `path` (created; files replaced). `card` is extra text for
+        the model card (where it came from, what it reached)."""
+        from daa.checksum import sha256_file
+        from daa.train.checkpoint import save_tensors
+
+        out = Path(path)
+        out.mkdir(parents=True, exist_ok=True)
+        p = self.policy
+        tensors = {f"gaze.{k}": v for k, v in p.gaze_model.state_dict().items()}
+        tensors |= {f"policy.{k}": v for k, v in p.policy_model.state_dict().items()}
+        save_tensors(tensors, out / MODEL_FILE)
+        p.normalizer.save(out)
+        p.cfg.to_json(out / "config.json")
+        sums = {name: sha256_file(out / name) for name in TENSOR_FILES}
+        (out / CHECKSUMS_FILE).write_text(json.dumps(sums, indent=1) + "\n")
+        (out / "README.md").write_text(model_card(p, card))
+        return out
+
+    # --- acting ------------------------------------------------------------------------
+
+    def reset(self, instruction: str, calibration: StereoCalibration | None = None) -> None:
+        """Start an episode: the instruction, and the stereo head's calibration (needed once;
+        kept for later episodes)."""
+        if calibration is not None:
+            self.calibration = calibration
+        if self.calibration is None:
+            raise ConfigError("PretrainedPolicy.reset needs the stereo calibration of the cameras "
+                                  "(env.unwrapped.calibration in the simulator)")
+        self.controller = DualActionController(self.policy, self.calibration, self.controller_config)
+        self.controller.reset(instruction)
+
+    def select_action(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        """The 20-D target state for this observation (both arms' position, 6D rotation and
+        gripper), to send to the arms' controllers."""
+        if self.controller is None:
+            raise RuntimeError("call PretrainedPolicy.reset(instruction, calibration) before select_action")
+        return self.controller.step(observation).target
+
+
+def _load_export(path: Path, device: str) -> DaaPolicy:
+    """The networks of an export, each tensor file checked against checksums.json."""
+    from daa.data.normalize import Normalizer
+    from daa.train.checkpoint import load_config, read_json_object, read_tensors
+    from daa.train.modules import build_models
+
+    sums = read_json_object(path / CHECKSUMS_FILE)
+    for name in TENSOR_FILES:
+        if not isinstance(sums.get(name), str):
+            raise CheckpointError(f"{path / CHECKSUMS_FILE}: no SHA-256 for {name}")
+    cfg = load_config(path)
+    tensors = read_tensors(path / MODEL_FILE, sums[MODEL_FILE])
+    read_tensors(path / "normalizer.safetensors", sums["normalizer.safetensors"])
+    language, gaze, policy = build_models(cfg, ("gaze", "policy"))
+    for prefix, model in (("gaze.", gaze), ("policy.", policy)):
+        weights = {k[len(prefix):]: v for k, v in tensors.items() if k.startswith(prefix)}
+        try:
+            model.load_state_dict(weights, strict=True)
+        except RuntimeError as e:
+            raise CheckpointError(f"{path / MODEL_FILE}: the {prefix[:-1]} weights do not match "
+                                  f"config.json ({str(e).splitlines()[0]})") from e
+        model.to(device).eval()
+    return DaaPolicy(cfg, gaze, policy, Normalizer.load(path), language, device)
+
+
+def model_card(policy: DaaPolicy, extra: str = "") -> str:
+    """The export's README.md: what the model is, what it takes and gives, how to run it."""
+    cfg = policy.cfg
+    n = lambda m: sum(p.numel() for p in m.parameters())  # noqa: E731
+    return f"""# DAA policy (daa)
+
+Dual-Action and Attention policy (Kim, Ohmura, Kuniyoshi, "Multi-task real-robot data with
+gaze attention for dual-arm fine manipulation"): a gaze predictor on the low-resolution
+left view ({n(policy.gaze_model) / 1e6:.2f}M parameters, {cfg.gaze.grid_rows}x{cfg.gaze.grid_cols} grid) and a
+policy on the foveated crops around the gaze ({n(policy.policy_model) / 1e6:.2f}M parameters, fovea
+{cfg.fovea.size} px cut from {cfg.fovea.side_frac:g} of the image width), language-conditioned
+({cfg.language.encoder}), acting through the dual-action controller at 10 Hz.
+
+- **Input** (one frame, the daa / LeRobot dataset's keys): `observation.images.left`,
+  `observation.images.right` (H x W x 3 uint8), `observation.state` (20-D: per arm position
+  (3), 6D rotation (6), gripper opening (1)), optionally `observation.depth.left` (uint16
+  mm); the instruction once per episode; the stereo calibration of the head cameras.
+- **Output**: the 20-D target state of both arms for this step.
+
+```python
+from daa.eval.pretrained import PretrainedPolicy
+
+agent = PretrainedPolicy.from_pretrained("THIS_FOLDER")
+agent.reset(instruction, calibration)
+target = agent.select_action(observation)
+```
+
+`daa eval --run THIS_FOLDER ...` evaluates it in the simulator (a training-run folder;
+an export loads in Python as above). Files: `config.json`, `model.safetensors`, the
+normaliser, `checksums.json` (verified on load). Nothing is pickled.
+{extra}"""
