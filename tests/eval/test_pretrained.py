@@ -8,7 +8,7 @@ from daa.config import preset
 from daa.data.reader import DaaDataset
 from daa.data.schema import IMAGE_LEFT, IMAGE_RIGHT, STATE, Schema
 from daa.data.synthetic import write_sample_dataset
-from daa.errors import CheckpointError
+from daa.errors import CheckpointError, ConfigError
 from daa.eval.pretrained import MODEL_FILE, PretrainedPolicy
 from daa.train import train
 
@@ -65,7 +65,7 @@ def test_a_run_acts_step_by_step_and_its_export_acts_the_same(trained, tmp_path)
 def test_a_damaged_export_or_a_missing_calibration_is_refused(trained, tmp_path):
     run, _calibration = trained
     export = PretrainedPolicy.from_pretrained(run).save_pretrained(tmp_path / "export")
-    with pytest.raises(CheckpointError, match="calibration"):
+    with pytest.raises(ConfigError, match="calibration"):
         PretrainedPolicy.from_pretrained(export).reset("grasp the red nut")
     raw = bytearray((export / MODEL_FILE).read_bytes())
     raw[-3] ^= 0xFF
