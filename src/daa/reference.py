@@ -155,6 +155,7 @@ def run_reference(cfg: ReferenceConfig, argv: list[str] | None = None, progress:
     from daa.sim.generate import generate
     from daa.train.apart import train_apart
 
+    commit = git_commit()  # what runs is the code of the start, not of the end
     tasks = list(cfg.tasks or TASKS)
     data, run, gaze_run = cfg.out / "data", cfg.out / "run", cfg.out / "run-gaze"
     cfg.out.mkdir(parents=True, exist_ok=True)
@@ -171,7 +172,7 @@ def run_reference(cfg: ReferenceConfig, argv: list[str] | None = None, progress:
     result = trained["policy"]
     t_train = time.perf_counter() - t1
     provenance = {
-        "commit": git_commit(),
+        "commit": commit,
         "command": " ".join(["daa", "reference", *(argv if argv is not None else sys.argv[2:])]),
         "recipe": {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(cfg).items()},
         "data": {"tasks": tasks, "episodes_per_task": cfg.train_episodes, "seed": cfg.seed,
