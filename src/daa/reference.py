@@ -113,6 +113,8 @@ def ship(run: Path, dest: Path, provenance: dict, gaze_run: Path | None = None) 
     reference)."""
     from daa.train.checkpoint import CHECKSUMS
 
+    if gaze_run is not None:
+        _check_same_gaze(run, gaze_run)
     tmp = dest.with_name(dest.name + ".tmp")
     shutil.rmtree(tmp, ignore_errors=True)
     for rel in SHIPPED_FILES:
@@ -120,7 +122,6 @@ def ship(run: Path, dest: Path, provenance: dict, gaze_run: Path | None = None) 
         (tmp / rel).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(source / rel, tmp / rel)
     if gaze_run is not None:
-        _check_same_gaze(run, gaze_run)
         state = json.loads((tmp / "checkpoint/trainer.json").read_text())
         gaze_sums = json.loads((gaze_run / "checkpoint/trainer.json").read_text()).get(CHECKSUMS)
         name = Path(GAZE_WEIGHTS).name

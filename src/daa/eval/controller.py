@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -171,6 +171,15 @@ class ControllerConfig:
             raise ConfigError(f"controller ensemble_decay must be >= 0, got {self.ensemble_decay}")
         if not 0 <= self.fixation_frac <= 4:
             raise ConfigError(f"controller fixation_frac must be in [0, 4], got {self.fixation_frac}")
+
+    TRAINED = ("side_frac", "vergence_hold")
+    """Fields a policy fixes by its training (its fovea, its stereo-gaze rule)."""
+
+    def trained_with(self, policy) -> ControllerConfig:
+        """This config with the `TRAINED` fields the policy has (attributes of the same
+        name) taken from it: the controller must crop and derive the gaze as training did."""
+        given = {k: getattr(policy, k) for k in self.TRAINED if getattr(policy, k, None) is not None}
+        return replace(self, **given) if given else self
 
 
 @dataclass

@@ -42,9 +42,7 @@ class PretrainedPolicy:
     def __init__(self, policy: DaaPolicy, controller: ControllerConfig | None = None):
         policy.require_gaze()
         self.policy = policy
-        base = controller or ControllerConfig()
-        self.controller_config = ControllerConfig(**{
-            **base.__dict__, "side_frac": policy.side_frac, "vergence_hold": policy.vergence_hold})
+        self.controller_config = (controller or ControllerConfig()).trained_with(policy)
         self.controller: DualActionController | None = None
         self.calibration: StereoCalibration | None = None
 
@@ -104,7 +102,7 @@ class PretrainedPolicy:
 def _load_export(path: Path, device: str) -> DaaPolicy:
     """The networks of an export, each tensor file checked against checksums.json."""
     from daa.data.normalize import Normalizer
-    from daa.train.checkpoint import load_config, read_json_object, read_tensors
+    from daa.train.checkpoint import load_config, load_weights, read_json_object, read_tensors
     from daa.train.modules import build_models
 
     sums = read_json_object(path / CHECKSUMS_FILE)
@@ -117,12 +115,7 @@ def _load_export(path: Path, device: str) -> DaaPolicy:
     language, gaze, policy = build_models(cfg, ("gaze", "policy"))
     for prefix, model in (("gaze.", gaze), ("policy.", policy)):
         weights = {k[len(prefix):]: v for k, v in tensors.items() if k.startswith(prefix)}
-        try:
-            model.load_state_dict(weights, strict=True)
-        except RuntimeError as e:
-            raise CheckpointError(f"{path / MODEL_FILE}: the {prefix[:-1]} weights do not match "
-                                  f"config.json ({str(e).splitlines()[0]})") from e
-        model.to(device).eval()
+        load_weights(model, weights, path / MODEL_FILE, device)
     return DaaPolicy(cfg, gaze, policy, Normalizer.load(path), language, device)
 
 

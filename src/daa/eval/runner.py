@@ -104,11 +104,7 @@ def run_episode(
     obs, _ = env.reset(seed=spec.seed, options=spec.sim_options())
     u = env.unwrapped
     policy = actor.policy_for(u, spec)
-    ctrl_cfg = config.controller
-    for name in ("side_frac", "vergence_hold"):  # what the policy was trained with
-        value = getattr(policy, name, None)
-        if value is not None and value != getattr(ctrl_cfg, name):
-            ctrl_cfg = ControllerConfig(**{**asdict(ctrl_cfg), name: value})
+    ctrl_cfg = config.controller.trained_with(policy)
     if actor.recorded_gaze and ctrl_cfg.fixation_frac:  # a recorded gaze is never held
         ctrl_cfg = ControllerConfig(**{**asdict(ctrl_cfg), "fixation_frac": 0.0})
     ctrl = DualActionController(policy, u.calibration, ctrl_cfg, mode_source)

@@ -336,11 +336,16 @@ def load_models(run_dir: str | Path, device: str | torch.device = "cpu",
     for part, model in (("gaze", gaze), ("policy", policy)):
         if model is None:
             continue
-        weights = read_tensors(ckpt / f"{part}.safetensors")
-        try:
-            model.load_state_dict(weights, strict=True)
-        except RuntimeError as e:
-            raise CheckpointError(f"{ckpt / (part + '.safetensors')}: does not match the "
-                                  f"config ({_short(e)})") from e
-        model.to(device).eval()
+        load_weights(model, read_tensors(ckpt / f"{part}.safetensors"), ckpt / f"{part}.safetensors", device)
     return cfg, gaze, policy, Normalizer.load(run), language
+
+
+def load_weights(model: torch.nn.Module, weights: dict[str, torch.Tensor], source: Path,
+                 device: str | torch.device = "cpu") -> None:
+    """`weights` into `model` exactly (strict), then on `device` in eval mode; a mismatch
+    is a CheckpointError naming `source`."""
+    try:
+        model.load_state_dict(weights, strict=True)
+    except RuntimeError as e:
+        raise CheckpointError(f"{source}: does not match the config ({_short(e)})") from e
+    model.to(device).eval()
