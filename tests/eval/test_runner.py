@@ -121,11 +121,35 @@ def test_evaluation_seeds_used_for_training_are_refused():
     check_disjoint(specs, {0, 1, 2})
 
 
-def test_jobs_interleave_agents_and_record_the_first_episodes_per_task():
+def test_jobs_interleave_agents_and_record_every_episode_unless_videos_are_off():
     agents = [AgentSpec("daa", "daa", run_dir="r"), AgentSpec("expert", "expert")]
     jobs = jobs_of(agents, episode_specs(["grasp"], 3), videos_per_task=1)
     assert [j[0].name for j in jobs] == ["daa", "expert"] * 3
-    assert [bool(j[2]) for j in jobs] == [True, True, False, False, False, False]
+    assert all(j[2] for j in jobs) and len({j[2] for j in jobs}) == 6
+    assert not any(j[2] for j in jobs_of(agents, episode_specs(["grasp"], 3), videos_per_task=0))
+
+
+def test_the_kept_videos_show_a_success_and_a_failure_where_both_exist(tmp_path):
+    from daa.eval.metrics import EpisodeResult
+    from daa.eval.runner import keep_videos
+
+    def result(seed, success, task="grasp"):
+        video = f"videos/daa/{task}-{seed}.mp4"
+        for suffix in (".mp4", ".png"):
+            (tmp_path / video).with_suffix(suffix).parent.mkdir(parents=True, exist_ok=True)
+            (tmp_path / video).with_suffix(suffix).write_bytes(b"x")
+        return EpisodeResult(agent="daa", task=task, task_group=task, seed=seed, success=success,
+                             steps=1, video=video)
+
+    rs = [result(1, False), result(2, False), result(3, True), result(4, True),
+          result(5, False, "place"), result(6, False, "place")]
+    keep_videos(rs, tmp_path, per_task=2)
+    assert [r.seed for r in rs if r.video] == [1, 3, 5, 6]  # grasp: its first failure and success
+    assert sorted(p.name for p in (tmp_path / "videos/daa").iterdir()) == [
+        "grasp-1.mp4", "grasp-1.png", "grasp-3.mp4", "grasp-3.png",
+        "place-5.mp4", "place-5.png", "place-6.mp4", "place-6.png"]
+    keep_videos(rs, tmp_path, per_task=1)
+    assert [r.seed for r in rs if r.video] == [3, 5]  # a success first
 
 
 def test_agent_spec_needs_a_run_for_the_trained_policy():
@@ -149,7 +173,9 @@ def test_agents_are_built_by_kind_and_named_on_the_command_line():
     assert set(AGENT_KINDS) >= {"daa", "expert", "oracle"}
     assert isinstance(build_agent(AgentSpec("expert", "expert")), ExpertAgent)
     assert parse_agent("small=runs/small") == AgentSpec("small", "daa", run_dir="runs/small")
-    for bad in ("small", "=runs/x", "small=", "expert=runs/x"):
+    assert parse_agent("ref=models/ref@runs/gaze") == AgentSpec("ref", "daa", run_dir="models/ref",
+                                                                gaze_run="runs/gaze")
+    for bad in ("small", "=runs/x", "small=", "expert=runs/x", "small=runs/x@", "small=@runs/g"):
         with pytest.raises(ConfigError, match="--agent"):
             parse_agent(bad)
     with pytest.raises(ConfigError, match="unknown agent kind 'rt9'"):

@@ -45,6 +45,7 @@ def test_generate_writes_then_resumes_without_redoing_episodes(tmp_path):
         metas = w.episode_metas()
     assert len(metas) == 1 and metas[0].seed is not None and metas[0].task_group == "grasp"
     assert "grasp" in first.table()
+    assert "- episodes: 1," in (out / "README.md").read_text()  # the dataset card
 
 
 def test_the_arm_stiffness_is_recorded_and_a_dataset_keeps_one(tmp_path):

@@ -65,3 +65,10 @@ def test_a_damaged_line_that_is_not_the_last_names_file_and_line(tmp_path, bad):
         read_metrics(tmp_path)
     with pytest.raises(CheckpointError, match=r"metrics\.jsonl: line 2"):
         RunLog(tmp_path, tensorboard=False).truncate_after(5)
+
+
+def test_curves_are_smoothed_by_a_running_mean():
+    from daa.train.metrics import smooth
+
+    assert smooth([1, 3, 5, 7], 2) == [1.0, 2.0, 4.0, 6.0]
+    assert smooth([4, 2], 1) == [4.0, 2.0]

@@ -123,3 +123,23 @@ def test_cli_views_builds_the_store_train_then_reuses(dataset, tmp_path, capsys)
     out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert out["episodes"] == 4 and (tmp_path / "v").is_dir()
     assert out["views"].startswith(str(tmp_path / "v"))
+
+
+def test_validation_reports_the_share_of_recorded_gaze_inside_the_predicted_fovea():
+    from types import SimpleNamespace
+
+    from daa.config import GazeConfig
+    from daa.geometry import cell_center
+
+    cfg = GazeConfig(grid_rows=18, grid_cols=32)
+    owner = SimpleNamespace(gaze=SimpleNamespace(cfg=cfg), fovea_side=0.2)
+    logits = torch.full((3, 18 * 32), -30.0)
+    logits[:, 100] = 30.0  # every frame looks at cell 100
+    centre = cell_center(torch.tensor([100]), 18, 32)[0]
+    gaze = torch.stack([centre, centre + torch.tensor([0.09, 0.0]), centre + torch.tensor([0.11, 0.0])])
+    batch = {"gaze_xy": gaze, "gaze_valid": torch.tensor([True, True, True]),
+             "global_image": torch.zeros(3, 3, 144, 256)}
+    share = TrainModule._in_fovea(owner, logits, batch)
+    assert share.item() == pytest.approx(2 / 3)  # the fovea's half side is 0.1 of the width
+    batch["gaze_valid"] = torch.tensor([True, True, False])
+    assert TrainModule._in_fovea(owner, logits, batch).item() == pytest.approx(1.0)

@@ -75,13 +75,16 @@ def build_agent(spec: AgentSpec, device: str = "cpu"):
 
 
 def parse_agent(text: str) -> AgentSpec:
-    """`NAME=RUN` (a trained run, kind `daa`) from the command line, as an AgentSpec."""
-    name, sep, run = text.partition("=")
-    if not sep or not name or not run:
-        raise ConfigError(f"--agent {text!r}: expected NAME=RUN, e.g. --agent small=runs/small")
+    """`NAME=RUN` or `NAME=RUN@GAZE_RUN` (a trained run, kind `daa`, looking with its own
+    gaze predictor or with GAZE_RUN's) from the command line, as an AgentSpec."""
+    name, sep, runs = text.partition("=")
+    run, at, gaze_run = runs.partition("@")
+    if not sep or not name or not run or (at and not gaze_run):
+        raise ConfigError(f"--agent {text!r}: expected NAME=RUN or NAME=RUN@GAZE_RUN, e.g. "
+                          "--agent small=runs/small")
     if name in ("expert", "oracle"):
         raise ConfigError(f"--agent {text!r}: {name!r} names the scripted agent; pick another name")
-    return AgentSpec(name, "daa", run_dir=run)
+    return AgentSpec(name, "daa", run_dir=run, gaze_run=gaze_run)
 
 
 class DaaAgent:

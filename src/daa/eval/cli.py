@@ -19,9 +19,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--run", type=Path, default=None,
                    help="training run folder (omit with --expert-only, --oracle or --agent)")
-    p.add_argument("--agent", action="append", default=[], metavar="NAME=RUN",
-                   help="another trained run, evaluated as agent NAME on the same seeds "
-                   "(repeatable; with --run its agent is named daa)")
+    p.add_argument("--agent", action="append", default=[], metavar="NAME=RUN[@GAZE_RUN]",
+                   help="another trained run, evaluated as agent NAME on the same seeds, "
+                   "looking with GAZE_RUN's gaze predictor when given (repeatable; with --run "
+                   "its agent is named daa)")
     p.add_argument("--tasks", nargs="+", default=None, metavar="TASK",
                    help="simulator tasks (default: every task)")
     p.add_argument("--episodes", type=int, default=10, help="episodes per task and variation (default 10)")
@@ -107,7 +108,9 @@ def run_eval(args: argparse.Namespace) -> int:
         raise ConfigError("--gaze-run gives trained runs a gaze predictor; it takes --run or "
                           "--agent, not --oracle or --expert-only")
     gaze_run = [args.gaze_run] if args.gaze_run is not None else []
-    for run in ([args.run] if args.run is not None else []) + [Path(a.run_dir) for a in named] + gaze_run:
+    own_gaze = [Path(a.gaze_run) for a in named if a.gaze_run]
+    for run in ([args.run] if args.run is not None else []) + [Path(a.run_dir) for a in named] \
+            + gaze_run + own_gaze:
         if not (run / "config.json").is_file():
             raise ConfigError(f"{run}: not a training run folder (no config.json)")
     if args.max_steps is not None and args.max_steps < 1:
@@ -122,10 +125,9 @@ def run_eval(args: argparse.Namespace) -> int:
     elif not args.expert_only:
         if args.run is not None:
             agents.append(AgentSpec("daa", "daa", str(args.run), str(args.annotator or "")))
-        agents += [AgentSpec(a.name, a.kind, a.run_dir, annotator=str(args.annotator or ""))
-                   for a in named]
-        if args.gaze_run is not None:
-            agents = [replace(a, gaze_run=str(args.gaze_run)) for a in agents]
+        agents += [replace(a, annotator=str(args.annotator or "")) for a in named]
+        if args.gaze_run is not None:  # the agent's own @GAZE_RUN wins
+            agents = [a if a.gaze_run else replace(a, gaze_run=str(args.gaze_run)) for a in agents]
         if args.expert_gaze:
             agents += [AgentSpec(f"{a.name}-expert-gaze", "expert-gaze", a.run_dir, a.annotator)
                        for a in list(agents)]

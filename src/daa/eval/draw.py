@@ -1,8 +1,8 @@
 """Rollout frames with what the controller was thinking: gaze, fovea window, mode.
 
 Each frame is the left global view with the predicted left gaze (a cross), the fovea
-window around it (a square of side_frac x width pixels), both end effectors' projections
-(dots) and a banner with the step, the mode (G global / L local, in its colour) and
+window around it (a square of side_frac x width pixels) and, enlarged in the top-right
+corner, what that window holds, both end effectors' projections (dots) and a banner with the step, the mode (G global / L local, in its colour) and
 whether the policy re-planned. Videos are H.264 mp4 through the dataset's encoder; a
 strip of a few frames is saved beside each as a PNG thumbnail for the report.
 """
@@ -31,11 +31,14 @@ def draw_overlay(
     eef_xy: np.ndarray | None = None,
     success: bool | None = None,
     scale: float = 1.0,
+    inset: float = 0.4,
 ) -> np.ndarray:
     """The frame (H, W, 3) uint8 with the overlay drawn, resized by `scale`.
 
     gaze: (>=2,) normalised left gaze (NaN = none drawn); eef_xy: (n, 2) normalised
-    end-effector projections or None; success: shown in the banner when not None.
+    end-effector projections or None; success: shown in the banner when not None;
+    inset: side of the fovea inset (the window around the gaze, enlarged, in the top-right
+    corner: what the policy sees) as a fraction of the frame height, 0 for none.
     """
     img = Image.fromarray(np.ascontiguousarray(image))
     if scale != 1.0:
@@ -47,6 +50,9 @@ def draw_overlay(
     if g.size >= 2 and np.all(np.isfinite(g[:2])):
         x, y = g[0] * w, g[1] * h
         half = side_frac * w / 2
+        if inset > 0:
+            _paste_inset(img, img.crop((round(x - half), round(y - half), round(x + half), round(y + half))),
+                         max(8, int(inset * h)), colour)
         d.rectangle([x - half, y - half, x + half, y + half], outline=colour, width=2)
         r = max(3, w // 80)
         d.line([x - r, y, x + r, y], fill=(255, 0, 0), width=2)
@@ -61,6 +67,13 @@ def draw_overlay(
     d.rectangle([0, 0, 8 + 7 * len(banner), 14], fill=(0, 0, 0))
     d.text((3, 1), banner, fill=colour)
     return np.asarray(img)
+
+
+def _paste_inset(img: Image.Image, crop: Image.Image, side: int, colour) -> None:
+    """`crop` (outside the image: black) enlarged to `side` pixels in img's top-right corner."""
+    x0 = img.width - side - 2
+    img.paste(crop.resize((side, side), Image.BILINEAR), (x0, 2))
+    ImageDraw.Draw(img).rectangle([x0 - 1, 1, x0 + side, side + 2], outline=colour, width=1)
 
 
 def write_video(path: str | Path, frames: list[np.ndarray], fps: int = 10, thumbnails: int = 4) -> Path:

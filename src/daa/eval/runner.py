@@ -53,7 +53,9 @@ class RunnerConfig:
     workers: int = 1
     """Worker processes (1 = run in this process)."""
     videos_per_task: int = 2
-    """Episodes per agent, task and experiment recorded as mp4 (0 = none, -1 = all)."""
+    """Videos kept per agent, task and experiment (0 = none, -1 = all): every episode is
+    recorded, and the first success and the first failure are kept before the other
+    episodes, in seed order, fill the rest (`keep_videos`)."""
     video_scale: float = 1.0
     """Size of the video frames relative to the rendered images."""
     device: str = "cpu"
@@ -245,13 +247,34 @@ def _video_name(agent: AgentSpec, spec: EpisodeSpec) -> str:
 
 
 def jobs_of(agents: list[AgentSpec], specs: list[EpisodeSpec], videos_per_task: int) -> list[tuple]:
-    """(agent, spec, video path or "") for every run, agents interleaved episode by episode."""
-    jobs = []
-    for spec in specs:
-        for agent in agents:
-            record = videos_per_task < 0 or spec.index < videos_per_task
-            jobs.append((agent, spec, _video_name(agent, spec) if record else ""))
-    return jobs
+    """(agent, spec, video path or "") for every run, agents interleaved episode by episode;
+    every episode is recorded unless `videos_per_task` is 0 (the outcome that decides which
+    videos stay is known only at the end)."""
+    return [(agent, spec, _video_name(agent, spec) if videos_per_task else "")
+            for spec in specs for agent in agents]
+
+
+def keep_videos(results: list[EpisodeResult], out_dir: Path, per_task: int) -> None:
+    """Keep `per_task` videos per agent, experiment and task (all when negative): the first
+    success and the first failure where there are both, then the earliest seeds; the other
+    videos (and their thumbnails) are deleted and their results lose the `video` link."""
+    if per_task < 0:
+        return
+    groups: dict[tuple, list[EpisodeResult]] = {}
+    for r in results:
+        if r.video:
+            groups.setdefault((r.agent, r.experiment, r.task), []).append(r)
+    for rs in groups.values():
+        rs.sort(key=lambda r: r.seed)
+        firsts = [next((r for r in rs if r.success is outcome), None) for outcome in (True, False)]
+        chosen = [r for r in firsts if r is not None][:per_task]
+        chosen += [r for r in rs if r not in chosen][:per_task - len(chosen)]
+        for r in rs:
+            if r not in chosen:
+                video = out_dir / r.video
+                video.unlink(missing_ok=True)
+                video.with_suffix(".png").unlink(missing_ok=True)
+                r.video = ""
 
 
 def _horizons(specs: list[EpisodeSpec], default: int) -> dict[str, int] | int:
@@ -305,6 +328,7 @@ def evaluate(
                     collect(r)
     finally:
         bar.close()
+    keep_videos(results, out, config.videos_per_task)
     order = {n: i for i, n in enumerate(names)}
     results.sort(key=lambda r: (order[r.agent], r.experiment, r.task, r.object_set, r.lighting,
                                 r.background, r.seed))
@@ -325,4 +349,4 @@ def evaluate(
     return results
 
 
-__all__ = ["AgentSpec", "RunnerConfig", "evaluate", "jobs_of", "run_episode"]
+__all__ = ["AgentSpec", "RunnerConfig", "evaluate", "jobs_of", "keep_videos", "run_episode"]

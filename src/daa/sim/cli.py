@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -41,6 +42,7 @@ def run(args: argparse.Namespace) -> int:
         args.out, args.tasks, args.episodes, workers=args.workers, variations=args.variations,
         seed=args.seed, height=args.height, width=args.width, depth=args.depth,
         image_kind=args.image_kind, noise=args.noise, controller_kp=args.kp,
+        command=" ".join(["daa", *sys.argv[1:]]),
     )
     print(summary.table())
     for line in summary.errors[:20]:

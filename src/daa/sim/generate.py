@@ -184,6 +184,7 @@ def generate(
     progress: bool = True,
     noise: float = 0.0,
     controller_kp: float | None = None,
+    command: str | None = None,
 ) -> GenerateSummary:
     """Write `episodes` successful expert episodes per task to the dataset at `out`.
 
@@ -197,7 +198,10 @@ def generate(
     `controller_kp`: the arms' stiffness (`SimConfig.controller_kp`), recorded in each
     episode; None = the resumed dataset's, else the simulator's default. One dataset holds
     one arm: a resume with another stiffness is a ConfigError.
+    `command`: the command line, recorded in the dataset card (`README.md`, rewritten from
+    the whole dataset at the end of every call: `daa.data.card`).
     """
+    from daa.data.card import write_dataset_card
     from daa.data.writer import DatasetWriter
 
     for t in tasks:
@@ -289,4 +293,5 @@ def generate(
                         handle(f.result())
                     submit_more(submit)
         bar.close()
+    write_dataset_card(out, command)
     return summary

@@ -97,8 +97,20 @@ def read_metrics(run_dir: str | Path) -> list[dict]:
     return [r for _, r in _records(path)]
 
 
+def smooth(values, window: int) -> list[float]:
+    """Running mean over the last `window` values (the first ones over what there is)."""
+    import numpy as np
+
+    v = np.asarray(values, np.float64)
+    c = np.cumsum(np.insert(v, 0, 0.0))
+    n = np.minimum(np.arange(1, len(v) + 1), window)
+    return list((c[1:] - c[np.arange(1, len(v) + 1) - n]) / n)
+
+
 def plot_curves(run_dir: str | Path) -> Path | None:
-    """`curves.png`: training losses per step and validation losses per epoch, log scale."""
+    """`curves.png`: one panel per loss term (and validation metric), linear scale, the
+    per-step training losses faint and their running mean over ~2% of the run drawn over
+    them, validation values per epoch as points; the learning rate in the last panel."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -109,24 +121,35 @@ def plot_curves(run_dir: str | Path) -> Path | None:
         return None
     train = [r for r in records if r["kind"] == "train"]
     val = [r for r in records if r["kind"] == "val"]
-    names = sorted({k for r in records for k in r.get("loss", {}) if "/" not in k})
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-    for name in names:
+    names = sorted({k for r in records for k in r.get("loss", {}) if k != "total"},
+                   key=lambda k: (k.count("/"), k))
+    cols = min(3, len(names) + 1)
+    rows = -(-(len(names) + 1) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.0 * rows), squeeze=False)
+    panels = list(axes.flat)
+    for ax, name in zip(panels, names, strict=False):
         pts = [(r["step"], r["loss"][name]) for r in train if name in r.get("loss", {})]
         if pts:
-            axes[0].plot(*zip(*pts, strict=True), label=f"train {name}", lw=0.8)
+            steps, values = zip(*pts, strict=True)
+            ax.plot(steps, values, lw=0.5, alpha=0.3, color="tab:blue")
+            ax.plot(steps, smooth(values, max(1, len(values) // 50)), lw=1.2, color="tab:blue",
+                    label="train (running mean)")
         pts = [(r["step"], r["loss"][name]) for r in val if name in r.get("loss", {})]
         if pts:
-            axes[0].plot(*zip(*pts, strict=True), "o--", label=f"val {name}")
-    axes[0].set_xlabel("step")
-    axes[0].set_ylabel("loss")
-    axes[0].set_yscale("symlog", linthresh=1e-2)
-    axes[0].legend(fontsize=7)
+            ax.plot(*zip(*pts, strict=True), "o--", color="tab:orange", label="validation")
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel("step", fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.legend(fontsize=7)
+    lr_ax = panels[len(names)]
     pts = [(r["step"], r["lr"]) for r in train if "lr" in r]
     if pts:
-        axes[1].plot(*zip(*pts, strict=True))
-    axes[1].set_xlabel("step")
-    axes[1].set_ylabel("learning rate")
+        lr_ax.plot(*zip(*pts, strict=True))
+    lr_ax.set_title("learning rate", fontsize=9)
+    lr_ax.set_xlabel("step", fontsize=8)
+    lr_ax.tick_params(labelsize=7)
+    for ax in panels[len(names) + 1:]:
+        ax.axis("off")
     fig.tight_layout()
     out = Path(run_dir) / PLOT
     fig.savefig(out, dpi=100)

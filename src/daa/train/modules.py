@@ -17,6 +17,7 @@ from daa.data.loader import apply_augment
 from daa.data.normalize import Normalizer
 from daa.data.schema import StereoCalibration
 from daa.errors import TrainingError
+from daa.geometry import cell_center
 from daa.models import build_gaze, build_policy
 from daa.models.language import LanguageEmbedding, build_language_encoder
 
@@ -41,9 +42,10 @@ class TrainModule(nn.Module):
 
     def __init__(self, gaze: nn.Module | None, policy: nn.Module | None, table: LanguageEmbedding,
                  normalizer: Normalizer | None = None, calibration: StereoCalibration | None = None,
-                 global_step_std=None):
+                 global_step_std=None, fovea_side: float | None = None):
         super().__init__()
         self.gaze = gaze
+        self.fovea_side = fovea_side
         self.policy = policy
         if policy is not None and normalizer is not None:
             if normalizer.chunk != policy.cfg.local_chunk:
@@ -82,6 +84,8 @@ class TrainModule(nn.Module):
             logits = self.gaze(images(batch["global_image"]), lang)
             losses["gaze"] = self.gaze.loss(logits.float(), batch["gaze_xy"], batch["gaze_valid"])
             total = total + losses["gaze"]
+            if not self.training and self.fovea_side:
+                losses["gaze/in_fovea"] = self._in_fovea(logits, batch)
         if self.policy is not None:
             out = self.policy(images(batch["fovea_left"]), images(batch["fovea_right"]),
                               batch["state"], batch["gaze"], lang, batch.get("previous"))
@@ -92,6 +96,25 @@ class TrainModule(nn.Module):
             total = total + losses["policy"]
         losses["total"] = total
         return losses
+
+
+    def _in_fovea(self, logits: torch.Tensor, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        """Share of the frames with a recorded gaze whose gaze point lies inside the fovea
+        centred where the predictor would look: what closed-loop success needs of it, which
+        its cross-entropy does not say (a lower validation loss has come with worse
+        closed-loop gaze, docs/training.md section 7)."""
+        from daa.models.gaze import refine_cell
+
+        rows, cols = self.gaze.cfg.grid_rows, self.gaze.cfg.grid_cols
+        prob = torch.softmax(logits.float(), -1)
+        pred = (refine_cell(prob.view(-1, rows, cols), prob.argmax(-1)) if self.gaze.cfg.refine
+                else cell_center(prob.argmax(-1), rows, cols))
+        target = batch["gaze_xy"].float()
+        keep = batch["gaze_valid"].bool() & torch.isfinite(target).all(-1)
+        h, w = batch["global_image"].shape[-2:]
+        half = torch.tensor([1.0, w / h], device=target.device) * self.fovea_side / 2
+        inside = ((pred - target).abs() <= half).all(-1) & keep
+        return inside.float().sum() / keep.float().sum().clamp_min(1.0)
 
 
 def _float(out):

@@ -239,7 +239,8 @@ def _train(cfg, ds, out, parts, ckpt, env, max_steps, views_dir, num_workers, pr
     if policy is not None and cfg.policy.global_step_norm and cfg.policy.dual_action:
         step_std = global_offset_std(store["state"], store["action"], train_frames, store["last_global"],
                                      store["dual_action"], cfg.policy.horizon)
-    module = TrainModule(gaze, policy, table, normalizer, ds.calibration, step_std).to(env.device)
+    module = TrainModule(gaze, policy, table, normalizer, ds.calibration, step_std,
+                         fovea_side=cfg.fovea.side_frac).to(env.device)
     wrapped = dist_.wrap(module, env, tc.distributed)
     optimizer = torch.optim.AdamW(_param_groups(module, cfg), lr=tc.lr_min, betas=(0.9, 0.999))
     autocast, scaler = _autocast(cfg, env.device)
