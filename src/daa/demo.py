@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -125,7 +126,8 @@ def run_demo(cfg: DemoConfig, progress: bool = True) -> dict:
     t = _stage(1, f"generating {cfg.train_episodes} expert demonstrations per task "
                   f"({', '.join(tasks)}) at {cfg.width}x{cfg.height}")
     summary = generate(data, tasks, cfg.train_episodes, workers=cfg.workers, seed=cfg.seed,
-                       height=cfg.height, width=cfg.width, progress=progress, noise=cfg.noise)
+                       height=cfg.height, width=cfg.width, progress=progress, noise=cfg.noise,
+                       command=" ".join(["daa", *sys.argv[1:]]))
     print(summary.table())
     for line in summary.errors[:5]:
         print(f"error: {line}")

@@ -157,12 +157,14 @@ def run_reference(cfg: ReferenceConfig, argv: list[str] | None = None, progress:
     from daa.train.apart import train_apart
 
     commit = git_commit()  # what runs is the code of the start, not of the end
+    command = " ".join(["daa", "reference", *(argv if argv is not None else sys.argv[2:])])
     tasks = list(cfg.tasks or TASKS)
     data, run, gaze_run = cfg.out / "data", cfg.out / "run", cfg.out / "run-gaze"
     cfg.out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     summary = generate(data, tasks, cfg.train_episodes, workers=cfg.workers, seed=cfg.seed,
-                       height=cfg.height, width=cfg.width, progress=progress, noise=cfg.noise)
+                       height=cfg.height, width=cfg.width, progress=progress, noise=cfg.noise,
+                       command=command)
     print(summary.table())
     t_gen = time.perf_counter() - t0
     model_cfg = preset(cfg.preset).override(cfg.overrides)
@@ -174,7 +176,7 @@ def run_reference(cfg: ReferenceConfig, argv: list[str] | None = None, progress:
     t_train = time.perf_counter() - t1
     provenance = {
         "commit": commit,
-        "command": " ".join(["daa", "reference", *(argv if argv is not None else sys.argv[2:])]),
+        "command": command,
         "recipe": {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(cfg).items()},
         "data": {"tasks": tasks, "episodes_per_task": cfg.train_episodes, "seed": cfg.seed,
                  "noise_m": cfg.noise, "controller_kp": training_facts(data).controller_kp},

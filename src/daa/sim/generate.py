@@ -67,9 +67,10 @@ class GenerateSummary:
         head = f"{'task':<12}{'existing':>9}{'attempted':>10}{'kept':>6}{'failed':>7}{'errors':>7}{'success':>9}{'len':>6}"
         lines = [head, "-" * len(head)]
         for name, s in self.tasks.items():
-            length = s.frames / s.kept if s.kept else float("nan")
+            rate = f"{s.expert_success:.1%}" if s.attempted else "-"  # nothing was left to do
+            length = f"{s.frames / s.kept:.1f}" if s.kept else "-"
             lines.append(f"{name:<12}{s.existing:>9}{s.attempted:>10}{s.kept:>6}{s.failed:>7}{s.errors:>7}"
-                         f"{s.expert_success:>9.1%}{length:>6.1f}")
+                         f"{rate:>9}{length:>6}")
         return "\n".join(lines)
 
 
