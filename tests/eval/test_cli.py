@@ -42,7 +42,8 @@ def test_eval_oracle_needs_the_dataset_it_replays(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("flag, value", [("--workers", "0"), ("--workers", "-1"),
-                                         ("--device", "bogus"), ("--device", "cuda:x")])
+                                         ("--device", "bogus"), ("--device", "cuda:x"),
+                                         ("--max-horizon", "-1")])
 def test_eval_names_a_bad_workers_or_device_flag_before_any_work(flag, value, tmp_path, capsys):
     out = tmp_path / "e"
     assert main(["eval", "--expert-only", "--tasks", "grasp", "--out", str(out), flag, value]) == 1

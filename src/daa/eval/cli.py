@@ -58,6 +58,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--fixation", type=float, default=0.0, metavar="FRAC",
                    help="hold the learned policy's gaze while predictions stay within FRAC of "
                    "the fovea side (default 0: follow every prediction)")
+    p.add_argument("--max-horizon", type=int, default=0, metavar="N",
+                   help="execute at most N steps of a global trajectory before asking the policy "
+                   "for a new one (default 0: the whole trajectory, the paper's ballistic reach)")
     p.add_argument("--device", default="cpu", help="torch device of the policy (default cpu)")
     p.add_argument("--gaze-run", type=Path, default=None, metavar="RUN",
                    help="look with the gaze predictor of this run (for runs trained with `daa "
@@ -117,6 +120,8 @@ def run_eval(args: argparse.Namespace) -> int:
         raise ConfigError(f"--max-steps must be >= 1, got {args.max_steps}")
     if args.workers < 1:
         raise ConfigError(f"--workers must be >= 1, got {args.workers}")
+    if args.max_horizon < 0:
+        raise ConfigError(f"--max-horizon must be >= 0, got {args.max_horizon}")
     check_device(args.device, "--device")
     prepare_out_dir(args.out, "--out")
     agents = []
@@ -162,8 +167,10 @@ def run_eval(args: argparse.Namespace) -> int:
     meta["arm stiffness (kp)"] = kp
     config = RunnerConfig(height=height, width=width, controller_kp=kp, workers=args.workers,
                           videos_per_task=args.videos, device=args.device,
-                          controller=ControllerConfig(fixation_frac=args.fixation))
+                          controller=ControllerConfig(fixation_frac=args.fixation,
+                                                      max_horizon=args.max_horizon))
     meta["fixation hold"] = args.fixation
+    meta["global steps per plan"] = args.max_horizon or "all"
     results = evaluate(agents, specs, config, args.out, meta, progress=not args.no_progress)
     report = render_report(args.out)
     summary = {}
