@@ -110,7 +110,9 @@ def smooth(values, window: int) -> list[float]:
 def plot_curves(run_dir: str | Path) -> Path | None:
     """`curves.png`: one panel per loss term (and validation metric), linear scale, the
     per-step training losses faint and their running mean over ~2% of the run drawn over
-    them, validation values per epoch as points; the learning rate in the last panel."""
+    them, validation values per epoch as points, each panel's range that of the running
+    mean after the first 5% of the run and of the validation points; the learning rate in
+    the last panel."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -128,15 +130,20 @@ def plot_curves(run_dir: str | Path) -> Path | None:
     fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.0 * rows), squeeze=False)
     panels = list(axes.flat)
     for ax, name in zip(panels, names, strict=False):
-        pts = [(r["step"], r["loss"][name]) for r in train if name in r.get("loss", {})]
-        if pts:
-            steps, values = zip(*pts, strict=True)
+        train_pts = [(r["step"], r["loss"][name]) for r in train if name in r.get("loss", {})]
+        if train_pts:
+            steps, values = zip(*train_pts, strict=True)
+            mean = smooth(values, max(1, len(values) // 50))
             ax.plot(steps, values, lw=0.5, alpha=0.3, color="tab:blue")
-            ax.plot(steps, smooth(values, max(1, len(values) // 50)), lw=1.2, color="tab:blue",
-                    label="train (running mean)")
+            ax.plot(steps, mean, lw=1.2, color="tab:blue", label="train (running mean)")
         pts = [(r["step"], r["loss"][name]) for r in val if name in r.get("loss", {})]
         if pts:
             ax.plot(*zip(*pts, strict=True), "o--", color="tab:orange", label="validation")
+        shown = [v for _, v in pts] + (mean[len(mean) // 20:] if train_pts else [])
+        if train_pts and shown:  # neither single-step spikes nor the first 5% may flatten the rest
+            lo, hi = min(shown), max(shown)
+            pad = 0.1 * (hi - lo or abs(hi) or 1.0)
+            ax.set_ylim(lo - pad, hi + pad)
         ax.set_title(name, fontsize=9)
         ax.set_xlabel("step", fontsize=8)
         ax.tick_params(labelsize=7)
