@@ -2,9 +2,9 @@
 
 Two library calls (`daa.sim.generate.generate`, `daa.train.apart.train_apart`: the gaze
 predictor and the policy as two processes at once) with the measured best recipe of
-docs/training.md §7 as defaults (row 24: 48 demonstrations per task with 1 cm command
+docs/training.md §7 as defaults (row 30: 48 demonstrations per task with 1 cm command
 noise, the policy 10 epochs with a chunk of 10 local steps and the velocity input, the
-gaze predictor 3), then `ship`: the files evaluation needs (config, normaliser, gaze and
+gaze predictor 6 on views shifted by up to 15%), then `ship`: the files evaluation needs (config, normaliser, gaze and
 policy weights; no optimiser state) copied into `models/reference/` with
 `provenance.json` beside them (commit, command, data seeds, wall time, machine).
 `daa demo` evaluates that folder next to the policy it trains from scratch.
@@ -33,8 +33,9 @@ gaze predictor's weights come from the gaze run, the rest from the policy run.""
 GAZE_WEIGHTS = "checkpoint/gaze.safetensors"
 
 
-RECIPE_OVERRIDES = ("policy.local_chunk=10", "policy.velocity=true")
-"""Row 24's policy: a chunk of 10 local steps with temporal ensembling, the velocity input."""
+RECIPE_OVERRIDES = ("policy.local_chunk=10", "policy.velocity=true", "data.gaze_shift=0.15")
+"""Row 24's policy (a chunk of 10 local steps with temporal ensembling, the velocity
+input) and row 30's gaze predictor (views shifted by up to 15%, docs/training.md §7)."""
 
 
 @dataclass
@@ -57,9 +58,10 @@ class ReferenceConfig:
     """Model preset."""
     epochs: int = 10
     """Policy training epochs (row 24: 10, 17,730 steps on 48 per task)."""
-    gaze_epochs: int = 3
+    gaze_epochs: int = 6
     """Gaze predictor training epochs, in a second process beside the policy's
-    (`daa.train.apart`; row 24: 3)."""
+    (`daa.train.apart`; row 30: 6 on shifted views, whose validation loss still falls at
+    6 where row 24's unshifted one rose after 3-4)."""
     noise: float = 0.01
     """DART-style command noise (m) while the expert reaches."""
     seed: int = 0

@@ -12,6 +12,8 @@ from daa.eval.experiments import EVAL_SEED_BASE, EXPERIMENTS
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from daa.eval.controller import ControllerConfig
+
     p = subparsers.add_parser(
         "eval", help="evaluate a trained run (and the scripted expert) in the simulator",
         description="Roll out a trained policy through the dual-action controller on "
@@ -58,9 +60,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--fixation", type=float, default=0.0, metavar="FRAC",
                    help="hold the learned policy's gaze while predictions stay within FRAC of "
                    "the fovea side (default 0: follow every prediction)")
-    p.add_argument("--max-horizon", type=int, default=0, metavar="N",
+    p.add_argument("--max-horizon", type=int, default=ControllerConfig.max_horizon, metavar="N",
                    help="execute at most N steps of a global trajectory before asking the policy "
-                   "for a new one (default 0: the whole trajectory, the paper's ballistic reach)")
+                   f"for a new one (default {ControllerConfig.max_horizon}; 0: the whole "
+                   "trajectory, the paper's ballistic reach)")
     p.add_argument("--device", default="cpu", help="torch device of the policy (default cpu)")
     p.add_argument("--gaze-run", type=Path, default=None, metavar="RUN",
                    help="look with the gaze predictor of this run (for runs trained with `daa "

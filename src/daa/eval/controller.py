@@ -144,8 +144,13 @@ class ControllerConfig:
     reaching in front of the object then drags the right gaze onto itself."""
     stereo_matching: bool = True
     """Without a depth image or robot depth, estimate depth by matching the stereo pair."""
-    max_horizon: int = 0
-    """Execute at most this many steps of a global trajectory before re-planning (0 = all)."""
+    max_horizon: int = 5
+    """Execute at most this many steps of a global trajectory before re-planning (0 = all,
+    the paper's ballistic reach). Re-planning from where the arm is corrects a plan's error
+    instead of carrying it for 20 steps: on 36 held-out seeds 10 -> 13 of 36 successes
+    with row 24's weights, 12 -> 17 with a better gaze predictor (docs/training.md §7, rows
+    27-30); every plan stays in the training distribution (targets are the next commands
+    from every frame)."""
     ensemble_decay: float = 0.01
     """ACT's m: a chunked local action blends the predictions made for a step with weights
     exp(-m i), i = 0 for the oldest (0.01, ACT's value, is nearly an even mean)."""
