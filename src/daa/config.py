@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from daa.errors import ConfigError, UnknownNameError
+from daa.fovea import SIDE_FRAC
 
 LANGUAGE_ENCODERS = ("minilm", "declutr", "hash")
 LANGUAGE_DIMS = {"minilm": 384, "declutr": 768}
@@ -140,7 +141,7 @@ class GazeConfig:
 class FoveaConfig:
     """The foveated crop taken around the gaze from the full-resolution images."""
 
-    side_frac: float = 0.2
+    side_frac: float = SIDE_FRAC
     """Side of the square crop as a fraction of the image width (256 of 1280 px)."""
     size: int = 256
     """Side in pixels of the crop as the policy sees it (after resizing)."""
@@ -507,7 +508,7 @@ def preset(name: str) -> DaaConfig:
                 backbone="tf_efficientnetv2_b0", backbone_channels=0.25, backbone_depth=0.34,
                 width=32, heads=2, layers=1, dropout=0.0,
             ),
-            fovea=FoveaConfig(side_frac=0.2, size=64),
+            fovea=FoveaConfig(size=64),
             policy=PolicyConfig(
                 gaze_anchor=True,
                 backbone="tf_efficientnetv2_b0", backbone_channels=0.25, backbone_depth=0.34,
@@ -523,7 +524,7 @@ def preset(name: str) -> DaaConfig:
                 backbone="tf_efficientnetv2_b0", backbone_channels=0.5, backbone_depth=0.5,
                 width=64, heads=4, layers=2, dropout=0.0,
             ),
-            fovea=FoveaConfig(side_frac=0.2, size=128),
+            fovea=FoveaConfig(size=128),
             policy=PolicyConfig(
                 gaze_anchor=True,
                 backbone="tf_efficientnetv2_b0", backbone_channels=0.5, backbone_depth=0.5,
@@ -567,8 +568,9 @@ class AnnotatorConfig:
     """Local safetensors file of timm weights for the backbone(s); empty = random init."""
     fovea_size: int = 64
     """Side in pixels of the fovea crop as the annotator sees it."""
-    side_frac: float = 0.2
-    """Side of the fovea crop as a fraction of the image width (as FoveaConfig.side_frac)."""
+    side_frac: float = SIDE_FRAC
+    """Side of the fovea crop as a fraction of the image width (as FoveaConfig.side_frac);
+    the view store it reads must have been cut at the same side."""
     global_height: int = 72
     """Height of the global view as the annotator sees it."""
     global_width: int = 128

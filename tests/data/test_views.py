@@ -15,7 +15,7 @@ from daa.data.schema import (
     Schema,
 )
 from daa.data.targets import episode_targets
-from daa.data.views import ViewSettings, ViewStore, build_views, crop_squares, view_dir
+from daa.data.views import ViewSettings, ViewStore, build_views, view_dir
 from daa.errors import DatasetError
 
 
@@ -61,18 +61,6 @@ class FakeDataset:
 
 
 SETTINGS = ViewSettings(global_height=16, global_width=32, side_frac=0.25, size=8, margin=0.5, chunk=3)
-
-
-def test_crop_squares_at_unit_scale_copies_the_pixels_around_the_centre():
-    img = np.arange(20 * 20 * 3, dtype=np.int64).reshape(1, 20, 20, 3) % 256
-    crop = crop_squares(img.astype(np.uint8), np.array([[0.5, 0.5]]), 4, 4)
-    assert np.array_equal(crop[0], img[0, 8:12, 8:12].astype(np.uint8))
-
-
-def test_crop_squares_outside_the_image_is_black():
-    img = np.full((1, 10, 10, 3), 200, np.uint8)
-    crop = crop_squares(img, np.array([[0.0, 0.0]]), 4, 4)
-    assert crop[0, 0, 0].tolist() == [0, 0, 0] and crop[0, 3, 3].tolist() == [200, 200, 200]
 
 
 def test_build_views_stores_every_frame_and_the_target_indices(tmp_path):

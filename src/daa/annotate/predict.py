@@ -21,8 +21,8 @@ from daa.annotate.checkpoint import load_annotator
 from daa.annotate.metrics import smooth_labels
 from daa.data.schema import DUAL_ACTION, GAZE, IMAGE_LEFT
 from daa.data.targets import fill_gaze
-from daa.data.views import crop_squares, resize_frames
 from daa.errors import ConfigError, DatasetError
+from daa.fovea import crop_squares, resize_frames
 from daa.models.annotator import Annotator
 
 HUMAN, PREDICTED = "human", "predicted"

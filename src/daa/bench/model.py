@@ -23,9 +23,9 @@ import torch
 from tqdm import tqdm
 
 from daa.config import DaaConfig, preset
+from daa.fovea import crop_fovea_pair, resize_global
 from daa.geometry import right_gaze_from_left
 from daa.models.backbones import build_backbone
-from daa.models.fovea import crop_fovea_pair, resize_global
 from daa.models.gaze import GazePredictor
 from daa.models.language import LanguageEmbedding
 from daa.models.policy import PolicyPredictor

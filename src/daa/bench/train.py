@@ -34,7 +34,8 @@ from daa.data.normalize import Normalizer
 from daa.data.reader import DaaDataset
 from daa.data.schema import IMAGE_LEFT, IMAGE_RIGHT, Schema
 from daa.data.targets import fill_gaze
-from daa.data.views import ViewStore, build_views, crop_squares, resize_frames, view_dir
+from daa.data.views import ViewStore, build_views, view_dir
+from daa.fovea import crop_squares, resize_frames
 
 REPO = Path(__file__).resolve().parents[3]
 LEROBOT_PYTHON = REPO / ".venv-lerobot" / "bin" / "python"

@@ -17,20 +17,22 @@ from daa.data.reader import DaaDataset
 from daa.data.schema import DUAL_ACTION, GAZE, IMAGE_LEFT, IMAGE_RIGHT
 from daa.data.video import VideoCodec, encode_video
 from daa.errors import ConfigError
+from daa.fovea import SIDE_FRAC
 
-FOVEA_FRACTION = 0.2
 COLOURS = {0: (255, 255, 255), 1: (255, 60, 200)}  # GLOBAL white, LOCAL magenta
 
 
-def annotate(image: np.ndarray, gaze_xy: np.ndarray, local: int, text: str = "") -> Image.Image:
-    """One camera frame with its gaze (x, y in [0, 1], NaN = lost) and label drawn."""
+def annotate(image: np.ndarray, gaze_xy: np.ndarray, local: int, text: str = "",
+             side_frac: float = SIDE_FRAC) -> Image.Image:
+    """One camera frame with its gaze (x, y in [0, 1], NaN = lost), its fovea square (side
+    `side_frac` of the width) and label drawn."""
     img = Image.fromarray(image).convert("RGB")
     draw = ImageDraw.Draw(img)
     h, w = image.shape[:2]
     colour = COLOURS[int(local)]
     if np.isfinite(gaze_xy).all():
         x, y = float(gaze_xy[0]) * w, float(gaze_xy[1]) * h
-        half = FOVEA_FRACTION * w / 2
+        half = side_frac * w / 2
         draw.rectangle(
             [x - half, y - half, x + half, y + half], outline=colour, width=max(1, w // 200)
         )

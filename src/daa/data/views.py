@@ -31,8 +31,6 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
-import torch
-import torch.nn.functional as F
 from tqdm import tqdm
 
 from daa.cache import views_cache
@@ -48,6 +46,7 @@ from daa.data.schema import (
 )
 from daa.data.targets import fill_gaze, last_global_step
 from daa.errors import DatasetError
+from daa.fovea import SIDE_FRAC, crop_squares, resize_frames
 from daa.vergence import FALLBACK_DEPTH, stereo_gaze_track
 
 FORMAT = 3
@@ -73,7 +72,7 @@ class ViewSettings:
     """Height of the stored left global view (the gaze predictor's input)."""
     global_width: int = 256
     """Width of the stored left global view."""
-    side_frac: float = 0.2
+    side_frac: float = SIDE_FRAC
     """Fovea side as a fraction of the image width (FoveaConfig.side_frac)."""
     size: int = 256
     """Fovea side in pixels as the policy sees it (FoveaConfig.size)."""
@@ -95,41 +94,6 @@ class ViewSettings:
         d = asdict(self)
         d.pop("chunk")
         return d | {"format": FORMAT}
-
-
-# --- pure image ops -------------------------------------------------------------------------
-
-
-def to_chw_float(images: np.ndarray) -> torch.Tensor:
-    """(B, H, W, 3) uint8 -> (B, 3, H, W) float32 in [0, 255]."""
-    return torch.from_numpy(np.ascontiguousarray(images)).permute(0, 3, 1, 2).float()
-
-
-def resize_frames(images: np.ndarray, height: int, width: int) -> np.ndarray:
-    """Antialiased bilinear resize: (B, H, W, 3) uint8 -> (B, height, width, 3) uint8."""
-    x = F.interpolate(to_chw_float(images), size=(height, width), mode="bilinear",
-                      antialias=True, align_corners=False)
-    return x.round().clamp(0, 255).to(torch.uint8).permute(0, 2, 3, 1).numpy()
-
-
-def crop_squares(images: np.ndarray, centres: np.ndarray, side_px: float, out_px: int) -> np.ndarray:
-    """Square crops of `side_px` image pixels centred on `centres`, resized to `out_px`.
-
-    images: (B, H, W, 3) uint8; centres: (B, 2) x, y in [0, 1] of width / height ->
-    (B, out_px, out_px, 3) uint8. Bilinear; outside the image is black (zeros).
-    """
-    b, h, w, _ = images.shape
-    c = torch.as_tensor(centres, dtype=torch.float32).reshape(b, 2)
-    # Output pixel centres in image pixels, then grid_sample's [-1, 1] (align_corners=False).
-    steps = (torch.arange(out_px, dtype=torch.float32) + 0.5) / out_px * side_px - side_px / 2
-    xs = c[:, 0:1] * w + steps[None]  # (B, S)
-    ys = c[:, 1:2] * h + steps[None]
-    gx = (2 * xs / w - 1)[:, None, :].expand(b, out_px, out_px)
-    gy = (2 * ys / h - 1)[:, :, None].expand(b, out_px, out_px)
-    grid = torch.stack([gx, gy], dim=-1)
-    out = F.grid_sample(to_chw_float(images), grid, mode="bilinear", padding_mode="zeros",
-                        align_corners=False)
-    return out.round().clamp(0, 255).to(torch.uint8).permute(0, 2, 3, 1).numpy()
 
 
 # --- keys and locations ---------------------------------------------------------------------
@@ -326,6 +290,8 @@ def _fill_episode(ds, out: Path, s: ViewSettings, ep: int, start: int, length: i
 
 def _fill_episode_worker(root: str, out: str, s: ViewSettings, ep: int, start: int, length: int,
                          gaze: np.ndarray) -> int:
+    import torch
+
     from daa.data.reader import DaaDataset
 
     torch.set_num_threads(1)

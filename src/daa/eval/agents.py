@@ -136,7 +136,7 @@ class OracleAgent:
         from daa.data.views import ViewSettings, policy_gaze
 
         numeric = self.dataset.numeric(episode.episode)
-        views = ViewSettings()  # the controller's defaults: fovea 0.2, vergence hold 0.5
+        views = ViewSettings()  # the controller's defaults (daa.fovea.SIDE_FRAC, vergence hold 0.5)
         trained = policy_gaze(self.dataset, episode.episode, numeric[GAZE], views)
         return OraclePolicy(numeric, self.chunk, trained, views.side_frac, views.vergence_hold)
 

@@ -45,7 +45,7 @@ from daa.data.schema import (
 )
 from daa.errors import ConfigError
 from daa.eval.depth import depth_from_map, depth_from_stereo
-from daa.fovea import GLOBAL, LOCAL, dual_action_mode
+from daa.fovea import GLOBAL, LOCAL, SIDE_FRAC, dual_action_mode
 from daa.geometry import orthonormalize_state
 from daa.vergence import FALLBACK_DEPTH, Vergence
 
@@ -131,8 +131,9 @@ class RobotInterface(Protocol):
 class ControllerConfig:
     """How the controller turns predictions into motion."""
 
-    side_frac: float = 0.2
-    """Fovea side as a fraction of the image width; must match the policy's training."""
+    side_frac: float = SIDE_FRAC
+    """Fovea side as a fraction of the image width; must match the policy's training, so
+    `trained_with` takes it from the policy (its run's `FoveaConfig.side_frac`)."""
     mode_threshold: float = 0.5
     """A mode source's p(local) at or above this selects local mode."""
     fallback_depth: float = FALLBACK_DEPTH

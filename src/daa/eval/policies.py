@@ -2,7 +2,7 @@
 
 `DaaPolicy` wraps a training run's gaze predictor, policy predictor, normaliser and
 language encoder behind the controller's `Policy` protocol. It builds the network inputs
-with the same image functions the training views use (`daa.data.views.resize_frames`,
+with the same image functions the training views use (`daa.fovea.resize_frames`,
 `crop_squares`), so the model sees at test time what it saw in training.
 
 `ExpertPolicy` puts the simulator's scripted expert behind the same protocol (a plan of
@@ -24,9 +24,9 @@ import numpy as np
 import torch
 
 from daa.data.schema import IMAGE_LEFT, IMAGE_RIGHT, STATE
-from daa.data.views import crop_squares, resize_frames
 from daa.errors import CheckpointError
 from daa.eval.controller import PREVIOUS_COMMAND, PREVIOUS_STATE, Plan
+from daa.fovea import SIDE_FRAC, crop_squares, resize_frames
 
 
 def _chw(images: np.ndarray, device: torch.device) -> torch.Tensor:
@@ -146,6 +146,11 @@ class ExpertPolicy:
         self.expert = make_expert(env, rng)
         self._action: np.ndarray | None = None
 
+    @property
+    def side_frac(self) -> float:
+        """The fovea of the expert's labels (the simulator's), so the controller's rule agrees."""
+        return self.env.config.fovea_frac
+
     def encode(self, instruction: str) -> Any:
         return instruction
 
@@ -204,7 +209,7 @@ class OraclePolicy:
     name = "oracle"
 
     def __init__(self, numeric: dict[str, np.ndarray], chunk: int = 1,
-                 trained_gaze: np.ndarray | None = None, side_frac: float = 0.2,
+                 trained_gaze: np.ndarray | None = None, side_frac: float = SIDE_FRAC,
                  vergence_hold: float = 0.5):
         from daa.data.schema import ACTION, DUAL_ACTION, GAZE
         from daa.data.targets import episode_targets

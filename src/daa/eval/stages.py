@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from daa.eval.metrics import EpisodeResult
+from daa.fovea import SIDE_FRAC
 
 STAGES = ("crash", "gaze", "reach", "grasp", "task")
 STAGE_TEXT = {
@@ -42,7 +43,7 @@ class StageSettings:
     """Image width in pixels (gaze errors are reported in pixels)."""
     height: int
     """Image height in pixels."""
-    side_frac: float = 0.2
+    side_frac: float = SIDE_FRAC
     """Fovea side as a fraction of the width: a gaze off by more than half of it misses."""
     reach_m: float = 0.03
     """End-effector distance (m) to the expert's switch point that still counts as reached."""

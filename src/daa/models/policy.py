@@ -32,7 +32,7 @@ Contract with the caller (training normaliser, controller):
   the local loss counts every frame, so the local head is a usable one-step policy
   anywhere (and the whole policy of the No-dual ablation, `dual_action=False`).
 - `vision="global"` (No-gaze ablation) changes nothing here: the caller passes resized
-  whole left / right frames (`daa.models.fovea.resize_global`) in place of the crops.
+  whole left / right frames (`daa.fovea.resize_global`) in place of the crops.
 """
 
 from __future__ import annotations

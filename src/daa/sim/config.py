@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, fields
 
 from daa.errors import ConfigError
+from daa.fovea import SIDE_FRAC
 from daa.sim.variations import check_variation
 
 
@@ -28,8 +29,9 @@ class SimConfig:
     """Render shadows (slower on CPU)."""
     reflections: bool = False
     """Render reflections (slower on CPU)."""
-    fovea_frac: float = 0.2
-    """Fovea window side as a fraction of the image width (the paper's 256 of 1280)."""
+    fovea_frac: float = SIDE_FRAC
+    """Fovea window side as a fraction of the image width (the paper's 256 of 1280): the
+    window of the experts' dual-action labels (`daa.fovea.dual_action_mode`)."""
     max_steps: int = 80
     """Steps (10 Hz) after which an episode is truncated."""
     mesh_faces: int = 400
