@@ -1,8 +1,20 @@
 import json
+from pathlib import Path
 
 import pytest
 
-from daa.config import PRESETS, DaaConfig, GazeConfig, LanguageConfig, PolicyConfig, preset
+from daa.config import (
+    PRESETS,
+    AnnotatorConfig,
+    BackboneConfig,
+    DaaConfig,
+    GazeConfig,
+    LanguageConfig,
+    PolicyConfig,
+    annotator_preset,
+    dataclass_from_dict,
+    preset,
+)
 from daa.errors import ConfigError, UnknownNameError
 
 
@@ -92,3 +104,48 @@ def test_paper_preset_matches_the_paper():
     assert (cfg.fovea.side_frac, cfg.fovea.size) == (0.2, 256)
     assert (cfg.train.lr, cfg.train.lr_min, cfg.train.epochs) == (1e-5, 1e-6, 30)
     assert json.loads(cfg.to_json())["language"]["encoder"] == "declutr"
+
+
+ROOT = Path(__file__).resolve().parents[1]
+OLD_CONFIGS = ("models/reference/config.json", "docs/results/vergence/config-v48_pol10.json")
+
+
+@pytest.mark.parametrize("path", OLD_CONFIGS)
+def test_configs_written_with_flat_backbone_fields_load_into_the_nested_backbone(path):
+    old = json.loads((ROOT / path).read_text())
+    cfg = DaaConfig.from_json(ROOT / path)
+    for section in ("gaze", "policy"):
+        b, flat = getattr(cfg, section).backbone, old[section]
+        assert (b.name, b.channels, b.depth, b.pretrained_path) == (
+            flat["backbone"], flat["backbone_channels"], flat["backbone_depth"], flat["pretrained_path"])
+    for section in ("language", "fovea", "train", "data"):  # untouched sections read as before
+        assert getattr(cfg, section) == DaaConfig.from_dict({section: old[section]}).__dict__[section]
+    assert "backbone_channels" not in cfg.to_dict()["policy"]  # saved again in the new form
+    assert DaaConfig.from_dict(cfg.to_dict()) == cfg
+
+
+def test_backbone_is_one_nested_config_in_gaze_policy_and_annotator():
+    tiny = preset("tiny")
+    assert tiny.gaze.backbone == tiny.policy.backbone == BackboneConfig(
+        "tf_efficientnetv2_b0", channels=0.25, depth=0.34)
+    assert AnnotatorConfig().backbone == tiny.policy.backbone
+    assert annotator_preset("paper").backbone == BackboneConfig() == preset("paper").policy.backbone
+    with pytest.raises(ConfigError, match="backbone.channels"):
+        BackboneConfig(channels=0.0)
+    with pytest.raises(ConfigError, match="given twice"):
+        DaaConfig.from_dict({"policy": {"backbone": {"depth": 0.5}, "backbone_depth": 0.5}})
+
+
+def test_old_annotator_configs_with_flat_backbone_fields_still_load():
+    old = {"backbone": "tf_efficientnetv2_b0", "backbone_channels": 0.5, "backbone_depth": 0.5,
+           "pretrained_path": "", "fovea_size": 32}
+    cfg = dataclass_from_dict(AnnotatorConfig, old, "annotator")
+    assert cfg.backbone == BackboneConfig("tf_efficientnetv2_b0", 0.5, 0.5) and cfg.fovea_size == 32
+
+
+def test_override_reaches_nested_fields():
+    cfg = preset("tiny").override(["policy.backbone.channels=0.5", "gaze.backbone.name=efficientnetv2_s"])
+    assert cfg.policy.backbone.channels == 0.5 and cfg.gaze.backbone.name == "efficientnetv2_s"
+    assert cfg.gaze.backbone.channels == 0.25
+    with pytest.raises(UnknownNameError, match="policy.backbone field"):
+        preset("tiny").override(["policy.backbone.width=3"])

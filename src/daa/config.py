@@ -46,6 +46,51 @@ def _divisible(owner: str, width: int, heads: int) -> None:
 
 
 @dataclass
+class BackboneConfig:
+    """A timm EfficientNetV2 backbone, as the gaze predictor, the policy and the annotator
+    each build one (`daa.models.backbones.build_backbone`)."""
+
+    name: str = "efficientnetv2_s"
+    """timm EfficientNetV2 name (built with pretrained=False)."""
+    channels: float = 1.0
+    """Channel multiplier (below 1 gives narrow CPU-sized networks)."""
+    depth: float = 1.0
+    """Depth (blocks per stage) multiplier."""
+    pretrained_path: str = ""
+    """Local safetensors file with timm weights for the backbone; empty = random init."""
+
+    def __post_init__(self):
+        _positive("backbone", channels=self.channels, depth=self.depth)
+
+
+LEGACY_BACKBONE_KEYS = {"backbone": "name", "backbone_channels": "channels",
+                        "backbone_depth": "depth", "pretrained_path": "pretrained_path"}
+"""The flat fields a config's backbone was written as before `BackboneConfig` (config
+files and checkpoints of daa 0.1 up to this change), and their nested names."""
+
+
+def _migrate_backbone(d: dict) -> dict:
+    """A section dict with the old flat backbone fields folded into `backbone: {...}`.
+
+    A section written before `BackboneConfig` has `backbone` as a string beside
+    `backbone_channels`, `backbone_depth` and `pretrained_path`; they become one nested
+    object with the same values, so old run folders and checkpoints load unchanged.
+    """
+    flat = {k: d[k] for k in LEGACY_BACKBONE_KEYS
+            if k in d and not (k == "backbone" and isinstance(d[k], dict))}
+    if not flat:
+        return d
+    nested = dict(d["backbone"]) if isinstance(d.get("backbone"), dict) else {}
+    rest = {k: v for k, v in d.items() if k not in flat}
+    for old, new in LEGACY_BACKBONE_KEYS.items():
+        if old in flat:
+            if new in nested:
+                raise ConfigError(f"backbone field given twice: {old} and backbone.{new}")
+            nested[new] = flat[old]
+    return rest | {"backbone": nested}
+
+
+@dataclass
 class LanguageConfig:
     """How language instructions become token and sentence embeddings."""
 
@@ -76,14 +121,8 @@ class LanguageConfig:
 class GazeConfig:
     """The gaze predictor: low-resolution left global view -> 18x32 cell probabilities."""
 
-    backbone: str = "efficientnetv2_s"
-    """timm EfficientNetV2 name (built with pretrained=False)."""
-    backbone_channels: float = 1.0
-    """Channel multiplier of the backbone (below 1 gives narrow CPU-sized networks)."""
-    backbone_depth: float = 1.0
-    """Depth (blocks per stage) multiplier of the backbone."""
-    pretrained_path: str = ""
-    """Local safetensors file with timm weights for the backbone; empty = random init."""
+    backbone: BackboneConfig = field(default_factory=BackboneConfig)
+    """The backbone over the global view (its stride-8, 16, 32 maps feed the grid)."""
     image_height: int = 144
     """Input height in pixels (the left global view is resized to it)."""
     image_width: int = 256
@@ -111,8 +150,7 @@ class GazeConfig:
         _positive(
             "gaze", image_height=self.image_height, image_width=self.image_width,
             grid_rows=self.grid_rows, grid_cols=self.grid_cols, width=self.width,
-            heads=self.heads, layers=self.layers, backbone_channels=self.backbone_channels,
-            backbone_depth=self.backbone_depth,
+            heads=self.heads, layers=self.layers,
         )
         _divisible("gaze", self.width, self.heads)
         _fraction("gaze", "dropout", self.dropout, 0.0, 0.9)
@@ -162,14 +200,8 @@ class FoveaConfig:
 class PolicyConfig:
     """The policy predictor: FiLM EfficientNetV2 + Transformer encoder-decoder, dual action."""
 
-    backbone: str = "efficientnetv2_s"
-    """timm EfficientNetV2 name for the fovea crops (FiLM after every block)."""
-    backbone_channels: float = 1.0
-    """Channel multiplier of the backbone."""
-    backbone_depth: float = 1.0
-    """Depth multiplier of the backbone."""
-    pretrained_path: str = ""
-    """Local safetensors file with timm weights for the backbone; empty = random init."""
+    backbone: BackboneConfig = field(default_factory=BackboneConfig)
+    """The backbone over the fovea crops (FiLM after every block)."""
     vision_stride: int = 32
     """Stride of the backbone feature map that becomes the vision tokens: 32 (the whole
     backbone; a 64-px fovea gives 2x2 tokens per eye) or 16 / 8 (the backbone cut there:
@@ -254,8 +286,7 @@ class PolicyConfig:
         _positive(
             "policy", width=self.width, ffn=self.ffn, heads=self.heads,
             enc_layers=self.enc_layers, dec_layers=self.dec_layers, horizon=self.horizon,
-            mdn_components=self.mdn_components, backbone_channels=self.backbone_channels,
-            backbone_depth=self.backbone_depth, local_chunk=self.local_chunk,
+            mdn_components=self.mdn_components, local_chunk=self.local_chunk,
         )
         _divisible("policy", self.width, self.heads)
         _fraction("policy", "dropout", self.dropout, 0.0, 0.9)
@@ -274,13 +305,11 @@ class PolicyConfig:
 
 
 @dataclass
-class TrainConfig:
-    """Optimisation. The paper: 30 epochs, warm-up 1e-6 -> 1e-5 over 10, then cosine decay."""
+class ScheduleConfig:
+    """The optimiser and its learning-rate schedule, shared by the policy's training
+    (`TrainConfig`) and the annotator's (`AnnotatorTrainConfig`): AdamW, a linear warm-up
+    from `lr_min` to `lr`, then cosine decay back to `lr_min` (`daa.train.schedule.lr_at`)."""
 
-    epochs: int = 30
-    """Passes over the training split."""
-    batch_size: int = 32
-    """Samples per optimisation step (per process)."""
     lr: float = 1e-5
     """Peak learning rate, reached at the end of the warm-up."""
     lr_min: float = 1e-6
@@ -291,10 +320,29 @@ class TrainConfig:
     """AdamW weight decay."""
     grad_clip: float = 1.0
     """Gradient-norm clip; 0 disables clipping."""
-    amp: bool = False
-    """Mixed precision (bfloat16 autocast) where the device supports it."""
     seed: int = 0
     """Seed of every random choice in training (split, shuffling, initialisation)."""
+
+    def __post_init__(self):
+        _positive("train", lr=self.lr)
+        if self.lr_min < 0 or self.lr_min > self.lr:
+            raise ConfigError(f"train.lr_min must be in [0, lr={self.lr}], got {self.lr_min!r}")
+        _fraction("train", "warmup_frac", self.warmup_frac)
+        for name in ("weight_decay", "grad_clip"):
+            if getattr(self, name) < 0:
+                raise ConfigError(f"train.{name} must be >= 0, got {getattr(self, name)!r}")
+
+
+@dataclass
+class TrainConfig(ScheduleConfig):
+    """Optimisation. The paper: 30 epochs, warm-up 1e-6 -> 1e-5 over 10, then cosine decay."""
+
+    epochs: int = 30
+    """Passes over the training split."""
+    batch_size: int = 32
+    """Samples per optimisation step (per process)."""
+    amp: bool = False
+    """Mixed precision (bfloat16 autocast) where the device supports it."""
     num_workers: int = 2
     """DataLoader worker processes."""
     val_frac: float = 0.05
@@ -311,18 +359,60 @@ class TrainConfig:
     """Validation batches per process each epoch; 0 = the whole validation split."""
 
     def __post_init__(self):
-        _positive("train", epochs=self.epochs, batch_size=self.batch_size, lr=self.lr,
+        _positive("train", epochs=self.epochs, batch_size=self.batch_size,
                   grad_accum=self.grad_accum)
+        super().__post_init__()
         if self.distributed not in ("ddp", "fsdp"):
             raise UnknownNameError("distributed strategy", self.distributed, ("ddp", "fsdp"))
-        for name in ("checkpoint_every", "val_batches"):
+        for name in ("checkpoint_every", "val_batches", "num_workers"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"train.{name} must be >= 0, got {getattr(self, name)!r}")
-        if self.lr_min < 0 or self.lr_min > self.lr:
-            raise ConfigError(f"train.lr_min must be in [0, lr={self.lr}], got {self.lr_min!r}")
-        _fraction("train", "warmup_frac", self.warmup_frac)
         _fraction("train", "val_frac", self.val_frac, 0.0, 0.5)
-        for name in ("weight_decay", "grad_clip", "num_workers"):
+
+
+DEFAULT_LABEL_FRAC = 0.03
+"""The annotator's labelled fraction of episodes (the paper's ~6,000 of 224k, about 3%)."""
+
+
+@dataclass
+class AnnotatorTrainConfig(ScheduleConfig):
+    """Optimisation of the annotator (saved in its checkpoint): the shared schedule over
+    `steps` optimiser steps on clips of the labelled episodes."""
+
+    lr: float = 1e-3
+    """Peak learning rate, reached at the end of the warm-up."""
+    lr_min: float = 1e-5
+    """Learning rate at the start of the warm-up and at the end of the cosine decay."""
+    warmup_frac: float = 0.05
+    """Fraction of the steps spent in the linear warm-up."""
+    label_frac: float = DEFAULT_LABEL_FRAC
+    """Fraction of episodes whose labels are used for training (at least one episode)."""
+    label_seed: int = 0
+    """Seed of the choice of labelled episodes."""
+    steps: int = 400
+    """Optimiser steps."""
+    batch_episodes: int = 4
+    """Clips per step (episodes drawn with replacement from the labelled ones)."""
+    causal_weight: float = 1.0
+    """Weight of the causal-attention loss beside the offline one (0: offline only)."""
+    jitter: float = 0.05
+    """Std of the per-frame fovea shift, as a fraction of the fovea side."""
+    color: float = 0.0
+    """Brightness / contrast / saturation jitter per clip (0 disables)."""
+    lighting: float = 0.0
+    """Global illumination gain and colour tint per clip (0 disables)."""
+    num_workers: int = 0
+    """DataLoader worker processes."""
+    checkpoint_every: int = 100
+    """Steps between checkpoints (and one at the end)."""
+
+    def __post_init__(self):
+        super().__post_init__()
+        if not 0.0 < self.label_frac <= 1.0:
+            raise ConfigError(f"train.label_frac must be in (0, 1], got {self.label_frac!r}")
+        _positive("train", steps=self.steps, batch_episodes=self.batch_episodes,
+                  checkpoint_every=self.checkpoint_every)
+        for name in ("causal_weight", "jitter", "color", "lighting", "num_workers"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"train.{name} must be >= 0, got {getattr(self, name)!r}")
 
@@ -422,23 +512,28 @@ class DaaConfig:
 
     def override(self, assignments: list[str]) -> DaaConfig:
         """A copy with `section.field=value` assignments applied (value parsed as JSON, else
-        taken as a string), e.g. `["policy.width=256", "language.encoder=hash"]`."""
+        taken as a string), e.g. `["policy.width=256", "language.encoder=hash"]`; a nested
+        field is a longer path, `policy.backbone.channels=0.5`."""
         d = self.to_dict()
         for item in assignments:
             key, sep, raw = item.partition("=")
             parts = key.strip().split(".")
-            if not sep or len(parts) != 2:
+            if not sep or len(parts) < 2:
                 raise ConfigError(f"override {item!r} is not of the form section.field=value")
-            section, name = parts
-            if section not in d:
-                raise UnknownNameError("config section", section, list(d))
-            if name not in d[section]:
-                raise UnknownNameError(f"{section} field", name, list(d[section]))
+            if parts[0] not in d:
+                raise UnknownNameError("config section", parts[0], list(d))
+            owner = d[parts[0]]
+            for i, name in enumerate(parts[1:], 1):
+                if not isinstance(owner, dict) or name not in owner:
+                    raise UnknownNameError(f"{'.'.join(parts[:i])} field", name,
+                                           list(owner) if isinstance(owner, dict) else [])
+                if i < len(parts) - 1:
+                    owner = owner[name]
             try:
                 value = json.loads(raw)
             except json.JSONDecodeError:
                 value = raw
-            d[section][name] = value
+            owner[parts[-1]] = value
         return DaaConfig.from_dict(d)
 
 
@@ -487,6 +582,8 @@ def _from_dict(cls: type, d: Any, prefix: str) -> Any:
     if not isinstance(d, dict):
         raise ConfigError(f"{where} must be an object, got {d!r}")
     hints = typing.get_type_hints(cls)
+    if hints.get("backbone") is BackboneConfig:
+        d = _migrate_backbone(d)
     names = [f.name for f in dataclasses.fields(cls)]
     unknown = [k for k in d if k not in names]
     if unknown:
@@ -505,13 +602,13 @@ def preset(name: str) -> DaaConfig:
         return DaaConfig(
             language=LanguageConfig(encoder="minilm", dim=384, max_tokens=32),
             gaze=GazeConfig(
-                backbone="tf_efficientnetv2_b0", backbone_channels=0.25, backbone_depth=0.34,
+                backbone=BackboneConfig("tf_efficientnetv2_b0", channels=0.25, depth=0.34),
                 width=32, heads=2, layers=1, dropout=0.0,
             ),
             fovea=FoveaConfig(size=64),
             policy=PolicyConfig(
                 gaze_anchor=True,
-                backbone="tf_efficientnetv2_b0", backbone_channels=0.25, backbone_depth=0.34,
+                backbone=BackboneConfig("tf_efficientnetv2_b0", channels=0.25, depth=0.34),
                 width=64, ffn=128, heads=2, enc_layers=2, dec_layers=2, mdn_components=3,
                 dropout=0.0,
             ),
@@ -521,13 +618,13 @@ def preset(name: str) -> DaaConfig:
         return DaaConfig(
             language=LanguageConfig(encoder="minilm", dim=384, max_tokens=32),
             gaze=GazeConfig(
-                backbone="tf_efficientnetv2_b0", backbone_channels=0.5, backbone_depth=0.5,
+                backbone=BackboneConfig("tf_efficientnetv2_b0", channels=0.5, depth=0.5),
                 width=64, heads=4, layers=2, dropout=0.0,
             ),
             fovea=FoveaConfig(size=128),
             policy=PolicyConfig(
                 gaze_anchor=True,
-                backbone="tf_efficientnetv2_b0", backbone_channels=0.5, backbone_depth=0.5,
+                backbone=BackboneConfig("tf_efficientnetv2_b0", channels=0.5, depth=0.5),
                 width=128, ffn=512, heads=4, enc_layers=4, dec_layers=4, mdn_components=5,
                 dropout=0.05,
             ),
@@ -558,14 +655,9 @@ class AnnotatorConfig:
     inputs: str = "fovea"
     """Per-frame images: `fovea` (left crop around the gaze), `global` (resized left view)
     or `both` (one backbone each, features summed)."""
-    backbone: str = "tf_efficientnetv2_b0"
-    """timm EfficientNetV2 name (built with pretrained=False)."""
-    backbone_channels: float = 0.25
-    """Channel multiplier of the backbone (below 1: narrow CPU-sized networks)."""
-    backbone_depth: float = 0.34
-    """Depth (blocks per stage) multiplier of the backbone."""
-    pretrained_path: str = ""
-    """Local safetensors file of timm weights for the backbone(s); empty = random init."""
+    backbone: BackboneConfig = field(
+        default_factory=lambda: BackboneConfig("tf_efficientnetv2_b0", channels=0.25, depth=0.34))
+    """The per-frame backbone (one for each input with `both`)."""
     fovea_size: int = 64
     """Side in pixels of the fovea crop as the annotator sees it."""
     side_frac: float = SIDE_FRAC
@@ -598,19 +690,15 @@ class AnnotatorConfig:
     def __post_init__(self):
         if self.inputs not in ANNOTATOR_INPUTS:
             raise UnknownNameError("annotator inputs", self.inputs, ANNOTATOR_INPUTS)
-        for name in ("fovea_size", "global_height", "global_width", "width", "heads", "layers",
-                     "ffn", "window", "clip_frames", "backbone_channels", "backbone_depth"):
-            if getattr(self, name) <= 0:
-                raise ConfigError(f"annotator.{name} must be positive, got {getattr(self, name)!r}")
-        if self.width % self.heads:
-            raise ConfigError(f"annotator.width ({self.width}) must be divisible by "
-                              f"annotator.heads ({self.heads})")
+        _positive("annotator", fovea_size=self.fovea_size, global_height=self.global_height,
+                  global_width=self.global_width, width=self.width, heads=self.heads,
+                  layers=self.layers, ffn=self.ffn, window=self.window,
+                  clip_frames=self.clip_frames, side_frac=self.side_frac)
+        _divisible("annotator", self.width, self.heads)
         if self.width % 2:
             raise ConfigError(f"annotator.width must be even (sine-cosine time), got {self.width}")
-        if not 0.0 <= self.dropout <= 0.9:
-            raise ConfigError(f"annotator.dropout must be in [0, 0.9], got {self.dropout!r}")
-        if not 0.0 < self.side_frac <= 1.0:
-            raise ConfigError(f"annotator.side_frac must be in (0, 1], got {self.side_frac!r}")
+        _fraction("annotator", "dropout", self.dropout, 0.0, 0.9)
+        _fraction("annotator", "side_frac", self.side_frac)
 
     @property
     def uses_fovea(self) -> bool:
@@ -629,10 +717,9 @@ def annotator_preset(name: str) -> AnnotatorConfig:
     if name == "small":
         return AnnotatorConfig()
     if name == "paper":
-        return AnnotatorConfig(backbone="efficientnetv2_s", backbone_channels=1.0,
-                               backbone_depth=1.0, fovea_size=256, global_height=144,
-                               global_width=256, width=256, heads=8, ffn=1024, window=64,
-                               clip_frames=256)
+        return AnnotatorConfig(backbone=BackboneConfig("efficientnetv2_s"), fovea_size=256,
+                               global_height=144, global_width=256, width=256, heads=8,
+                               ffn=1024, window=64, clip_frames=256)
     raise UnknownNameError("annotator preset", name, ANNOTATOR_PRESETS)
 
 

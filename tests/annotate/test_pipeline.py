@@ -16,8 +16,9 @@ from daa.annotate.checkpoint import load_annotator
 from daa.annotate.evaluate import evaluate_annotator, plot_episodes
 from daa.annotate.online import AnnotatorModeSource
 from daa.annotate.predict import annotate_dataset, episode_logits, frames_to_sample
-from daa.annotate.train import AnnotatorTrainConfig, train_annotator
+from daa.annotate.train import train_annotator
 from daa.cli import main
+from daa.config import AnnotatorTrainConfig, annotator_preset
 from daa.data.reader import DaaDataset
 from daa.data.schema import DUAL_ACTION, GAZE, IMAGE_LEFT, Schema
 from daa.data.synthetic import write_sample_dataset
@@ -25,7 +26,6 @@ from daa.data.validate import validate_dataset
 from daa.data.views import dataset_fingerprint
 from daa.errors import CheckpointError, DatasetError
 from daa.eval.controller import ModeSource
-from daa.models.annotator import annotator_preset
 
 EPISODES = 5
 

@@ -5,14 +5,9 @@ from __future__ import annotations
 import pytest
 import torch
 
+from daa.config import AnnotatorConfig, annotator_preset
 from daa.errors import ConfigError, UnknownNameError
-from daa.models.annotator import (
-    Annotator,
-    AnnotatorConfig,
-    AnnotatorStream,
-    annotator_preset,
-    attention_mask,
-)
+from daa.models.annotator import Annotator, AnnotatorStream, attention_mask
 
 
 def tiny(**kw) -> AnnotatorConfig:

@@ -16,8 +16,9 @@ import torch
 from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 
+from daa.config import AnnotatorConfig
 from daa.errors import CheckpointError, ConfigError
-from daa.models.annotator import Annotator, AnnotatorConfig
+from daa.models.annotator import Annotator
 
 KIND = "daa-annotator"
 WEIGHTS = "annotator.safetensors"

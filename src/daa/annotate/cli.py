@@ -84,7 +84,8 @@ def _override(cfg, assignments: list[str]):
 
 
 def run_train(args: argparse.Namespace) -> int:
-    from daa.annotate.train import AnnotatorTrainConfig, train_annotator
+    from daa.annotate.train import train_annotator
+    from daa.config import AnnotatorTrainConfig
 
     cfg = annotator_preset(args.preset)
     if args.inputs:

@@ -20,8 +20,8 @@ from daa.annotate.checkpoint import load_annotator
 from daa.annotate.metrics import score_labels
 from daa.annotate.predict import episode_logits, probs_to_labels
 from daa.annotate.sequences import EpisodeSequences, view_settings
+from daa.config import ATTENTION_MODES
 from daa.errors import DatasetError
-from daa.models.annotator import ATTENTION_MODES
 
 
 def evaluate_annotator(

@@ -20,13 +20,10 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
+from daa.config import DEFAULT_LABEL_FRAC, AnnotatorConfig
 from daa.data.loader import apply_augment, augment_params
 from daa.data.views import ViewSettings, ViewStore
 from daa.errors import ConfigError, DatasetError
-from daa.models.annotator import AnnotatorConfig
-
-DEFAULT_LABEL_FRAC = 0.03
-"""The paper labelled about 6,000 of 224k episodes by hand."""
 
 
 def labelled_split(n_episodes: int, frac: float = DEFAULT_LABEL_FRAC,

@@ -12,7 +12,7 @@ with the same weights, because one network labels recorded data and drives the r
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -23,68 +23,17 @@ from tqdm import tqdm
 
 from daa.annotate import checkpoint as ckpt
 from daa.annotate.sequences import (
-    DEFAULT_LABEL_FRAC,
     EpisodeSequences,
     collate_episodes,
     labelled_split,
     view_settings,
 )
-from daa.errors import CheckpointError, ConfigError, TrainingError
-from daa.models.annotator import Annotator, AnnotatorConfig
+from daa.config import AnnotatorConfig, AnnotatorTrainConfig
+from daa.errors import CheckpointError, TrainingError
+from daa.models.annotator import Annotator
 from daa.train.distributed import pick_device
 from daa.train.metrics import RunLog
 from daa.train.schedule import lr_at
-
-
-@dataclass
-class AnnotatorTrainConfig:
-    """Optimisation of the annotator (saved in its checkpoint)."""
-
-    label_frac: float = DEFAULT_LABEL_FRAC
-    """Fraction of episodes whose labels are used for training (at least one episode)."""
-    label_seed: int = 0
-    """Seed of the choice of labelled episodes."""
-    steps: int = 400
-    """Optimiser steps."""
-    batch_episodes: int = 4
-    """Clips per step (episodes drawn with replacement from the labelled ones)."""
-    lr: float = 1e-3
-    """Peak learning rate (after a linear warm-up, cosine decay to lr_min)."""
-    lr_min: float = 1e-5
-    """Final learning rate."""
-    warmup_frac: float = 0.05
-    """Fraction of the steps spent in the linear warm-up."""
-    weight_decay: float = 0.01
-    """AdamW weight decay."""
-    grad_clip: float = 1.0
-    """Gradient-norm clip; 0 disables."""
-    causal_weight: float = 1.0
-    """Weight of the causal-attention loss beside the offline one (0: offline only)."""
-    jitter: float = 0.05
-    """Std of the per-frame fovea shift, as a fraction of the fovea side."""
-    color: float = 0.0
-    """Brightness / contrast / saturation jitter per clip (0 disables)."""
-    lighting: float = 0.0
-    """Global illumination gain and colour tint per clip (0 disables)."""
-    seed: int = 0
-    """Seed of initialisation and sampling."""
-    num_workers: int = 0
-    """DataLoader worker processes."""
-    checkpoint_every: int = 100
-    """Steps between checkpoints (and one at the end)."""
-
-    def __post_init__(self):
-        if not 0.0 < self.label_frac <= 1.0:
-            raise ConfigError(f"train.label_frac must be in (0, 1], got {self.label_frac!r}")
-        for name in ("steps", "batch_episodes", "checkpoint_every"):
-            if getattr(self, name) <= 0:
-                raise ConfigError(f"train.{name} must be positive, got {getattr(self, name)!r}")
-        for name in ("lr_min", "warmup_frac", "weight_decay", "grad_clip", "causal_weight",
-                     "jitter", "color", "lighting", "num_workers"):
-            if getattr(self, name) < 0:
-                raise ConfigError(f"train.{name} must be >= 0, got {getattr(self, name)!r}")
-        if self.lr <= 0 or self.lr_min > self.lr:
-            raise ConfigError(f"train.lr must be positive and >= lr_min, got {self.lr!r}")
 
 
 def learning_rate(step: int, cfg: AnnotatorTrainConfig) -> float:
@@ -208,7 +157,7 @@ def _resume(out: Path, model, opt, cfg, tcfg, dev, fingerprint: str) -> tuple[in
     if meta.get("fingerprint") != fingerprint:
         raise CheckpointError(f"{out / ckpt.META}: trained on another dataset ({meta.get('dataset')}); "
                               "use another --out or --no-resume")
-    if meta.get("annotator") != asdict(cfg):
+    if ckpt.config_from_dict(meta.get("annotator", {}), str(out / ckpt.META)) != cfg:
         raise CheckpointError(f"{out / ckpt.META}: saved annotator config differs from this "
                               "run's; use another --out or the same config")
     saved = dict(meta.get("train", {}))

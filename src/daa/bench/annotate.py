@@ -14,7 +14,8 @@ from pathlib import Path
 
 import torch
 
-from daa.models.annotator import ANNOTATOR_PRESETS, Annotator, AnnotatorStream, annotator_preset
+from daa.config import ANNOTATOR_PRESETS, annotator_preset
+from daa.models.annotator import Annotator, AnnotatorStream
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

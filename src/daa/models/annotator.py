@@ -25,16 +25,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-# The configuration lives with the others in daa.config (one config system); re-exported.
-from daa.config import (  # noqa: F401
-    ANNOTATOR_INPUTS,
-    ANNOTATOR_PRESETS,
-    ATTENTION_MODES,
-    AnnotatorConfig,
-    annotator_preset,
-)
+from daa.config import ATTENTION_MODES, AnnotatorConfig
 from daa.errors import ConfigError, UnknownNameError
-from daa.models.backbones import build_backbone
+from daa.models.backbones import backbone_from_config
 
 
 def sincos_time(frames: torch.Tensor, dim: int) -> torch.Tensor:
@@ -115,9 +108,7 @@ class Annotator(nn.Module):
         self.cfg = cfg
 
         def backbone():
-            return build_backbone(cfg.backbone, cfg.pretrained_path or None,
-                                  channel_multiplier=cfg.backbone_channels,
-                                  depth_multiplier=cfg.backbone_depth)
+            return backbone_from_config(cfg.backbone)
 
         self.fovea_net = backbone() if cfg.uses_fovea else None
         self.global_net = backbone() if cfg.uses_global else None

@@ -18,6 +18,7 @@ import timm
 import torch
 from torch import nn
 
+from daa.config import BackboneConfig
 from daa.errors import CheckpointError, ConfigError
 
 # ImageNet statistics: backbones take images in [0, 1] and standardise them themselves.
@@ -161,3 +162,11 @@ def build_backbone(
     if pretrained_path:
         backbone.load_timm_weights(pretrained_path)
     return backbone
+
+
+def backbone_from_config(cfg: BackboneConfig, film_dim: int | None = None, *,
+                         strides: tuple[int, ...] = (32,)) -> Backbone:
+    """`build_backbone` from a config's `BackboneConfig`: the one way every model builds its
+    backbone (gaze predictor, policy, annotator)."""
+    return build_backbone(cfg.name, cfg.pretrained_path or None, film_dim, strides=strides,
+                          channel_multiplier=cfg.channels, depth_multiplier=cfg.depth)

@@ -19,7 +19,7 @@ from torch import nn
 
 from daa.config import GazeConfig
 from daa.geometry import cell_center, gaze_cell
-from daa.models.backbones import build_backbone
+from daa.models.backbones import backbone_from_config
 from daa.models.language import LanguageEmbedding
 from daa.models.layers import decoder_layer, sincos_2d
 
@@ -32,10 +32,7 @@ class GazePredictor(nn.Module):
         self.cfg = cfg
         s = cfg.stride
         strides = tuple(x for x in (s, 2 * s, 4 * s) if x <= 32)
-        self.backbone = build_backbone(
-            cfg.backbone, cfg.pretrained_path or None, None, strides=strides,
-            channel_multiplier=cfg.backbone_channels, depth_multiplier=cfg.backbone_depth,
-        )
+        self.backbone = backbone_from_config(cfg.backbone, strides=strides)
         self.lateral = nn.ModuleList(nn.Conv2d(c, cfg.width, 1) for c in self.backbone.channels)
         self.lang_proj = nn.Linear(lang_dim, cfg.width)
         self.layers = nn.ModuleList(

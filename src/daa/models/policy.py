@@ -47,7 +47,7 @@ from torch import nn
 from daa.config import PolicyConfig
 from daa.data.schema import ARM_OFFSET, ARM_STATE_DIM, ARMS, GAZE_DIM, POS, ROT6D, STATE_DIM
 from daa.geometry import camera_vector, orthonormalize_state, triangulate_gaze
-from daa.models.backbones import build_backbone
+from daa.models.backbones import backbone_from_config
 from daa.models.language import LanguageEmbedding
 from daa.models.layers import decoder_layer, encoder_layer, sincos_2d
 from daa.models.mdn import LOG_STD_MAX, LOG_STD_MIN, mdn_nll
@@ -112,10 +112,7 @@ class PolicyPredictor(nn.Module):
         super().__init__()
         self.cfg = cfg
         w, k = cfg.width, cfg.mdn_components
-        self.backbone = build_backbone(
-            cfg.backbone, cfg.pretrained_path or None, film_dim=lang_dim, strides=(cfg.vision_stride,),
-            channel_multiplier=cfg.backbone_channels, depth_multiplier=cfg.backbone_depth,
-        )
+        self.backbone = backbone_from_config(cfg.backbone, lang_dim, strides=(cfg.vision_stride,))
         self.vision_proj = nn.Conv2d(self.backbone.channels[0], w, 1)
         anchor, previous = cfg.gaze_anchor, cfg.previous_command
         # per arm: state, + its previous command's lead or its velocity, + its offset to the anchor

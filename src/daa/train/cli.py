@@ -71,11 +71,13 @@ def check_resume_overrides(cfg: DaaConfig, out: Path, assignments: list[str]) ->
     saved = DaaConfig.from_json(saved_file).to_dict()
     new = cfg.to_dict()
     for item in assignments:
-        section, name = item.partition("=")[0].strip().split(".")
-        if new[section][name] != saved[section][name]:
-            raise ConfigError(f"--resume continues {saved_file} ({section}.{name} = "
-                              f"{saved[section][name]!r}); --set {item} would be ignored: start "
-                              "a new run to change the config")
+        key = item.partition("=")[0].strip()
+        want, had = new, saved
+        for name in key.split("."):  # a path `section.field` or `section.part.field`
+            want, had = want[name], had[name]
+        if want != had:
+            raise ConfigError(f"--resume continues {saved_file} ({key} = {had!r}); --set {item} "
+                              "would be ignored: start a new run to change the config")
 
 
 def check_workers(workers: int | None) -> None:
