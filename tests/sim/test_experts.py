@@ -5,6 +5,7 @@ import daa.sim
 from daa.data.schema import ACTION, DUAL_ACTION, GAZE, IMAGE_LEFT, STATE
 from daa.sim.experts import min_jerk, run_expert_episode, slerp_matrix
 from daa.sim.tasks.common import rot_z
+from daa.sim.variations import Variation
 
 
 def test_min_jerk_starts_and_ends_at_rest():
@@ -23,7 +24,7 @@ def first_seed_with_goal(goal: str) -> int:
 
     group = get_task("bottle")
     return next(s for s in range(100)
-                if group.sample(np.random.default_rng(s), "easy", "green", "train").extra["goal"] == goal)
+                if group.sample(np.random.default_rng(s), Variation()).extra["goal"] == goal)
 
 
 # seed 1 of every task, and the bottle group once per goal (knock / upright)

@@ -9,17 +9,18 @@ from daa.geometry import rot6d_from_matrix
 from daa.sim.scene import R_DOWN, TABLE_TOP_Z
 from daa.sim.tasks import get_task
 from daa.sim.tasks.pick import NOVEL_METALS, NOVEL_THIN, THIN_SHAPES, opening_for
+from daa.sim.variations import Variation
 
 
 def test_thin_objects_are_within_the_papers_limits():
     """A coin is at most 3 mm thick, a card at most 2 mm; the novel set is a new shape or colour."""
     pick = get_task("pick")
     for seed in range(200):
-        train = pick.sample(np.random.default_rng(seed), "easy", "green", "train").objects["object"]
+        train = pick.sample(np.random.default_rng(seed), Variation()).objects["object"]
         thickness = 2 * train["size"][-1]
         assert thickness <= {"coin": 0.003, "card": 0.002}[train["shape"]] + 1e-12
         assert train["shape"] not in NOVEL_THIN and train["colour"] not in NOVEL_METALS + ("purple", "pink")
-        novel = pick.sample(np.random.default_rng(seed), "easy", "green", "novel").objects["object"]
+        novel = pick.sample(np.random.default_rng(seed), Variation(object_set="novel")).objects["object"]
         assert novel["shape"] in NOVEL_THIN or novel["colour"] in NOVEL_METALS + ("purple", "pink")
         assert 2 * novel["size"][-1] <= 0.003 + 1e-12
 

@@ -2,18 +2,19 @@ import numpy as np
 import pytest
 
 from daa.sim.tasks import GROUPS, get_task
+from daa.sim.variations import Variation
 
 
 @pytest.mark.parametrize("name", list(GROUPS))
 def test_sampled_episode_is_reproducible_and_its_instruction_is_a_template(name):
     group = get_task(name)
-    a = group.sample(np.random.default_rng(5), "easy", "green", "train")
-    b = group.sample(np.random.default_rng(5), "easy", "green", "train")
+    a = group.sample(np.random.default_rng(5), Variation())
+    b = group.sample(np.random.default_rng(5), Variation())
     assert a.instruction == b.instruction
     assert all(np.allclose(a.poses[k][0], b.poses[k][0]) for k in a.poses)
     templates = group.instructions()
     for seed in range(20):
-        assert group.sample(np.random.default_rng(seed), "easy", "green", "train").instruction in templates
+        assert group.sample(np.random.default_rng(seed), Variation()).instruction in templates
 
 
 def test_there_are_over_a_hundred_distinct_instructions():
@@ -41,7 +42,7 @@ def test_bottle_goals_split_about_evenly_and_upright_bottles_lie_on_their_side()
     bottles = [f"{w}{c} bottle" for c in COLOURS for w in ("", "tall ", "short ")]
     arms = [p for side in ARM_PHRASES.values() for p in side]
     upright_instructions = {t.format(bottle=b, arm=a) for t in UPRIGHT_TEMPLATES for b in bottles for a in arms}
-    specs = [group.sample(np.random.default_rng(seed), "easy", "green", "train") for seed in range(200)]
+    specs = [group.sample(np.random.default_rng(seed), Variation()) for seed in range(200)]
     assert all(s.extra["goal"] in ("knock", "upright") for s in specs)
     assert 70 < sum(s.extra["goal"] == "upright" for s in specs) < 130
     for s in specs:

@@ -23,6 +23,7 @@ from dataclasses import asdict, dataclass
 
 from daa.data.schema import BACKGROUNDS, LIGHTINGS, OBJECT_SETS
 from daa.errors import ConfigError, UnknownNameError
+from daa.sim.variations import Variation
 
 EVAL_SEED_BASE = 2**31
 """First evaluation seed; every training-data seed is below it (31-bit)."""
@@ -59,8 +60,14 @@ class EpisodeSpec:
     episode: int = -1
     """Dataset episode this spec replays (the oracle's; its seed and variation), or -1."""
 
+    @property
+    def variation(self) -> Variation:
+        """The episode's scene variation (checked)."""
+        return Variation(self.object_set, self.lighting, self.background)
+
     def sim_options(self) -> dict[str, str]:
-        return {"object_set": self.object_set, "lighting": self.lighting, "background": self.background}
+        """The `env.reset` options that build this episode's variation."""
+        return self.variation.to_dict()
 
     def to_dict(self) -> dict:
         return asdict(self)

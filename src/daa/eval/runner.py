@@ -114,8 +114,8 @@ def run_episode(
     max_steps = spec.max_steps or config.max_steps
     result = EpisodeResult(
         agent=agent.name, task=spec.task, task_group=u.task_group.name, seed=spec.seed,
-        success=False, steps=0, object_set=spec.object_set, lighting=spec.lighting,
-        background=spec.background, experiment=spec.experiment, instruction=u.instruction,
+        success=False, steps=0, **spec.sim_options(), experiment=spec.experiment,
+        instruction=u.instruction,
     )
     result.extra["max_steps"] = max_steps
     frames, modes, held = [], [], False

@@ -6,7 +6,7 @@ from dataclasses import asdict, dataclass, fields
 
 from daa.errors import ConfigError
 from daa.fovea import SIDE_FRAC
-from daa.sim.variations import check_variation
+from daa.sim.variations import Variation
 
 
 @dataclass(frozen=True)
@@ -49,7 +49,7 @@ class SimConfig:
     start poses while the objects come to rest."""
 
     def __post_init__(self):
-        check_variation(self.lighting, self.background, self.object_set)
+        Variation(self.object_set, self.lighting, self.background)  # checks the names
         if not (16 <= self.width <= 1280 and 16 <= self.height <= 720):
             raise ConfigError(f"image size {self.height}x{self.width} outside 16x16 .. 720x1280")
         if not 0 < self.fovea_frac <= 1:
@@ -58,6 +58,11 @@ class SimConfig:
             raise ConfigError(f"controller_kp must be positive, got {self.controller_kp}")
         if self.max_steps <= 0:
             raise ConfigError(f"max_steps must be positive, got {self.max_steps}")
+
+    @property
+    def variation(self) -> Variation:
+        """The three variation fields as one `Variation` (the default of every episode)."""
+        return Variation(self.object_set, self.lighting, self.background)
 
     @classmethod
     def from_options(cls, **options) -> SimConfig:

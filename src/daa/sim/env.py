@@ -25,12 +25,11 @@ from daa.data.schema import (
     STATE_DIM,
     EpisodeMeta,
 )
-from daa.errors import SimError, UnknownNameError
+from daa.errors import SimError
 from daa.sim.camera import VISIBLE_GROUPS, StereoRenderer, StereoRig, calibration
 from daa.sim.config import SimConfig
 from daa.sim.scene import HOME, R_DOWN, ROBOT_FOR_ARM, TabletopScene
 from daa.sim.tasks.base import EpisodeSpec, TaskGroup
-from daa.sim.variations import check_variation
 
 
 class DaaEnv(gym.Env):
@@ -76,13 +75,8 @@ class DaaEnv(gym.Env):
         super().reset(seed=seed)
         self._seed = seed
         cfg = self.config
-        variation = {"lighting": cfg.lighting, "background": cfg.background, "object_set": cfg.object_set}
-        for key, value in (options or {}).items():
-            if key not in variation:
-                raise UnknownNameError("reset option", key, variation)
-            variation[key] = value
-        check_variation(**variation)
-        self.episode_spec = self.task_group.sample(self.np_random, **variation)
+        variation = cfg.variation.with_options(options)
+        self.episode_spec = self.task_group.sample(self.np_random, variation)
         if self._scene is None:
             self._scene = TabletopScene(self.task_group, self.episode_spec, self.rig, cfg.mesh_faces, cfg.controller_kp,
                                         cfg.physics_timestep, torque_every=cfg.torque_every)
@@ -196,9 +190,7 @@ class DaaEnv(gym.Env):
         spec = self.episode_spec
         return EpisodeMeta(
             task_group=self.task_group.name,
-            object_set=spec.object_set,
-            lighting=spec.lighting,
-            background=spec.background,
+            **spec.variation.to_dict(),
             success=self.success(),
             source="sim",
             seed=self._seed,

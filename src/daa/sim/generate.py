@@ -25,9 +25,9 @@ from daa.errors import ConfigError, RenderError, UnknownNameError
 from daa.sim.camera import StereoRig, calibration
 from daa.sim.config import SimConfig, recorded_controller_kp
 from daa.sim.tasks import GROUPS
-from daa.sim.variations import TRAIN_BACKGROUNDS, check_variation
+from daa.sim.variations import TRAIN_BACKGROUNDS, Variation
 
-VARIATION_KEYS = ("lighting", "background", "object_set")
+VARIATION_KEYS = Variation.keys()
 DEFAULT_VARIATIONS = {"lighting": LIGHTINGS, "background": TRAIN_BACKGROUNDS, "object_set": ("train",)}
 """Training data by default: every lighting, the training tablecloths, training objects."""
 
@@ -86,8 +86,7 @@ def parse_variations(items: list[str] | dict | None) -> dict[str, tuple[str, ...
             raise UnknownNameError("variation", key, VARIATION_KEYS)
         values = tuple(values.split(",")) if isinstance(values, str) else tuple(values)
         for v in values:
-            check_variation(v if key == "lighting" else "easy", v if key == "background" else "green",
-                            v if key == "object_set" else "train")
+            Variation(**{key: v})  # an unknown name is an UnknownNameError
         out[key] = values
     return out
 

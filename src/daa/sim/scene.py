@@ -147,8 +147,8 @@ class TabletopScene(TwoArmEnv):
     def _initialize_sim(self, xml_string=None):
         xml = xml_string or self.model.get_xml()
         root = ET.fromstring(decimate_visual_meshes(xml, self.mesh_faces))
-        apply_lighting(root, self.spec.lighting)
-        apply_tablecloth(root, self.spec.background)
+        apply_lighting(root, self.spec.variation.lighting)
+        apply_tablecloth(root, self.spec.variation.background)
         fine_fingertips(root)
         root.find("option").set("timestep", f"{self.physics_timestep}")
         super()._initialize_sim(ET.tostring(root, encoding="unicode"))

@@ -7,7 +7,7 @@ is part of the episode's model and a seed reproduces it. Names come from the sch
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, fields, replace
 
 from daa.data.schema import BACKGROUNDS, LIGHTINGS, OBJECT_SETS
 from daa.errors import UnknownNameError
@@ -44,6 +44,38 @@ TABLECLOTH = {
                 "random": "0.15", "markrgb": "0.9 0.9 0.9"},
     "gray": {"builtin": "flat", "rgb1": "0.5 0.5 0.5", "rgb2": "0.5 0.5 0.5"},
 }
+
+
+@dataclass(frozen=True)
+class Variation:
+    """One scene variation, as the simulator builds it, the generator records it and the
+    evaluation runs it: which objects, which light, which tablecloth. Checked on creation."""
+
+    object_set: str = "train"
+    """`train` objects, or `novel` ones (shapes or colours never in training data)."""
+    lighting: str = "easy"
+    """Lighting condition: easy, medium or difficult."""
+    background: str = "green"
+    """Tablecloth: green, yellow, complex or gray (gray is held out of training data)."""
+
+    def __post_init__(self):
+        check_variation(self.lighting, self.background, self.object_set)
+
+    @classmethod
+    def keys(cls) -> tuple[str, ...]:
+        """The field names, which are also the simulator options and episode metadata keys."""
+        return tuple(f.name for f in fields(cls))
+
+    def with_options(self, options: dict[str, str] | None) -> Variation:
+        """This variation with some fields replaced by name (`env.reset(options=...)`); an
+        unknown name is an UnknownNameError."""
+        for key in options or {}:
+            if key not in self.keys():
+                raise UnknownNameError("reset option", key, self.keys())
+        return replace(self, **options) if options else self
+
+    def to_dict(self) -> dict[str, str]:
+        return asdict(self)
 
 
 def check_variation(lighting: str, background: str, object_set: str) -> None:

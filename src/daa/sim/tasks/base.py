@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from daa.sim.scene import GRIPPER_NAME
+from daa.sim.variations import Variation
 
 if TYPE_CHECKING:
     from daa.sim.env import DaaEnv
@@ -34,9 +35,8 @@ class EpisodeSpec:
     """Task name (the group's name)."""
     instruction: str
     """The language instruction of the episode."""
-    lighting: str
-    background: str
-    object_set: str
+    variation: Variation
+    """The objects, light and tablecloth the episode is built with."""
     arm: str | None = None
     """The arm that acts (`left` / `right`), or None when both do."""
     objects: dict[str, Any] = field(default_factory=dict)
@@ -53,7 +53,7 @@ class TaskGroup:
     name: str = ""
     description: str = ""
 
-    def sample(self, rng: np.random.Generator, lighting: str, background: str, object_set: str) -> EpisodeSpec:
+    def sample(self, rng: np.random.Generator, variation: Variation) -> EpisodeSpec:
         raise NotImplementedError
 
     def build_objects(self, spec: EpisodeSpec) -> dict[str, Any]:

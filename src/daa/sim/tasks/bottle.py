@@ -55,7 +55,8 @@ class Bottle(TaskGroup):
     name = "bottle"
     description = "one arm knocks a standing bottle over, or sets a lying one upright"
 
-    def sample(self, rng, lighting, background, object_set) -> EpisodeSpec:
+    def sample(self, rng, variation) -> EpisodeSpec:
+        object_set = variation.object_set
         # The draws up to the goal are those of the knock-only group, so a seed whose goal
         # is knock gives the episode it gave before upright existed.
         arm = str(rng.choice(("left", "right")))
@@ -75,8 +76,7 @@ class Bottle(TaskGroup):
             quat, extra["yaw"] = lying_quat(yaw), yaw
             template = str(rng.choice(UPRIGHT_TEMPLATES))
         return EpisodeSpec(
-            task=self.name, instruction=template.format(bottle=bottle, arm=arm_words), lighting=lighting,
-            background=background, object_set=object_set, arm=arm,
+            task=self.name, instruction=template.format(bottle=bottle, arm=arm_words), variation=variation, arm=arm,
             objects={"bottle": {"colour": colour, "radius": radius, "half_height": half, "size_word": size_word}},
             poses={"bottle": (pos, quat)}, extra=extra,
         )

@@ -38,7 +38,8 @@ class Grasp(TaskGroup):
     name = "grasp"
     description = "one arm grasps and lifts a small object (cube, nut, candy, peg, ...)"
 
-    def sample(self, rng, lighting, background, object_set) -> EpisodeSpec:
+    def sample(self, rng, variation) -> EpisodeSpec:
+        object_set = variation.object_set
         arm = str(rng.choice(("left", "right")))
         obj = sample_small_object(rng, object_set)
         yaw = float(rng.uniform(-np.pi / 4, np.pi / 4))
@@ -47,8 +48,7 @@ class Grasp(TaskGroup):
             obj=obj.describe(with_size=bool(rng.random() < 0.4)), arm=arm_phrase(rng, arm)
         )
         return EpisodeSpec(
-            task=self.name, instruction=instruction, lighting=lighting, background=background,
-            object_set=object_set, arm=arm, objects={"object": obj},
+            task=self.name, instruction=instruction, variation=variation, arm=arm, objects={"object": obj},
             poses={"object": (pos, object_quat(obj, yaw))}, extra={"yaw": yaw},
         )
 

@@ -38,7 +38,8 @@ class MoveBowl(TaskGroup):
     name = "move-bowl"
     description = "both arms hold a pot by its handles and move it onto a plate"
 
-    def sample(self, rng, lighting, background, object_set) -> EpisodeSpec:
+    def sample(self, rng, variation) -> EpisodeSpec:
+        object_set = variation.object_set
         colour = str(rng.choice(TRAIN_COLOURS if object_set == "train" else NOVEL_COLOURS))
         plate_colour = str(rng.choice([c for c in PLATE_COLOURS if c != colour]))
         pot = np.array([rng.uniform(*POT_X), rng.uniform(*POT_Y), TABLE_TOP_Z + POT_HALF[2] + 0.001])
@@ -48,8 +49,7 @@ class MoveBowl(TaskGroup):
         noun = str(rng.choice(("pot", "bowl")))
         instruction = str(rng.choice(TEMPLATES)).format(pot=f"{colour} {noun}", plate=f"{plate_colour} plate")
         return EpisodeSpec(
-            task=self.name, instruction=instruction, lighting=lighting, background=background,
-            object_set=object_set, arm=None,
+            task=self.name, instruction=instruction, variation=variation, arm=None,
             objects={"pot": {"colour": colour, "noun": noun}, "plate": {"colour": plate_colour}},
             poses={"pot": (pot, np.array([np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)])),
                    "plate": (plate, np.array([1.0, 0, 0, 0]))},

@@ -59,7 +59,8 @@ class Pick(TaskGroup):
     name = "pick"
     description = "one arm lifts a thin object (coin, card) off the table"
 
-    def sample(self, rng, lighting, background, object_set) -> EpisodeSpec:
+    def sample(self, rng, variation) -> EpisodeSpec:
+        object_set = variation.object_set
         arm = str(rng.choice(("left", "right")))
         if object_set == "train":
             shape = str(rng.choice(TRAIN_THIN))
@@ -74,8 +75,7 @@ class Pick(TaskGroup):
         noun = f"{size_word} {colour} {shape}" if rng.random() < 0.3 else f"{colour} {shape}"
         instruction = str(rng.choice(TEMPLATES)).format(obj=noun, arm=arm_phrase(rng, arm))
         return EpisodeSpec(
-            task=self.name, instruction=instruction, lighting=lighting, background=background,
-            object_set=object_set, arm=arm,
+            task=self.name, instruction=instruction, variation=variation, arm=arm,
             objects={"object": {"shape": shape, "colour": colour, "size": size, "size_word": size_word}},
             poses={"object": (pos, yaw_quat(yaw))}, extra={"yaw": yaw},
         )

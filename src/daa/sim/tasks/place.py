@@ -44,7 +44,8 @@ class Place(TaskGroup):
     name = "place"
     description = "one arm picks up a small object and puts it onto a plate"
 
-    def sample(self, rng, lighting, background, object_set) -> EpisodeSpec:
+    def sample(self, rng, variation) -> EpisodeSpec:
+        object_set = variation.object_set
         arm = str(rng.choice(("left", "right")))
         obj = sample_small_object(rng, object_set)
         pos = place_on_side(rng, arm, obj.half_height)
@@ -59,8 +60,7 @@ class Place(TaskGroup):
             obj=obj.describe(with_size=bool(rng.random() < 0.3)), plate=f"{plate_colour} plate",
             arm=arm_phrase(rng, arm))
         return EpisodeSpec(
-            task=self.name, instruction=instruction, lighting=lighting, background=background,
-            object_set=object_set, arm=arm,
+            task=self.name, instruction=instruction, variation=variation, arm=arm,
             objects={"object": obj, "plate": {"colour": plate_colour, "radius": radius}},
             poses={"object": (pos, object_quat(obj, yaw)), "plate": (plate, np.array([1.0, 0, 0, 0]))},
         )

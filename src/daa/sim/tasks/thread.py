@@ -44,7 +44,8 @@ class Thread(TaskGroup):
     name = "thread"
     description = "the left arm holds up a ring, the right arm passes a rod through it"
 
-    def sample(self, rng, lighting, background, object_set) -> EpisodeSpec:
+    def sample(self, rng, variation) -> EpisodeSpec:
+        object_set = variation.object_set
         palette = TRAIN_COLOURS if object_set == "train" else NOVEL_COLOURS
         ring_colour, rod_colour = (str(c) for c in rng.choice(palette, 2, replace=len(palette) < 2))
         ring = np.array([rng.uniform(-0.12, -0.04), rng.uniform(0.14, 0.22), TABLE_TOP_Z + RING_HALF + 0.001])
@@ -52,8 +53,7 @@ class Thread(TaskGroup):
         instruction = str(rng.choice(TEMPLATES)).format(ring=f"{ring_colour} ring", rod=f"{rod_colour} rod")
         one = np.array([1.0, 0, 0, 0])
         return EpisodeSpec(
-            task=self.name, instruction=instruction, lighting=lighting, background=background,
-            object_set=object_set, arm=None,
+            task=self.name, instruction=instruction, variation=variation, arm=None,
             objects={"ring": {"colour": ring_colour}, "rod": {"colour": rod_colour}},
             poses={"ring": (ring, one), "rod": (rod, one)},
         )
