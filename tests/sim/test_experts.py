@@ -106,3 +106,23 @@ def test_command_noise_perturbs_the_arm_but_records_the_clean_command(grasp_env)
     np.testing.assert_array_equal(noisy[ACTION][:5], clean[ACTION][:5])
     drift = np.abs(noisy[STATE][1:10, :3] - clean[STATE][1:10, :3]).max()
     assert drift > 1e-3  # while the arms were sent somewhere else
+
+
+def test_an_expert_sees_the_scene_through_its_view_not_the_gym_env(grasp_env):
+    from daa.sim.experts import make_expert
+    from daa.sim.tasks.base import SceneView
+
+    grasp_env.reset(seed=3)
+    u = grasp_env.unwrapped
+    expert = make_expert(grasp_env, np.random.default_rng(0))
+    view = expert.view
+    assert isinstance(view, SceneView) and not hasattr(expert, "env")
+    assert view.spec is u.episode_spec and view.config is u.config
+    np.testing.assert_array_equal(view.state(), u.state())
+    pos, _ = view.scene.body_pose("object")
+    np.testing.assert_array_equal(view.project(pos)[0], u.project(pos)[0])
+    before = view.scene.eef_pose(u.episode_spec.arm)[0]
+    for _ in range(3):  # the view reads the running simulation
+        action, _, _ = expert.act()
+        grasp_env.step(action)
+    assert not np.allclose(view.scene.eef_pose(u.episode_spec.arm)[0], before)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import asdict
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -29,16 +30,11 @@ from daa.annotate.sequences import (
     view_settings,
 )
 from daa.config import AnnotatorConfig, AnnotatorTrainConfig
-from daa.errors import CheckpointError, TrainingError
+from daa.errors import CheckpointError
 from daa.models.annotator import Annotator
 from daa.train.distributed import pick_device
 from daa.train.metrics import RunLog
-from daa.train.schedule import lr_at
-
-
-def learning_rate(step: int, cfg: AnnotatorTrainConfig) -> float:
-    """The policy's schedule (daa.train.schedule): linear warm-up, then cosine decay."""
-    return lr_at(step, cfg.steps, cfg.lr, cfg.lr_min, cfg.warmup_frac)
+from daa.train.steps import Optimization
 
 
 def annotator_loss(model: Annotator, batch: dict, causal_weight: float) -> tuple[torch.Tensor, dict]:
@@ -55,6 +51,13 @@ def annotator_loss(model: Annotator, batch: dict, causal_weight: float) -> tuple
         total = total + weight * loss
         logs[f"loss_{mode}"], logs[f"acc_{mode}"] = float(loss.detach()), float(acc)
     return total, logs
+
+
+def _backward(model: Annotator, batch: dict, causal_weight: float) -> dict[str, float]:
+    """Forward and backward pass of one step's clips: its losses and accuracies."""
+    loss, logs = annotator_loss(model, batch, causal_weight)
+    loss.backward()
+    return {"total": float(loss.detach()), **logs}
 
 
 def train_annotator(
@@ -87,6 +90,7 @@ def train_annotator(
     torch.manual_seed(tcfg.seed)
     model = Annotator(cfg).to(dev)
     opt = torch.optim.AdamW(model.parameters(), lr=tcfg.lr, weight_decay=tcfg.weight_decay)
+    optimization = Optimization(opt, [model], tcfg, tcfg.steps)  # the policy trainer's step
     start = 0
     history: list[dict] = []
     if resume and (out / ckpt.RESUME_META).is_file():
@@ -115,24 +119,14 @@ def train_annotator(
     step = start
     for step, batch in enumerate(loader, start=start):
         batch = {k: v.to(dev) for k, v in batch.items()}
-        for group in opt.param_groups:
-            group["lr"] = learning_rate(step, tcfg)
-        loss, logs = annotator_loss(model, batch, tcfg.causal_weight)
-        if not torch.isfinite(loss):
-            raise TrainingError(f"annotator loss is {float(loss)} at step {step}")
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        if tcfg.grad_clip > 0:
-            torch.nn.utils.clip_grad_norm_(model.parameters(), tcfg.grad_clip)
-        opt.step()
+        losses, lr = optimization.step(step, partial(_backward, model, batch, tcfg.causal_weight))
         frames = int(batch["valid"].sum())
-        record = {"kind": "train", "step": step + 1, "lr": opt.param_groups[0]["lr"],
-                  "frames_per_s": frames / max(time.perf_counter() - t0, 1e-9),
-                  "loss": {"total": float(loss.detach()), **logs}}
+        record = {"kind": "train", "step": step + 1, "lr": lr,
+                  "frames_per_s": frames / max(time.perf_counter() - t0, 1e-9), "loss": losses}
         t0 = time.perf_counter()
         history.append(record)
         log.write(record)
-        bar.set_postfix(loss=f"{record['loss']['total']:.3f}", acc=f"{logs['acc_offline']:.3f}")
+        bar.set_postfix(loss=f"{losses['total']:.3f}", acc=f"{losses['acc_offline']:.3f}")
         bar.update(1)
         if (step + 1) % tcfg.checkpoint_every == 0 or step + 1 == tcfg.steps:
             _save(out, model, opt, step + 1, meta, history)

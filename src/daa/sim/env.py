@@ -29,7 +29,7 @@ from daa.errors import SimError
 from daa.sim.camera import VISIBLE_GROUPS, StereoRenderer, StereoRig, calibration
 from daa.sim.config import SimConfig
 from daa.sim.scene import HOME, R_DOWN, ROBOT_FOR_ARM, TabletopScene
-from daa.sim.tasks.base import EpisodeSpec, TaskGroup
+from daa.sim.tasks.base import EpisodeSpec, SceneView, TaskGroup
 
 
 class DaaEnv(gym.Env):
@@ -203,6 +203,11 @@ class DaaEnv(gym.Env):
                 "controller_kp": self.config.controller_kp,  # the arm's dynamics: evaluation must match
             },
         )
+
+    def scene_view(self) -> SceneView:
+        """What the episode's scripted expert may use of this env (`TaskGroup.make_expert`)."""
+        return SceneView(self.episode_spec, self._scene, self.state, self.project, self.calibration,
+                         self.config)
 
     def project(self, points_world) -> tuple[np.ndarray, np.ndarray]:
         """World points [..., 3] -> (left_xy, right_xy) [..., 2] normalised image coordinates."""

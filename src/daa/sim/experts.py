@@ -26,6 +26,7 @@ from daa.data.schema import (
 )
 from daa.fovea import dual_action_mode
 from daa.sim.gaze import GazeConfig, GazeModel
+from daa.sim.tasks.base import SceneView
 
 Pose = tuple[np.ndarray, np.ndarray, float]  # position (3,), rotation (3, 3), gripper opening
 
@@ -77,11 +78,11 @@ def slerp_matrix(R0: np.ndarray, R1: np.ndarray, s: float) -> np.ndarray:
 class Expert:
     """Base scripted expert. Subclasses implement `plan()` and `attention_points()`."""
 
-    def __init__(self, env, rng: np.random.Generator, gaze: GazeConfig | None = None):
-        self.env = env.unwrapped
+    def __init__(self, view: SceneView, rng: np.random.Generator, gaze: GazeConfig | None = None):
+        self.view = view
         self.rng = rng
         self.gaze = GazeModel(gaze or GazeConfig(), rng)
-        state = self.env.state()
+        state = self.view.state()
         self.command: dict[str, Pose] = {}
         for arm in ARMS:
             o = ARM_OFFSET[arm]
@@ -155,9 +156,9 @@ class Expert:
             action[o + 3 : o + 9] = geometry.rot6d_from_matrix(R)
             action[o + GRIPPER] = g
         attend = self._phase_at(self.t + self.gaze.config.lead_steps).attend  # the gaze leads
-        gaze = self.gaze.attend(attend, self.attention_points()[attend], self.env.project)
-        state = self.env.state() if obs is None else obs[STATE]
-        label = dual_action_mode(state, gaze[:2], self.env.calibration, self.env.config.fovea_frac)
+        gaze = self.gaze.attend(attend, self.attention_points()[attend], self.view.project)
+        state = self.view.state() if obs is None else obs[STATE]
+        label = dual_action_mode(state, gaze[:2], self.view.calibration, self.view.config.fovea_frac)
         self.t += 1
         return action, gaze, label
 
@@ -189,7 +190,8 @@ class CommandNoise:
 
 def make_expert(env, rng: np.random.Generator) -> Expert:
     """The scripted expert of the environment's task group."""
-    return env.unwrapped.task_group.make_expert(env.unwrapped, rng)
+    u = env.unwrapped
+    return u.task_group.make_expert(u.scene_view(), rng)
 
 
 def rollout(env, seed: int, options: dict | None = None, gaze: GazeConfig | None = None,

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import copy
 import xml.etree.ElementTree as ET
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import mujoco
 import numpy as np
@@ -25,10 +25,25 @@ from robosuite.models.tasks import ManipulationTask
 
 from daa.sim.camera import StereoRig, camera_elements
 from daa.sim.meshes import decimate_visual_meshes
-from daa.sim.variations import apply_lighting, apply_tablecloth
+from daa.sim.variations import Variation, apply_lighting, apply_tablecloth
 
-if TYPE_CHECKING:
-    from daa.sim.tasks.base import EpisodeSpec, TaskGroup
+
+class SceneSpec(Protocol):
+    """What the scene reads of an episode's spec (`daa.sim.tasks.base.EpisodeSpec`)."""
+
+    variation: Variation
+
+
+class SceneTask(Protocol):
+    """What the scene asks of a task group (`daa.sim.tasks.base.TaskGroup`): its objects,
+    their start poses and its success check. A protocol, so the scene (below the tasks)
+    never imports them."""
+
+    def build_objects(self, spec: Any) -> dict[str, Any]: ...
+
+    def initial_poses(self, spec: Any) -> dict[str, tuple[np.ndarray, np.ndarray]]: ...
+
+    def success(self, scene: TabletopScene) -> bool: ...
 
 TABLE_SIZE = (0.8, 1.0, 0.05)
 TABLE_TOP_Z = 0.8
@@ -95,7 +110,7 @@ def fine_fingertips(root: ET.Element) -> None:
 class TabletopScene(TwoArmEnv):
     """robosuite environment for every daa task group (see the module docstring)."""
 
-    def __init__(self, task: TaskGroup, spec: EpisodeSpec, rig: StereoRig, mesh_faces: int, kp: float = 300.0,
+    def __init__(self, task: SceneTask, spec: SceneSpec, rig: StereoRig, mesh_faces: int, kp: float = 300.0,
                  timestep: float = 0.002, stock_cameras: dict | None = None, torque_every: int = 1):
         """`stock_cameras` (for `daa bench sim` only): robosuite's own camera observables,
         e.g. {"camera_heights": 360, ...}, instead of daa's renderer."""
@@ -229,6 +244,17 @@ class TabletopScene(TwoArmEnv):
         """(position (3,), rotation (3, 3)) of an arm's grip site in the world."""
         d = self.mj_data
         return d.site_xpos[self._site[arm]].copy(), d.site_xmat[self._site[arm]].reshape(3, 3).copy()
+
+    def site_position(self, name: str, site: str) -> np.ndarray:
+        """World position of the task object `name`'s important site `site` (e.g. `handle0`)."""
+        sid = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_SITE,
+                                self.objects[name].important_sites[site])
+        return self.mj_data.site_xpos[sid].copy()
+
+    def joint_anchor(self, joint: str) -> np.ndarray:
+        """World position of the anchor of the MuJoCo joint named `joint`."""
+        jid = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_JOINT, joint)
+        return self.mj_data.xanchor[jid].copy()
 
     def gripper_opening(self, arm: str) -> float:
         """Measured opening in [0, 1] (1 fully open) from the finger joint angle."""

@@ -17,7 +17,9 @@ import dataclasses
 import json
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -50,7 +52,7 @@ from daa.train.checkpoint import (
 )
 from daa.train.metrics import RunLog, plot_curves
 from daa.train.modules import PART_CHOICES, TrainModule
-from daa.train.schedule import lr_at
+from daa.train.steps import NonFiniteLoss, Optimization
 
 FORMAT = 1
 
@@ -186,10 +188,88 @@ def train(
         dist_.shutdown(env)
 
 
-def _train(cfg, ds, out, parts, ckpt, env, max_steps, views_dir, num_workers, progress, tensorboard):
+@dataclass
+class TrainState:
+    """Everything a run holds from its set-up to its end: what it trains on, the networks,
+    the optimiser and where it stands (`step`, the last validation). `set_up` builds it
+    (fresh, or from the checkpoint it resumes); the steps below advance it."""
+
+    cfg: DaaConfig
+    """The run's configuration (a resumed run's own)."""
+    env: dist_.DistEnv
+    """Process, device and world of this process."""
+    out: Path
+    """The run folder."""
+    parts: tuple[str, ...]
+    """The trained networks."""
+    store_path: Path
+    """The training-view store."""
+    view_key: str
+    """The store's key, checked on resume: the data must not change under a run."""
+    train_episodes: list[int]
+    """Episodes of the training split."""
+    val_episodes: list[int]
+    """Episodes of the validation split."""
+    samples: TrainingSamples
+    """Training samples (augmented)."""
+    val_samples: TrainingSamples
+    """Validation samples (no jitter)."""
+    module: TrainModule
+    """The networks and their losses."""
+    wrapped: torch.nn.Module
+    """`module` as this process runs it (itself, DDP or FSDP)."""
+    optimization: Optimization
+    """AdamW, its schedule and clipping."""
+    autocast: Callable
+    """Context factory of the run's precision."""
+    log: RunLog
+    """metrics.jsonl (and TensorBoard)."""
+    steps_per_epoch: int
+    """Optimiser steps per pass over the training split."""
+    step: int = 0
+    """Optimiser steps done (including those before a resume)."""
+    start_epoch: int = 0
+    """Epoch the run (re)starts in."""
+    start_in_epoch: int = 0
+    """Step within `start_epoch` it restarts at."""
+    last_val: dict[str, float] | None = None
+    """Losses of the last validation."""
+
+    @property
+    def global_batch(self) -> int:
+        """Samples per optimiser step, all processes together."""
+        return self.cfg.train.batch_size * self.env.world
+
+    @property
+    def total_steps(self) -> int:
+        return self.optimization.total_steps
+
+    def trainer_state(self, epoch: int, in_epoch: int) -> dict:
+        """The JSON that, with the weights, lets a resumed run continue exactly."""
+        tc, scaler = self.cfg.train, self.optimization.scaler
+        return {
+            "format": FORMAT, "step": self.step, "epoch": epoch, "step_in_epoch": in_epoch,
+            "steps_per_epoch": self.steps_per_epoch, "total_steps": self.total_steps,
+            "global_batch": self.global_batch, "world": self.env.world,
+            "grad_accum": tc.grad_accum, "parts": list(self.parts),
+            "data_order": {"sampler": "StepBatches", "seed": tc.seed, "epoch": epoch,
+                           "start_step": in_epoch},
+            "train_episodes": list(self.train_episodes), "val_episodes": list(self.val_episodes),
+            "view": str(self.store_path), "view_key": self.view_key,
+            "scaler": scaler.state_dict() if scaler else None, "last_val": self.last_val,
+        }
+
+    def save(self, epoch: int, in_epoch: int) -> Path:
+        """Checkpoint at step `in_epoch` of `epoch` (the next step to run)."""
+        return save_checkpoint(self.out, self.wrapped, self.optimization.optimizer,
+                               self.trainer_state(epoch, in_epoch), self.env.main)
+
+
+def set_up(cfg: DaaConfig, ds, out: Path, parts: tuple[str, ...], ckpt: Path | None, env,
+           views_dir, workers: int, tensorboard: bool, progress: bool) -> TrainState:
+    """Views, splits, normaliser, networks, optimiser: a fresh run's, or the checkpoint's."""
     tc = cfg.train
     settings = view_settings(cfg)
-    workers = tc.num_workers if num_workers is None else num_workers
     if env.main:
         out.mkdir(parents=True, exist_ok=True)
         build_views(ds, settings, views_dir, progress=progress, workers=workers)
@@ -244,6 +324,9 @@ def _train(cfg, ds, out, parts, ckpt, env, max_steps, views_dir, num_workers, pr
     wrapped = dist_.wrap(module, env, tc.distributed)
     optimizer = torch.optim.AdamW(_param_groups(module, cfg), lr=tc.lr_min, betas=(0.9, 0.999))
     autocast, scaler = _autocast(cfg, env.device)
+    per_epoch = StepBatches.steps_per_epoch(len(train_frames), global_batch)
+    optimization = Optimization(optimizer, [getattr(module, p) for p in module.parts], tc,
+                                per_epoch * tc.epochs, scaler)
 
     step, start_epoch, start_in_epoch = 0, 0, 0
     log = RunLog(out, enabled=env.main, tensorboard=tensorboard)
@@ -270,109 +353,107 @@ def _train(cfg, ds, out, parts, ckpt, env, max_steps, views_dir, num_workers, pr
         jitter=0.0, horizon=cfg.policy.horizon, seed=tc.seed, chunk=cfg.policy.local_chunk,
         whole=cfg.policy.vision == "global",
         previous=previous), grid)
-    per_epoch = StepBatches.steps_per_epoch(len(train_frames), global_batch)
-    total = per_epoch * tc.epochs
-    micro = tc.batch_size // tc.grad_accum
+    return TrainState(
+        cfg, env, out, parts, store_path, key, list(train_eps), list(val_eps), samples,
+        val_samples, module, wrapped, optimization, autocast, log, per_epoch, step,
+        start_epoch, start_in_epoch, state.get("last_val") if state else None,
+    )
 
-    def trainer_state(epoch: int, in_epoch: int, last_val) -> dict:
-        return {
-            "format": FORMAT, "step": step, "epoch": epoch, "step_in_epoch": in_epoch,
-            "steps_per_epoch": per_epoch, "total_steps": total, "global_batch": global_batch,
-            "world": env.world, "grad_accum": tc.grad_accum, "parts": list(parts),
-            "data_order": {"sampler": "StepBatches", "seed": tc.seed, "epoch": epoch,
-                           "start_step": in_epoch},
-            "train_episodes": list(train_eps), "val_episodes": list(val_eps),
-            "view": str(store_path), "view_key": key, "scaler": scaler.state_dict() if scaler else None,
-            "last_val": last_val,
-        }
 
-    def save(epoch: int, in_epoch: int, last_val) -> Path:
-        return save_checkpoint(out, wrapped, optimizer, trainer_state(epoch, in_epoch, last_val), env.main)
+def _accumulate(ts: TrainState, loader) -> dict[str, float]:
+    """Forward and backward passes of this process's micro-batches of one step; the
+    step's losses, averaged over micro-batches and processes."""
+    tc, env = ts.cfg.train, ts.env
+    sums: dict[str, torch.Tensor] = {}
+    for a in range(tc.grad_accum):
+        batch = _to(next(loader), env.device)
+        torch.manual_seed(_step_seed(tc.seed, ts.step, env.rank * tc.grad_accum + a))
+        sync = a == tc.grad_accum - 1 or not hasattr(ts.wrapped, "no_sync")
+        with (contextlib.nullcontext() if sync else ts.wrapped.no_sync()), ts.autocast():
+            losses = ts.wrapped(batch)
+        ts.optimization.backward(losses["total"] / tc.grad_accum)
+        for k, v in losses.items():
+            sums[k] = sums.get(k, 0.0) + v.detach().float() / tc.grad_accum
+    names = sorted(sums)
+    vec = dist_.mean_over_processes(env, torch.stack([sums[k] for k in names]))
+    return {k: float(v) for k, v in zip(names, vec.tolist(), strict=True)}
 
+
+def train_step(ts: TrainState, loader, epoch: int) -> tuple[dict[str, float], float]:
+    """One optimiser step on the next micro-batches of `loader`: (losses, learning rate).
+    A non-finite loss stops the run, naming the last good checkpoint."""
+    ts.wrapped.train()
+    try:
+        losses, lr = ts.optimization.step(ts.step, partial(_accumulate, ts, loader))
+    except NonFiniteLoss as e:
+        good = checkpoint_dir(ts.out)
+        bad = ", ".join(f"{k}={v}" for k, v in e.losses.items() if not math.isfinite(v))
+        raise TrainingError(
+            f"non-finite loss at step {ts.step} (epoch {epoch}): {bad}; stopped, last good "
+            f"checkpoint: {good if good else 'none (failed before the first)'}") from e
+    ts.step += 1
+    return losses, lr
+
+
+def end_of_epoch(ts: TrainState, epoch: int, workers: int) -> None:
+    """Validation, its log record, the epoch's checkpoint and the curves."""
+    tc = ts.cfg.train
+    ts.last_val = validate(ts.wrapped, ts.module, ts.val_samples, ts.env,
+                           tc.batch_size // tc.grad_accum, tc, ts.autocast, workers)
+    if ts.last_val is not None:
+        ts.log.write({"kind": "val", "step": ts.step, "epoch": epoch, "loss": ts.last_val})
+    ts.save(epoch + 1, 0)
+    if ts.env.main:
+        plot_curves(ts.out)
+
+
+def _train(cfg, ds, out, parts, ckpt, env, max_steps, views_dir, num_workers, progress, tensorboard):
+    tc = cfg.train
+    workers = tc.num_workers if num_workers is None else num_workers
+    ts = set_up(cfg, ds, out, parts, ckpt, env, views_dir, workers, tensorboard, progress)
+    per_epoch, total, global_batch = ts.steps_per_epoch, ts.total_steps, ts.global_batch
     end = total if max_steps is None else min(total, max_steps)
-    bar = tqdm(total=end, initial=min(step, end), desc=f"train {'+'.join(parts)}", unit="step",
+    bar = tqdm(total=end, initial=min(ts.step, end), desc=f"train {'+'.join(parts)}", unit="step",
                disable=not (progress and env.main), dynamic_ncols=True)
     last_loss: dict[str, float] = {}
-    last_val = state.get("last_val") if state else None
     stopped = "done"
     t_start, n_samples, rate = time.perf_counter(), 0, 0.0
-    epoch = start_epoch
     try:
-        for epoch in range(start_epoch, tc.epochs):
-            if step >= end:
+        for epoch in range(ts.start_epoch, tc.epochs):
+            if ts.step >= end:
                 break
-            first = start_in_epoch if epoch == start_epoch else 0
-            batches = StepBatches(len(train_frames), global_batch, epoch, tc.seed, env.rank,
+            first = ts.start_in_epoch if epoch == ts.start_epoch else 0
+            batches = StepBatches(len(ts.samples), global_batch, epoch, tc.seed, env.rank,
                                   env.world, tc.grad_accum, start_step=first)
-            loader = iter(make_loader(samples, batches, workers))
+            loader = iter(make_loader(ts.samples, batches, workers))
             in_epoch = first
-            while in_epoch < per_epoch and step < end:
+            while in_epoch < per_epoch and ts.step < end:
                 t0 = time.perf_counter()
-                wrapped.train()
-                lr = lr_at(step, total, tc.lr, tc.lr_min, tc.warmup_frac)
-                for g in optimizer.param_groups:
-                    g["lr"] = lr
-                sums: dict[str, torch.Tensor] = {}
-                for a in range(tc.grad_accum):
-                    batch = _to(next(loader), env.device)
-                    torch.manual_seed(_step_seed(tc.seed, step, env.rank * tc.grad_accum + a))
-                    sync = a == tc.grad_accum - 1 or not hasattr(wrapped, "no_sync")
-                    with (contextlib.nullcontext() if sync else wrapped.no_sync()), autocast():
-                        losses = wrapped(batch)
-                    loss = losses["total"] / tc.grad_accum
-                    (scaler.scale(loss) if scaler else loss).backward()
-                    for k, v in losses.items():
-                        sums[k] = sums.get(k, 0.0) + v.detach().float() / tc.grad_accum
-                names = sorted(sums)
-                vec = dist_.mean_over_processes(env, torch.stack([sums[k] for k in names]))
-                last_loss = {k: float(v) for k, v in zip(names, vec.tolist(), strict=True)}
-                if not math.isfinite(last_loss["total"]):
-                    good = checkpoint_dir(out)
-                    bad = ", ".join(f"{k}={v}" for k, v in last_loss.items() if not math.isfinite(v))
-                    raise TrainingError(
-                        f"non-finite loss at step {step} (epoch {epoch}): {bad}; stopped, last good "
-                        f"checkpoint: {good if good else 'none (failed before the first)'}")
-                if scaler:
-                    scaler.unscale_(optimizer)
-                if tc.grad_clip > 0:
-                    for p in module.parts:
-                        torch.nn.utils.clip_grad_norm_(getattr(module, p).parameters(), tc.grad_clip)
-                if scaler:
-                    scaler.step(optimizer)
-                    scaler.update()
-                else:
-                    optimizer.step()
-                optimizer.zero_grad(set_to_none=True)
-                step += 1
+                last_loss, lr = train_step(ts, loader, epoch)
                 in_epoch += 1
                 dt = time.perf_counter() - t0
                 n_samples += global_batch
                 rate = global_batch / dt if rate == 0 else 0.9 * rate + 0.1 * global_batch / dt
-                log.write({"kind": "train", "step": step, "epoch": epoch, "lr": lr,
-                           "samples_per_s": global_batch / dt, "loss": last_loss})
+                ts.log.write({"kind": "train", "step": ts.step, "epoch": epoch, "lr": lr,
+                              "samples_per_s": global_batch / dt, "loss": last_loss})
                 bar.set_postfix(loss=f"{last_loss['total']:.4g}", lr=f"{lr:.2e}", sps=f"{rate:.1f}")
                 bar.update(1)
-                if tc.checkpoint_every and step % tc.checkpoint_every == 0 and in_epoch < per_epoch:
-                    save(epoch, in_epoch, last_val)
+                if tc.checkpoint_every and ts.step % tc.checkpoint_every == 0 and in_epoch < per_epoch:
+                    ts.save(epoch, in_epoch)
             if in_epoch < per_epoch:  # stopped by max_steps inside the epoch
                 stopped = "max_steps"
-                save(epoch, in_epoch, last_val)
+                ts.save(epoch, in_epoch)
                 break
-            last_val = validate(wrapped, module, val_samples, env, micro, tc, autocast, workers)
-            if last_val is not None:
-                log.write({"kind": "val", "step": step, "epoch": epoch, "loss": last_val})
-            save(epoch + 1, 0, last_val)
-            if env.main:
-                plot_curves(out)
-        if stopped == "done" and step >= end and end < total:
+            end_of_epoch(ts, epoch, workers)
+        if stopped == "done" and ts.step >= end and end < total:
             stopped = "max_steps"
     finally:
         bar.close()
-        log.close()
+        ts.log.close()
     elapsed = time.perf_counter() - t_start
     result = RunResult(
-        run_dir=out, parts=parts, steps=step, epochs=step / per_epoch, train_loss=last_loss,
-        val_loss=last_val, samples_per_s=n_samples / elapsed if n_samples else 0.0, stopped=stopped,
+        run_dir=out, parts=parts, steps=ts.step, epochs=ts.step / per_epoch, train_loss=last_loss,
+        val_loss=ts.last_val, samples_per_s=n_samples / elapsed if n_samples else 0.0, stopped=stopped,
     )
     if env.main:
         plot_curves(out)

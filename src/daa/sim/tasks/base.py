@@ -8,18 +8,19 @@ expert (`make_expert`). Copy a neighbour to add a group.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 
-from daa.sim.scene import GRIPPER_NAME
+from daa.data.schema import StereoCalibration
+from daa.sim.config import SimConfig
+from daa.sim.scene import GRIPPER_NAME, TabletopScene
 from daa.sim.variations import Variation
 
-if TYPE_CHECKING:
-    from daa.sim.env import DaaEnv
-    from daa.sim.experts import Expert
-    from daa.sim.scene import TabletopScene
+Pose = tuple[np.ndarray, np.ndarray]
+"""(position (3,), rotation matrix (3, 3)) in the world frame."""
 
 ARM_PHRASES = {
     "left": ("left black gripper", "left gripper", "black gripper", "left arm"),
@@ -47,6 +48,68 @@ class EpisodeSpec:
     """Task-specific values the expert and success check need (JSON-serialisable)."""
 
 
+class SceneReadings(Protocol):
+    """The live measurements of the scene an expert may read (`TabletopScene` has them)."""
+
+    def body_pose(self, name: str) -> Pose:
+        """A task object's root body pose now, by object name."""
+        ...
+
+    def eef_pose(self, arm: str) -> Pose:
+        """An arm's grip-site pose now (`left` / `right`)."""
+        ...
+
+    def gripper_opening(self, arm: str) -> float:
+        """The measured gripper opening in [0, 1]."""
+        ...
+
+    def fingertip_height(self, arm: str) -> float:
+        """World height of the lowest point of the arm's pinch edges."""
+        ...
+
+    def is_grasping(self, arm: str, name: str, pads_only: bool = True) -> bool:
+        """Whether the object touches both fingers of the arm's gripper."""
+        ...
+
+    def site_position(self, name: str, site: str) -> np.ndarray:
+        """World position of one of a task object's named sites (e.g. a handle)."""
+        ...
+
+    def joint_anchor(self, joint: str) -> np.ndarray:
+        """World position of a robot joint's anchor, by MuJoCo joint name."""
+        ...
+
+
+@dataclass(frozen=True)
+class SceneView:
+    """What a scripted expert may use of the environment, and all of it: the episode it
+    plays, the scene's live readings, the arms' state, the cameras' projection and the
+    simulator's settings. The readings and `state` come from the running simulation, so
+    the view stays current as the episode runs (`DaaEnv.scene_view`); the expert never
+    holds the gym env."""
+
+    spec: EpisodeSpec
+    """The episode's spec: objects, start poses, the acting arm, task-specific draws."""
+    scene: SceneReadings
+    """Poses, grasp contacts and gripper openings now."""
+    state: Callable[[], np.ndarray]
+    """The 20-D state of both arms now (schema layout)."""
+    project: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+    """World points [..., 3] -> (left, right) normalised image coordinates [..., 2]."""
+    calibration: StereoCalibration
+    """The stereo head camera."""
+    config: SimConfig
+    """The simulator's options (image size, fovea window of the labels, ...)."""
+
+
+class ScriptedExpert(Protocol):
+    """What an episode's users ask of its expert (`daa.sim.experts.Expert` is one)."""
+
+    def act(self, obs: dict | None = None) -> tuple[np.ndarray, np.ndarray, int]:
+        """(action (20,), gaze (4,), dual-action label) of the next step."""
+        ...
+
+
 class TaskGroup:
     """Base of the task groups; subclasses override every method below."""
 
@@ -65,7 +128,7 @@ class TaskGroup:
     def success(self, scene: TabletopScene) -> bool:
         raise NotImplementedError
 
-    def make_expert(self, env: DaaEnv, rng: np.random.Generator) -> Expert:
+    def make_expert(self, view: SceneView, rng: np.random.Generator) -> ScriptedExpert:
         raise NotImplementedError
 
     def instructions(self) -> set[str]:

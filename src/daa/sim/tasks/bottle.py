@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import itertools
 
-import mujoco
 import numpy as np
 from robosuite.models.objects import CylinderObject
 
@@ -99,10 +98,10 @@ class Bottle(TaskGroup):
         standing = abs(pos[2] - (TABLE_TOP_Z + scene.spec.objects["bottle"]["half_height"])) < STANDING_TOL
         return bool(abs(R[2, 2]) > UPRIGHT and standing and not scene.is_grasping(scene.spec.arm, "bottle"))
 
-    def make_expert(self, env, rng):
-        if env.unwrapped.episode_spec.extra.get("goal", "knock") == "upright":
-            return UprightExpert(env, rng)
-        return BottleExpert(env, rng)
+    def make_expert(self, view, rng):
+        if view.spec.extra.get("goal", "knock") == "upright":
+            return UprightExpert(view, rng)
+        return BottleExpert(view, rng)
 
     def instructions(self) -> set[str]:
         bottles = [f"{w}{c} bottle" for c in COLOURS for w in ("", "tall ", "short ")]
@@ -115,14 +114,14 @@ class BottleExpert(Expert):
     """Close the gripper, come down behind the bottle, push through its upper part, retreat."""
 
     def attention_points(self):
-        pos, R = self.env.scene.body_pose("bottle")
-        half = self.env.episode_spec.objects["bottle"]["half_height"]
+        pos, R = self.view.scene.body_pose("bottle")
+        half = self.view.spec.objects["bottle"]["half_height"]
         return {"bottle": pos + R[:, 2] * half * 0.6, "fall": pos + np.array([2 * half, 0.0, 0.0])}
 
     def plan(self):
-        arm = self.env.episode_spec.arm
-        b = self.env.episode_spec.objects["bottle"]
-        base = self.env.episode_spec.poses["bottle"][0]
+        arm = self.view.spec.arm
+        b = self.view.spec.objects["bottle"]
+        base = self.view.spec.poses["bottle"][0]
         push_z = TABLE_TOP_Z + 2 * b["half_height"] * 0.75
         behind = base - np.array([b["radius"] + 0.045, 0.0, 0.0])
 
@@ -155,14 +154,14 @@ class UprightExpert(Expert):
     equator, and the fingertips, which sweep ~8 mm lower as they close on it, keep clear of the table."""
 
     def attention_points(self):
-        pos = self.env.scene.body_pose("bottle")[0]
-        start = self.env.episode_spec.poses["bottle"][0]
+        pos = self.view.scene.body_pose("bottle")[0]
+        start = self.view.spec.poses["bottle"][0]
         return {"bottle": pos, "stand": np.array([start[0], start[1], TABLE_TOP_Z])}
 
     def plan(self):
-        arm = self.env.episode_spec.arm
-        scene = self.env.scene
-        half = self.env.episode_spec.objects["bottle"]["half_height"]
+        arm = self.view.spec.arm
+        scene = self.view.scene
+        half = self.view.spec.objects["bottle"]["half_height"]
 
         def grasp_pose(height: float):
             def targets():
@@ -181,11 +180,10 @@ class UprightExpert(Expert):
                 return {arm: (p + np.array([0.0, 0.0, dz]), R, g if opening is None else opening)}
             return targets
 
-        wrist_id = mujoco.mj_name2id(scene.mj_model, mujoco.mjtObj.mjOBJ_JOINT,
-                                     f"robot{ROBOT_FOR_ARM[arm]}_wrist_2_joint")
+        wrist = f"robot{ROBOT_FOR_ARM[arm]}_wrist_2_joint"
 
         def wrist_joint() -> np.ndarray:
-            return scene.mj_data.xanchor[wrist_id].copy()
+            return scene.joint_anchor(wrist)
 
         def holding(centre_goal: np.ndarray, R_goal: np.ndarray) -> np.ndarray:
             """Site position that puts the held bottle's centre at `centre_goal` with the

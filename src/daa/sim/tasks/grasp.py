@@ -60,8 +60,8 @@ class Grasp(TaskGroup):
         z = scene.body_pose("object")[0][2]
         return bool(z > TABLE_TOP_Z + obj.half_height + LIFT_HEIGHT and scene.is_grasping(scene.spec.arm, "object"))
 
-    def make_expert(self, env, rng):
-        return GraspExpert(env, rng)
+    def make_expert(self, view, rng):
+        return GraspExpert(view, rng)
 
     def instructions(self) -> set[str]:
         shapes = TRAIN_SHAPES + NOVEL_SHAPES
@@ -75,17 +75,17 @@ class GraspExpert(Expert):
     """Approach above the object, descend, close, lift."""
 
     def attention_points(self):
-        pos = self.env.scene.body_pose("object")[0]
+        pos = self.view.scene.body_pose("object")[0]
         return {"object": pos, "lift": pos + np.array([0.0, 0.0, 0.04])}
 
     def grasp_phases(self) -> list[Phase]:
         """approach, pre-grasp, settle, grasp, lift: the opening of every pick-up."""
-        arm = self.env.episode_spec.arm
-        obj = self.env.episode_spec.objects["object"]
+        arm = self.view.spec.arm
+        obj = self.view.spec.objects["object"]
 
         def grasp_pose(height: float, opening: float):
             def targets():
-                pos, R = self.env.scene.body_pose("object")
+                pos, R = self.view.scene.body_pose("object")
                 goal = pos + self.jitter(0.0015)
                 goal[2] = grasp_height(pos[2]) + height
                 return {arm: (goal, grasp_rotation(R, obj), opening)}
@@ -108,5 +108,5 @@ class GraspExpert(Expert):
         ]
 
     def plan(self):
-        arm = self.env.episode_spec.arm
+        arm = self.view.spec.arm
         return self.grasp_phases() + [Phase("hold", 2, "lift", lambda: {arm: self.command[arm]})]

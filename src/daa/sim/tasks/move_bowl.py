@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import itertools
 
-import mujoco
 import numpy as np
 from robosuite.models.objects import CylinderObject, PotWithHandlesObject
 
@@ -72,8 +71,8 @@ class MoveBowl(TaskGroup):
         released = not (scene.is_grasping("left", "pot") or scene.is_grasping("right", "pot"))
         return bool(on_plate and resting and R[2, 2] > 0.95 and released)
 
-    def make_expert(self, env, rng):
-        return MoveBowlExpert(env, rng)
+    def make_expert(self, view, rng):
+        return MoveBowlExpert(view, rng)
 
     def instructions(self) -> set[str]:
         pots = [f"{c} {n}" for c in COLOURS for n in ("pot", "bowl")]
@@ -83,9 +82,7 @@ class MoveBowl(TaskGroup):
 
 def handle_position(scene, index: int) -> np.ndarray:
     """World position of the pot's handle `index` (0 at the pot's +y, held by the left arm)."""
-    site = scene.objects["pot"].important_sites[f"handle{index}"]
-    sid = mujoco.mj_name2id(scene.mj_model, mujoco.mjtObj.mjOBJ_SITE, site)
-    return scene.mj_data.site_xpos[sid].copy()
+    return scene.site_position("pot", f"handle{index}")
 
 
 class MoveBowlExpert(Expert):
@@ -94,13 +91,13 @@ class MoveBowlExpert(Expert):
     HANDLE = {"left": 0, "right": 1}
 
     def attention_points(self):
-        pos = self.env.scene.body_pose("pot")[0]
+        pos = self.view.scene.body_pose("pot")[0]
         return {"pot": pos + np.array([0.0, 0.0, POT_HALF[2]]),
-                "plate": self.env.episode_spec.poses["plate"][0] + np.array([0.0, 0.0, POT_HALF[2]])}
+                "plate": self.view.spec.poses["plate"][0] + np.array([0.0, 0.0, POT_HALF[2]])}
 
     def plan(self):
-        scene = self.env.scene
-        delta = self.env.episode_spec.poses["plate"][0][:2] - self.env.episode_spec.poses["pot"][0][:2]
+        scene = self.view.scene
+        delta = self.view.spec.poses["plate"][0][:2] - self.view.spec.poses["pot"][0][:2]
 
         def at_handles(height: float, opening: float):
             def targets():

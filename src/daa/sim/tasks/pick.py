@@ -87,8 +87,8 @@ class Pick(TaskGroup):
         z = scene.body_pose("object")[0][2]
         return bool(z > TABLE_TOP_Z + LIFT_HEIGHT and scene.is_grasping(scene.spec.arm, "object", pads_only=False))
 
-    def make_expert(self, env, rng):
-        return PickExpert(env, rng)
+    def make_expert(self, view, rng):
+        return PickExpert(view, rng)
 
     def instructions(self) -> set[str]:
         nouns = [f"{c} {s}" for s in THIN_SHAPES for c in set(colours_for(s, "train") + colours_for(s, "novel"))]
@@ -152,13 +152,13 @@ class PickExpert(Expert):
         super().__init__(env, rng, gaze)
 
     def attention_points(self):
-        pos = self.env.scene.body_pose("object")[0]
+        pos = self.view.scene.body_pose("object")[0]
         return {"object": pos, "lift": pos + np.array([0.0, 0.0, 0.04])}
 
     def plan(self):
-        arm = self.env.episode_spec.arm
-        obj = self.env.episode_spec.objects["object"]
-        scene = self.env.scene
+        arm = self.view.spec.arm
+        obj = self.view.spec.objects["object"]
+        scene = self.view.scene
         across = 2 * obj["size"][0]
         preshape = float(np.clip(opening_for(across + 0.024), 0.0, 1.0))
 

@@ -83,8 +83,8 @@ class Place(TaskGroup):
         resting = top < pos[2] < top + 2 * obj.half_height + 0.01
         return bool(on_plate and resting and not scene.is_grasping(scene.spec.arm, "object"))
 
-    def make_expert(self, env, rng):
-        return PlaceExpert(env, rng)
+    def make_expert(self, view, rng):
+        return PlaceExpert(view, rng)
 
     def instructions(self) -> set[str]:
         nouns = [f"{c} {s}" for c in COLOURS for s in TRAIN_SHAPES + NOVEL_SHAPES]
@@ -99,20 +99,20 @@ class PlaceExpert(GraspExpert):
 
     def attention_points(self):
         points = super().attention_points()
-        points["plate"] = self.env.episode_spec.poses["plate"][0] + np.array([0.0, 0.0, PLATE_HALF_THICKNESS])
+        points["plate"] = self.view.spec.poses["plate"][0] + np.array([0.0, 0.0, PLATE_HALF_THICKNESS])
         return points
 
     def plan(self):
-        arm = self.env.episode_spec.arm
-        obj = self.env.episode_spec.objects["object"]
-        plate = self.env.episode_spec.poses["plate"][0]
+        arm = self.view.spec.arm
+        obj = self.view.spec.objects["object"]
+        plate = self.view.spec.poses["plate"][0]
         top = TABLE_TOP_Z + 2 * PLATE_HALF_THICKNESS
 
         def above_plate(clearance: float):
             def targets():
                 p, R, g = self.command[arm]
-                site_z = self.env.scene.eef_pose(arm)[0][2]
-                below = site_z - self.env.scene.body_pose("object")[0][2]  # object centre under the site
+                site_z = self.view.scene.eef_pose(arm)[0][2]
+                below = site_z - self.view.scene.body_pose("object")[0][2]  # object centre under the site
                 goal = plate + self.jitter(0.003)
                 goal[2] = top + obj.half_height + below + clearance
                 return {arm: (goal, R, g)}

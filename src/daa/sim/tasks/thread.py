@@ -92,8 +92,8 @@ class Thread(TaskGroup):
         through = float(np.dot(bottom - ring, n)) < -RING_HALF
         return bool(inside and through and abs(s) < ROD_HALF and ring[2] > TABLE_TOP_Z + 0.05)
 
-    def make_expert(self, env, rng):
-        return ThreadExpert(env, rng)
+    def make_expert(self, view, rng):
+        return ThreadExpert(view, rng)
 
     def instructions(self) -> set[str]:
         return {t.format(ring=f"{a} ring", rod=f"{b} rod")
@@ -105,12 +105,12 @@ class ThreadExpert(Expert):
     bring it above the ring, lower it through."""
 
     def attention_points(self):
-        ring = self.env.scene.body_pose("ring")[0]
-        return {"ring": ring, "rod": self.env.scene.body_pose("rod")[0] + np.array([0, 0, ROD_HALF]),
+        ring = self.view.scene.body_pose("ring")[0]
+        return {"ring": ring, "rod": self.view.scene.body_pose("rod")[0] + np.array([0, 0, ROD_HALF]),
                 "hole": ring + np.array([0.0, 0.0, RING_HALF])}
 
     def plan(self):
-        scene = self.env.scene
+        scene = self.view.scene
         def grasp_targets(height: float, opening: float):
             def targets():
                 ring = scene.body_pose("ring")[0]
