@@ -44,7 +44,8 @@ class Thread(TaskGroup):
     name = "thread"
     description = "the left arm holds up a ring, the right arm passes a rod through it"
 
-    def sample(self, rng, lighting, background, object_set) -> EpisodeSpec:
+    def sample(self, rng, variation) -> EpisodeSpec:
+        object_set = variation.object_set
         palette = TRAIN_COLOURS if object_set == "train" else NOVEL_COLOURS
         ring_colour, rod_colour = (str(c) for c in rng.choice(palette, 2, replace=len(palette) < 2))
         ring = np.array([rng.uniform(-0.12, -0.04), rng.uniform(0.14, 0.22), TABLE_TOP_Z + RING_HALF + 0.001])
@@ -52,8 +53,7 @@ class Thread(TaskGroup):
         instruction = str(rng.choice(TEMPLATES)).format(ring=f"{ring_colour} ring", rod=f"{rod_colour} rod")
         one = np.array([1.0, 0, 0, 0])
         return EpisodeSpec(
-            task=self.name, instruction=instruction, lighting=lighting, background=background,
-            object_set=object_set, arm=None,
+            task=self.name, instruction=instruction, variation=variation, arm=None,
             objects={"ring": {"colour": ring_colour}, "rod": {"colour": rod_colour}},
             poses={"ring": (ring, one), "rod": (rod, one)},
         )
@@ -92,8 +92,8 @@ class Thread(TaskGroup):
         through = float(np.dot(bottom - ring, n)) < -RING_HALF
         return bool(inside and through and abs(s) < ROD_HALF and ring[2] > TABLE_TOP_Z + 0.05)
 
-    def make_expert(self, env, rng):
-        return ThreadExpert(env, rng)
+    def make_expert(self, view, rng):
+        return ThreadExpert(view, rng)
 
     def instructions(self) -> set[str]:
         return {t.format(ring=f"{a} ring", rod=f"{b} rod")
@@ -105,12 +105,12 @@ class ThreadExpert(Expert):
     bring it above the ring, lower it through."""
 
     def attention_points(self):
-        ring = self.env.scene.body_pose("ring")[0]
-        return {"ring": ring, "rod": self.env.scene.body_pose("rod")[0] + np.array([0, 0, ROD_HALF]),
+        ring = self.view.scene.body_pose("ring")[0]
+        return {"ring": ring, "rod": self.view.scene.body_pose("rod")[0] + np.array([0, 0, ROD_HALF]),
                 "hole": ring + np.array([0.0, 0.0, RING_HALF])}
 
     def plan(self):
-        scene = self.env.scene
+        scene = self.view.scene
         def grasp_targets(height: float, opening: float):
             def targets():
                 ring = scene.body_pose("ring")[0]
