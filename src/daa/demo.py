@@ -31,6 +31,12 @@ REFERENCE_DIR = Path(__file__).resolve().parents[2] / "models" / "reference"
 """The shipped reference policy (a training run's checkpoint, `daa reference` writes it)."""
 
 
+DEMO_OVERRIDES = ("data.gaze_shift=0.15",)
+"""The gaze predictor trained on views shifted by up to 15% (docs/training.md §7 row 30:
+with 48 demonstrations per task its validation loss fell through 6 epochs, 1.99 -> 0.84,
+where unshifted it rose after 3-4)."""
+
+
 @dataclass
 class DemoConfig:
     """What the demo runs. The defaults fit a 2-core CPU in about 30 minutes."""
@@ -77,7 +83,7 @@ class DemoConfig:
     """Torch CPU threads of each of the two training processes (0 = torch's default). One,
     because on the 2-core machine the demo is sized for, two OpenMP threads trained the tiny
     preset 8x slower (2.9 against 22 samples/s) as soon as any other process wanted a core."""
-    overrides: list[str] = field(default_factory=list)
+    overrides: list[str] = field(default_factory=lambda: list(DEMO_OVERRIDES))
     """Config overrides `section.field=value` applied to the preset."""
     reference: Path | None = REFERENCE_DIR
     """A trained run evaluated beside the fresh one on the same seeds (None = none); it
@@ -264,7 +270,7 @@ def run(args: argparse.Namespace) -> int:
         epochs=args.epochs, gaze_epochs=args.gaze_epochs, train_steps=args.train_steps, max_steps=args.max_steps,
         workers=args.workers, videos=args.videos, seed=args.seed, noise=args.noise, device=args.device,
         threads=args.threads,
-        overrides=list(args.set), reference=None if args.no_reference else args.reference,
+        overrides=[*DEMO_OVERRIDES, *args.set], reference=None if args.no_reference else args.reference,
     )
     run_demo(cfg, progress=not args.no_progress)
     return 0
