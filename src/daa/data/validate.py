@@ -120,9 +120,11 @@ def _check_episode_stats(ds: DaaDataset) -> list[str]:
     problems = []
     for row in rows:
         for key, feat in ds.schema.features.items():
-            shape = (3, 1, 1) if feat.kind in ("video", "image") else (int(np.prod(feat.shape)),)
             raw = {c.rsplit("/", 1)[1]: v for c, v in row.items() if c.startswith(f"stats/{key}/")
                    and c.count("/") == key.count("/") + 2}
+            shape = (3, 1, 1) if feat.kind in ("video", "image") else (int(np.prod(feat.shape)),)
+            if feat.kind == "depth" and np.size(raw.get("mean", 0)) != shape[0]:
+                shape = (1,)  # over the whole map (per pixel before 2026-12-17)
             problems += [f"{where}: episode {row[EPISODE_INDEX]}: stats/{key}: {p}"
                          for p in stats_problems(raw, shape, int(row["length"]))]
     return problems

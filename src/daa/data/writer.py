@@ -122,6 +122,10 @@ class DatasetWriter:
         self._ep_stats = {}
         for row in self._rows:
             self._merge_stats(row_stats(row))
+        # Depth statistics over the whole map, unless a resumed dataset holds them per pixel
+        # (written before 2026-12-17): one dataset keeps one form so they still merge.
+        self._whole_stats = {k for k, f in self.schema.features.items() if f.kind == "depth"
+                             and np.size(self._ep_stats.get(k, {}).get("mean", 0)) <= 1}
         self._columns = list(dict.fromkeys(k for r in self._rows for k in r))  # LeRobot's lack ours
         self._file_no = self._next_file()
         self._meta_cache: dict[int, pa.Table] = {}
@@ -312,7 +316,8 @@ class DatasetWriter:
         row.update(meta_to_row(meta))
         row[TASK_INDEX] = task_index
         ep_stats = {
-            k: stats.feature_stats(frames[k], is_image=feats[k].kind in ("video", "image"))
+            k: stats.feature_stats(frames[k], is_image=feats[k].kind in ("video", "image"),
+                                   whole=k in self._whole_stats)
             for k in feats
         }
         ep_stats[TIMESTAMP] = stats.feature_stats(frame_index / self.schema.fps)

@@ -11,6 +11,7 @@ Failures and errors are counted in the summary, never dropped silently.
 from __future__ import annotations
 
 import hashlib
+import math
 import multiprocessing as mp
 import traceback
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -241,11 +242,16 @@ def generate(
 
         bar = tqdm(total=sum(need.values()), desc="episodes", unit="ep", disable=not progress)
         pending_per_task = {t: 0 for t in tasks}
+        # Jobs in a pool at once: enough to keep every worker busy while the parent writes,
+        # few enough that finished episodes (10-50 MB each) cannot pile up in memory when
+        # writing is the slower side. One process runs its queue of (cheap) jobs one by one.
+        in_flight = 2 * workers if workers > 1 else math.inf
 
         def submit_more(submit) -> None:
             for t in tasks:
                 stats = summary.tasks[t]
-                while pending_per_task[t] < need[t] - stats.kept and stats.attempted < budget[t]:
+                while (pending_per_task[t] < need[t] - stats.kept and stats.attempted < budget[t]
+                       and sum(pending_per_task.values()) < in_flight):
                     job = next_job(t)
                     if job is None:
                         break
