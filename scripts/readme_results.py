@@ -1,9 +1,12 @@
-"""Print the README's demo results table from a demo folder's own outputs.
+"""Print the README's results tables from the runs' own outputs.
 
     python scripts/readme_results.py demo > /tmp/results.md
+    python scripts/readme_results.py --eval EVAL_DIR [EVAL_DIR ...]
 
-Reads `demo.json` (rates, timings, training) and `eval/results.json` (per-task rates and
-the failure stages), so the README's numbers are never typed by hand.
+The first reads a demo folder's `demo.json` (rates, timings, training) and
+`eval/results.json` (per-task rates and the failure stages); `--eval` prints one row per
+agent of each evaluation folder's `results.json` (overall and per task), so the README's
+numbers are never typed by hand.
 """
 
 from __future__ import annotations
@@ -66,5 +69,27 @@ def main(folder: str) -> None:
                   f"{g} | {d} | {where or '-'} |")
 
 
+def agents_table(folders: list[str]) -> None:
+    """One row per agent of each evaluation: success overall and per task."""
+    rows, tasks = [], []
+    for folder in folders:
+        results = json.loads((Path(folder) / "results.json").read_text())
+        for agent, summary in results["summary"].items():
+            rows.append((folder, agent, summary))
+            tasks += [t for t in summary["by_task"] if t not in tasks]
+    print("| evaluation | agent | success (95% interval) | " + " | ".join(tasks) + " |")
+    print("|---|---|---|" + "---|" * len(tasks))
+    for folder, agent, summary in rows:
+        o = summary["overall"]
+        lo, hi = o["ci95"]
+        cells = [f"{summary['by_task'][t]['successes']}/{summary['by_task'][t]['trials']}"
+                 if t in summary["by_task"] else "-" for t in tasks]
+        print(f"| `{Path(folder).name}` | {agent} | {o['successes']}/{o['trials']} "
+              f"({100 * lo:.0f}-{100 * hi:.0f}%) | " + " | ".join(cells) + " |")
+
+
 if __name__ == "__main__":
-    main(sys.argv[1] if len(sys.argv) > 1 else "demo")
+    if len(sys.argv) > 2 and sys.argv[1] == "--eval":
+        agents_table(sys.argv[2:])
+    else:
+        main(sys.argv[1] if len(sys.argv) > 1 else "demo")
