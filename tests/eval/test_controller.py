@@ -233,7 +233,7 @@ def test_fixation_hold_ignores_drift_inside_the_fovea_and_follows_a_saccade():
     drift = [np.array([0.5, 0.5]), np.array([0.55, 0.5]), np.array([0.59, 0.45]), np.array([0.8, 0.5]),
              np.array([0.82, 0.5])]
     held = DualActionController(ScriptedPolicy(drift), CAL, ControllerConfig(fixation_frac=0.5))
-    follows = DualActionController(ScriptedPolicy(drift), CAL)
+    follows = DualActionController(ScriptedPolicy(drift), CAL, ControllerConfig(fixation_frac=0))
     obs = obs_of(make_state(left_pos=(3.0, 0.0, 1.0)))
     used = [held.step(obs).gaze[:2] for _ in drift]
     np.testing.assert_allclose(used, [[0.5, 0.5]] * 3 + [[0.8, 0.5]] * 2)

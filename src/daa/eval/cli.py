@@ -57,9 +57,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="also evaluate each trained run with the scripted expert's gaze in "
                    "place of its gaze predictor (agent NAME-expert-gaze): what then fails is "
                    "the policy's")
-    p.add_argument("--fixation", type=float, default=0.0, metavar="FRAC",
+    p.add_argument("--fixation", type=float, default=ControllerConfig.fixation_frac,
+                   metavar="FRAC",
                    help="hold the learned policy's gaze while predictions stay within FRAC of "
-                   "the fovea side (default 0: follow every prediction)")
+                   f"the fovea side (default {ControllerConfig.fixation_frac}; 0: follow every "
+                   "prediction, the paper)")
     p.add_argument("--max-horizon", type=int, default=ControllerConfig.max_horizon, metavar="N",
                    help="execute at most N steps of a global trajectory before asking the policy "
                    f"for a new one (default {ControllerConfig.max_horizon}; 0: the whole "

@@ -155,12 +155,14 @@ class ControllerConfig:
     ensemble_decay: float = 0.01
     """ACT's m: a chunked local action blends the predictions made for a step with weights
     exp(-m i), i = 0 for the oldest (0.01, ACT's value, is nearly an even mean)."""
-    fixation_frac: float = 0.0
+    fixation_frac: float = 0.25
     """Hold the fixation: a predicted left gaze within this fraction of the fovea side of
     the current fixation keeps the fixation where it is; a farther one is a saccade and
     moves it. 0 follows every prediction (the paper). The demonstrator's gaze stays on
     the object through a manipulation; a predicted gaze that wanders a cell at a time
-    as the gripper covers the object would drag the crop, and the hand, after it."""
+    as the gripper covers the object drags the crop, and the hand, after it. 0.25 (a quarter
+    of the fovea): the shipped reference on 108 held-out seeds 40 -> 47 successes, 11
+    episodes gained and 4 lost (sign test p = 0.12; docs/training.md §7, rows 32-34)."""
 
     def __post_init__(self):
         if not 0 < self.side_frac <= 1:
