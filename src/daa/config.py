@@ -357,6 +357,12 @@ class TrainConfig(ScheduleConfig):
     """Also checkpoint every this many steps inside an epoch; 0 = at epoch ends only."""
     val_batches: int = 0
     """Validation batches per process each epoch; 0 = the whole validation split."""
+    init_from: str = ""
+    """A training run whose weights a fresh run starts from instead of a random init
+    (fine-tuning, e.g. the paper's needle threading from the multi-task model): every part
+    being trained, which the run must hold, loaded exactly (same architecture). The optimiser,
+    the schedule and the normaliser start anew on this run's data; a resume ignores it
+    (the run's own checkpoint wins). Empty: random init."""
 
     def __post_init__(self):
         _positive("train", epochs=self.epochs, batch_size=self.batch_size,

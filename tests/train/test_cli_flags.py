@@ -86,3 +86,11 @@ def test_resume_refuses_a_set_that_differs_from_the_run_instead_of_ignoring_it(t
     # the same value again (the same command line with --resume) passes on to the resume itself
     assert main(train_args(tmp_path, "--resume", "--set", "train.batch_size=4")) == 1
     assert "nothing to resume" in one_line(capsys)
+
+
+def test_train_refuses_an_init_from_that_is_no_run(tmp_path, capsys):
+    (tmp_path / "not-a-run").mkdir()
+    assert main(train_args(tmp_path, "--init-from", str(tmp_path / "not-a-run"))) == 1
+    line = one_line(capsys)
+    assert "--init-from" in line and "not-a-run" in line
+    assert not (tmp_path / "run").exists()

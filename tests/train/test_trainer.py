@@ -143,3 +143,28 @@ def test_validation_reports_the_share_of_recorded_gaze_inside_the_predicted_fove
     assert share.item() == pytest.approx(2 / 3)  # the fovea's half side is 0.1 of the width
     batch["gaze_valid"] = torch.tensor([True, True, False])
     assert TrainModule._in_fovea(owner, logits, batch).item() == pytest.approx(1.0)
+
+
+def test_a_run_initialised_from_another_starts_from_its_weights(make_config, dataset, tmp_path):
+    from daa.errors import CheckpointError
+    from daa.train.checkpoint import read_tensors
+
+    def weights(run):  # the parameters (a training step moves batch-norm statistics anyway)
+        return {k: v for k, v in read_tensors(run / "checkpoint" / "policy.safetensors").items()
+                if "running_" not in k and "num_batches" not in k}
+
+    train(make_config(), dataset, tmp_path / "base", "policy", epochs=1, **QUIET)
+    still = ("train.lr=1e-9", "train.lr_min=0")  # one step that moves no weight measurably
+    train(make_config(*still, f"train.init_from={tmp_path / 'base'}"), dataset, tmp_path / "tuned",
+          "policy", epochs=1, max_steps=1, **QUIET)
+    train(make_config(*still), dataset, tmp_path / "fresh", "policy", epochs=1, max_steps=1, **QUIET)
+    base, tuned, fresh = weights(tmp_path / "base"), weights(tmp_path / "tuned"), weights(tmp_path / "fresh")
+    assert all(torch.allclose(tuned[k], base[k], atol=1e-6) for k in base)
+    assert not all(torch.allclose(fresh[k], base[k], atol=1e-6) for k in base)
+
+    with pytest.raises(CheckpointError, match="no trained gaze"):  # the base trained no gaze
+        train(make_config(f"train.init_from={tmp_path / 'base'}"), dataset, tmp_path / "g", "gaze",
+              epochs=1, max_steps=1, **QUIET)
+    with pytest.raises(CheckpointError, match="same architecture"):
+        train(make_config("policy.width=32", f"train.init_from={tmp_path / 'base'}"), dataset,
+              tmp_path / "wide", "policy", epochs=1, max_steps=1, **QUIET)

@@ -340,6 +340,33 @@ def load_models(run_dir: str | Path, device: str | torch.device = "cpu",
     return cfg, gaze, policy, Normalizer.load(run), language
 
 
+def init_from_run(run_dir: str | Path, models: dict[str, torch.nn.Module | None]) -> list[str]:
+    """Copy a run's trained weights into freshly built `models` (part name -> model or
+    None), exactly; returns the parts copied. Every file is checked against its recorded
+    digest first; a part the run lacks, or an architecture that differs, is a
+    CheckpointError naming the run, never a silent random init."""
+    run = Path(run_dir)
+    ckpt = checkpoint_dir(run)
+    if ckpt is None:
+        raise CheckpointError(f"{run}: no complete checkpoint to initialise from (train.init_from)")
+    sums = recorded_checksums(ckpt, read_json_object(ckpt / "trainer.json"))
+    copied = []
+    for part, model in models.items():
+        if model is None:
+            continue
+        name = f"{part}.safetensors"
+        if not (ckpt / name).is_file():
+            raise CheckpointError(f"{run}: holds no trained {part} to initialise from (train.init_from)")
+        weights = read_tensors(ckpt / name, expected_digest(ckpt, name, sums))
+        try:
+            model.load_state_dict(weights, strict=True)
+        except RuntimeError as e:
+            raise CheckpointError(f"{ckpt / name}: does not match this run's {part} "
+                                  f"(train.init_from needs the same architecture; {_short(e)})") from e
+        copied.append(part)
+    return copied
+
+
 def load_weights(model: torch.nn.Module, weights: dict[str, torch.Tensor], source: Path,
                  device: str | torch.device = "cpu") -> None:
     """`weights` into `model` exactly (strict), then on `device` in eval mode; a mismatch

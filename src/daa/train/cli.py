@@ -28,6 +28,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--task-groups", nargs="+", default=None, metavar="GROUP",
                    help="only these task groups (task-specific models)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out exactly")
+    p.add_argument("--init-from", type=Path, default=None, metavar="RUN",
+                   help="start from this run's weights (fine-tuning; same architecture): "
+                   "sets train.init_from")
     p.add_argument("--epochs", type=int, default=None, help="override train.epochs")
     p.add_argument("--max-steps", type=int, default=None,
                    help="stop (with a checkpoint) after this many steps in total")
@@ -97,7 +100,11 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--max-steps must be positive, got {args.max_steps}")
     check_workers(args.workers)
     check_device(args.device, "--device")
+    if args.init_from is not None and not (args.init_from / "config.json").is_file():
+        raise ConfigError(f"--init-from {args.init_from}: not a training run folder (no config.json)")
     cfg = load_config(args.config).override(args.set)
+    if args.init_from is not None:
+        cfg.train.init_from = str(args.init_from)
     if args.resume and args.set:
         check_resume_overrides(cfg, args.out, args.set)
     if args.threads:

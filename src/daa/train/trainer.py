@@ -45,6 +45,7 @@ from daa.train import distributed as dist_
 from daa.train.checkpoint import (
     check_resumable,
     checkpoint_dir,
+    init_from_run,
     load_checkpoint,
     load_config,
     read_trainer_state,
@@ -315,6 +316,8 @@ def set_up(cfg: DaaConfig, ds, out: Path, parts: tuple[str, ...], ckpt: Path | N
     table = language.encode(list(store.tasks))  # once per distinct task, by task index
     torch.manual_seed(tc.seed)
     gaze, policy = build_models_weights(cfg, parts)
+    if tc.init_from and not ckpt:  # fine-tuning; a resume restores its own weights below
+        init_from_run(tc.init_from, {"gaze": gaze, "policy": policy})
     step_std = None
     if policy is not None and cfg.policy.global_step_norm and cfg.policy.dual_action:
         step_std = global_offset_std(store["state"], store["action"], train_frames, store["last_global"],
