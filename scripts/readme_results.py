@@ -2,16 +2,20 @@
 
     python scripts/readme_results.py demo > /tmp/results.md
     python scripts/readme_results.py --eval EVAL_DIR [EVAL_DIR ...]
+    python scripts/readme_results.py --paired A_DIR:AGENT B_DIR:AGENT [A_DIR:AGENT B_DIR:AGENT ...]
 
 The first reads a demo folder's `demo.json` (rates, timings, training) and
 `eval/results.json` (per-task rates and the failure stages); `--eval` prints one row per
 agent of each evaluation folder's `results.json` (overall and per task), so the README's
-numbers are never typed by hand.
+numbers are never typed by hand. `--paired` pools pairs of evaluations run on the same
+seeds (agent A, then agent B) into one row per agent and the paired count of episodes B
+gained and lost, with the two-sided sign test.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -88,8 +92,52 @@ def agents_table(folders: list[str]) -> None:
               f"({100 * lo:.0f}-{100 * hi:.0f}%) | " + " | ".join(cells) + " |")
 
 
+def _episodes(where: str) -> dict[tuple[str, int, str], bool]:
+    """(task, seed, experiment) -> success of one agent, from 'DIR:AGENT'."""
+    folder, agent = where.rsplit(":", 1)
+    results = json.loads((Path(folder) / "results.json").read_text())
+    got = {(e["task"], e["seed"], e["experiment"]): bool(e["success"])
+           for e in results["episodes"] if e["agent"] == agent}
+    if not got:
+        raise SystemExit(f"{folder}: no episodes of agent {agent!r}")
+    return got
+
+
+def paired_table(pairs: list[str]) -> None:
+    """Agents A and B pooled over pairs of evaluations on the same seeds, and what B changed."""
+    from daa.eval.metrics import wilson_interval
+
+    if len(pairs) % 2:
+        raise SystemExit("--paired takes A_DIR:AGENT B_DIR:AGENT pairs")
+    a, b = {}, {}
+    for i in range(0, len(pairs), 2):
+        ea, eb = _episodes(pairs[i]), _episodes(pairs[i + 1])
+        if ea.keys() != eb.keys():
+            raise SystemExit(f"{pairs[i]} and {pairs[i + 1]}: not the same episodes")
+        a |= {(i, *k): v for k, v in ea.items()}
+        b |= {(i, *k): v for k, v in eb.items()}
+    tasks = sorted({k[1] for k in a})
+    print("| agent | success (95% interval) | " + " | ".join(tasks) + " |")
+    print("|---|---|" + "---|" * len(tasks))
+    for label, runs in (("A", a), ("B", b)):
+        k, n = sum(runs.values()), len(runs)
+        lo, hi = wilson_interval(k, n)
+        cells = [f"{sum(v for key, v in runs.items() if key[1] == t)}/"
+                 f"{sum(key[1] == t for key in runs)}" for t in tasks]
+        name = ", ".join(dict.fromkeys(w.rsplit(":", 1)[1] for w in pairs[label == "B"::2]))
+        print(f"| {label}: {name} | {k}/{n} ({100 * lo:.0f}-{100 * hi:.0f}%) | " + " | ".join(cells) + " |")
+    gained = sum(b[k] and not a[k] for k in a)
+    lost = sum(a[k] and not b[k] for k in a)
+    m = gained + lost
+    p = min(1.0, 2 * sum(math.comb(m, i) for i in range(min(gained, lost) + 1)) / 2 ** m) if m else 1.0
+    print(f"\nB against A on the same {len(a)} episodes: {gained} gained, {lost} lost "
+          f"(two-sided sign test p = {p:.2f})")
+
+
 if __name__ == "__main__":
     if len(sys.argv) > 2 and sys.argv[1] == "--eval":
         agents_table(sys.argv[2:])
+    elif len(sys.argv) > 2 and sys.argv[1] == "--paired":
+        paired_table(sys.argv[2:])
     else:
         main(sys.argv[1] if len(sys.argv) > 1 else "demo")

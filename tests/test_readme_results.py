@@ -28,3 +28,22 @@ def test_agents_table_prints_each_agent_per_task(tmp_path, capsys):
     assert lines[0] == "| evaluation | agent | success (95% interval) | grasp | pick |"
     assert lines[2] == "| `E` | ref | 5/12 (10-70%) | 4/6 | 1/6 |"
     assert lines[3] == "| `E` | expert | 12/12 (10-70%) | 6/6 | 6/6 |"
+
+
+def test_paired_table_pools_pairs_of_evaluations_and_counts_what_b_changed(tmp_path, capsys):
+    def write(name, agent, outcomes):
+        (tmp_path / name).mkdir()
+        episodes = [{"agent": agent, "task": t, "seed": s, "experiment": "default", "success": ok}
+                    for (t, s), ok in outcomes.items()]
+        (tmp_path / name / "results.json").write_text(json.dumps({"episodes": episodes}))
+
+    write("A1", "a", {("grasp", 1): False, ("grasp", 2): True, ("pick", 3): False})
+    write("B1", "b", {("grasp", 1): True, ("grasp", 2): True, ("pick", 3): True})
+    write("A2", "a0", {("grasp", 4): True})
+    write("B2", "b", {("grasp", 4): False})
+    _script().paired_table([f"{tmp_path}/A1:a", f"{tmp_path}/B1:b", f"{tmp_path}/A2:a0", f"{tmp_path}/B2:b"])
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == "| agent | success (95% interval) | grasp | pick |"
+    assert lines[2].startswith("| A: a, a0 | 2/4 (") and lines[2].endswith("| 2/3 | 0/1 |")
+    assert lines[3].startswith("| B: b | 3/4 (") and lines[3].endswith("| 2/3 | 1/1 |")
+    assert lines[5] == "B against A on the same 4 episodes: 2 gained, 1 lost (two-sided sign test p = 1.00)"
