@@ -15,7 +15,6 @@ gained and lost, with the two-sided sign test.
 from __future__ import annotations
 
 import json
-import math
 import sys
 from pathlib import Path
 
@@ -105,7 +104,7 @@ def _episodes(where: str) -> dict[tuple[str, int, str], bool]:
 
 def paired_table(pairs: list[str]) -> None:
     """Agents A and B pooled over pairs of evaluations on the same seeds, and what B changed."""
-    from daa.eval.metrics import wilson_interval
+    from daa.eval.metrics import sign_test, wilson_interval
 
     if len(pairs) % 2:
         raise SystemExit("--paired takes A_DIR:AGENT B_DIR:AGENT pairs")
@@ -128,8 +127,7 @@ def paired_table(pairs: list[str]) -> None:
         print(f"| {label}: {name} | {k}/{n} ({100 * lo:.0f}-{100 * hi:.0f}%) | " + " | ".join(cells) + " |")
     gained = sum(b[k] and not a[k] for k in a)
     lost = sum(a[k] and not b[k] for k in a)
-    m = gained + lost
-    p = min(1.0, 2 * sum(math.comb(m, i) for i in range(min(gained, lost) + 1)) / 2 ** m) if m else 1.0
+    p = sign_test(gained, lost)
     print(f"\nB against A on the same {len(a)} episodes: {gained} gained, {lost} lost "
           f"(two-sided sign test p = {p:.2f})")
 

@@ -28,6 +28,7 @@ COMMAND_MODULES = (
     "daa.eval.cli",  # daa eval, daa report
     "daa.demo",  # daa demo
     "daa.reference",  # daa reference
+    "daa.experiment",  # daa experiment ablation|multitask|novel|lighting|background|threading
     "daa.bench.cli",  # daa bench dataset|sim|model|train
 )
 

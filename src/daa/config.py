@@ -222,7 +222,8 @@ class PolicyConfig:
     mdn_components: int = 5
     """Gaussian components of the goal-state mixture."""
     vision: str = "foveated"
-    """`foveated` (crops around the gaze) or `global` (No-gaze ablation: resized whole frames)."""
+    """`foveated` (crops around the gaze) or `global` (the No-gaze ablation: resized whole
+    frames, no gaze token, no gaze anchor; `ABLATIONS["no-gaze"]`)."""
     dual_action: bool = True
     """True: global trajectory + local delta; False (No-dual ablation): local head only."""
     previous_command: bool = False
@@ -296,6 +297,9 @@ class PolicyConfig:
                               f"{self.vision_stride!r}")
         if self.vision not in VISION_MODES:
             raise UnknownNameError("policy vision", self.vision, VISION_MODES)
+        if self.vision == "global" and self.gaze_anchor:
+            raise ConfigError("policy.vision=global (No-gaze) has no gaze to anchor to: set "
+                              "policy.gaze_anchor=false too (daa train --ablation no-gaze does)")
         if self.velocity and self.previous_command:
             raise ConfigError("policy.velocity and policy.previous_command exclude each other "
                               "(one previous input)")
@@ -601,6 +605,17 @@ def _from_dict(cls: type, d: Any, prefix: str) -> Any:
 
 PRESETS = ("tiny", "small", "paper")
 
+ABLATIONS: dict[str, tuple[str, ...]] = {
+    "no-gaze": ("policy.vision=global", "policy.gaze_anchor=false"),
+    "no-dual": ("policy.dual_action=false",),
+}
+"""The paper's ablations (its Fig. "Results of the ablation studies") as overrides of any
+config: No-gaze "lacks the visual attention mechanism, but uses global vision instead of
+foveated vision" (whole frames resized to the fovea's size, no gaze input); No-dual
+"does not distinguish dual-action and considers all actions as reactive" (the local head
+only, acting every step). Both keep the gaze predictor, which the controller still asks
+for the dual-action mode; without a global head every step is local anyway."""
+
 
 def preset(name: str) -> DaaConfig:
     """The named configuration: `tiny`, `small` or `paper` (see docs/model.md)."""
@@ -652,6 +667,17 @@ def preset(name: str) -> DaaConfig:
 ANNOTATOR_INPUTS = ("fovea", "global", "both")
 ATTENTION_MODES = ("offline", "causal")
 ANNOTATOR_PRESETS = ("tiny", "small", "paper")
+
+ABLATIONS: dict[str, tuple[str, ...]] = {
+    "no-gaze": ("policy.vision=global", "policy.gaze_anchor=false"),
+    "no-dual": ("policy.dual_action=false",),
+}
+"""The paper's ablations (its Fig. "Results of the ablation studies") as overrides of any
+config: No-gaze "lacks the visual attention mechanism, but uses global vision instead of
+foveated vision" (whole frames resized to the fovea's size, no gaze input); No-dual
+"does not distinguish dual-action and considers all actions as reactive" (the local head
+only, acting every step). Both keep the gaze predictor, which the controller still asks
+for the dual-action mode; without a global head every step is local anyway."""
 
 
 @dataclass

@@ -3,7 +3,14 @@ import math
 import pytest
 
 from daa.errors import ConfigError
-from daa.eval.metrics import EpisodeResult, group_rates, summarize, wilson_interval
+from daa.eval.metrics import (
+    EpisodeResult,
+    group_rates,
+    paired,
+    sign_test,
+    summarize,
+    wilson_interval,
+)
 
 
 @pytest.mark.parametrize(
@@ -72,3 +79,16 @@ def test_episode_result_round_trips_and_rejects_unknown_fields():
     assert EpisodeResult.from_dict(e.to_dict()) == e
     with pytest.raises(ConfigError, match="bogus"):
         EpisodeResult.from_dict({**e.to_dict(), "bogus": 1})
+
+
+def test_paired_counts_gains_and_losses_on_the_same_episodes_only():
+    def ep(agent, seed, success, lighting="easy"):
+        return EpisodeResult(agent, "grasp", "grasp", seed, success, 10, lighting=lighting)
+
+    a = [ep("a", 1, True), ep("a", 2, False), ep("a", 3, False), ep("a", 4, True, "difficult")]
+    b = [ep("b", 1, False), ep("b", 2, True), ep("b", 3, True), ep("b", 4, False, "easy")]
+    pair = paired(a, b)  # seed 4 ran in another lighting: not the same episode
+    assert (pair.episodes, pair.gained, pair.lost) == (3, 2, 1)
+    assert pair.p == sign_test(2, 1) == 1.0
+    assert sign_test(11, 4) == pytest.approx(0.1185, abs=1e-4)  # the fixation hold's 108 seeds
+    assert sign_test(0, 0) == 1.0

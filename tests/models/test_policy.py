@@ -2,6 +2,8 @@ import numpy as np
 import pytest
 import torch
 
+from daa.config import ABLATIONS
+from daa.errors import ConfigError
 from daa.geometry import matrix_from_rot6d, orthonormalize_state
 from daa.models import build_policy as _build_policy
 from daa.models.policy import global_length, rotation_mask
@@ -110,11 +112,21 @@ def test_no_dual_ablation_has_only_the_local_head(cfg, lang):
     losses["total"].backward()
 
 
-def test_global_vision_ablation_takes_resized_whole_frames(cfg, lang):
-    cfg = cfg.override(["policy.vision=global"])
+def test_no_gaze_ablation_takes_whole_frames_and_nothing_depends_on_the_gaze(cfg, lang):
+    cfg = cfg.override(list(ABLATIONS["no-gaze"]))
     policy = build_policy(cfg).eval()
-    out = policy(*_inputs(cfg, lang, size=96))
+    inputs = list(_inputs(cfg, lang, size=96))
+    out = policy(*inputs)
+    inputs[3] = torch.rand(B, 4)  # look elsewhere: the No-gaze policy cannot tell
+    moved = policy(*inputs)
     assert out.local.shape == (B, 20)
+    assert torch.equal(out.local, moved.local) and torch.equal(out.global_traj, moved.global_traj)
+    assert not any("gaze" in name for name, _ in policy.named_parameters())
+
+
+def test_no_gaze_with_a_gaze_anchor_is_refused(cfg):
+    with pytest.raises(ConfigError, match="gaze_anchor=false"):
+        cfg.override(["policy.vision=global", "policy.gaze_anchor=true"])
 
 
 def test_global_length_counts_leading_valid_steps():

@@ -94,3 +94,15 @@ def test_train_refuses_an_init_from_that_is_no_run(tmp_path, capsys):
     line = one_line(capsys)
     assert "--init-from" in line and "not-a-run" in line
     assert not (tmp_path / "run").exists()
+
+
+def test_a_resume_holds_the_run_to_its_ablation(tmp_path, capsys):
+    """`--ablation no-dual` is `--set policy.dual_action=false`: resuming a DAA run with it
+    is refused like any --set that differs from the run."""
+    from daa.config import preset
+
+    run = tmp_path / "run"
+    run.mkdir()
+    preset("tiny").to_json(run / "config.json")
+    assert main(train_args(tmp_path, "--resume", "--ablation", "no-dual")) == 1
+    assert "policy.dual_action = True" in one_line(capsys)

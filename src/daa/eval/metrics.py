@@ -179,3 +179,46 @@ def summarize_agent(results: Sequence[EpisodeResult]) -> dict:
 def summarize(results: Sequence[EpisodeResult]) -> dict[str, dict]:
     """`summarize_agent` for each agent, by agent name."""
     return {a: summarize_agent([r for r in results if r.agent == a]) for a in agents_of(results)}
+
+
+def sign_test(gained: int, lost: int) -> float:
+    """Two-sided sign test p-value of `gained` against `lost` paired outcomes (ties left
+    out): how often a coin would split the changed episodes at least this unevenly."""
+    m = gained + lost
+    if not m:
+        return 1.0
+    return min(1.0, 2 * sum(math.comb(m, i) for i in range(min(gained, lost) + 1)) / 2**m)
+
+
+def episode_key(r: EpisodeResult) -> tuple:
+    """What makes two agents' episodes the same episode: task, seed and variation."""
+    return (r.task, r.seed, r.experiment, r.object_set, r.lighting, r.background)
+
+
+@dataclass(frozen=True)
+class Paired:
+    """Agent B against agent A on the episodes both ran (same task, seed and variation)."""
+
+    episodes: int
+    """Episodes both ran."""
+    gained: int
+    """Episodes B succeeded in and A failed."""
+    lost: int
+    """Episodes A succeeded in and B failed."""
+
+    @property
+    def p(self) -> float:
+        """Two-sided sign test of gained against lost."""
+        return sign_test(self.gained, self.lost)
+
+    def to_dict(self) -> dict:
+        return {"episodes": self.episodes, "gained": self.gained, "lost": self.lost, "p": self.p}
+
+
+def paired(a: Iterable[EpisodeResult], b: Iterable[EpisodeResult]) -> Paired:
+    """B's episodes against A's, matched by `episode_key`."""
+    first = {episode_key(r): bool(r.success) for r in a}
+    second = {episode_key(r): bool(r.success) for r in b}
+    both = first.keys() & second.keys()
+    return Paired(len(both), sum(second[k] and not first[k] for k in both),
+                  sum(first[k] and not second[k] for k in both))

@@ -31,8 +31,11 @@ Contract with the caller (training normaliser, controller):
 - Global losses count only global-action frames (dual_action == 0) and their valid steps;
   the local loss counts every frame, so the local head is a usable one-step policy
   anywhere (and the whole policy of the No-dual ablation, `dual_action=False`).
-- `vision="global"` (No-gaze ablation) changes nothing here: the caller passes resized
-  whole left / right frames (`daa.fovea.resize_global`) in place of the crops.
+- `vision="global"` is the No-gaze ablation (the paper: "lacks the visual attention
+  mechanism, but uses global vision instead of foveated vision"): the caller passes
+  resized whole left / right frames (`daa.fovea.resize_global`) in place of the crops,
+  and the network has no gaze token and no gaze anchor, so nothing it predicts depends
+  on where the gaze is (the controller still asks the gaze predictor for the mode).
 """
 
 from __future__ import annotations
@@ -117,8 +120,10 @@ class PolicyPredictor(nn.Module):
         anchor, previous = cfg.gaze_anchor, cfg.previous_command
         # per arm: state, + its previous command's lead or its velocity, + its offset to the anchor
         self.state_proj = nn.Linear(ARM_STATE_DIM * (1 + (previous or cfg.velocity)) + 3 * anchor, w)
-        self.gaze_proj = nn.Linear(GAZE_DIM, w)
-        self.gaze_lost = nn.Parameter(torch.zeros(w))
+        self.sees_gaze = cfg.vision != "global"  # No-gaze: no gaze token
+        if self.sees_gaze:
+            self.gaze_proj = nn.Linear(GAZE_DIM, w)
+            self.gaze_lost = nn.Parameter(torch.zeros(w))
         self.lang_proj = nn.Linear(lang_dim, w)
         self.goal_token = nn.Parameter(torch.zeros(w))
         self.type_embed = nn.Embedding(len(TOKEN_TYPES), w)
@@ -280,12 +285,15 @@ class PolicyPredictor(nn.Module):
             offset = (state.view(b, 2, ARM_STATE_DIM)[..., POS] - anchor) * ok.view(b, 1, 1)
             arm_states = torch.cat([arm_states, offset.to(state.dtype)], -1)
         arms = self.state_proj(arm_states)  # [B, 2, w]
-        lost = torch.isnan(gaze).any(-1, keepdim=True)  # [B, 1]
-        gaze_tok = self.gaze_proj(torch.nan_to_num(gaze, nan=0.5)) + lost * self.gaze_lost
+        if self.sees_gaze:
+            lost = torch.isnan(gaze).any(-1, keepdim=True)  # [B, 1]
+            gaze_tok = (self.gaze_proj(torch.nan_to_num(gaze, nan=0.5)) + lost * self.gaze_lost)[:, None]
+        else:
+            gaze_tok = arms.new_zeros(b, 0, arms.shape[-1])
         lang_tok = self.lang_proj(lang.tokens.to(state.dtype))
         parts = [
             self.goal_token.expand(b, 1, -1), vis_l, vis_r, arms[:, :1], arms[:, 1:],
-            gaze_tok[:, None], lang_tok,
+            gaze_tok, lang_tok,
         ]
         types = torch.cat(
             [torch.full((p.shape[1],), i, device=dev, dtype=torch.long) for i, p in enumerate(parts)]

@@ -37,7 +37,8 @@ def parameter_counts(cfg: DaaConfig) -> dict[str, int]:
         "policy.backbone": _count(policy.backbone) - film,
         "policy.film": film,
         "policy.tokens": _count(
-            policy.vision_proj, policy.state_proj, policy.gaze_proj, policy.gaze_lost,
+            policy.vision_proj, policy.state_proj, getattr(policy, "gaze_proj", None),
+            getattr(policy, "gaze_lost", None),
             policy.lang_proj, policy.goal_token, policy.type_embed,
         ),
         "policy.encoder": _count(policy.encoder, policy.encoder_norm),

@@ -7,7 +7,7 @@ import json
 import os
 from pathlib import Path
 
-from daa.config import PRESETS, DaaConfig, preset
+from daa.config import ABLATIONS, PRESETS, DaaConfig, preset
 from daa.errors import ConfigError
 
 
@@ -21,6 +21,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help=f"preset ({', '.join(PRESETS)}) or a config JSON file (default tiny)")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
                    help="override one config field, e.g. --set train.batch_size=4 (repeatable)")
+    add_ablation_argument(p)
     p.add_argument("--data", required=True, type=Path, help="dataset folder")
     p.add_argument("--out", required=True, type=Path, help="run folder (created)")
     p.add_argument("--tasks", nargs="+", default=None, metavar="TASK",
@@ -50,10 +51,22 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     v.add_argument("--config", default="tiny", help="preset or config JSON file (default tiny)")
     v.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE")
+    add_ablation_argument(v)
     v.add_argument("--data", required=True, type=Path, help="dataset folder")
     v.add_argument("--views-dir", type=Path, default=None, help="store here instead of ~/.cache/daa/views ($DAA_VIEWS_CACHE)")
     v.add_argument("--workers", type=int, default=0, help="decoding processes (0 = this one)")
     v.set_defaults(func=run_views)
+
+
+def add_ablation_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--ablation", choices=tuple(ABLATIONS), default=None,
+                        help="the paper's ablation on top of --config: " + "; ".join(
+                            f"{k} = {' '.join(v)}" for k, v in ABLATIONS.items()))
+
+
+def overrides(args: argparse.Namespace) -> list[str]:
+    """The ablation's overrides, then `--set`'s (which win)."""
+    return [*ABLATIONS.get(args.ablation or "", ()), *args.set]
 
 
 def load_config(name: str) -> DaaConfig:
@@ -102,11 +115,11 @@ def run(args: argparse.Namespace) -> int:
     check_device(args.device, "--device")
     if args.init_from is not None and not (args.init_from / "config.json").is_file():
         raise ConfigError(f"--init-from {args.init_from}: not a training run folder (no config.json)")
-    cfg = load_config(args.config).override(args.set)
+    cfg = load_config(args.config).override(overrides(args))
     if args.init_from is not None:
         cfg.train.init_from = str(args.init_from)
-    if args.resume and args.set:
-        check_resume_overrides(cfg, args.out, args.set)
+    if args.resume and overrides(args):
+        check_resume_overrides(cfg, args.out, overrides(args))
     if args.threads:
         import torch
 
@@ -139,7 +152,7 @@ def run_views(args: argparse.Namespace) -> int:
     from daa.train.trainer import view_settings
 
     check_workers(args.workers)
-    cfg = load_config(args.config).override(args.set)
+    cfg = load_config(args.config).override(overrides(args))
     path = build_views(DaaDataset(args.data), view_settings(cfg), args.views_dir, progress=True,
                        workers=args.workers)
     store = ViewStore(path)

@@ -1,0 +1,470 @@
+"""`daa experiment NAME --budget smoke|cpu|gpu --out DIR`: one of the paper's comparisons, end to end.
+
+An experiment is the runs it trains (`RunPlan`: a config on top of the budget's recipe,
+the task groups it learns, a run it starts from), the agents it compares (`AgentPlan`:
+which run acts on which task) and the variations it evaluates on. A `Budget` says how
+much: demonstrations, epochs, evaluation episodes. Four resumable stages:
+
+1. demonstrations: `daa.sim.generate.generate` into `DIR/data` (existing episodes kept);
+2. training: one gaze predictor (`DIR/runs/gaze`, shared by every agent, so the
+   comparison is between policies) and every run's policy (`DIR/runs/NAME`), as
+   processes beside each other (one torch thread each). A run's `plan.json` records its
+   config and the data it learns from: a finished run with the same plan is reused, an
+   unfinished one resumes, one planned differently is refused (never retrained over);
+3. evaluation: every agent on the same held-out seeds through the same controller, and
+   the scripted expert beside them, one folder each (`DIR/eval/NAME`, reused when done);
+4. `DIR/results.json` (every episode), `DIR/table.md` (success per task group, paired
+   gains and losses against the first agent with the sign test) and `DIR/report.md` with
+   its figures (one bar per agent and task group, 95% Wilson intervals).
+
+The experiments follow the paper's Section IV: `ablation` (DAA, No-gaze, No-dual: the
+model's switches, `daa.config.ABLATIONS`), `multitask` (one multi-task model against one
+model per task group, each trained for the same epochs on its group's demonstrations),
+`novel` / `lighting` / `background` (the multi-task model on seen and novel objects, three
+lightings, four tablecloths; the gray one and the novel objects never in training) and
+`threading` (the thread group fine-tuned from a model trained on every other group,
+against the same training from scratch).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import multiprocessing
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from daa.config import ABLATIONS, DaaConfig, preset
+from daa.errors import ConfigError, UnknownNameError
+
+REFERENCE_RECIPE = ("policy.local_chunk=10", "policy.velocity=true", "data.gaze_shift=0.15")
+"""The reference policy's recipe (docs/training.md §7 rows 24 and 30), which every run of
+an experiment starts from (`daa.reference.RECIPE_OVERRIDES`)."""
+
+
+@dataclass(frozen=True)
+class Budget:
+    """How much an experiment generates, trains and evaluates."""
+
+    train_episodes: int
+    """Expert demonstrations per task."""
+    eval_episodes: int
+    """Evaluation episodes per task and variation (seeds from 2^31, paired across agents)."""
+    height: int
+    """Rendered image height of data and evaluation."""
+    width: int
+    """Rendered image width."""
+    preset: str
+    """Model preset every run starts from."""
+    epochs: int
+    """Policy training epochs of every run (a task-specific run: epochs over its group)."""
+    gaze_epochs: int
+    """Gaze predictor training epochs."""
+    tasks: tuple[str, ...] = ()
+    """Simulator tasks (empty = every task)."""
+    train_steps: int | None = None
+    """Stop every training after this many steps (None = all epochs); the smoke budget's."""
+    max_steps: int | None = None
+    """Control steps per evaluation episode (None = 1.5 x the task's longest demonstration)."""
+    noise: float = 0.01
+    """DART-style command noise (m) while the expert records."""
+    overrides: tuple[str, ...] = REFERENCE_RECIPE
+    """Config overrides applied to the preset before each run's own."""
+
+
+BUDGETS: dict[str, Budget] = {
+    "smoke": Budget(train_episodes=2, eval_episodes=1, height=72, width=128, preset="tiny",
+                    epochs=1, gaze_epochs=1, tasks=("grasp", "thread"), train_steps=2, max_steps=6,
+                    overrides=(*REFERENCE_RECIPE, "train.batch_size=4")),
+    "cpu": Budget(train_episodes=48, eval_episodes=12, height=180, width=320, preset="tiny",
+                  epochs=10, gaze_epochs=6),
+    "gpu": Budget(train_episodes=96, eval_episodes=30, height=180, width=320, preset="small",
+                  epochs=20, gaze_epochs=6),
+}
+"""`smoke`: every stage in a few minutes (what the tests run; its numbers mean nothing).
+`cpu`: the shipped reference's recipe (48 demonstrations per task, `tiny`, the policy 10
+epochs, the gaze predictor 6) and 12 evaluation episodes per task. `gpu`: twice the data,
+the `small` preset, 20 epochs, 30 episodes per task."""
+
+
+@dataclass(frozen=True)
+class RunPlan:
+    """One policy run an experiment trains."""
+
+    name: str
+    """Folder under `DIR/runs/`."""
+    overrides: tuple[str, ...] = ()
+    """Config overrides on top of the budget's (e.g. an ablation's)."""
+    task_groups: tuple[str, ...] = ()
+    """Task groups it learns from (empty = every one)."""
+    init_from: str = ""
+    """Name of the run whose weights it starts from (fine-tuning; trained first)."""
+
+
+@dataclass(frozen=True)
+class AgentPlan:
+    """One row of the comparison: which run acts on which tasks."""
+
+    name: str
+    """Agent name in the results and the figures."""
+    runs: tuple[tuple[str, str], ...]
+    """(task, run name) pairs; task "*" = every task the experiment evaluates."""
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """What an experiment trains, compares and evaluates on."""
+
+    runs: tuple[RunPlan, ...]
+    agents: tuple[AgentPlan, ...]
+    variations: tuple[str, ...] = ("default",)
+    """Named variations of `daa.eval.experiments.EXPERIMENTS` every agent runs."""
+    tasks: tuple[str, ...] = ()
+    """Tasks evaluated (empty = the budget's)."""
+
+
+def _every(name: str) -> AgentPlan:
+    return AgentPlan(name, (("*", name),))
+
+
+def experiment(name: str, tasks: tuple[str, ...]) -> Experiment:
+    """The named experiment over `tasks` (the budget's)."""
+    if name == "ablation":
+        runs = (RunPlan("daa"), *(RunPlan(k, v) for k, v in ABLATIONS.items()))
+        return Experiment(runs, tuple(_every(r.name) for r in runs))
+    if name == "multitask":
+        specific = tuple(RunPlan(f"task-specific-{t}", task_groups=(t,)) for t in tasks)
+        return Experiment(
+            (RunPlan("multi-task"), *specific),
+            (_every("multi-task"), AgentPlan("task-specific", tuple((t, f"task-specific-{t}") for t in tasks))),
+        )
+    if name in VARIATION_EXPERIMENTS:
+        return Experiment((RunPlan("daa"),), (_every("daa"),), (VARIATION_EXPERIMENTS[name],))
+    if name == "threading":
+        if "thread" not in tasks:
+            raise ConfigError("the threading experiment needs the thread task in the budget's tasks")
+        others = tuple(t for t in tasks if t != "thread")
+        if not others:
+            raise ConfigError("the threading experiment needs another task to pretrain on")
+        runs = (RunPlan("pretrained", task_groups=others),
+                RunPlan("fine-tuned", task_groups=("thread",), init_from="pretrained"),
+                RunPlan("scratch", task_groups=("thread",)))
+        return Experiment(runs, (_every("fine-tuned"), _every("scratch")), tasks=("thread",))
+    raise UnknownNameError("experiment", name, EXPERIMENT_NAMES)
+
+
+VARIATION_EXPERIMENTS = {"novel": "objects", "lighting": "lighting", "background": "background"}
+"""Experiment name -> the evaluation variation (`daa.eval.experiments.EXPERIMENTS`) it runs."""
+EXPERIMENT_NAMES = ("ablation", "multitask", *VARIATION_EXPERIMENTS, "threading")
+
+
+@dataclass
+class ExperimentConfig:
+    """One `daa experiment` invocation."""
+
+    name: str
+    """A key of `EXPERIMENT_NAMES`."""
+    budget: str = "smoke"
+    """A key of `BUDGETS`."""
+    out: Path = Path("experiment")
+    """Folder of everything it writes: data/, runs/, eval/, results.json, table.md, report.md."""
+    eval_episodes: int | None = None
+    """Evaluation episodes per task and variation (None = the budget's)."""
+    seed_base: int | None = None
+    """First evaluation seed (None = 2^31)."""
+    seed: int = 0
+    """Data generation seed."""
+    workers: int = 2
+    """Processes for generation, training (runs at once) and evaluation."""
+    expert: bool = True
+    """Evaluate the scripted expert on the same seeds (the reference row; needed for the
+    failure stages)."""
+    videos: int = 1
+    """Rollout videos per agent and task."""
+    device: str = "cpu"
+    """Torch device of training and evaluation."""
+
+    def __post_init__(self):
+        self.out = Path(self.out)
+        if self.name not in EXPERIMENT_NAMES:
+            raise UnknownNameError("experiment", self.name, EXPERIMENT_NAMES)
+        if self.budget not in BUDGETS:
+            raise UnknownNameError("budget", self.budget, BUDGETS)
+        if self.workers < 1:
+            raise ConfigError(f"experiment workers must be >= 1, got {self.workers}")
+        if self.eval_episodes is not None and self.eval_episodes < 1:
+            raise ConfigError(f"experiment eval_episodes must be >= 1, got {self.eval_episodes}")
+
+
+# --- stage 2: training ----------------------------------------------------------------------
+
+
+def run_config(budget: Budget, plan: RunPlan | None, runs_dir: Path) -> DaaConfig:
+    """The full config of one run (None: the shared gaze predictor), epochs and filters in it."""
+    cfg = preset(budget.preset).override([*budget.overrides, *(plan.overrides if plan else ())])
+    cfg.train.epochs = budget.gaze_epochs if plan is None else budget.epochs
+    if plan is not None:
+        cfg.data.task_groups = tuple(plan.task_groups)
+        cfg.train.init_from = str(runs_dir / plan.init_from) if plan.init_from else ""
+    return DaaConfig.from_dict(cfg.to_dict())  # validated again
+
+
+def _plan_doc(cfg: DaaConfig, part: str, data_facts: dict, train_steps: int | None) -> dict:
+    return {"part": part, "config": cfg.to_dict(), "data": data_facts, "train_steps": train_steps}
+
+
+def _train_job(doc: dict, data: str, run: str, device: str) -> dict:
+    """One run in its own process (one torch thread): fresh, or resumed from its checkpoint."""
+    import torch
+
+    from daa.train.checkpoint import checkpoint_dir
+    from daa.train.trainer import train
+
+    torch.set_num_threads(1)
+    cfg = DaaConfig.from_dict(doc["config"])
+    resume = checkpoint_dir(run) is not None
+    return train(cfg, data, run, doc["part"], resume=resume, max_steps=doc["train_steps"],
+                 device=device, progress=False, tensorboard=False).to_dict()
+
+
+def check_plan(run: Path, doc: dict) -> str:
+    """`new`, `resume` or `done` for a run folder and its plan; ConfigError where the folder
+    holds a run planned otherwise (another config or other data)."""
+    plan_file = run / "plan.json"
+    if not plan_file.is_file():
+        if run.exists() and any(run.iterdir()):
+            raise ConfigError(f"{run}: holds files but no plan.json: not a run of this experiment; "
+                              "delete it or use another --out")
+        return "new"
+    try:
+        saved = json.loads(plan_file.read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raise ConfigError(f"{plan_file}: unreadable ({e}); delete the run to retrain it") from e
+    if saved != json.loads(json.dumps(doc)):
+        differ = sorted(k for k in doc if saved.get(k) != json.loads(json.dumps(doc[k])))
+        raise ConfigError(f"{run} was trained with another plan ({', '.join(differ)} differ): "
+                          "delete it to retrain, or use another --out")
+    return "done" if (run / "run.json").is_file() else "resume"
+
+
+def train_runs(jobs: dict[str, tuple[Path, dict]], data: Path, device: str, workers: int,
+               progress: bool) -> dict[str, dict]:
+    """Train every job (name -> (run folder, plan)) not done yet, `workers` at a time, runs
+    that start from another run's weights after it; returns each run's `run.json`."""
+    from tqdm import tqdm
+
+    status = {name: check_plan(run, doc) for name, (run, doc) in jobs.items()}
+    for name, (run, doc) in jobs.items():
+        if status[name] != "done":
+            run.mkdir(parents=True, exist_ok=True)
+            (run / "plan.json").write_text(json.dumps(doc, indent=1) + "\n")
+    waves = [[n for n in jobs if not jobs[n][1]["config"]["train"]["init_from"]],
+             [n for n in jobs if jobs[n][1]["config"]["train"]["init_from"]]]
+    todo = [n for wave in waves for n in wave if status[n] != "done"]
+    bar = tqdm(total=len(todo), desc="training runs", unit="run", disable=not progress)
+    ctx = multiprocessing.get_context("spawn")  # no fork of a process holding torch threads
+    for wave in waves:
+        names = [n for n in wave if status[n] != "done"]
+        if not names:
+            continue
+        with ProcessPoolExecutor(min(workers, len(names)), mp_context=ctx) as pool:
+            futures = {n: pool.submit(_train_job, jobs[n][1], str(data), str(jobs[n][0]), device)
+                       for n in names}
+            for n, f in futures.items():
+                f.result()  # a failed run raises its own error here
+                bar.update(1)
+                bar.set_postfix_str(n)
+    bar.close()
+    return {n: json.loads((run / "run.json").read_text()) for n, (run, _doc) in jobs.items()}
+
+
+# --- the whole experiment ---------------------------------------------------------------------
+
+
+def run_experiment(cfg: ExperimentConfig, progress: bool = True) -> dict:
+    """The four stages; returns (and writes to `out/experiment.json`) what they gave."""
+    from daa.data.reader import DaaDataset
+    from daa.eval.agents import AgentSpec
+    from daa.eval.controller import ControllerConfig
+    from daa.eval.experiments import (
+        EVAL_SEED_BASE,
+        check_disjoint,
+        episode_specs,
+        task_horizons,
+        training_facts,
+    )
+    from daa.eval.runner import RunnerConfig
+    from daa.sim import TASKS
+    from daa.sim.generate import generate
+
+    logging.getLogger("robosuite_logs").setLevel(logging.ERROR)
+    budget = BUDGETS[cfg.budget]
+    tasks = tuple(budget.tasks or TASKS)
+    exp = experiment(cfg.name, tasks)
+    out = cfg.out
+    out.mkdir(parents=True, exist_ok=True)
+    data, runs_dir, eval_dir = out / "data", out / "runs", out / "eval"
+
+    print(f"[1/4] {budget.train_episodes} expert demonstrations per task ({', '.join(tasks)}) "
+          f"at {budget.width}x{budget.height}", flush=True)
+    summary = generate(data, list(tasks), budget.train_episodes, workers=cfg.workers, seed=cfg.seed,
+                       height=budget.height, width=budget.width, progress=progress,
+                       noise=budget.noise, command=" ".join(["daa", *sys.argv[1:]]))
+    for line in summary.errors[:5]:
+        print(f"error: {line}")
+    ds = DaaDataset(data)
+    data_facts = {"episodes": ds.num_episodes, "frames": ds.num_frames}
+
+    print(f"[2/4] training {len(exp.runs)} policies and the gaze predictor in {runs_dir}", flush=True)
+    jobs = {"gaze": (runs_dir / "gaze", _plan_doc(run_config(budget, None, runs_dir), "gaze",
+                                                  data_facts, budget.train_steps))}
+    for plan in exp.runs:
+        jobs[plan.name] = (runs_dir / plan.name, _plan_doc(run_config(budget, plan, runs_dir), "policy",
+                                                           data_facts, budget.train_steps))
+    trained = train_runs(jobs, data, cfg.device, cfg.workers, progress)
+
+    print("[3/4] evaluating every agent on the same held-out seeds", flush=True)
+    facts = training_facts(data)
+    horizons = (task_horizons(facts.lengths) if budget.max_steps is None
+                else dict.fromkeys(tasks, budget.max_steps))
+    eval_tasks = exp.tasks or tasks
+    specs = episode_specs(eval_tasks, cfg.eval_episodes or budget.eval_episodes, exp.variations,
+                          EVAL_SEED_BASE if cfg.seed_base is None else cfg.seed_base, horizons)
+    check_disjoint(specs, facts.seeds)
+    runner = RunnerConfig(height=budget.height, width=budget.width, workers=cfg.workers,
+                          controller_kp=facts.controller_kp or RunnerConfig.controller_kp,
+                          videos_per_task=cfg.videos, device=cfg.device, controller=ControllerConfig())
+    gaze_run = str(runs_dir / "gaze")
+    parts = []  # (folder, agent spec, episode specs)
+    for agent in exp.agents:
+        for task, run in agent.runs:
+            chosen = [s for s in specs if task in ("*", s.task)]
+            folder = eval_dir / agent.name / ("" if task == "*" else task)
+            parts.append((folder, AgentSpec(agent.name, "daa", str(runs_dir / run), gaze_run=gaze_run), chosen))
+    if cfg.expert:
+        parts.append((eval_dir / "expert", AgentSpec("expert", "expert"), specs))
+    results = [r for folder, agent, chosen in parts
+               for r in _evaluate_part(out, folder, agent, chosen, runner, progress)]
+
+    print("[4/4] writing results.json, table.md and report.md", flush=True)
+    doc = write_outputs(out, results, exp, cfg, budget, trained)
+    print((out / "table.md").read_text())
+    return doc
+
+
+def _evaluate_part(out: Path, folder: Path, agent, specs: list, runner, progress: bool) -> list:
+    """One agent's episodes (reused from `folder` when it holds exactly these), video paths
+    made relative to the experiment folder."""
+    from daa.eval.results import load_results
+    from daa.eval.runner import evaluate
+
+    plan = {"agent": agent.name, "run": agent.run_dir, "gaze_run": agent.gaze_run,
+            "episodes": [[s.task, s.seed, s.experiment, s.object_set, s.lighting, s.background,
+                          s.max_steps] for s in specs]}
+    results = None
+    if (folder / "results.json").is_file():
+        done, meta = load_results(folder)
+        if meta.get("plan") == plan:
+            results = done
+    if results is None:
+        results = evaluate([agent], specs, runner, folder, {"plan": plan}, progress=progress)
+    prefix = folder.relative_to(out).as_posix()
+    return [replace(r, video=f"{prefix}/{r.video}") if r.video else r for r in results]
+
+
+def write_outputs(out: Path, results: list, exp: Experiment, cfg: ExperimentConfig, budget: Budget,
+                  trained: dict[str, dict]) -> dict:
+    """results.json, table.md, report.md (with figures) and experiment.json in `out`."""
+    from dataclasses import asdict
+
+    from daa.eval.metrics import group_rates, paired, rate_of
+    from daa.eval.report import render_report
+    from daa.eval.results import save_results
+    from daa.eval.stages import StageSettings, failure_stages
+
+    meta = {"experiment": cfg.name, "budget": cfg.budget, "image size": f"{budget.height}x{budget.width}",
+            "training data": str(out / "data"), "gaze predictor": str(out / "runs" / "gaze"),
+            "agents": ", ".join(a.name for a in exp.agents)}
+    stages = failure_stages(results, StageSettings(budget.width, budget.height)) \
+        if any(r.agent == "expert" for r in results) else {}
+    save_results(out, results, meta, stages)
+    render_report(out)
+    agents = [a.name for a in exp.agents] + (["expert"] if cfg.expert else [])
+    by_agent = {a: [r for r in results if r.agent == a] for a in agents}
+    groups = list(dict.fromkeys(r.task_group for r in results))
+    first = agents[0]
+    lines = [f"# `daa experiment {cfg.name} --budget {cfg.budget}`", "",
+             "| agent | overall | " + " | ".join(groups) + f" | against {first} (gained / lost, sign test) |",
+             "|---|---|" + "---|" * len(groups) + "---|"]
+    comparison = {}
+    for a in agents:
+        rates = group_rates(by_agent[a], "task_group")
+        versus = "-"
+        if a != first:
+            pair = paired(by_agent[first], by_agent[a])
+            comparison[a] = pair.to_dict()
+            versus = f"{pair.gained} / {pair.lost}, p = {pair.p:.2f} ({pair.episodes} episodes)"
+        cells = [str(rates[g]) if g in rates else "-" for g in groups]
+        lines.append(f"| {a} | {rate_of(by_agent[a])} | " + " | ".join(cells) + f" | {versus} |")
+    for variation in exp.variations:
+        if variation == "default":
+            continue
+        key = {"objects": "object_set"}.get(variation, variation)
+        values = list(dict.fromkeys(str(getattr(r, key)) for r in results if r.experiment == variation))
+        lines += ["", f"| agent | {' | '.join(values)} |", "|---|" + "---|" * len(values)]
+        for a in agents:
+            rates = group_rates([r for r in by_agent[a] if r.experiment == variation], key)
+            lines.append(f"| {a} | " + " | ".join(str(rates.get(v, "-")) for v in values) + " |")
+    lines += ["", "Success rate (successes/trials, 95% Wilson interval); every agent on the same "
+              "held-out seeds; the gained / lost column counts the episodes an agent succeeded "
+              "in where the first failed and the reverse. Figures and videos: report.md.", ""]
+    (out / "table.md").write_text("\n".join(lines))
+    doc = {"config": {k: str(v) if isinstance(v, Path) else v for k, v in asdict(cfg).items()},
+           "budget": asdict(budget),
+           "success": {a: rate_of(by_agent[a]).to_dict() for a in agents},
+           "paired_against_first": comparison,
+           "training": {n: {k: t.get(k) for k in ("steps", "epochs", "val_loss", "samples_per_s", "stopped")}
+                        for n, t in trained.items()}}
+    (out / "experiment.json").write_text(json.dumps(doc, indent=1) + "\n")
+    return doc
+
+
+# --- command line -------------------------------------------------------------------------------
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "experiment", help="one of the paper's comparisons: generate, train what is missing, evaluate, table",
+        description="Train every agent of a named comparison (reusing finished runs), evaluate them "
+        "on the same held-out seeds and write results.json, table.md and report.md.",
+    )
+    p.add_argument("name", choices=EXPERIMENT_NAMES, help="which comparison")
+    p.add_argument("--budget", choices=tuple(BUDGETS), default="smoke",
+                   help="smoke (minutes, numbers meaningless), cpu (the reference recipe, hours on "
+                   "2 cores) or gpu (default smoke)")
+    p.add_argument("--out", type=Path, required=True, help="experiment folder (created; re-run to resume)")
+    p.add_argument("--eval-episodes", type=int, default=None, help="evaluation episodes per task (default: the budget's)")
+    p.add_argument("--seed-base", type=int, default=None, help="first evaluation seed (default 2^31)")
+    p.add_argument("--seed", type=int, default=0, help="data generation seed (default 0)")
+    p.add_argument("--workers", type=int, default=2, help="processes at once (default 2)")
+    p.add_argument("--videos", type=int, default=1, help="rollout videos per agent and task (default 1)")
+    p.add_argument("--no-expert", action="store_true", help="skip the scripted expert's row")
+    p.add_argument("--device", default="cpu", help="torch device (default cpu)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from daa.train.distributed import check_device
+
+    check_device(args.device, "--device")
+    cfg = ExperimentConfig(args.name, args.budget, args.out, args.eval_episodes, args.seed_base, args.seed,
+                           args.workers, not args.no_expert, args.videos, args.device)
+    run_experiment(cfg, progress=not args.no_progress)
+    return 0
+
+
+__all__ = ["BUDGETS", "EXPERIMENT_NAMES", "Budget", "ExperimentConfig", "RunPlan", "experiment", "run_experiment"]

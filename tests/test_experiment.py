@@ -1,0 +1,93 @@
+import json
+from dataclasses import replace
+
+import pytest
+
+from daa.errors import ConfigError, UnknownNameError
+from daa.experiment import (
+    BUDGETS,
+    ExperimentConfig,
+    RunPlan,
+    check_plan,
+    experiment,
+    run_config,
+    run_experiment,
+)
+
+
+def test_each_experiment_names_the_runs_and_agents_of_the_papers_comparison():
+    ablation = experiment("ablation", ("grasp", "thread"))
+    assert [a.name for a in ablation.agents] == ["daa", "no-gaze", "no-dual"]
+    multitask = experiment("multitask", ("grasp", "thread"))
+    specific = next(a for a in multitask.agents if a.name == "task-specific")
+    assert dict(specific.runs) == {"grasp": "task-specific-grasp", "thread": "task-specific-thread"}
+    assert {r.name: r.task_groups for r in multitask.runs}["task-specific-thread"] == ("thread",)
+    threading = experiment("threading", ("grasp", "thread"))
+    runs = {r.name: r for r in threading.runs}
+    assert runs["fine-tuned"].init_from == "pretrained" and runs["pretrained"].task_groups == ("grasp",)
+    assert runs["scratch"].init_from == "" and threading.tasks == ("thread",)
+    assert experiment("lighting", ("grasp",)).variations == ("lighting",)
+    with pytest.raises(ConfigError, match="thread"):
+        experiment("threading", ("grasp",))
+    with pytest.raises(UnknownNameError):
+        experiment("no-such", ("grasp",))
+
+
+def test_a_run_config_carries_the_ablation_the_epochs_and_the_groups(tmp_path):
+    budget = BUDGETS["cpu"]
+    cfg = run_config(budget, RunPlan("no-gaze", ("policy.vision=global", "policy.gaze_anchor=false"),
+                                     task_groups=("thread",), init_from="pretrained"), tmp_path)
+    assert cfg.policy.vision == "global" and not cfg.policy.gaze_anchor
+    assert cfg.train.epochs == budget.epochs and cfg.data.task_groups == ("thread",)
+    assert cfg.train.init_from == str(tmp_path / "pretrained")
+    assert cfg.policy.local_chunk == 10  # the reference recipe underneath
+    assert run_config(budget, None, tmp_path).train.epochs == budget.gaze_epochs
+
+
+def test_a_run_planned_otherwise_is_refused_not_retrained_over(tmp_path):
+    run = tmp_path / "runs" / "daa"
+    assert check_plan(run, {"part": "policy"}) == "new"
+    run.mkdir(parents=True)
+    (run / "plan.json").write_text(json.dumps({"part": "policy", "data": {"episodes": 4}}))
+    assert check_plan(run, {"part": "policy", "data": {"episodes": 4}}) == "resume"
+    (run / "run.json").write_text("{}")
+    assert check_plan(run, {"part": "policy", "data": {"episodes": 4}}) == "done"
+    with pytest.raises(ConfigError, match="data differ"):
+        check_plan(run, {"part": "policy", "data": {"episodes": 6}})
+    stray = tmp_path / "runs" / "other"
+    stray.mkdir()
+    (stray / "notes.txt").write_text("mine")
+    with pytest.raises(ConfigError, match="no plan.json"):
+        check_plan(stray, {"part": "policy"})
+
+
+def test_experiment_config_rejects_nonsense(tmp_path):
+    with pytest.raises(UnknownNameError):
+        ExperimentConfig("ablation", "huge", tmp_path)
+    with pytest.raises(ConfigError, match="workers"):
+        ExperimentConfig("ablation", "smoke", tmp_path, workers=0)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(420)
+def test_ablation_smoke_trains_compares_on_paired_seeds_and_resumes(tmp_path, monkeypatch):
+    """Every stage of `daa experiment ablation` on one task; the second call reuses it all."""
+    monkeypatch.setenv("MUJOCO_GL", "egl")
+    monkeypatch.setitem(BUDGETS, "smoke", replace(BUDGETS["smoke"], tasks=("grasp",)))
+    cfg = ExperimentConfig("ablation", "smoke", tmp_path / "x", workers=2)
+    doc = run_experiment(cfg, progress=False)
+    out = tmp_path / "x"
+    assert set(doc["success"]) == {"daa", "no-gaze", "no-dual", "expert"}
+    assert all(s["trials"] == 1 for s in doc["success"].values())
+    nogaze = json.loads((out / "runs" / "no-gaze" / "config.json").read_text())["policy"]
+    assert nogaze["vision"] == "global" and not nogaze["gaze_anchor"]
+    results = json.loads((out / "results.json").read_text())
+    seeds = {a: {e["seed"] for e in results["episodes"] if e["agent"] == a} for a in doc["success"]}
+    assert len({frozenset(s) for s in seeds.values()}) == 1  # the same seeds for everyone
+    table = (out / "table.md").read_text()
+    assert "| no-dual |" in table and "against daa" in table
+    assert (out / "report.md").is_file() and (out / "figures" / "task_group.png").is_file()
+    stamp = (out / "runs" / "daa" / "run.json").stat().st_mtime_ns
+    again = run_experiment(cfg, progress=False)
+    assert again["success"] == doc["success"]
+    assert (out / "runs" / "daa" / "run.json").stat().st_mtime_ns == stamp  # reused, not retrained
