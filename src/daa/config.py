@@ -668,17 +668,6 @@ ANNOTATOR_INPUTS = ("fovea", "global", "both")
 ATTENTION_MODES = ("offline", "causal")
 ANNOTATOR_PRESETS = ("tiny", "small", "paper")
 
-ABLATIONS: dict[str, tuple[str, ...]] = {
-    "no-gaze": ("policy.vision=global", "policy.gaze_anchor=false"),
-    "no-dual": ("policy.dual_action=false",),
-}
-"""The paper's ablations (its Fig. "Results of the ablation studies") as overrides of any
-config: No-gaze "lacks the visual attention mechanism, but uses global vision instead of
-foveated vision" (whole frames resized to the fovea's size, no gaze input); No-dual
-"does not distinguish dual-action and considers all actions as reactive" (the local head
-only, acting every step). Both keep the gaze predictor, which the controller still asks
-for the dual-action mode; without a global head every step is local anyway."""
-
 
 @dataclass
 class AnnotatorConfig:

@@ -362,8 +362,7 @@ def _evaluate_part(out: Path, folder: Path, agent, specs: list, runner, progress
     from daa.eval.runner import evaluate
 
     plan = {"agent": agent.name, "run": agent.run_dir, "gaze_run": agent.gaze_run,
-            "episodes": [[s.task, s.seed, s.experiment, s.object_set, s.lighting, s.background,
-                          s.max_steps] for s in specs]}
+            "episodes": [s.to_dict() for s in specs]}
     results = None
     if (folder / "results.json").is_file():
         done, meta = load_results(folder)
@@ -380,7 +379,7 @@ def write_outputs(out: Path, results: list, exp: Experiment, cfg: ExperimentConf
     """results.json, table.md, report.md (with figures) and experiment.json in `out`."""
     from dataclasses import asdict
 
-    from daa.eval.metrics import group_rates, paired, rate_of
+    from daa.eval.metrics import group_rates, paired, rate_of, value_of
     from daa.eval.report import render_report
     from daa.eval.results import save_results
     from daa.eval.stages import StageSettings, failure_stages
@@ -413,7 +412,7 @@ def write_outputs(out: Path, results: list, exp: Experiment, cfg: ExperimentConf
         if variation == "default":
             continue
         key = {"objects": "object_set"}.get(variation, variation)
-        values = list(dict.fromkeys(str(getattr(r, key)) for r in results if r.experiment == variation))
+        values = list(dict.fromkeys(value_of(r, key) for r in results if r.experiment == variation))
         lines += ["", f"| agent | {' | '.join(values)} |", "|---|" + "---|" * len(values)]
         for a in agents:
             rates = group_rates([r for r in by_agent[a] if r.experiment == variation], key)

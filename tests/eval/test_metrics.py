@@ -4,6 +4,7 @@ import pytest
 
 from daa.errors import ConfigError
 from daa.eval.metrics import (
+    VARIATION_KEYS,
     EpisodeResult,
     group_rates,
     paired,
@@ -11,6 +12,7 @@ from daa.eval.metrics import (
     summarize,
     wilson_interval,
 )
+from daa.sim.variations import Variation
 
 
 @pytest.mark.parametrize(
@@ -42,7 +44,9 @@ def test_wilson_interval_rejects_more_successes_than_trials():
 
 def _ep(agent="daa", task="grasp_cube", success=True, **kw):
     kw.setdefault("task_group", "grasp")
-    return EpisodeResult(agent=agent, task=task, seed=kw.pop("seed", 0), success=success, steps=10, **kw)
+    variation = Variation(**{k: kw.pop(k) for k in VARIATION_KEYS if k in kw})
+    return EpisodeResult(agent=agent, task=task, seed=kw.pop("seed", 0), success=success, steps=10,
+                         variation=variation, **kw)
 
 
 def test_group_rates_counts_per_value_in_first_seen_order():
@@ -83,7 +87,7 @@ def test_episode_result_round_trips_and_rejects_unknown_fields():
 
 def test_paired_counts_gains_and_losses_on_the_same_episodes_only():
     def ep(agent, seed, success, lighting="easy"):
-        return EpisodeResult(agent, "grasp", "grasp", seed, success, 10, lighting=lighting)
+        return _ep(agent, "grasp", success, seed=seed, lighting=lighting)
 
     a = [ep("a", 1, True), ep("a", 2, False), ep("a", 3, False), ep("a", 4, True, "difficult")]
     b = [ep("b", 1, False), ep("b", 2, True), ep("b", 3, True), ep("b", 4, False, "easy")]

@@ -6,6 +6,7 @@ from daa.errors import DatasetError
 from daa.eval.metrics import EpisodeResult
 from daa.eval.report import render_report
 from daa.eval.results import load_results, save_results
+from daa.sim.variations import Variation
 
 
 def _synthetic_results() -> list[EpisodeResult]:
@@ -21,7 +22,7 @@ def _synthetic_results() -> list[EpisodeResult]:
                 for value in values:
                     for _ in range(4):
                         seed += 1
-                        kw = {key: value} if key else {}
+                        kw = {"variation": Variation(**{key: value})} if key else {}
                         out.append(
                             EpisodeResult(
                                 agent=agent, task=task, task_group=group, seed=seed,

@@ -104,8 +104,8 @@ def test_a_crashing_episode_is_a_failure_with_its_error_kept():
 def test_experiments_expand_to_variations_on_shared_evaluation_seeds():
     specs = episode_specs(["grasp", "place"], 3, ["lighting", "background"])
     assert len(specs) == 2 * 3 * (3 + 4)
-    assert {s.lighting for s in specs if s.experiment == "lighting"} == {"easy", "medium", "difficult"}
-    assert {s.background for s in specs if s.experiment == "background"} == {"green", "yellow", "complex", "gray"}
+    assert {s.variation.lighting for s in specs if s.experiment == "lighting"} == {"easy", "medium", "difficult"}
+    assert {s.variation.background for s in specs if s.experiment == "background"} == {"green", "yellow", "complex", "gray"}
     assert {s.seed for s in specs} == {EVAL_SEED_BASE, EVAL_SEED_BASE + 1, EVAL_SEED_BASE + 2}
 
 

@@ -47,23 +47,14 @@ class EpisodeSpec:
     """`env.reset(seed=...)`: the scene, objects and instruction."""
     experiment: str = "default"
     """Named experiment it belongs to."""
-    object_set: str = "train"
-    """`train` or `novel` objects."""
-    lighting: str = "easy"
-    """Lighting condition."""
-    background: str = "green"
-    """Tablecloth."""
+    variation: Variation = Variation()
+    """The scene's objects, lighting and tablecloth."""
     index: int = 0
     """Episode number within its task and variation (seed = seed_base + index)."""
     max_steps: int = 0
     """Control steps before the episode counts as failed (0 = the runner's default)."""
     episode: int = -1
     """Dataset episode this spec replays (the oracle's; its seed and variation), or -1."""
-
-    @property
-    def variation(self) -> Variation:
-        """The episode's scene variation (checked)."""
-        return Variation(self.object_set, self.lighting, self.background)
 
     def sim_options(self) -> dict[str, str]:
         """The `env.reset` options that build this episode's variation."""
@@ -103,8 +94,8 @@ def episode_specs(
         for variation in EXPERIMENTS[name]:
             for task in tasks:
                 for i in range(episodes):
-                    specs.append(EpisodeSpec(task, seed_base + i, name, index=i,
-                                             max_steps=(horizons or {}).get(task, 0), **variation))
+                    specs.append(EpisodeSpec(task, seed_base + i, name, Variation(**variation), index=i,
+                                             max_steps=(horizons or {}).get(task, 0)))
     return specs
 
 
@@ -120,8 +111,8 @@ def replay_specs(ds, tasks: list[str] | tuple[str, ...], episodes: int) -> list[
         m = ds.episode_meta(ep)
         if m.task_group not in count or count[m.task_group] >= episodes or m.seed is None:
             continue
-        specs.append(EpisodeSpec(m.task_group, int(m.seed), "replay", m.object_set, m.lighting,
-                                 m.background, index=count[m.task_group],
+        specs.append(EpisodeSpec(m.task_group, int(m.seed), "replay",
+                                 Variation(m.object_set, m.lighting, m.background), index=count[m.task_group],
                                  max_steps=ds.episode_length(ep), episode=ep))
         count[m.task_group] += 1
     missing = [t for t, n in count.items() if n == 0]

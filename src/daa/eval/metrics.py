@@ -16,11 +16,14 @@ from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass, field
 
 from daa.errors import ConfigError
+from daa.sim.variations import Variation
 
 Z_95 = 1.959963984540054
 """Standard normal quantile for a two-sided 95% interval."""
 
-GROUP_KEYS = ("task", "task_group", "object_set", "lighting", "background")
+VARIATION_KEYS = Variation.keys()
+"""The variation's fields, kept flat in results.json."""
+GROUP_KEYS = ("task", "task_group", *VARIATION_KEYS)
 """Fields of an `EpisodeResult` that results can be tabulated by."""
 
 
@@ -61,12 +64,9 @@ class EpisodeResult:
     """Whether the task's success check held by the end of the episode."""
     steps: int
     """Control steps taken (10 Hz)."""
-    object_set: str = "train"
-    """`train` (seen) or `novel` objects."""
-    lighting: str = "easy"
-    """Lighting condition."""
-    background: str = "green"
-    """Tablecloth."""
+    variation: Variation = field(default_factory=Variation)
+    """The scene's objects, lighting and tablecloth (flat keys in results.json, as in a
+    dataset's episode metadata)."""
     experiment: str = "default"
     """Named experiment the episode belongs to (default, objects, lighting, background)."""
     instruction: str = ""
@@ -83,15 +83,18 @@ class EpisodeResult:
     """Anything else (error text of a crashed episode, object names, ...)."""
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        d = asdict(self)
+        d.update(d.pop("variation"))
+        return d
 
     @staticmethod
     def from_dict(d: dict) -> EpisodeResult:
-        known = {f for f in EpisodeResult.__dataclass_fields__}
+        known = (set(EpisodeResult.__dataclass_fields__) - {"variation"}) | set(VARIATION_KEYS)
         unknown = set(d) - known
         if unknown:
             raise ConfigError(f"episode result has unknown fields {sorted(unknown)}")
-        return EpisodeResult(**d)
+        fields_ = {k: v for k, v in d.items() if k not in VARIATION_KEYS}
+        return EpisodeResult(**fields_, variation=Variation(**{k: d[k] for k in VARIATION_KEYS if k in d}))
 
 
 @dataclass(frozen=True)
@@ -130,13 +133,18 @@ def rate_of(results: Iterable[EpisodeResult]) -> Rate:
     return Rate(sum(bool(r.success) for r in results), len(results))
 
 
+def value_of(r: EpisodeResult, key: str) -> str:
+    """The episode's value of a GROUP_KEYS key (a variation's field or the result's own)."""
+    return str(getattr(r.variation if key in VARIATION_KEYS else r, key))
+
+
 def group_rates(results: Sequence[EpisodeResult], key: str) -> dict[str, Rate]:
     """Rates per value of `key` (one of GROUP_KEYS), values in first-seen order."""
     if key not in GROUP_KEYS:
         raise ConfigError(f"cannot group results by {key!r}; valid: {', '.join(GROUP_KEYS)}")
     groups: dict[str, list[EpisodeResult]] = {}
     for r in results:
-        groups.setdefault(str(getattr(r, key)), []).append(r)
+        groups.setdefault(value_of(r, key), []).append(r)
     return {k: rate_of(v) for k, v in groups.items()}
 
 
@@ -192,7 +200,7 @@ def sign_test(gained: int, lost: int) -> float:
 
 def episode_key(r: EpisodeResult) -> tuple:
     """What makes two agents' episodes the same episode: task, seed and variation."""
-    return (r.task, r.seed, r.experiment, r.object_set, r.lighting, r.background)
+    return (r.task, r.seed, r.experiment, r.variation)
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from daa.eval.metrics import EpisodeResult, Rate, agents_of, group_rates, rate_of
+from daa.eval.metrics import EpisodeResult, Rate, agents_of, group_rates, rate_of, value_of
 from daa.eval.results import load_results
 from daa.eval.stages import StageSettings, failure_stages, stage_table
 
@@ -87,7 +87,7 @@ def bar_chart(
 
 def _rate_table(results: list[EpisodeResult], key: str, agents: list[str]) -> list[str]:
     per_agent = {a: group_rates([r for r in results if r.agent == a], key) for a in agents}
-    cats = _ordered(list(dict.fromkeys(str(getattr(r, key)) for r in results)), VARIATION_ORDER.get(key, ()))
+    cats = _ordered(list(dict.fromkeys(value_of(r, key) for r in results)), VARIATION_ORDER.get(key, ()))
     lines = [f"| {key.replace('_', ' ')} | " + " | ".join(agents) + " |"]
     lines.append("|---" * (len(agents) + 1) + "|")
     for c in cats:
@@ -97,7 +97,7 @@ def _rate_table(results: list[EpisodeResult], key: str, agents: list[str]) -> li
 
 def _chart(results: list[EpisodeResult], key: str, agents: list[str], out: Path, name: str) -> str:
     per_agent = {a: group_rates([r for r in results if r.agent == a], key) for a in agents}
-    cats = _ordered(list(dict.fromkeys(str(getattr(r, key)) for r in results)), VARIATION_ORDER.get(key, ()))
+    cats = _ordered(list(dict.fromkeys(value_of(r, key) for r in results)), VARIATION_ORDER.get(key, ()))
     rel = f"{FIGURES_DIR}/{name}.png"
     bar_chart(per_agent, cats, TITLES.get(key, key), out / rel)
     return f"![{TITLES.get(key, key)}]({rel})"
@@ -148,7 +148,8 @@ def _videos(results: list[EpisodeResult], out: Path, per_kind: int) -> list[str]
                 continue
             lines.append(f"**{a}, {'successes' if success else 'failures'}**\n")
             for r in chosen:
-                label = f"{r.task} seed {r.seed} ({r.lighting}, {r.background}, {r.object_set})"
+                v = r.variation
+                label = f"{r.task} seed {r.seed} ({v.lighting}, {v.background}, {v.object_set})"
                 thumb = Path(r.video).with_suffix(".png")
                 if (out / thumb).is_file():
                     lines.append(f"[![{label}]({thumb.as_posix()})]({r.video}) ")

@@ -114,7 +114,7 @@ def run_episode(
     max_steps = spec.max_steps or config.max_steps
     result = EpisodeResult(
         agent=agent.name, task=spec.task, task_group=u.task_group.name, seed=spec.seed,
-        success=False, steps=0, **spec.sim_options(), experiment=spec.experiment,
+        success=False, steps=0, variation=spec.variation, experiment=spec.experiment,
         instruction=u.instruction,
     )
     result.extra["max_steps"] = max_steps
@@ -211,8 +211,7 @@ class _Worker:
             raise
         except Exception as e:  # a bug: keep the episode as a failure, with the traceback
             r = EpisodeResult(agent=agent.name, task=spec.task, task_group=spec.task, seed=spec.seed,
-                              success=False, steps=0, object_set=spec.object_set,
-                              lighting=spec.lighting, background=spec.background,
+                              success=False, steps=0, variation=spec.variation,
                               experiment=spec.experiment)
             r.extra["error"] = f"{type(e).__name__}: {e}"
             r.extra["traceback"] = traceback.format_exc(limit=8)
@@ -242,8 +241,7 @@ def _run_job(job):
 
 
 def _video_name(agent: AgentSpec, spec: EpisodeSpec) -> str:
-    var = f"{spec.object_set}-{spec.lighting}-{spec.background}"
-    return f"videos/{agent.name}/{spec.experiment}/{spec.task}-{var}-{spec.seed}.mp4"
+    return f"videos/{agent.name}/{spec.experiment}/{spec.task}-{spec.variation.label()}-{spec.seed}.mp4"
 
 
 def jobs_of(agents: list[AgentSpec], specs: list[EpisodeSpec], videos_per_task: int) -> list[tuple]:
@@ -330,8 +328,7 @@ def evaluate(
         bar.close()
     keep_videos(results, out, config.videos_per_task)
     order = {n: i for i, n in enumerate(names)}
-    results.sort(key=lambda r: (order[r.agent], r.experiment, r.task, r.object_set, r.lighting,
-                                r.background, r.seed))
+    results.sort(key=lambda r: (order[r.agent], r.experiment, r.task, r.variation, r.seed))
     full_meta = {
         "agents": ", ".join(f"{a.name} ({a.kind}{': ' + (a.run_dir or a.data_dir) if a.run_dir or a.data_dir else ''})"
                             for a in agents),

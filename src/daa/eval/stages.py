@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from daa.eval.metrics import EpisodeResult
+from daa.eval.metrics import EpisodeResult, episode_key
 from daa.fovea import SIDE_FRAC
 
 STAGES = ("crash", "gaze", "reach", "grasp", "task")
@@ -47,10 +47,6 @@ class StageSettings:
     """Fovea side as a fraction of the width: a gaze off by more than half of it misses."""
     reach_m: float = 0.03
     """End-effector distance (m) to the expert's switch point that still counts as reached."""
-
-
-def _key(r: EpisodeResult) -> tuple:
-    return (r.experiment, r.task, r.seed, r.object_set, r.lighting, r.background)
 
 
 def gaze_error_px(r: EpisodeResult, ref: EpisodeResult, s: StageSettings) -> float | None:
@@ -97,12 +93,12 @@ def failure_stages(results: Sequence[EpisodeResult], s: StageSettings,
                    reference: str = "expert") -> dict[str, dict[str, dict]]:
     """agent -> task -> {stage: count, ..., gaze_error_px, switch_distance_mm} for every
     agent but the reference; the two means are over all the task's episodes that have them."""
-    refs = {_key(r): r for r in results if r.agent == reference}
+    refs = {episode_key(r): r for r in results if r.agent == reference}
     out: dict[str, dict[str, dict]] = {}
     for r in results:
         if r.agent == reference:
             continue
-        ref = refs.get(_key(r))
+        ref = refs.get(episode_key(r))
         row = out.setdefault(r.agent, {}).setdefault(r.task, {
             **dict.fromkeys(STAGES, 0), "episodes": 0, "_gaze": [], "_switch": []})
         row["episodes"] += 1

@@ -46,10 +46,11 @@ TABLECLOTH = {
 }
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, order=True)
 class Variation:
     """One scene variation, as the simulator builds it, the generator records it and the
-    evaluation runs it: which objects, which light, which tablecloth. Checked on creation."""
+    evaluation runs and reports it (`EpisodeSpec.variation`, `EpisodeResult.variation`):
+    which objects, which light, which tablecloth. Checked on creation."""
 
     object_set: str = "train"
     """`train` objects, or `novel` ones (shapes or colours never in training data)."""
@@ -76,6 +77,10 @@ class Variation:
 
     def to_dict(self) -> dict[str, str]:
         return asdict(self)
+
+    def label(self) -> str:
+        """`train-easy-green`: the variation in a file name."""
+        return "-".join(self.to_dict().values())
 
 
 def check_variation(lighting: str, background: str, object_set: str) -> None:
