@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from daa.config import preset
+from daa.config import ABLATIONS, preset
 from daa.data.schema import IMAGE_LEFT, IMAGE_RIGHT, STATE, Schema
 from daa.data.synthetic import write_sample_dataset
 from daa.errors import CheckpointError
@@ -19,7 +19,8 @@ SMALL = ["language.encoder=hash", "language.dim=32", "gaze.image_height=48", "ga
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
-    """A gaze-only run, a policy-only run and a gaze-only run with another language encoder."""
+    """A gaze-only run, a policy-only run, a gaze-only run with another language encoder and
+    a No-gaze policy."""
     root = tmp_path_factory.mktemp("split")
     data = write_sample_dataset(root / "ds", episodes=4, length=12,
                                 schema=Schema(image_height=64, image_width=96))
@@ -28,7 +29,8 @@ def runs(tmp_path_factory):
     out = {}
     try:
         for name, part, extra in (("gaze", "gaze", []), ("policy", "policy", []),
-                                  ("other", "gaze", ["language.dim=16"])):
+                                  ("other", "gaze", ["language.dim=16"]),
+                                  ("no-gaze", "policy", list(ABLATIONS["no-gaze"]))):
             cfg = preset("tiny").override(SMALL + extra)
             out[name] = root / name
             train(cfg, data, out[name], part, max_steps=1, progress=False, tensorboard=False)
@@ -65,3 +67,16 @@ def test_a_policy_trained_alone_looks_with_the_gaze_run_and_acts(runs):
 def test_a_gaze_run_with_another_language_encoder_is_refused(runs):
     with pytest.raises(CheckpointError, match="language encoder differs"):
         DaaPolicy.from_run(runs["policy"], gaze_run=runs["other"])
+
+
+def test_a_no_gaze_policy_trains_on_whole_frames_and_acts_the_same_wherever_the_gaze_is(runs):
+    p = DaaAgent(AgentSpec("ng", "daa", str(runs["no-gaze"]), gaze_run=str(runs["gaze"])), "cpu").policy
+    assert p.cfg.policy.vision == "global"
+    obs, lang = _obs(np.random.default_rng(1)), p.encode("grasp the red nut")
+    here = p.plan(obs, np.array([0.2, 0.3, 0.15, 0.3]), lang)
+    there = p.plan(obs, np.array([0.8, 0.7, 0.75, 0.7]), lang)
+    assert np.array_equal(here.local_delta, there.local_delta)
+    assert np.array_equal(here.trajectory, there.trajectory)
+    obs[IMAGE_LEFT] = 255 - obs[IMAGE_LEFT]  # but it does see the image
+    assert not np.array_equal(p.plan(obs, np.array([0.2, 0.3, 0.15, 0.3]), lang).local_delta,
+                              here.local_delta)
