@@ -47,3 +47,25 @@ def test_paired_table_pools_pairs_of_evaluations_and_counts_what_b_changed(tmp_p
     assert lines[2].startswith("| A: a, a0 | 2/4 (") and lines[2].endswith("| 2/3 | 0/1 |")
     assert lines[3].startswith("| B: b | 3/4 (") and lines[3].endswith("| 2/3 | 1/1 |")
     assert lines[5] == "B against A on the same 4 episodes: 2 gained, 1 lost (two-sided sign test p = 1.00)"
+
+
+def test_merge_pools_one_agent_over_disjoint_seed_sets_and_refuses_a_repeat(tmp_path):
+    import pytest
+
+    from daa.eval.metrics import EpisodeResult
+    from daa.eval.results import load_results, save_results
+
+    spec = importlib.util.spec_from_file_location("merge_evaluations", SCRIPT.parent / "merge_evaluations.py")
+    merge = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(merge)
+    for name, seeds in (("E1", (1, 2)), ("E2", (3,))):
+        save_results(tmp_path / name, [EpisodeResult("ref", "grasp", "grasp", s, s != 2, 10,
+                                                     video=f"videos/{s}.mp4") for s in seeds],
+                     {"image size": "72x128"})
+    report = merge.merge(tmp_path / "M", [f"{tmp_path}/E1:ref=daa", f"{tmp_path}/E2:ref=daa"])
+    results, _meta = load_results(tmp_path / "M")
+    assert [(r.agent, r.seed, r.success) for r in results] == [("daa", 1, True), ("daa", 2, False), ("daa", 3, True)]
+    assert results[2].video == "../E2/videos/3.mp4"  # links back into the source folder
+    assert "**2 of 3**" in report.read_text()
+    with pytest.raises(SystemExit, match="twice"):
+        merge.merge(tmp_path / "N", [f"{tmp_path}/E1:ref", f"{tmp_path}/E1:ref"])
