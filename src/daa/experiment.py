@@ -216,7 +216,7 @@ def _plan_doc(cfg: DaaConfig, part: str, data_facts: dict, train_steps: int | No
     return {"part": part, "config": cfg.to_dict(), "data": data_facts, "train_steps": train_steps}
 
 
-def _train_job(doc: dict, data: str, run: str, device: str) -> dict:
+def _train_job(doc: dict, data: str, run: str, device: str, progress: bool) -> dict:
     """One run in its own process (one torch thread): fresh, or resumed from its checkpoint."""
     import torch
 
@@ -227,7 +227,7 @@ def _train_job(doc: dict, data: str, run: str, device: str) -> dict:
     cfg = DaaConfig.from_dict(doc["config"])
     resume = checkpoint_dir(run) is not None
     return train(cfg, data, run, doc["part"], resume=resume, max_steps=doc["train_steps"],
-                 device=device, progress=False, tensorboard=False).to_dict()
+                 device=device, progress=progress, tensorboard=False).to_dict()
 
 
 def check_plan(run: Path, doc: dict) -> str:
@@ -256,6 +256,10 @@ def train_runs(jobs: dict[str, tuple[Path, dict]], data: Path, device: str, work
     that start from another run's weights after it; returns each run's `run.json`."""
     from tqdm import tqdm
 
+    from daa.data.reader import DaaDataset
+    from daa.data.views import build_views
+    from daa.train.trainer import view_settings
+
     status = {name: check_plan(run, doc) for name, (run, doc) in jobs.items()}
     for name, (run, doc) in jobs.items():
         if status[name] != "done":
@@ -264,6 +268,12 @@ def train_runs(jobs: dict[str, tuple[Path, dict]], data: Path, device: str, work
     waves = [[n for n in jobs if not jobs[n][1]["config"]["train"]["init_from"]],
              [n for n in jobs if jobs[n][1]["config"]["train"]["init_from"]]]
     todo = [n for wave in waves for n in wave if status[n] != "done"]
+    stores = []  # each view store once, here, rather than by every run that reads it
+    for n in todo:
+        settings = view_settings(DaaConfig.from_dict(jobs[n][1]["config"]))
+        if settings not in stores:
+            stores.append(settings)
+            build_views(DaaDataset(data), settings, progress=progress, workers=workers)
     bar = tqdm(total=len(todo), desc="training runs", unit="run", disable=not progress)
     ctx = multiprocessing.get_context("spawn")  # no fork of a process holding torch threads
     for wave in waves:
@@ -271,8 +281,9 @@ def train_runs(jobs: dict[str, tuple[Path, dict]], data: Path, device: str, work
         if not names:
             continue
         with ProcessPoolExecutor(min(workers, len(names)), mp_context=ctx) as pool:
-            futures = {n: pool.submit(_train_job, jobs[n][1], str(data), str(jobs[n][0]), device)
-                       for n in names}
+            futures = {n: pool.submit(_train_job, jobs[n][1], str(data), str(jobs[n][0]), device,
+                                      progress and i == 0)  # one step bar: the first run's
+                       for i, n in enumerate(names)}
             for n, f in futures.items():
                 f.result()  # a failed run raises its own error here
                 bar.update(1)
