@@ -22,7 +22,7 @@ from pathlib import Path
 import torch
 from tqdm import tqdm
 
-from daa.config import DaaConfig, preset
+from daa.config import ABLATIONS, PRESETS, DaaConfig, preset
 from daa.fovea import crop_fovea_pair, resize_global
 from daa.geometry import right_gaze_from_left
 from daa.models.backbones import build_backbone
@@ -34,7 +34,10 @@ from daa.sim.camera import calibration as sim_calibration
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--presets", nargs="+", default=["tiny", "small"], help="presets to time")
+    parser.add_argument("--presets", nargs="+", default=["tiny", "small"],
+                        help="presets (or config JSON files, e.g. models/reference/config.json) to time")
+    parser.add_argument("--ablations", action="store_true",
+                        help="also time each one's No-gaze and No-dual ablations (daa.config.ABLATIONS)")
     parser.add_argument("--image", default="360x640", help="full frame HxW for the control step")
     parser.add_argument("--repeats", type=int, default=10, help="timed repetitions (median kept)")
     parser.add_argument("--batch", type=int, default=8, help="training-step batch size")
@@ -119,6 +122,8 @@ def train_step_seconds(cfg: DaaConfig, batch: int, repeats: int, device) -> dict
         "local": torch.randn(batch, 20, device=device),
         "dual_action": torch.randint(0, 2, (batch,), device=device),
     }
+    if cfg.policy.local_chunk > 1:
+        targets["local_chunk"] = torch.randn(batch, cfg.policy.local_chunk, 20, device=device)
     opt_g = torch.optim.AdamW(gaze.parameters(), lr=1e-4)
     opt_p = torch.optim.AdamW(policy.parameters(), lr=1e-4)
 
@@ -153,6 +158,14 @@ def vision_flops(backbone: str, film_dim: int, fovea: int, height: int, width: i
     return out
 
 
+def _config_file(name: str) -> DaaConfig:
+    from daa.errors import ConfigError
+
+    if not Path(name).is_file():
+        raise ConfigError(f"--presets {name!r} is neither a preset ({', '.join(PRESETS)}) nor a config file")
+    return DaaConfig.from_json(Path(name))
+
+
 def run(args: argparse.Namespace) -> int:
     from daa.errors import ConfigError
 
@@ -164,8 +177,13 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--image must be HxW, e.g. 360x640, got {args.image!r}") from e
     device = torch.device(args.device)
     results: dict[str, dict] = {}
-    for name in tqdm(args.presets, desc="presets", unit="preset"):
-        cfg = preset(name)
+    configs = {}
+    for name in args.presets:
+        base = preset(name) if name in PRESETS else _config_file(name)
+        configs[name] = base
+        if args.ablations:
+            configs |= {f"{name} {k}": base.override(list(v)) for k, v in ABLATIONS.items()}
+    for name, cfg in tqdm(configs.items(), desc="configs", unit="config"):
         torch.manual_seed(0)
         row = {"control_step_s": control_step_seconds(cfg, height, width, args.repeats, device)}
         row.update(train_step_seconds(cfg, args.batch, args.repeats, device))
@@ -175,7 +193,7 @@ def run(args: argparse.Namespace) -> int:
 
     print(f"device {device}, torch threads {torch.get_num_threads()}, frame {height}x{width}, "
           f"training batch {args.batch}, median of {args.repeats}")
-    print("| preset | control step (batch 1) | gaze train step | policy train step |")
+    print("| config | control step (batch 1) | gaze train step | policy train step |")
     print("|---|---|---|---|")
     for name, r in results.items():
         print(f"| {name} | {r['control_step_s'] * 1e3:.1f} ms | {r['gaze_train_step_s'] * 1e3:.0f} ms "
