@@ -129,7 +129,7 @@ def paired_table(pairs: list[str]) -> None:
     lost = sum(a[k] and not b[k] for k in a)
     p = sign_test(gained, lost)
     print(f"\nB against A on the same {len(a)} episodes: {gained} gained, {lost} lost "
-          f"(two-sided sign test p = {p:.2f})")
+          f"(two-sided sign test p {'< 0.001' if p < 0.001 else f'= {p:.2f}'})")
 
 
 if __name__ == "__main__":
