@@ -14,7 +14,7 @@ import dataclasses
 import json
 import types
 import typing
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -617,38 +617,35 @@ only, acting every step). Both keep the gaze predictor, which the controller sti
 for the dual-action mode; without a global head every step is local anyway."""
 
 
+def _cpu_preset(backbone: BackboneConfig, gaze: dict, fovea: int, policy: dict,
+                train: TrainConfig) -> DaaConfig:
+    """The shape of the two presets sized for a CPU: MiniLM, one backbone size for both
+    networks (each its own copy), anchored gaze, no dropout in the gaze predictor."""
+    return DaaConfig(
+        language=LanguageConfig(encoder="minilm", dim=384, max_tokens=32),
+        gaze=GazeConfig(backbone=replace(backbone), dropout=0.0, **gaze),
+        fovea=FoveaConfig(size=fovea),
+        policy=PolicyConfig(backbone=replace(backbone), gaze_anchor=True, **policy),
+        train=train,
+    )
+
+
 def preset(name: str) -> DaaConfig:
     """The named configuration: `tiny`, `small` or `paper` (see docs/model.md)."""
     if name == "tiny":
-        return DaaConfig(
-            language=LanguageConfig(encoder="minilm", dim=384, max_tokens=32),
-            gaze=GazeConfig(
-                backbone=BackboneConfig("tf_efficientnetv2_b0", channels=0.25, depth=0.34),
-                width=32, heads=2, layers=1, dropout=0.0,
-            ),
-            fovea=FoveaConfig(size=64),
-            policy=PolicyConfig(
-                gaze_anchor=True,
-                backbone=BackboneConfig("tf_efficientnetv2_b0", channels=0.25, depth=0.34),
-                width=64, ffn=128, heads=2, enc_layers=2, dec_layers=2, mdn_components=3,
-                dropout=0.0,
-            ),
+        return _cpu_preset(
+            BackboneConfig("tf_efficientnetv2_b0", channels=0.25, depth=0.34),
+            gaze={"width": 32, "heads": 2, "layers": 1}, fovea=64,
+            policy={"width": 64, "ffn": 128, "heads": 2, "enc_layers": 2, "dec_layers": 2,
+                    "mdn_components": 3, "dropout": 0.0},
             train=TrainConfig(epochs=2, batch_size=8, lr=1e-3, lr_min=1e-4, num_workers=0),
         )
     if name == "small":
-        return DaaConfig(
-            language=LanguageConfig(encoder="minilm", dim=384, max_tokens=32),
-            gaze=GazeConfig(
-                backbone=BackboneConfig("tf_efficientnetv2_b0", channels=0.5, depth=0.5),
-                width=64, heads=4, layers=2, dropout=0.0,
-            ),
-            fovea=FoveaConfig(size=128),
-            policy=PolicyConfig(
-                gaze_anchor=True,
-                backbone=BackboneConfig("tf_efficientnetv2_b0", channels=0.5, depth=0.5),
-                width=128, ffn=512, heads=4, enc_layers=4, dec_layers=4, mdn_components=5,
-                dropout=0.05,
-            ),
+        return _cpu_preset(
+            BackboneConfig("tf_efficientnetv2_b0", channels=0.5, depth=0.5),
+            gaze={"width": 64, "heads": 4, "layers": 2}, fovea=128,
+            policy={"width": 128, "ffn": 512, "heads": 4, "enc_layers": 4, "dec_layers": 4,
+                    "mdn_components": 5, "dropout": 0.05},
             train=TrainConfig(epochs=10, batch_size=16, lr=3e-4, lr_min=1e-5),
         )
     if name == "paper":
