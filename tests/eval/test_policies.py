@@ -71,7 +71,7 @@ def test_a_gaze_run_with_another_language_encoder_is_refused(runs):
 
 def test_a_no_gaze_policy_trains_on_whole_frames_and_acts_the_same_wherever_the_gaze_is(runs):
     p = DaaAgent(AgentSpec("ng", "daa", str(runs["no-gaze"]), gaze_run=str(runs["gaze"])), "cpu").policy
-    assert p.cfg.policy.vision == "global"
+    assert p.cfg.policy.vision == "global" and not p.sees_fovea  # its videos draw no inset
     obs, lang = _obs(np.random.default_rng(1)), p.encode("grasp the red nut")
     here = p.plan(obs, np.array([0.2, 0.3, 0.15, 0.3]), lang)
     there = p.plan(obs, np.array([0.8, 0.7, 0.75, 0.7]), lang)

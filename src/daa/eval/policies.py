@@ -73,6 +73,12 @@ class DaaPolicy:
         return self.cfg.fovea.side_frac
 
     @property
+    def sees_fovea(self) -> bool:
+        """False for the No-gaze ablation, which acts on the whole frames (videos then draw
+        no fovea inset: the gaze it is shown with only sets the mode)."""
+        return self.cfg.policy.vision != "global"
+
+    @property
     def vergence_hold(self) -> float:
         return self.cfg.fovea.vergence_hold
 

@@ -136,6 +136,7 @@ def run_episode(
                 frames.append(draw_overlay(
                     obs[IMAGE_LEFT], info.gaze, info.mode, ctrl_cfg.side_frac, t, info.replanned,
                     end_effector_xy(obs[STATE], u.calibration)[0], scale=config.video_scale,
+                    inset=0.4 if getattr(policy, "sees_fovea", True) else 0.0,
                 ))
             obs, _, terminated, truncated, _ = env.step(info.target)
             held = held or u.holding()
