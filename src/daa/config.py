@@ -617,6 +617,16 @@ only, acting every step). Both keep the gaze predictor, which the controller sti
 for the dual-action mode; without a global head every step is local anyway."""
 
 
+def preset_or_file(name: str) -> DaaConfig:
+    """What every `--config` takes: a preset by name, or a config JSON file."""
+    if name in PRESETS:
+        return preset(name)
+    if not Path(name).is_file():
+        raise ConfigError(f"unknown preset {name!r} and no such config file; presets: "
+                          f"{', '.join(PRESETS)}")
+    return DaaConfig.from_json(Path(name))
+
+
 def _cpu_preset(backbone: BackboneConfig, gaze: dict, fovea: int, policy: dict,
                 train: TrainConfig) -> DaaConfig:
     """The shape of the two presets sized for a CPU: MiniLM, one backbone size for both

@@ -126,6 +126,11 @@ class Experiment:
     """Tasks evaluated (empty = the budget's)."""
 
 
+VARIATION_EXPERIMENTS = {"novel": "objects", "lighting": "lighting", "background": "background"}
+"""Experiment name -> the evaluation variation (`daa.eval.experiments.EXPERIMENTS`) it runs."""
+EXPERIMENT_NAMES = ("ablation", "multitask", *VARIATION_EXPERIMENTS, "threading")
+
+
 def _every(name: str) -> AgentPlan:
     return AgentPlan(name, (("*", name),))
 
@@ -154,11 +159,6 @@ def experiment(name: str, tasks: tuple[str, ...]) -> Experiment:
                 RunPlan("scratch", task_groups=("thread",)))
         return Experiment(runs, (_every("fine-tuned"), _every("scratch")), tasks=("thread",))
     raise UnknownNameError("experiment", name, EXPERIMENT_NAMES)
-
-
-VARIATION_EXPERIMENTS = {"novel": "objects", "lighting": "lighting", "background": "background"}
-"""Experiment name -> the evaluation variation (`daa.eval.experiments.EXPERIMENTS`) it runs."""
-EXPERIMENT_NAMES = ("ablation", "multitask", *VARIATION_EXPERIMENTS, "threading")
 
 
 @dataclass
@@ -297,7 +297,6 @@ def train_runs(jobs: dict[str, tuple[Path, dict]], data: Path, device: str, work
 
 def run_experiment(cfg: ExperimentConfig, progress: bool = True) -> dict:
     """The four stages; returns (and writes to `out/experiment.json`) what they gave."""
-    from daa.data.reader import DaaDataset
     from daa.eval.agents import AgentSpec
     from daa.eval.controller import ControllerConfig
     from daa.eval.experiments import (
@@ -326,8 +325,9 @@ def run_experiment(cfg: ExperimentConfig, progress: bool = True) -> dict:
                        noise=budget.noise, command=" ".join(["daa", *sys.argv[1:]]))
     for line in summary.errors[:5]:
         print(f"error: {line}")
-    ds = DaaDataset(data)
-    data_facts = {"episodes": ds.num_episodes, "frames": ds.num_frames}
+    facts = training_facts(data)
+    lengths = [n for group in facts.lengths.values() for n in group]
+    data_facts = {"episodes": len(lengths), "frames": sum(lengths)}
 
     print(f"[2/4] training {len(exp.runs)} policies and the gaze predictor in {runs_dir}", flush=True)
     jobs = {"gaze": (runs_dir / "gaze", _plan_doc(run_config(budget, None, runs_dir), "gaze",
@@ -338,7 +338,6 @@ def run_experiment(cfg: ExperimentConfig, progress: bool = True) -> dict:
     trained = train_runs(jobs, data, cfg.device, cfg.workers, progress)
 
     print("[3/4] evaluating every agent on the same held-out seeds", flush=True)
-    facts = training_facts(data)
     horizons = (task_horizons(facts.lengths) if budget.max_steps is None
                 else dict.fromkeys(tasks, budget.max_steps))
     eval_tasks = exp.tasks or tasks
@@ -391,7 +390,7 @@ def write_outputs(out: Path, results: list, exp: Experiment, cfg: ExperimentConf
     from dataclasses import asdict
 
     from daa.eval.metrics import group_rates, paired, rate_of, value_of
-    from daa.eval.report import render_report
+    from daa.eval.report import EXPERIMENT_KEY, render_report
     from daa.eval.results import save_results
     from daa.eval.stages import StageSettings, failure_stages
 
@@ -422,7 +421,7 @@ def write_outputs(out: Path, results: list, exp: Experiment, cfg: ExperimentConf
     for variation in exp.variations:
         if variation == "default":
             continue
-        key = {"objects": "object_set"}.get(variation, variation)
+        key = EXPERIMENT_KEY[variation]
         values = list(dict.fromkeys(value_of(r, key) for r in results if r.experiment == variation))
         lines += ["", f"| agent | {' | '.join(values)} |", "|---|" + "---|" * len(values)]
         for a in agents:

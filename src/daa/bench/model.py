@@ -22,7 +22,7 @@ from pathlib import Path
 import torch
 from tqdm import tqdm
 
-from daa.config import ABLATIONS, PRESETS, DaaConfig, preset
+from daa.config import ABLATIONS, DaaConfig, preset, preset_or_file
 from daa.fovea import crop_fovea_pair, resize_global
 from daa.geometry import right_gaze_from_left
 from daa.models.backbones import build_backbone
@@ -158,14 +158,6 @@ def vision_flops(backbone: str, film_dim: int, fovea: int, height: int, width: i
     return out
 
 
-def _config_file(name: str) -> DaaConfig:
-    from daa.errors import ConfigError
-
-    if not Path(name).is_file():
-        raise ConfigError(f"--presets {name!r} is neither a preset ({', '.join(PRESETS)}) nor a config file")
-    return DaaConfig.from_json(Path(name))
-
-
 def run(args: argparse.Namespace) -> int:
     from daa.errors import ConfigError
 
@@ -179,7 +171,7 @@ def run(args: argparse.Namespace) -> int:
     results: dict[str, dict] = {}
     configs = {}
     for name in args.presets:
-        base = preset(name) if name in PRESETS else _config_file(name)
+        base = preset_or_file(name)
         configs[name] = base
         if args.ablations:
             configs |= {f"{name} {k}": base.override(list(v)) for k, v in ABLATIONS.items()}

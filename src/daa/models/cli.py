@@ -3,20 +3,8 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
-from daa.config import PRESETS, DaaConfig, preset
-
-
-def load_config(name_or_path: str, overrides: list[str] | None = None) -> DaaConfig:
-    """A preset by name, or a JSON config file; then `section.field=value` overrides."""
-    cfg = preset(name_or_path) if name_or_path in PRESETS else None
-    if cfg is None:
-        path = Path(name_or_path)
-        if path.suffix != ".json" and not path.exists():
-            preset(name_or_path)  # raises UnknownNameError listing the presets
-        cfg = DaaConfig.from_json(path)
-    return cfg.override(overrides or [])
+from daa.config import preset_or_file
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -34,7 +22,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run_summary(args: argparse.Namespace) -> int:
     from daa.models.summary import paper_comparable, parameter_counts
 
-    cfg = load_config(args.config, args.set)
+    cfg = preset_or_file(args.config).override(args.set)
     counts = parameter_counts(cfg)
     width = max(len(k) for k in counts)
     print(f"config {args.config}: parameters per part")

@@ -7,7 +7,7 @@ import json
 import os
 from pathlib import Path
 
-from daa.config import ABLATIONS, PRESETS, DaaConfig, preset
+from daa.config import ABLATIONS, PRESETS, DaaConfig, preset_or_file
 from daa.errors import ConfigError
 
 
@@ -69,15 +69,6 @@ def overrides(args: argparse.Namespace) -> list[str]:
     return [*ABLATIONS.get(args.ablation or "", ()), *args.set]
 
 
-def load_config(name: str) -> DaaConfig:
-    if name in PRESETS:
-        return preset(name)
-    path = Path(name)
-    if not path.is_file():
-        raise ConfigError(f"--config {name!r} is neither a preset ({', '.join(PRESETS)}) nor a file")
-    return DaaConfig.from_json(path)
-
-
 def check_resume_overrides(cfg: DaaConfig, out: Path, assignments: list[str]) -> None:
     """A resume continues with the run's own config.json: `--set` values that agree with it
     are fine (the same command line again), one that differs is refused, not ignored."""
@@ -115,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
     check_device(args.device, "--device")
     if args.init_from is not None and not (args.init_from / "config.json").is_file():
         raise ConfigError(f"--init-from {args.init_from}: not a training run folder (no config.json)")
-    cfg = load_config(args.config).override(overrides(args))
+    cfg = preset_or_file(args.config).override(overrides(args))
     if args.init_from is not None:
         cfg.train.init_from = str(args.init_from)
     if args.resume and overrides(args):
@@ -152,7 +143,7 @@ def run_views(args: argparse.Namespace) -> int:
     from daa.train.trainer import view_settings
 
     check_workers(args.workers)
-    cfg = load_config(args.config).override(overrides(args))
+    cfg = preset_or_file(args.config).override(overrides(args))
     path = build_views(DaaDataset(args.data), view_settings(cfg), args.views_dir, progress=True,
                        workers=args.workers)
     store = ViewStore(path)
