@@ -17,7 +17,7 @@ from daa.experiment import (
 
 def test_each_experiment_names_the_runs_and_agents_of_the_papers_comparison():
     ablation = experiment("ablation", ("grasp", "thread"))
-    assert [a.name for a in ablation.agents] == ["daa", "no-gaze", "no-dual"]
+    assert [a.name for a in ablation.agents] == ["daa", "no-gaze", "no-dual", "rt1", "rt1-gaze"]
     multitask = experiment("multitask", ("grasp", "thread"))
     specific = next(a for a in multitask.agents if a.name == "task-specific")
     assert dict(specific.runs) == {"grasp": "task-specific-grasp", "thread": "task-specific-thread"}
@@ -77,10 +77,12 @@ def test_ablation_smoke_trains_compares_on_paired_seeds_and_resumes(tmp_path, mo
     cfg = ExperimentConfig("ablation", "smoke", tmp_path / "x", workers=2)
     doc = run_experiment(cfg, progress=False)
     out = tmp_path / "x"
-    assert set(doc["success"]) == {"daa", "no-gaze", "no-dual", "expert"}
+    assert set(doc["success"]) == {"daa", "no-gaze", "no-dual", "rt1", "rt1-gaze", "expert"}
     assert all(s["trials"] == 1 for s in doc["success"].values())
     nogaze = json.loads((out / "runs" / "no-gaze" / "config.json").read_text())["policy"]
     assert nogaze["vision"] == "global" and not nogaze["gaze_anchor"]
+    rt1 = json.loads((out / "runs" / "rt1-gaze" / "config.json").read_text())["policy"]
+    assert rt1["arch"] == "rt1" and rt1["vision"] == "foveated" and not rt1["dual_action"]
     results = json.loads((out / "results.json").read_text())
     seeds = {a: {e["seed"] for e in results["episodes"] if e["agent"] == a} for a in doc["success"]}
     assert len({frozenset(s) for s in seeds.values()}) == 1  # the same seeds for everyone

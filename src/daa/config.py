@@ -26,6 +26,7 @@ LANGUAGE_DIMS = {"minilm": 384, "declutr": 768}
 GAZE_SAMPLING = ("argmax", "sample")
 VISION_MODES = ("foveated", "global")
 VISION_STRIDES = (8, 16, 32)
+POLICY_ARCHS = ("daa", "rt1")
 """Backbone strides the policy can take its vision tokens from."""
 
 
@@ -197,9 +198,62 @@ class FoveaConfig:
 
 
 @dataclass
+class Rt1Config:
+    """The RT-1 baseline's network (`policy.arch = "rt1"`, `daa.models.rt1`): the
+    `robotic-transformer-pytorch` MaxViT + TokenLearner + Transformer the paper trained,
+    sized here for a CPU (the paper's had 198M parameters at 224 x 224)."""
+
+    dim: int = 16
+    """MaxViT width of its first stage (doubled at every later stage)."""
+    depth: tuple[int, ...] = (1, 1, 1)
+    """MaxViT blocks per stage; the image side must be a multiple of window * 2^(stages + 1)."""
+    dim_head: int = 16
+    """Width of one MaxViT attention head."""
+    window: int = 7
+    """MaxViT block / grid attention window (112 = 7 * 2^4 with three stages)."""
+    layers: int = 2
+    """Transformer layers over the learned tokens."""
+    heads: int = 4
+    """Transformer attention heads."""
+    head_dim: int = 16
+    """Width of one Transformer attention head."""
+    tokens: int = 8
+    """TokenLearner tokens per image (RT-1's 8)."""
+    action_bins: int = 256
+    """Bins per action dimension (RT-1's 256), uniform over [-action_range, action_range]."""
+    action_range: float = 4.0
+    """Half-width of the binned range of each normalised delta a(t) - s(t), in its own
+    standard deviations; targets outside are clipped to the edge bins."""
+    dropout: float = 0.1
+    """Dropout inside MaxViT."""
+
+    def __post_init__(self):
+        self.depth = tuple(self.depth)
+        _positive("policy.rt1", dim=self.dim, dim_head=self.dim_head, window=self.window,
+                  layers=self.layers, heads=self.heads, head_dim=self.head_dim,
+                  tokens=self.tokens, action_bins=self.action_bins)
+        if not self.depth or min(self.depth) < 1:
+            raise ConfigError(f"policy.rt1.depth must be one or more positive block counts, got {self.depth!r}")
+        _divisible("policy.rt1", self.dim, self.dim_head)
+        _positive("policy.rt1", action_range=self.action_range)
+        _fraction("policy.rt1", "dropout", self.dropout, 0.0, 0.9)
+
+    @property
+    def image_multiple(self) -> int:
+        """What the input side must be a multiple of: the window at the last stage's
+        resolution (the stem and every stage halve it)."""
+        return self.window * 2 ** len(self.depth)
+
+
+@dataclass
 class PolicyConfig:
     """The policy predictor: FiLM EfficientNetV2 + Transformer encoder-decoder, dual action."""
 
+    arch: str = "daa"
+    """`daa` (the paper's policy predictor) or `rt1` (the RT-1 baseline, `rt1` below: one
+    binned action a step, so it runs as No-dual does; `ABLATIONS["rt1"]`, `["rt1-gaze"]`)."""
+    rt1: Rt1Config = field(default_factory=Rt1Config)
+    """The RT-1 network, used with `arch = "rt1"` only."""
     backbone: BackboneConfig = field(default_factory=BackboneConfig)
     """The backbone over the fovea crops (FiLM after every block)."""
     vision_stride: int = 32
@@ -297,6 +351,14 @@ class PolicyConfig:
                               f"{self.vision_stride!r}")
         if self.vision not in VISION_MODES:
             raise UnknownNameError("policy vision", self.vision, VISION_MODES)
+        if self.arch not in POLICY_ARCHS:
+            raise UnknownNameError("policy arch", self.arch, POLICY_ARCHS)
+        if self.arch == "rt1":
+            kept = [f"policy.{k}=false" for k in ("dual_action", "gaze_anchor", "velocity", "previous_command")
+                    if getattr(self, k)] + (["policy.local_chunk=1"] if self.local_chunk != 1 else [])
+            if kept:
+                raise ConfigError(f"policy.arch=rt1 predicts one binned action from the current frame: "
+                                  f"set {' '.join(kept)} (daa train --ablation rt1 does)")
         if self.vision == "global" and self.gaze_anchor:
             raise ConfigError("policy.vision=global (No-gaze) has no gaze to anchor to: set "
                               "policy.gaze_anchor=false too (daa train --ablation no-gaze does)")
@@ -605,16 +667,27 @@ def _from_dict(cls: type, d: Any, prefix: str) -> Any:
 
 PRESETS = ("tiny", "small", "paper")
 
+_RT1 = ("policy.arch=rt1", "policy.dual_action=false", "policy.local_chunk=1", "policy.gaze_anchor=false",
+        "policy.velocity=false", "policy.previous_command=false", "fovea.size=112")
+
 ABLATIONS: dict[str, tuple[str, ...]] = {
     "no-gaze": ("policy.vision=global", "policy.gaze_anchor=false"),
     "no-dual": ("policy.dual_action=false",),
+    "rt1": _RT1 + ("policy.vision=global",),
+    "rt1-gaze": _RT1 + ("policy.vision=foveated",),
 }
 """The paper's ablations (its Fig. "Results of the ablation studies") as overrides of any
 config: No-gaze "lacks the visual attention mechanism, but uses global vision instead of
 foveated vision" (whole frames resized to the fovea's size, no gaze input); No-dual
 "does not distinguish dual-action and considers all actions as reactive" (the local head
 only, acting every step). Both keep the gaze predictor, which the controller still asks
-for the dual-action mode; without a global head every step is local anyway."""
+for the dual-action mode; without a global head every step is local anyway.
+
+The two baselines replace the policy network by RT-1 (`policy.arch = "rt1"`), as the
+paper modified it: the current frame only, one binned action a step. `rt1` sees the left
+frame resized to 112 x 112 (the paper's 224 x 224 global vision, halved for the CPU);
+`rt1-gaze` the left fovea resized to the same size with both arms' states and the gaze as
+extra input channels ("RT-1 with gaze", the paper's appendix)."""
 
 
 def preset_or_file(name: str) -> DaaConfig:

@@ -25,10 +25,10 @@ from tqdm import tqdm
 from daa.config import ABLATIONS, DaaConfig, preset, preset_or_file
 from daa.fovea import crop_fovea_pair, resize_global
 from daa.geometry import right_gaze_from_left
+from daa.models import build_policy
 from daa.models.backbones import build_backbone
 from daa.models.gaze import GazePredictor
 from daa.models.language import LanguageEmbedding
-from daa.models.policy import PolicyPredictor
 from daa.sim.camera import StereoRig
 from daa.sim.camera import calibration as sim_calibration
 
@@ -37,7 +37,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--presets", nargs="+", default=["tiny", "small"],
                         help="presets (or config JSON files, e.g. models/reference/config.json) to time")
     parser.add_argument("--ablations", action="store_true",
-                        help="also time each one's No-gaze and No-dual ablations (daa.config.ABLATIONS)")
+                        help="also time each one's ablations and RT-1 baselines (daa.config.ABLATIONS)")
     parser.add_argument("--image", default="360x640", help="full frame HxW for the control step")
     parser.add_argument("--repeats", type=int, default=10, help="timed repetitions (median kept)")
     parser.add_argument("--batch", type=int, default=8, help="training-step batch size")
@@ -77,7 +77,7 @@ def _median_time(fn, repeats: int, device: torch.device, warmup: int = 2) -> flo
 def control_step_seconds(cfg: DaaConfig, height: int, width: int, repeats: int, device) -> float:
     """Median seconds of one gaze -> fovea -> policy step at batch 1."""
     gaze = GazePredictor(cfg.gaze, cfg.language.dim).to(device).eval()
-    policy = PolicyPredictor(cfg.policy, cfg.language.dim)
+    policy = build_policy(cfg)
     policy.set_camera(sim_calibration(StereoRig(), 320, 180))  # any camera: speed only
     policy = policy.to(device).eval()
     left = torch.randint(0, 256, (1, 3, height, width), dtype=torch.uint8, device=device)
@@ -106,7 +106,7 @@ def control_step_seconds(cfg: DaaConfig, height: int, width: int, repeats: int, 
 def train_step_seconds(cfg: DaaConfig, batch: int, repeats: int, device) -> dict[str, float]:
     """Median seconds of one optimisation step of each network at `batch`."""
     gaze = GazePredictor(cfg.gaze, cfg.language.dim).to(device).train()
-    policy = PolicyPredictor(cfg.policy, cfg.language.dim)
+    policy = build_policy(cfg)
     policy.set_camera(sim_calibration(StereoRig(), 320, 180))  # any camera: speed only
     policy = policy.to(device).train()
     lang = _lang(cfg, batch, device)

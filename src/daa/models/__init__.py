@@ -12,6 +12,7 @@ if TYPE_CHECKING:
     from daa.config import DaaConfig
     from daa.models.gaze import GazePredictor
     from daa.models.policy import PolicyOutput, PolicyPredictor
+    from daa.models.rt1 import Rt1Policy
 
 
 def build_gaze(cfg: DaaConfig) -> GazePredictor:
@@ -21,8 +22,13 @@ def build_gaze(cfg: DaaConfig) -> GazePredictor:
     return GazePredictor(cfg.gaze, cfg.language.dim)
 
 
-def build_policy(cfg: DaaConfig) -> PolicyPredictor:
-    """The policy predictor of a full configuration."""
+def build_policy(cfg: DaaConfig) -> PolicyPredictor | Rt1Policy:
+    """The policy network of a full configuration: the DAA policy predictor, or the RT-1
+    baseline (`policy.arch = "rt1"`, same forward signature)."""
+    if cfg.policy.arch == "rt1":
+        from daa.models.rt1 import Rt1Policy
+
+        return Rt1Policy(cfg.policy, cfg.language.dim, cfg.fovea.size)
     from daa.models.policy import PolicyPredictor
 
     return PolicyPredictor(cfg.policy, cfg.language.dim)

@@ -6,6 +6,7 @@ import torch
 from torch import nn
 
 from daa.config import DaaConfig
+from daa.models import build_policy
 from daa.models.gaze import GazePredictor
 from daa.models.language import language_parameter_count
 from daa.models.policy import PolicyPredictor
@@ -28,12 +29,33 @@ def parameter_counts(cfg: DaaConfig) -> dict[str, int]:
     parts, plus "total". Nothing is allocated (meta device)."""
     with torch.device("meta"):
         gaze = GazePredictor(cfg.gaze, cfg.language.dim)
-        policy = PolicyPredictor(cfg.policy, cfg.language.dim)
-    film = _count(policy.backbone.films)
+        policy = build_policy(cfg)
     counts = {
         "language encoder (frozen)": language_parameter_count(cfg.language),
         "gaze.backbone": _count(gaze.backbone),
         "gaze.attention": _count(gaze) - _count(gaze.backbone),
+    }
+    counts |= _rt1_parts(policy) if cfg.policy.arch == "rt1" else _daa_parts(policy)
+    assert sum(v for k, v in counts.items() if k.startswith("policy.")) == _count(policy)
+    counts["total"] = sum(counts.values())
+    return counts
+
+
+def _rt1_parts(policy) -> dict[str, int]:
+    net = policy.net
+    film = _count(net.conditioner)
+    return {
+        "policy.backbone": _count(net.vit),
+        "policy.film": film,
+        "policy.tokens": _count(net.token_learner),
+        "policy.encoder": _count(net.transformer),
+        "policy.heads": _count(net.to_logits),
+    }
+
+
+def _daa_parts(policy: PolicyPredictor) -> dict[str, int]:
+    film = _count(policy.backbone.films)
+    return {
         "policy.backbone": _count(policy.backbone) - film,
         "policy.film": film,
         "policy.tokens": _count(
@@ -48,9 +70,6 @@ def parameter_counts(cfg: DaaConfig) -> dict[str, int]:
             getattr(policy, "valid_head", None),
         ),
     }
-    assert sum(v for k, v in counts.items() if k.startswith("policy.")) == _count(policy)
-    counts["total"] = sum(counts.values())
-    return counts
 
 
 def paper_comparable(counts: dict[str, int]) -> int:
