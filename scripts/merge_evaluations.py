@@ -1,12 +1,13 @@
 """Pool agents of several evaluations on the same kind of seeds into one results folder.
 
-    python scripts/merge_evaluations.py OUT DIR:AGENT[=NAME] [DIR:AGENT[=NAME] ...]
+    python scripts/merge_evaluations.py OUT DIR:AGENT[=NAME] [DIR:AGENT[=NAME] ...] [--tasks T ...]
 
 Each DIR:AGENT takes that agent's episodes from DIR/results.json, under NAME if given
 (several evaluations of one agent on disjoint seed sets pool under one name). OUT gets
 `results.json` and, by `daa.eval.report.render_report`, `report.md` with the paper-style
 bars (one per agent and task group, 95% Wilson intervals); video links point back into the
-source folders. The comparison figures of README and docs are drawn this way from the
+source folders. `--tasks` keeps only those tasks' episodes (a comparison some agents ran
+on fewer tasks). The comparison figures of README and docs are drawn this way from the
 evaluations' own files.
 """
 
@@ -22,7 +23,7 @@ from daa.eval.report import render_report
 from daa.eval.results import load_results, save_results
 
 
-def merge(out: Path, sources: list[str]) -> Path:
+def merge(out: Path, sources: list[str], tasks: list[str] | None = None) -> Path:
     episodes, metas, seen = [], {}, set()
     for item in sources:
         where, _, name = item.partition("=")
@@ -30,7 +31,7 @@ def merge(out: Path, sources: list[str]) -> Path:
         if not folder:
             raise SystemExit(f"{item}: expected DIR:AGENT[=NAME]")
         results, meta = load_results(folder)
-        chosen = [r for r in results if r.agent == agent]
+        chosen = [r for r in results if r.agent == agent and (not tasks or r.task in tasks)]
         if not chosen:
             raise SystemExit(f"{folder}: no episodes of agent {agent!r}")
         name = name or agent
@@ -50,4 +51,8 @@ def merge(out: Path, sources: list[str]) -> Path:
 if __name__ == "__main__":
     if len(sys.argv) < 3:
         raise SystemExit(__doc__)
-    print(merge(Path(sys.argv[1]), sys.argv[2:]))
+    args, tasks = sys.argv[2:], None
+    if "--tasks" in args:
+        at = args.index("--tasks")
+        args, tasks = args[:at], args[at + 1:]
+    print(merge(Path(sys.argv[1]), args, tasks))

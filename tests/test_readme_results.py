@@ -69,3 +69,7 @@ def test_merge_pools_one_agent_over_disjoint_seed_sets_and_refuses_a_repeat(tmp_
     assert "**2 of 3**" in report.read_text()
     with pytest.raises(SystemExit, match="twice"):
         merge.merge(tmp_path / "N", [f"{tmp_path}/E1:ref", f"{tmp_path}/E1:ref"])
+    save_results(tmp_path / "E3", [EpisodeResult("ref", t, t, 5, True, 10) for t in ("grasp", "thread")],
+                 {"image size": "72x128"})
+    merge.merge(tmp_path / "T", [f"{tmp_path}/E3:ref"], tasks=["thread"])
+    assert [r.task for r in load_results(tmp_path / "T")[0]] == ["thread"]  # --tasks keeps those only
