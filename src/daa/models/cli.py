@@ -1,10 +1,11 @@
-"""`daa model summary --config tiny|small|paper|FILE.json`: parameter counts per part."""
+"""`daa model summary --config tiny|small|paper|FILE.json [--ablation NAME]`: parameter counts per part."""
 
 from __future__ import annotations
 
 import argparse
 
 from daa.config import preset_or_file
+from daa.train.cli import add_ablation_argument, overrides
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -15,6 +16,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     summary.add_argument(
         "--set", action="append", default=[], metavar="SECTION.FIELD=VALUE", help="override a field"
     )
+    add_ablation_argument(summary)
     summary.set_defaults(func=run_summary)
     model.set_defaults(func=lambda args: (model.print_help(), 2)[1])
 
@@ -22,7 +24,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run_summary(args: argparse.Namespace) -> int:
     from daa.models.summary import paper_comparable, parameter_counts
 
-    cfg = preset_or_file(args.config).override(args.set)
+    cfg = preset_or_file(args.config).override(overrides(args))
     counts = parameter_counts(cfg)
     width = max(len(k) for k in counts)
     print(f"config {args.config}: parameters per part")
