@@ -226,9 +226,15 @@ class Rt1Config:
     standard deviations; targets outside are clipped to the edge bins."""
     dropout: float = 0.1
     """Dropout inside MaxViT."""
+    decode: str = "argmax"
+    """How an action is read from the bins when acting: `argmax` (RT-1's) or `sample`
+    (each dimension's bin drawn from its softmax; a diagnostic: a greedy policy stuck in
+    one mode of a bimodal action stays stuck, a sampled one does not)."""
 
     def __post_init__(self):
         self.depth = tuple(self.depth)
+        if self.decode not in ("argmax", "sample"):
+            raise UnknownNameError("policy.rt1 decode", self.decode, ("argmax", "sample"))
         _positive("policy.rt1", dim=self.dim, dim_head=self.dim_head, window=self.window,
                   layers=self.layers, heads=self.heads, head_dim=self.head_dim,
                   tokens=self.tokens, action_bins=self.action_bins)

@@ -89,3 +89,16 @@ def test_rt1_parameter_counts_add_up(cfg):
     policy = build_policy(_rt1(cfg))
     assert sum(v for k, v in counts.items() if k.startswith("policy.")) == sum(
         p.numel() for p in policy.parameters())
+
+
+def test_sampled_decoding_draws_bins_when_acting_and_argmax_when_training(cfg, lang):
+    sampled = build_policy(_rt1(cfg).override(["policy.rt1.decode=sample"]))
+    inputs = _inputs(cfg, lang)
+    sampled.train()
+    first = sampled(*inputs)
+    assert torch.equal(first.local, from_bins(first.logits.argmax(-1), sampled.cfg.rt1))
+    sampled.eval()
+    draws = [sampled(*inputs).local for _ in range(3)]
+    assert not torch.equal(draws[0], draws[1]) or not torch.equal(draws[1], draws[2])
+    with pytest.raises(ConfigError, match="decode"):
+        cfg.override(["policy.rt1.decode=beam"])

@@ -99,6 +99,9 @@ class DaaAgent:
         self.policy.require_gaze(spec.run_dir)
 
     def policy_for(self, env, episode: EpisodeSpec):
+        import torch
+
+        torch.manual_seed(episode.seed)  # a sampling policy draws the same on the same seed
         return self.policy
 
 

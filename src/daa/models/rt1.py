@@ -77,7 +77,8 @@ class Rt1Output:
     logits: torch.Tensor
     """[B, 20, bins] per-dimension bin logits."""
     local: torch.Tensor
-    """[B, 20] the argmax bins' deltas a(t) - s(t), normalised (RT-1 acts on the argmax)."""
+    """[B, 20] the chosen bins' deltas a(t) - s(t), normalised (RT-1 acts on the argmax;
+    `rt1.decode = "sample"` draws them when not training)."""
     global_traj: None = None
     global_valid_logits: None = None
     local_chunk: None = None
@@ -131,7 +132,11 @@ class Rt1Policy(nn.Module):
             planes = torch.cat([state.to(x.dtype), g], -1)[:, :, None, None]
             x = torch.cat([x, planes.expand(-1, -1, *x.shape[-2:])], 1)
         logits = self.net(x[:, :, None], text_embeds=lang.pooled.to(x.dtype), cond_drop_prob=0.0)[:, 0]
-        return Rt1Output(logits, from_bins(logits.argmax(-1), self.cfg.rt1))
+        if self.cfg.rt1.decode == "sample" and not self.training:
+            chosen = torch.distributions.Categorical(logits=logits.float()).sample()
+        else:
+            chosen = logits.argmax(-1)
+        return Rt1Output(logits, from_bins(chosen, self.cfg.rt1))
 
     def loss(self, out: Rt1Output, targets: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """Cross-entropy of every dimension's bin of the target delta targets["local"] [B,20]
