@@ -26,8 +26,9 @@ LANGUAGE_DIMS = {"minilm": 384, "declutr": 768}
 GAZE_SAMPLING = ("argmax", "sample")
 VISION_MODES = ("foveated", "global")
 VISION_STRIDES = (8, 16, 32)
-POLICY_ARCHS = ("daa", "rt1")
 """Backbone strides the policy can take its vision tokens from."""
+POLICY_ARCHS = ("daa", "rt1")
+RT1_DECODES = ("argmax", "sample")
 
 
 def _positive(owner: str, **values: float) -> None:
@@ -233,8 +234,8 @@ class Rt1Config:
 
     def __post_init__(self):
         self.depth = tuple(self.depth)
-        if self.decode not in ("argmax", "sample"):
-            raise UnknownNameError("policy.rt1 decode", self.decode, ("argmax", "sample"))
+        if self.decode not in RT1_DECODES:
+            raise UnknownNameError("policy.rt1 decode", self.decode, RT1_DECODES)
         _positive("policy.rt1", dim=self.dim, dim_head=self.dim_head, window=self.window,
                   layers=self.layers, heads=self.heads, head_dim=self.head_dim,
                   tokens=self.tokens, action_bins=self.action_bins)

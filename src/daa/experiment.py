@@ -18,8 +18,9 @@ much: demonstrations, epochs, evaluation episodes. Four resumable stages:
    its figures (one bar per agent and task group, 95% Wilson intervals).
 
 The experiments follow the paper's Section IV: `ablation` (DAA, No-gaze, No-dual, RT-1,
-RT-1 with gaze: the model's switches and the baseline network, `daa.config.ABLATIONS`), `multitask` (one multi-task model against one
-model per task group, each trained for the same epochs on its group's demonstrations),
+RT-1 with gaze: the model's switches and the baseline network, `daa.config.ABLATIONS`),
+`multitask` (one multi-task model against one model per task group, each trained for the
+same epochs on its group's demonstrations),
 `novel` / `lighting` / `background` (the multi-task model on seen and novel objects, three
 lightings, four tablecloths; the gray one and the novel objects never in training) and
 `threading` (the thread group fine-tuned from a model trained on every other group,

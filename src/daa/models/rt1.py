@@ -52,11 +52,6 @@ def register_offline_text() -> None:
     cfg.CONDITION_CONFIG.setdefault(OFFLINE_TEXT, OfflineText)
 
 
-def bin_centers(cfg: Rt1Config) -> torch.Tensor:
-    """[bins] the value each action bin stands for."""
-    return torch.linspace(-cfg.action_range, cfg.action_range, cfg.action_bins)
-
-
 def to_bins(x: torch.Tensor, cfg: Rt1Config) -> torch.Tensor:
     """Normalised deltas [..., D] -> their nearest bin [..., D] (long), clipped to the range."""
     r, n = cfg.action_range, cfg.action_bins
