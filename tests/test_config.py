@@ -149,3 +149,8 @@ def test_override_reaches_nested_fields():
     assert cfg.gaze.backbone.channels == 0.25
     with pytest.raises(UnknownNameError, match="policy.backbone field"):
         preset("tiny").override(["policy.backbone.width=3"])
+
+
+def test_a_frozen_backbone_without_pretrained_weights_is_refused():
+    with pytest.raises(ConfigError, match="backbone.frozen.*pretrained_path"):
+        preset("tiny").override(["policy.backbone.frozen=true"])

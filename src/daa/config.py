@@ -59,10 +59,20 @@ class BackboneConfig:
     depth: float = 1.0
     """Depth (blocks per stage) multiplier."""
     pretrained_path: str = ""
-    """Local safetensors file with timm weights for the backbone; empty = random init."""
+    """Local safetensors file with timm weights for the backbone; empty = random init
+    (`daa model weights lite0 --out FILE` writes EfficientNet-Lite0's ImageNet weights,
+    for `name = "efficientnet_lite0"`, channels and depth 1)."""
+    frozen: bool = False
+    """Keep the loaded weights as they are: no gradient (its FiLM layers stay the
+    identity), batch norm on its ImageNet statistics. Pretrained features then cannot be
+    bent to remember a few hundred training scenes, and a step costs a forward pass of
+    the backbone only (a frozen Lite0 cut at stride 16 trains faster than the tiny
+    preset's trainable backbone). Needs `pretrained_path`."""
 
     def __post_init__(self):
         _positive("backbone", channels=self.channels, depth=self.depth)
+        if self.frozen and not self.pretrained_path:
+            raise ConfigError("backbone.frozen keeps pretrained weights fixed: set backbone.pretrained_path too")
 
 
 LEGACY_BACKBONE_KEYS = {"backbone": "name", "backbone_channels": "channels",
@@ -343,6 +353,13 @@ class PolicyConfig:
     """Weight of the per-step validity (binary cross-entropy) loss."""
     local_weight: float = 1.0
     """Weight of the local-delta regression loss."""
+    vision_goal_weight: float = 0.0
+    """Weight of an auxiliary loss that asks the vision tokens alone (pooled over both
+    eyes, one linear layer) for the goal's gripper rotations (both arms' 6D, normalised).
+    An object's yaw, which the grasp's rotation follows, is in the fovea and nowhere
+    else; without this the policy fits its training episodes' rotations from where it
+    looks and what it was told (the same fit with other frames' images), and on new
+    scenes it cannot. 0 = off (the paper's losses)."""
 
     def __post_init__(self):
         _positive(
@@ -366,13 +383,15 @@ class PolicyConfig:
             if kept:
                 raise ConfigError(f"policy.arch=rt1 predicts one binned action from the current frame: "
                                   f"set {' '.join(kept)} (daa train --ablation rt1 does)")
+        if self.arch == "rt1" and self.vision_goal_weight > 0:
+            raise ConfigError("policy.vision_goal_weight is a DAA policy loss: set it to 0 with policy.arch=rt1")
         if self.vision == "global" and self.gaze_anchor:
             raise ConfigError("policy.vision=global (No-gaze) has no gaze to anchor to: set "
                               "policy.gaze_anchor=false too (daa train --ablation no-gaze does)")
         if self.velocity and self.previous_command:
             raise ConfigError("policy.velocity and policy.previous_command exclude each other "
                               "(one previous input)")
-        for name in ("goal_weight", "global_weight", "valid_weight", "local_weight"):
+        for name in ("goal_weight", "global_weight", "valid_weight", "local_weight", "vision_goal_weight"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"policy.{name} must be >= 0, got {getattr(self, name)!r}")
 

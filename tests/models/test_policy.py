@@ -1,3 +1,5 @@
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import torch
@@ -301,3 +303,31 @@ def test_a_finer_vision_stride_gives_more_tokens_from_a_shorter_backbone(cfg, la
     assert (n32, n16) == ((s // 32) ** 2, (s // 16) ** 2) and blocks16 < blocks32
     with pytest.raises(ConfigError, match="vision_stride"):
         replace(cfg.policy, vision_stride=4)
+
+
+def test_the_vision_goal_reads_only_the_images_and_is_trained_toward_the_goals_rotations(cfg, lang):
+    cfg = cfg.override(["policy.vision_goal_weight=0.1"])
+    policy = build_policy(cfg).eval()
+    a, b, s, g, _, p = _inputs(cfg, lang)
+    out = policy(a, b, s, g, lang, p)
+    assert out.vision_goal.shape == (B, 12)
+    other = policy(a, b, _state(), torch.rand(B, 4), lang, p)  # other states and gaze
+    assert torch.allclose(out.vision_goal, other.vision_goal)
+    assert not torch.allclose(out.vision_goal, policy(a.flip(0), b.flip(0), s, g, lang, p).vision_goal)
+
+    targets = _targets()
+    want = torch.cat([targets["goal"][:, 3:9], targets["goal"][:, 13:19]], -1)
+    losses = policy.loss(out, targets)
+    assert torch.isclose(losses["vision_goal"], torch.nn.functional.mse_loss(out.vision_goal, want))
+    assert torch.isclose(losses["total"] - 0.1 * losses["vision_goal"],
+                         policy.loss(replace(out, vision_goal=None), targets)["total"])
+
+    plain = build_policy(cfg.override(["policy.vision_goal_weight=0"])).eval()  # the paper's losses
+    assert plain(a, b, s, g, lang, p).vision_goal is None and not hasattr(plain, "vision_goal_head")
+
+
+def test_the_vision_goal_is_refused_on_rt1():
+    from daa.config import preset
+
+    with pytest.raises(ConfigError, match="vision_goal_weight"):
+        preset("tiny").override([*ABLATIONS["rt1"], "policy.vision_goal_weight=0.1"])

@@ -106,3 +106,19 @@ def test_a_corrupt_or_missing_checkpoint_is_a_checkpoint_error(run, tmp_path):
     (broken / "config.json").unlink()
     with pytest.raises(CheckpointError, match="config.json"):
         load_models(broken)
+
+
+def test_a_frozen_pretrained_backbone_stays_as_loaded_and_its_run_loads_without_the_file(
+        tmp_path, dataset, make_config):
+    from daa.models.weights import lite0_timm_weights
+
+    lite0 = lite0_timm_weights(tmp_path / "lite0.safetensors")
+    cfg = make_config("policy.backbone.name=efficientnet_lite0", "policy.backbone.channels=1.0",
+                      "policy.backbone.depth=1.0", f"policy.backbone.pretrained_path={lite0}",
+                      "policy.backbone.frozen=true", "policy.vision_stride=16")
+    train(cfg, dataset, tmp_path / "run", "policy", max_steps=2, progress=False, tensorboard=False)
+    pretrained = load_file(str(lite0))
+    lite0.unlink()  # where the run is used, the file it was trained from may not be
+    _cfg, _gaze, policy, _nrm, _lang = load_models(tmp_path / "run", parts=("policy",))
+    kept = policy.backbone.timm_state_dict()
+    assert all(torch.equal(v, pretrained[k]) for k, v in kept.items())

@@ -53,6 +53,7 @@ class Backbone(nn.Module):
         net: nn.Module,
         strides: tuple[int, ...],
         film_dim: int | None,
+        frozen: bool = False,
     ):
         super().__init__()
         info = {}  # stride -> (stage index, channels), the deepest stage at that stride
@@ -77,6 +78,16 @@ class Backbone(nn.Module):
             )
         self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1), persistent=False)
         self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1), persistent=False)
+        self.frozen = frozen
+
+    def freeze(self) -> None:
+        """No gradient to any weight (FiLM included) and batch norm in eval mode for good."""
+        self.frozen = True
+        self.requires_grad_(False)
+        super().train(False)
+
+    def train(self, mode: bool = True) -> Backbone:
+        return super().train(mode and not self.frozen)
 
     def forward(self, images: torch.Tensor, cond: torch.Tensor | None = None) -> list[torch.Tensor]:
         if self.films is not None and cond is None:
@@ -139,11 +150,13 @@ def build_backbone(
     strides: tuple[int, ...] = (32,),
     channel_multiplier: float = 1.0,
     depth_multiplier: float = 1.0,
+    frozen: bool = False,
 ) -> Backbone:
     """An EfficientNetV2 backbone by timm name, FiLM after every block when `film_dim` is set.
 
     `channel_multiplier` / `depth_multiplier` shrink the network (CPU-sized presets); they
-    must stay 1 for the weights of the named model to fit.
+    must stay 1 for the weights of the named model to fit. `frozen` keeps the loaded
+    weights fixed (`Backbone.freeze`).
     """
     kwargs = {}
     if channel_multiplier != 1.0:
@@ -161,6 +174,8 @@ def build_backbone(
     backbone = Backbone(net, strides, film_dim)
     if pretrained_path:
         backbone.load_timm_weights(pretrained_path)
+    if frozen:
+        backbone.freeze()
     return backbone
 
 
@@ -169,4 +184,4 @@ def backbone_from_config(cfg: BackboneConfig, film_dim: int | None = None, *,
     """`build_backbone` from a config's `BackboneConfig`: the one way every model builds its
     backbone (gaze predictor, policy, annotator)."""
     return build_backbone(cfg.name, cfg.pretrained_path or None, film_dim, strides=strides,
-                          channel_multiplier=cfg.channels, depth_multiplier=cfg.depth)
+                          channel_multiplier=cfg.channels, depth_multiplier=cfg.depth, frozen=cfg.frozen)

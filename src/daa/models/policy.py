@@ -8,6 +8,8 @@
         -> Transformer decoder, learned queries (H global steps + K local)
             global queries -> commands a(t..t+H-1) [B,H,20] and per-step validity logits
             local queries  -> deltas a(t+k) - s(t) [B,K,20] (K = `local_chunk`, 1 in the paper)
+    (with `vision_goal_weight`) visual tokens alone, pooled -> the goal's rotations [B,12],
+        an auxiliary target that only the images can give (an object's yaw)
 
 Gaze anchoring (`gaze_anchor`; on in the tiny and small presets): the stereo gaze triangulates to the world
 point p it fixates (`daa.geometry.triangulate_gaze`, with the camera the trainer stores by
@@ -98,6 +100,9 @@ class PolicyOutput:
     local_chunk: torch.Tensor | None = None
     """[B, K, 20] the deltas a(t+k) - s(t), k < K, each step in its own normalised units
     (step 0 is `local`); None when `local_chunk` is 1."""
+    vision_goal: torch.Tensor | None = None
+    """[B, 12] the goal's rotations (both arms' 6D, normalised) from the visual tokens
+    alone; None when `vision_goal_weight` is 0."""
 
 
 def global_length(valid_logits: torch.Tensor, threshold: float = 0.5) -> torch.Tensor:
@@ -143,6 +148,8 @@ class PolicyPredictor(nn.Module):
         if cfg.dual_action:
             self.global_head = nn.Linear(w, STATE_DIM + self.gates)
             self.valid_head = nn.Linear(w, 1)
+        if cfg.vision_goal_weight > 0:  # both eyes' pooled tokens -> both arms' goal rotations
+            self.vision_goal_head = nn.Linear(2 * w, len(ARMS) * (ROT6D.stop - ROT6D.start))
         self.register_buffer("state_mean", torch.zeros(STATE_DIM))
         self.register_buffer("state_std", torch.ones(STATE_DIM))
         if anchor:  # the left camera (fx, fy, cx, cy, width, height, baseline) and its pose
@@ -266,13 +273,13 @@ class PolicyPredictor(nn.Module):
 
     def encode(
         self, fovea_left, fovea_right, state, gaze, lang: LanguageEmbedding, previous=None,
-        anchored=None,
+        anchored=None, vision=None,
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Encoder output [B, N, w] and its padding mask [B, N] (True = padding);
-        `anchored` is `anchor(gaze)` when the caller has it already."""
+        `anchored` is `anchor(gaze)` and `vision` the visual tokens when the caller has them."""
         b, dev = state.shape[0], state.device
         pooled = lang.pooled.to(state.dtype)
-        vis_l, vis_r = self._vision_tokens(fovea_left, fovea_right, pooled)
+        vis_l, vis_r = vision if vision is not None else self._vision_tokens(fovea_left, fovea_right, pooled)
         arm_states = state.view(b, 2, ARM_STATE_DIM)
         if self.cfg.previous_command:
             lead = (previous - state).view(b, 2, ARM_STATE_DIM)
@@ -328,7 +335,8 @@ class PolicyPredictor(nn.Module):
             raise ValueError("policy.velocity needs the previous state s(t-1)")
         base = previous if cfg.previous_command else state  # what the outputs are relative to
         anchor, ok = self.anchor(gaze) if self.gates else (None, None)
-        memory, pad = self.encode(fovea_left, fovea_right, state, gaze, lang, previous, (anchor, ok))
+        vision = self._vision_tokens(fovea_left, fovea_right, lang.pooled.to(state.dtype))
+        memory, pad = self.encode(fovea_left, fovea_right, state, gaze, lang, previous, (anchor, ok), vision)
         k = cfg.mdn_components
         g = self.goal_head(memory[:, 0])
         logits = g[:, :k]
@@ -352,8 +360,11 @@ class PolicyPredictor(nn.Module):
             steps_base = base[:, None].expand(b, cfg.horizon, -1)
             global_traj = self._valid_states(self._anchored(steps_base, self.global_head(steps), anchor, ok))
             valid = self.valid_head(steps).squeeze(-1)
+        vision_goal = None
+        if cfg.vision_goal_weight > 0:
+            vision_goal = self.vision_goal_head(torch.cat([v.mean(1) for v in vision], -1))
         return PolicyOutput(goal, global_traj, valid, chunk[:, 0],
-                            chunk if cfg.local_chunk > 1 else None)
+                            chunk if cfg.local_chunk > 1 else None, vision_goal)
 
     def loss(self, out: PolicyOutput, targets: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """Named losses and their weighted sum "total".
@@ -384,5 +395,9 @@ class PolicyPredictor(nn.Module):
                 out.global_valid_logits, mask.to(out.global_valid_logits.dtype)
             )
             total = total + cfg.global_weight * losses["global"] + cfg.valid_weight * losses["valid"]
+        if out.vision_goal is not None:
+            rotations = torch.cat([targets["goal"][:, o + ROT6D.start:o + ROT6D.stop] for o in ARM_OFFSET.values()], -1)
+            losses["vision_goal"] = F.mse_loss(out.vision_goal, rotations)
+            total = total + cfg.vision_goal_weight * losses["vision_goal"]
         losses["total"] = total
         return losses

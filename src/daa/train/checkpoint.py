@@ -310,6 +310,17 @@ def load_config(run_dir: str | Path) -> DaaConfig:
     return DaaConfig.from_json(path)
 
 
+def _weights_from_checkpoint(cfg: DaaConfig) -> DaaConfig:
+    """`cfg` with its backbones built bare: the checkpoint holds their weights, so the
+    pretrained file they were trained from is neither read nor needed where the run is used."""
+    from dataclasses import replace
+
+    def bare(section):
+        return replace(section, backbone=replace(section.backbone, pretrained_path="", frozen=False))
+
+    return replace(cfg, gaze=bare(cfg.gaze), policy=bare(cfg.policy))
+
+
 def load_models(run_dir: str | Path, device: str | torch.device = "cpu",
                 parts: tuple[str, ...] = PARTS):
     """(cfg, gaze_model | None, policy_model | None, normalizer, language) of a run.
@@ -332,7 +343,7 @@ def load_models(run_dir: str | Path, device: str | torch.device = "cpu",
         digest = expected_digest(ckpt, name, sums)
         if digest is not None:
             verify_file(ckpt / name, digest)
-    language, gaze, policy = build_models(cfg, parts)
+    language, gaze, policy = build_models(_weights_from_checkpoint(cfg), parts)
     for part, model in (("gaze", gaze), ("policy", policy)):
         if model is None:
             continue
