@@ -102,7 +102,13 @@ class PretrainedPolicy:
 def _load_export(path: Path, device: str) -> DaaPolicy:
     """The networks of an export, each tensor file checked against checksums.json."""
     from daa.data.normalize import Normalizer
-    from daa.train.checkpoint import load_config, load_weights, read_json_object, read_tensors
+    from daa.train.checkpoint import (
+        bare_backbones,
+        load_config,
+        load_weights,
+        read_json_object,
+        read_tensors,
+    )
     from daa.train.modules import build_models
 
     sums = read_json_object(path / CHECKSUMS_FILE)
@@ -112,7 +118,7 @@ def _load_export(path: Path, device: str) -> DaaPolicy:
     cfg = load_config(path)
     tensors = read_tensors(path / MODEL_FILE, sums[MODEL_FILE])
     read_tensors(path / "normalizer.safetensors", sums["normalizer.safetensors"])
-    language, gaze, policy = build_models(cfg, ("gaze", "policy"))
+    language, gaze, policy = build_models(bare_backbones(cfg), ("gaze", "policy"))
     for prefix, model in (("gaze.", gaze), ("policy.", policy)):
         weights = {k[len(prefix):]: v for k, v in tensors.items() if k.startswith(prefix)}
         load_weights(model, weights, path / MODEL_FILE, device)

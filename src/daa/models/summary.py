@@ -27,6 +27,9 @@ def _count(*modules: nn.Module | nn.Parameter | None) -> int:
 def parameter_counts(cfg: DaaConfig) -> dict[str, int]:
     """{"part": parameters} for the language encoder, the gaze predictor and the policy's
     parts, plus "total". Nothing is allocated (meta device)."""
+    from daa.train.checkpoint import bare_backbones  # counting reads no weights file
+
+    cfg = bare_backbones(cfg)
     with torch.device("meta"):
         gaze = GazePredictor(cfg.gaze, cfg.language.dim)
         policy = build_policy(cfg)

@@ -310,7 +310,7 @@ def load_config(run_dir: str | Path) -> DaaConfig:
     return DaaConfig.from_json(path)
 
 
-def _weights_from_checkpoint(cfg: DaaConfig) -> DaaConfig:
+def bare_backbones(cfg: DaaConfig) -> DaaConfig:
     """`cfg` with its backbones built bare: the checkpoint holds their weights, so the
     pretrained file they were trained from is neither read nor needed where the run is used."""
     from dataclasses import replace
@@ -343,7 +343,7 @@ def load_models(run_dir: str | Path, device: str | torch.device = "cpu",
         digest = expected_digest(ckpt, name, sums)
         if digest is not None:
             verify_file(ckpt / name, digest)
-    language, gaze, policy = build_models(_weights_from_checkpoint(cfg), parts)
+    language, gaze, policy = build_models(bare_backbones(cfg), parts)
     for part, model in (("gaze", gaze), ("policy", policy)):
         if model is None:
             continue
