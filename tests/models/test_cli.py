@@ -28,15 +28,3 @@ def test_model_summary_counts_an_ablation_or_baseline(capsys):
     assert "policy.decoder" in daa and "policy.decoder" not in rt1  # RT-1 has no decoder
     assert "1,424,384" in rt1  # its FiLM conditioner
 
-
-def test_model_weights_writes_lite0_and_a_policy_trains_on_it_by_the_printed_settings(capsys, tmp_path):
-    from daa.config import preset
-    from daa.models import build_policy
-
-    out = tmp_path / "w" / "lite0.safetensors"
-    assert main(["model", "weights", "lite0", "--out", str(out)]) == 0
-    printed = capsys.readouterr().out
-    sets = [a for a in printed.split() if a.startswith("policy.backbone.")]
-    cfg = preset("tiny").override(["language.encoder=hash", "language.dim=32", *sets])
-    assert cfg.policy.backbone.pretrained_path == str(out)
-    build_policy(cfg)  # loads the written weights

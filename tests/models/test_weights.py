@@ -35,3 +35,16 @@ def test_a_frozen_backbone_gets_no_gradient_and_keeps_its_batch_norm_statistics(
 def test_weights_of_another_layout_are_refused_naming_the_tensor():
     with pytest.raises(CheckpointError, match="a.weight has shape"):
         rename_to_timm({"a.weight": torch.zeros(3)}, {"conv_stem.weight": torch.zeros(4)})
+
+
+def test_the_package_name_as_pretrained_path_loads_the_same_weights_as_the_written_file(lite0):
+    from daa.config import preset
+    from daa.models import build_policy
+    from daa.models.weights import LITE0_PACKAGE
+
+    base = ["language.encoder=hash", "language.dim=32", "policy.backbone.name=efficientnet_lite0",
+            "policy.backbone.channels=1.0", "policy.backbone.depth=1.0", "policy.vision_stride=16"]
+    by_name = build_policy(preset("tiny").override([*base, f"policy.backbone.pretrained_path={LITE0_PACKAGE}"]))
+    by_file = build_policy(preset("tiny").override([*base, f"policy.backbone.pretrained_path={lite0}"]))
+    a, b = by_name.backbone.timm_state_dict(), by_file.backbone.timm_state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)

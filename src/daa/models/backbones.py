@@ -110,17 +110,23 @@ class Backbone(nn.Module):
         return sd
 
     def load_timm_weights(self, path: str | Path) -> None:
-        """Load a safetensors file of timm weights; keys beyond the truncation are ignored."""
+        """Load a safetensors file of timm weights, or the weights a package ships by its
+        name (`daa.models.weights.LITE0_PACKAGE`); keys beyond the truncation are ignored."""
         from safetensors import SafetensorError
         from safetensors.torch import load_file
 
-        path = Path(path)
-        if not path.is_file():
-            raise CheckpointError(f"{path}: backbone weights not found")
-        try:
-            weights = load_file(str(path))
-        except (SafetensorError, OSError) as e:
-            raise CheckpointError(f"{path}: not a readable safetensors file ({e})") from e
+        from daa.models.weights import LITE0_PACKAGE, lite0_tensors
+
+        if str(path) == LITE0_PACKAGE:
+            weights = lite0_tensors()
+        else:
+            path = Path(path)
+            if not path.is_file():
+                raise CheckpointError(f"{path}: backbone weights not found")
+            try:
+                weights = load_file(str(path))
+            except (SafetensorError, OSError) as e:
+                raise CheckpointError(f"{path}: not a readable safetensors file ({e})") from e
         own = self.timm_state_dict()
         missing = [k for k in own if k not in weights]
         if missing:

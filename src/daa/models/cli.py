@@ -1,5 +1,4 @@
-"""`daa model summary --config tiny|small|paper|FILE.json [--ablation NAME]`: parameter counts per part.
-`daa model weights lite0 --out FILE`: ImageNet backbone weights for `backbone.pretrained_path`."""
+"""`daa model summary --config tiny|small|paper|FILE.json [--ablation NAME]`: parameter counts per part."""
 
 from __future__ import annotations
 
@@ -19,11 +18,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     add_ablation_argument(summary)
     summary.set_defaults(func=run_summary)
-    weights = commands.add_parser(
-        "weights", help="write ImageNet backbone weights (from an installed package) as safetensors")
-    weights.add_argument("name", choices=("lite0",), help="lite0: EfficientNet-Lite0 (timm efficientnet_lite0)")
-    weights.add_argument("--out", required=True, help="safetensors file to write")
-    weights.set_defaults(func=run_weights)
     model.set_defaults(func=lambda args: (model.print_help(), 2)[1])
 
 
@@ -40,14 +34,4 @@ def run_summary(args: argparse.Namespace) -> int:
         print(f"  {name:<{width}} {n:>12,d}  ({n / 1e6:7.2f}M)")
     n = paper_comparable(counts)
     print(f"  {'policy + language':<{width}} {n:>12,d}  ({n / 1e6:7.2f}M; counted as the paper counts its 350M model)")
-    return 0
-
-
-def run_weights(args: argparse.Namespace) -> int:
-    from daa.models.weights import LITE0_TIMM_NAME, lite0_timm_weights
-
-    out = lite0_timm_weights(args.out)
-    print(f"wrote {out}: {LITE0_TIMM_NAME} ImageNet weights; train with --set "
-          f"policy.backbone.name={LITE0_TIMM_NAME} --set policy.backbone.channels=1 "
-          f"--set policy.backbone.depth=1 --set policy.backbone.pretrained_path={out}")
     return 0
