@@ -87,3 +87,18 @@ def test_fingertips_pressed_on_the_table_slide_closed(pick_env_700):
         openings.append(env.scene.gripper_opening(arm))
     assert np.all(np.abs(edges[3:]) < 0.001)  # on the table, not digging in
     assert openings[-1] < openings[2] - 0.1  # and closing
+
+
+def test_the_wrist_yaw_that_closes_across_a_card_is_continuous_over_the_sampled_yaws():
+    """Nearby card yaws get nearby wrist rotations (no pi jump inside the sampled +-pi/4),
+    and every one closes along the card's x axis."""
+    from daa.sim.tasks.common import close_across_x, rot_z
+
+    yaws = np.linspace(-np.pi / 4, np.pi / 4, 91)
+    grips = [close_across_x(rot_z(y)) for y in yaws]
+    for a, b in zip(grips, grips[1:], strict=False):
+        step = np.degrees(np.arccos(np.clip((np.trace(a.T @ b) - 1) / 2, -1, 1)))
+        assert step < 2.0  # one degree of object yaw -> one degree of wrist
+    for y, R in zip(yaws, grips, strict=True):
+        closing = R @ np.linalg.inv(R_DOWN) @ np.array([0.0, 1.0, 0.0])
+        assert abs(abs(closing @ np.array([np.cos(y), np.sin(y), 0.0])) - 1) < 1e-9

@@ -71,8 +71,16 @@ def grasp_rotation(R_object: np.ndarray, obj: ObjectChoice) -> np.ndarray:
 
 
 def close_across_x(R_object: np.ndarray) -> np.ndarray:
-    """Top-down gripper rotation whose fingers close along the object's local x axis."""
-    return rot_z(wrap_yaw(yaw_of(R_object) + np.pi / 2, np.pi)) @ R_DOWN
+    """Top-down gripper rotation whose fingers close along the object's local x axis.
+
+    Of the two wrist yaws that do it (pi apart), the one in [0, pi): continuous in the
+    object's yaw over the sampled +-pi/4, as a demonstrator turns the wrist the same way
+    for the same card. The yaw nearest the start (in [-pi/2, pi/2)) jumps by pi at an
+    object yaw of 0, the middle of the sampled range: near-identical scenes were then
+    demonstrated with opposite wrist turns, and a policy regressing the two learns their
+    mean, the one yaw that closes along the card's long side (docs/simulator.md).
+    """
+    return rot_z(np.pi / 2 + wrap_yaw(yaw_of(R_object), np.pi)) @ R_DOWN
 
 
 def grasp_height(center_z: float) -> float:
