@@ -53,7 +53,6 @@ class Backbone(nn.Module):
         net: nn.Module,
         strides: tuple[int, ...],
         film_dim: int | None,
-        frozen: bool = False,
     ):
         super().__init__()
         info = {}  # stride -> (stage index, channels), the deepest stage at that stride
@@ -78,7 +77,7 @@ class Backbone(nn.Module):
             )
         self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1), persistent=False)
         self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1), persistent=False)
-        self.frozen = frozen
+        self.frozen = False  # `freeze` sets it
 
     def freeze(self) -> None:
         """No gradient to any weight (FiLM included) and batch norm in eval mode for good."""

@@ -272,14 +272,13 @@ class PolicyPredictor(nn.Module):
         return tokens[:b], tokens[b:]
 
     def encode(
-        self, fovea_left, fovea_right, state, gaze, lang: LanguageEmbedding, previous=None,
-        anchored=None, vision=None,
+        self, vision, state, gaze, lang: LanguageEmbedding, previous=None, anchored=None,
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Encoder output [B, N, w] and its padding mask [B, N] (True = padding);
-        `anchored` is `anchor(gaze)` and `vision` the visual tokens when the caller has them."""
+        """Encoder output [B, N, w] and its padding mask [B, N] (True = padding), from the
+        visual tokens `vision` (left, right: `_vision_tokens`); `anchored` is
+        `anchor(gaze)` when the caller has it already."""
         b, dev = state.shape[0], state.device
-        pooled = lang.pooled.to(state.dtype)
-        vis_l, vis_r = vision if vision is not None else self._vision_tokens(fovea_left, fovea_right, pooled)
+        vis_l, vis_r = vision
         arm_states = state.view(b, 2, ARM_STATE_DIM)
         if self.cfg.previous_command:
             lead = (previous - state).view(b, 2, ARM_STATE_DIM)
@@ -336,7 +335,7 @@ class PolicyPredictor(nn.Module):
         base = previous if cfg.previous_command else state  # what the outputs are relative to
         anchor, ok = self.anchor(gaze) if self.gates else (None, None)
         vision = self._vision_tokens(fovea_left, fovea_right, lang.pooled.to(state.dtype))
-        memory, pad = self.encode(fovea_left, fovea_right, state, gaze, lang, previous, (anchor, ok), vision)
+        memory, pad = self.encode(vision, state, gaze, lang, previous, (anchor, ok))
         k = cfg.mdn_components
         g = self.goal_head(memory[:, 0])
         logits = g[:, :k]
