@@ -107,7 +107,7 @@ def test_paper_preset_matches_the_paper():
 
 
 ROOT = Path(__file__).resolve().parents[1]
-OLD_CONFIGS = ("models/reference/config.json", "docs/results/vergence/config-v48_pol10.json")
+OLD_CONFIGS = ("docs/results/reference-row30/config.json", "docs/results/vergence/config-v48_pol10.json")
 
 
 @pytest.mark.parametrize("path", OLD_CONFIGS)

@@ -70,3 +70,18 @@ def test_a_policy_and_a_gaze_run_trained_apart_ship_as_one_reference(tmp_path):
     (gaze / "config.json").write_text(json.dumps({"gaze": {"width": 16}, "language": {}}))
     with pytest.raises(ConfigError, match="gaze config differs"):
         ship(policy, tmp_path / "reference2", {}, gaze_run=gaze)
+
+
+def test_a_gaze_run_whose_config_has_the_old_backbone_fields_ships_with_a_new_policy_run(tmp_path):
+    """The shipped reference's gaze run wrote its backbone as flat fields; a policy run
+    trained since writes `backbone: {...}`. Same network, so they ship together."""
+    policy, gaze = _fake_run(tmp_path / "run"), _fake_run(tmp_path / "run-gaze")
+    (policy / "config.json").write_text(json.dumps({"gaze": {"backbone": {
+        "name": "tf_efficientnetv2_b0", "channels": 0.25, "depth": 0.34, "pretrained_path": "",
+        "frozen": False}, "width": 32}}))
+    (gaze / "config.json").write_text(json.dumps({"gaze": {
+        "backbone": "tf_efficientnetv2_b0", "backbone_channels": 0.25, "backbone_depth": 0.34,
+        "pretrained_path": "", "width": 32}}))
+    for run in (policy, gaze):
+        (run / "checkpoint/trainer.json").write_text(json.dumps({"parts": []}))
+    assert (ship(policy, tmp_path / "reference", {}, gaze_run=gaze) / "config.json").is_file()

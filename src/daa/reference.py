@@ -23,7 +23,7 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from daa.demo import REFERENCE_DIR, add_recipe_arguments
+from daa.demo import DEMO_OVERRIDES, REFERENCE_DIR, add_recipe_arguments
 from daa.errors import ConfigError
 
 SHIPPED_FILES = ("config.json", "normalizer.json", "normalizer.safetensors", "run.json",
@@ -33,9 +33,10 @@ gaze predictor's weights come from the gaze run, the rest from the policy run.""
 GAZE_WEIGHTS = "checkpoint/gaze.safetensors"
 
 
-RECIPE_OVERRIDES = ("policy.local_chunk=10", "policy.velocity=true", "data.gaze_shift=0.15")
-"""Row 24's policy (a chunk of 10 local steps with temporal ensembling, the velocity
-input) and row 30's gaze predictor (views shifted by up to 15%, docs/training.md §7)."""
+RECIPE_OVERRIDES = DEMO_OVERRIDES
+"""The demo's recipe (docs/training.md §7): row 24's policy (a chunk of 10 local steps
+with temporal ensembling, the velocity input) with row 37's frozen ImageNet vision, and
+row 30's gaze predictor (views shifted by up to 15%)."""
 
 
 @dataclass
@@ -139,11 +140,17 @@ def ship(run: Path, dest: Path, provenance: dict, gaze_run: Path | None = None) 
 
 
 def _check_same_gaze(run: Path, gaze_run: Path) -> None:
-    """The shipped config (the policy run's) must describe the gaze run's network."""
+    """The shipped config (the policy run's) must describe the gaze run's network; the
+    sections are compared as parsed, so a config written before a field moved (the
+    backbone's flat fields) matches its current form."""
+    from daa.config import DaaConfig
+
     cfg = json.loads((run / "config.json").read_text())
     other = json.loads((gaze_run / "config.json").read_text())
     for section in ("gaze", "language"):
-        if cfg.get(section) != other.get(section):
+        ours, theirs = (getattr(DaaConfig.from_dict({section: c.get(section, {})}), section)
+                        for c in (cfg, other))
+        if ours != theirs:
             raise ConfigError(f"{gaze_run}: its {section} config differs from {run}'s; the two "
                               "runs cannot ship as one reference")
 

@@ -20,3 +20,15 @@ def test_parts_add_up_and_tiny_is_much_smaller():
     assert counts["total"] == sum(v for k, v in counts.items() if k != "total")
     assert counts["language encoder (frozen)"] == 0
     assert 0 < counts["total"] < 2e6
+
+
+def test_the_shipped_recipe_counts_its_vision_goal_head_and_reads_no_weights_file():
+    """The reference's recipe (frozen pretrained vision, vision-only goal head) is counted
+    whole; `daa model summary --config models/reference/config.json` runs on it."""
+    from daa.config import PRETRAINED_VISION
+
+    base = preset("tiny").override(["language.encoder=hash", "language.dim=32", *PRETRAINED_VISION])
+    without = parameter_counts(base.override(["policy.vision_goal_weight=0"]))
+    counts = parameter_counts(base)
+    assert counts["policy.heads"] - without["policy.heads"] == (2 * 64 + 1) * 12  # Linear(2w, 12)
+    assert counts["total"] == sum(v for k, v in counts.items() if k != "total")

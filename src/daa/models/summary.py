@@ -70,7 +70,7 @@ def _daa_parts(policy: PolicyPredictor) -> dict[str, int]:
         "policy.decoder": _count(policy.decoder, policy.decoder_norm, policy.queries),
         "policy.heads": _count(
             policy.goal_head, policy.local_head, getattr(policy, "global_head", None),
-            getattr(policy, "valid_head", None),
+            getattr(policy, "valid_head", None), getattr(policy, "vision_goal_head", None),
         ),
     }
 
