@@ -80,3 +80,21 @@ def test_a_renderer_that_cannot_start_stops_generation_instead_of_failing_every_
     monkeypatch.setattr("daa.sim.generate._ENVS", {})  # no environment cached by another test
     with pytest.raises(RenderError, match="cannot render"):
         generate(tmp_path / "d", ["grasp"], 2, workers=1, height=36, width=64, progress=False)
+
+
+@pytest.mark.slow
+def test_two_workers_write_the_episodes_of_one_worker_in_the_same_order(tmp_path):
+    """Whichever worker finishes first, the dataset is the same: its episode order decides
+    the training split and batches, so `make demo` reproduces its numbers."""
+    from daa.data.reader import DaaDataset
+
+    def order(workers):
+        out = tmp_path / f"w{workers}"
+        generate(out, ["grasp", "bottle"], 2, workers=workers, height=36, width=64, progress=False)
+        ds = DaaDataset(out)
+        return [(ds.episode_meta(i).task_group, ds.episode_meta(i).seed, ds.episode_length(i))
+                for i in range(len(ds.episodes))]
+
+    one = order(1)
+    assert len(one) == 4 and order(2) == one
+

@@ -5,6 +5,8 @@ Worker processes simulate episodes and send the frames back; the parent alone wr
 candidate seed of that task, candidates taken in a fixed order, so a run that was
 interrupted and resumed yields the same episodes as one that was not: finished seeds
 (read back from the dataset) are skipped, failed candidates fail again the same way.
+Results are written in the order their jobs were submitted, so any number of workers
+writes the same dataset, episode for episode in the same order, as one worker.
 Failures and errors are counted in the summary, never dropped silently.
 """
 
@@ -14,7 +16,8 @@ import hashlib
 import math
 import multiprocessing as mp
 import traceback
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from collections import deque
+from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -286,17 +289,17 @@ def generate(
         else:
             ctx = mp.get_context("spawn")  # OpenGL contexts do not survive fork
             with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-                futures: set[Future] = set()
+                # Handled in submission order, as one worker would: the dataset's episode
+                # order (and so every training split and batch) does not depend on which
+                # worker finished first. Later jobs keep the other workers busy meanwhile.
+                futures: deque[Future] = deque()
 
                 def submit(job) -> None:
-                    futures.add(pool.submit(_simulate, *job, sim_options, noise))
+                    futures.append(pool.submit(_simulate, *job, sim_options, noise))
 
                 submit_more(submit)
                 while futures:
-                    finished, _ = wait(futures, return_when=FIRST_COMPLETED)
-                    futures.difference_update(finished)
-                    for f in finished:
-                        handle(f.result())
+                    handle(futures.popleft().result())
                     submit_more(submit)
         bar.close()
     write_dataset_card(out, command)
