@@ -704,7 +704,7 @@ PyPI package ships, `daa.models.weights`) read at stride 16, plus the vision-onl
 loss. Trained from random init on a few hundred scenes, the policy remembered what only
 its images show (a card's yaw) instead of seeing it; with this, pick went 5 -> 12 of 20
 and the whole 49 -> 58 of 120 held-out seeds (docs/training.md §7 row 37), and the demo's
-policy from scratch 0 -> 7 of 36 (row 41)."""
+policy from scratch 0 -> 5, 7 and 9 of 36 in three runs (row 41)."""
 
 _RT1 = ("policy.arch=rt1", "policy.dual_action=false", "policy.local_chunk=1", "policy.gaze_anchor=false",
         "policy.velocity=false", "policy.previous_command=false", "fovea.size=112",

@@ -38,7 +38,7 @@ DEMO_OVERRIDES = ("data.gaze_shift=0.15", "policy.local_chunk=10", "policy.veloc
 shifted by up to 15% (row 30: with 48 demonstrations per task its validation loss fell
 through 6 epochs, 1.99 -> 0.84, where unshifted it rose after 3-4); the policy with a chunk
 of 10 local steps and the velocity input (row 24) and its vision from a frozen ImageNet
-Lite0 (row 37; the demo's policy 0 -> 7 of 36 with it, row 41)."""
+Lite0 (row 37; the demo's policy 0 -> 5, 7 and 9 of 36 in three runs with it, row 41)."""
 
 
 @dataclass
