@@ -24,7 +24,7 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from daa.config import PRETRAINED_VISION
+from daa.config import PRETRAINED_VISION, ROW30_RECIPE
 from daa.errors import ConfigError
 from daa.sim.config import LEGACY_CONTROLLER_KP
 
@@ -32,8 +32,7 @@ REFERENCE_DIR = Path(__file__).resolve().parents[2] / "models" / "reference"
 """The shipped reference policy (a training run's checkpoint, `daa reference` writes it)."""
 
 
-DEMO_OVERRIDES = ("data.gaze_shift=0.15", "policy.local_chunk=10", "policy.velocity=true",
-                  *PRETRAINED_VISION)
+DEMO_OVERRIDES = (*ROW30_RECIPE, *PRETRAINED_VISION)
 """The reference's recipe (docs/training.md §7): the gaze predictor trained on views
 shifted by up to 15% (row 30: with 48 demonstrations per task its validation loss fell
 through 6 epochs, 1.99 -> 0.84, where unshifted it rose after 3-4); the policy with a chunk

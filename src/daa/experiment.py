@@ -38,14 +38,14 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from daa.config import ABLATIONS, DaaConfig, preset
+from daa.config import ABLATIONS, ROW30_RECIPE, DaaConfig, preset
 from daa.errors import ConfigError, UnknownNameError
 
-REFERENCE_RECIPE = ("policy.local_chunk=10", "policy.velocity=true", "data.gaze_shift=0.15")
-"""Row 30's reference recipe (docs/training.md §7 rows 24 and 30), which every run of an
-experiment starts from: the comparisons of docs/evaluation.md were measured with it. The
-shipped reference's recipe (`daa.reference.RECIPE_OVERRIDES`) adds the frozen ImageNet
-vision (`daa.config.PRETRAINED_VISION`), which the RT-1 baselines have no slot for."""
+REFERENCE_RECIPE = ROW30_RECIPE
+"""What every run of an experiment starts from: row 30's recipe, with which the
+comparisons of docs/evaluation.md were measured. The shipped reference's recipe
+(`daa.reference.RECIPE_OVERRIDES`) adds the frozen ImageNet vision
+(`daa.config.PRETRAINED_VISION`), which the RT-1 baselines have no slot for."""
 
 
 @dataclass(frozen=True)
