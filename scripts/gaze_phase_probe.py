@@ -42,7 +42,7 @@ def main() -> None:
     p.add_argument("--batch", type=int, default=64)
     args = p.parse_args()
     torch.set_num_threads(1)
-    cfg, gaze, _policy, _nrm, language = load_models(args.run, "cpu")
+    cfg, gaze, _policy, nrm, language = load_models(args.run, "cpu")
     store = ViewStore(args.store)
     side = store.settings.side_frac  # fovea side as a fraction of the image width
     width, height = store.info["image_width"], store.info["image_height"]
@@ -60,7 +60,8 @@ def main() -> None:
             image = to_float(torch.from_numpy(np.ascontiguousarray(store["global"][idx])).permute(0, 3, 1, 2))
             t = torch.full((len(idx),), store.task_index_of(int(idx[0])), dtype=torch.long)
             lang = LanguageEmbedding(table.tokens[t], table.mask[t], table.pooled[t])
-            predicted.append(gaze.predict(image, lang)[1].numpy())
+            state = torch.from_numpy(nrm.normalize_state(store["state"][idx]).astype(np.float32))
+            predicted.append(gaze.predict(image, lang, state=state)[1].numpy())
         d = (np.concatenate(predicted) - recorded) * np.array([width, height])
         err = np.hypot(d[:, 0], d[:, 1])
         for k, x in zip(phase, err, strict=True):

@@ -48,8 +48,8 @@ def test_demo_evaluates_a_reference_only_on_the_arm_it_was_trained_on(tmp_path, 
 
 
 def test_a_policy_and_a_gaze_run_trained_apart_ship_as_one_reference(tmp_path):
-    """The gaze weights come from the gaze run, with its SHA-256, so the shipped folder
-    loads as one run; runs of different gaze configs are refused."""
+    """The gaze weights come from the gaze run, with its SHA-256 and its gaze config, so
+    the shipped folder loads as one run; runs of different language configs are refused."""
     import pytest
 
     from daa.errors import ConfigError
@@ -68,8 +68,11 @@ def test_a_policy_and_a_gaze_run_trained_apart_ship_as_one_reference(tmp_path):
     assert state["parts"] == ["gaze", "policy"]
     assert json.loads((dest / "config.json").read_text())["tag"] == "p"
     (gaze / "config.json").write_text(json.dumps({"gaze": {"width": 16}, "language": {}}))
-    with pytest.raises(ConfigError, match="gaze config differs"):
-        ship(policy, tmp_path / "reference2", {}, gaze_run=gaze)
+    shipped = json.loads((ship(policy, tmp_path / "reference2", {}, gaze_run=gaze) / "config.json").read_text())
+    assert (shipped["tag"], shipped["gaze"]) == ("p", {"width": 16})  # the shipped gaze network's config
+    (gaze / "config.json").write_text(json.dumps({"gaze": {}, "language": {"max_tokens": 8}}))
+    with pytest.raises(ConfigError, match="language config differs"):
+        ship(policy, tmp_path / "reference3", {}, gaze_run=gaze)
 
 
 def test_a_gaze_run_whose_config_has_the_old_backbone_fields_ships_with_a_new_policy_run(tmp_path):
@@ -85,3 +88,24 @@ def test_a_gaze_run_whose_config_has_the_old_backbone_fields_ships_with_a_new_po
     for run in (policy, gaze):
         (run / "checkpoint/trainer.json").write_text(json.dumps({"parts": []}))
     assert (ship(policy, tmp_path / "reference", {}, gaze_run=gaze) / "config.json").is_file()
+
+
+def test_a_gaze_run_that_reads_arm_states_ships_only_with_the_same_state_statistics(tmp_path):
+    """The shipped folder holds one normaliser (the policy run's); a gaze predictor with
+    `gaze.state_input` normalised its input with its own run's, so they must agree."""
+    import numpy as np
+    import pytest
+
+    from daa.data.normalize import Normalizer
+    from daa.errors import ConfigError
+
+    policy, gaze = _fake_run(tmp_path / "run"), _fake_run(tmp_path / "run-gaze")
+    stats = {k: np.ones(20, np.float32) for k in ("state_mean", "state_std", "delta_mean", "delta_std")}
+    for run in (policy, gaze):
+        (run / "config.json").write_text(json.dumps({"gaze": {"state_input": True}}))
+        (run / "checkpoint/trainer.json").write_text(json.dumps({"parts": []}))
+        Normalizer(**stats).save(run)
+    assert (ship(policy, tmp_path / "reference", {}, gaze_run=gaze) / "config.json").is_file()
+    Normalizer(**(stats | {"state_mean": np.zeros(20, np.float32)})).save(gaze)
+    with pytest.raises(ConfigError, match="statistics other than"):
+        ship(policy, tmp_path / "reference2", {}, gaze_run=gaze)

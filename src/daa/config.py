@@ -158,6 +158,12 @@ class GazeConfig:
     """Place the gaze inside the chosen cell: the probability-weighted mean of the centres
     of the 3x3 cells around it, not the cell's centre (a cell is 8 px of 256; at the
     simulator's 320 px, about 3 cm of table)."""
+    state_input: bool = False
+    """Give the predictor both arms' normalised states (20-D) as one more key/value token
+    beside the language tokens. The paper's predictor sees only the frame and the
+    instruction; where one low-resolution frame shows a task's progress weakly (place:
+    whether the object has left the table, which moves the demonstrator's gaze to the
+    plate), the arm heights and gripper openings say it (docs/training.md section 7, row 45)."""
 
     def __post_init__(self):
         _positive(
@@ -711,6 +717,14 @@ loss. Trained from random init on a few hundred scenes, the policy remembered wh
 its images show (a card's yaw) instead of seeing it; with this, pick went 5 -> 12 of 20
 and the whole 49 -> 58 of 120 held-out seeds (docs/training.md §7 row 37), and the demo's
 policy from scratch 0 -> 5, 7 and 9 of 36 in three runs (row 41)."""
+
+GAZE_STATE = ("gaze.state_input=true",)
+"""The gaze predictor reads both arms' states beside the frame and the instruction
+(`GazeConfig.state_input`). The demonstrator's gaze leaves a held object for the plate
+when the lift ends, a few pixels of the 144x256 frame; without the states the predicted
+gaze stayed on the object, the controller stayed local and place failed (docs/training.md
+§7 row 45: held-out carry frames within the fixation hold 64% -> 93%, place 3 -> 11 of 20
+held-out seeds with the same policy)."""
 
 _RT1 = ("policy.arch=rt1", "policy.dual_action=false", "policy.local_chunk=1", "policy.gaze_anchor=false",
         "policy.velocity=false", "policy.previous_command=false", "fovea.size=112",

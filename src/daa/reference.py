@@ -36,7 +36,7 @@ GAZE_WEIGHTS = "checkpoint/gaze.safetensors"
 RECIPE_OVERRIDES = DEMO_OVERRIDES
 """The demo's recipe (docs/training.md §7): row 24's policy (a chunk of 10 local steps
 with temporal ensembling, the velocity input) with row 37's frozen ImageNet vision, and
-row 30's gaze predictor (views shifted by up to 15%)."""
+row 30's gaze predictor (views shifted by up to 15%) reading the arm states (row 45)."""
 
 
 @dataclass
@@ -111,13 +111,13 @@ def machine() -> dict:
 
 def ship(run: Path, dest: Path, provenance: dict, gaze_run: Path | None = None) -> Path:
     """Copy the evaluation files of `run` (the gaze predictor's from `gaze_run` when the two
-    trained apart, with its recorded SHA-256) and `provenance.json` into `dest` (replaced
-    whole, through a temporary sibling, so an interrupted copy never leaves a half
-    reference)."""
+    trained apart, with its recorded SHA-256 and its config's `gaze` section) and
+    `provenance.json` into `dest` (replaced whole, through a temporary sibling, so an
+    interrupted copy never leaves a half reference)."""
     from daa.train.checkpoint import CHECKSUMS
 
     if gaze_run is not None:
-        _check_same_gaze(run, gaze_run)
+        _check_gaze_fits(run, gaze_run)
     tmp = dest.with_name(dest.name + ".tmp")
     shutil.rmtree(tmp, ignore_errors=True)
     for rel in SHIPPED_FILES:
@@ -132,6 +132,9 @@ def ship(run: Path, dest: Path, provenance: dict, gaze_run: Path | None = None) 
             state[CHECKSUMS][name] = gaze_sums[name]
         state["parts"] = sorted({*state.get("parts", []), "gaze"})
         (tmp / "checkpoint/trainer.json").write_text(json.dumps(state, indent=1) + "\n")
+        config = json.loads((tmp / "config.json").read_text())
+        config["gaze"] = json.loads((gaze_run / "config.json").read_text()).get("gaze", {})
+        (tmp / "config.json").write_text(json.dumps(config, indent=2) + "\n")
     (tmp / "provenance.json").write_text(json.dumps(provenance, indent=1) + "\n")
     if dest.exists():
         shutil.rmtree(dest)
@@ -139,20 +142,25 @@ def ship(run: Path, dest: Path, provenance: dict, gaze_run: Path | None = None) 
     return dest
 
 
-def _check_same_gaze(run: Path, gaze_run: Path) -> None:
-    """The shipped config (the policy run's) must describe the gaze run's network; the
-    sections are compared as parsed, so a config written before a field moved (the
-    backbone's flat fields) matches its current form."""
+def _check_gaze_fits(run: Path, gaze_run: Path) -> None:
+    """The gaze run's predictor may differ from the policy run's config in its own section
+    (which the shipped config then takes), but it must read the same language embeddings
+    (compared as parsed) and, where it reads the arm states, states normalised as the
+    shipped normaliser (the policy run's) does."""
     from daa.config import DaaConfig
+    from daa.data.normalize import Normalizer
 
     cfg = json.loads((run / "config.json").read_text())
     other = json.loads((gaze_run / "config.json").read_text())
-    for section in ("gaze", "language"):
-        ours, theirs = (getattr(DaaConfig.from_dict({section: c.get(section, {})}), section)
-                        for c in (cfg, other))
-        if ours != theirs:
-            raise ConfigError(f"{gaze_run}: its {section} config differs from {run}'s; the two "
-                              "runs cannot ship as one reference")
+    ours, theirs = (DaaConfig.from_dict({"language": c.get("language", {})}).language for c in (cfg, other))
+    if ours != theirs:
+        raise ConfigError(f"{gaze_run}: its language config differs from {run}'s; the two "
+                          "runs cannot ship as one reference")
+    reads_states = DaaConfig.from_dict({"gaze": other.get("gaze", {})}).gaze.state_input
+    if reads_states and not Normalizer.load(run).same_states(Normalizer.load(gaze_run)):
+        raise ConfigError(f"{gaze_run}: its gaze predictor reads arm states normalised by "
+                          f"statistics other than {run}'s (another dataset); the reference "
+                          "ships one normaliser, so train both on the same data")
 
 
 def run_reference(cfg: ReferenceConfig, argv: list[str] | None = None, progress: bool = True) -> dict:

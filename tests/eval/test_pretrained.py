@@ -14,7 +14,7 @@ from daa.train import train
 
 SMALL = ["language.encoder=hash", "language.dim=32", "gaze.image_height=48", "gaze.image_width=64",
          "gaze.grid_rows=6", "gaze.grid_cols=8", "fovea.size=32", "train.batch_size=4",
-         "policy.local_chunk=3", "policy.velocity=true"]
+         "policy.local_chunk=3", "policy.velocity=true", "gaze.state_input=true"]
 
 
 @pytest.fixture(scope="module")
@@ -74,3 +74,16 @@ def test_a_damaged_export_or_a_missing_calibration_is_refused(trained, tmp_path)
         PretrainedPolicy.from_pretrained(export)
     with pytest.raises(CheckpointError, match="not a folder"):
         PretrainedPolicy.from_pretrained(tmp_path / "nothing")
+
+
+def test_an_export_refuses_a_gaze_predictor_whose_state_statistics_are_not_the_policys(trained, tmp_path):
+    """An export holds one normaliser; a state-reading gaze predictor trained on other data
+    would read its input wrongly, so it is refused rather than exported."""
+    from dataclasses import replace
+
+    agent = PretrainedPolicy.from_pretrained(trained[0])
+    nrm = agent.policy.normalizer
+    agent.policy.gaze_normalizer = replace(nrm, state_mean=nrm.state_mean + 1.0)
+    with pytest.raises(ConfigError, match="own run's statistics"):
+        agent.save_pretrained(tmp_path / "export")
+    assert not (tmp_path / "export").exists()

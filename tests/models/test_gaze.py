@@ -1,3 +1,5 @@
+from dataclasses import replace
+
 import pytest
 import torch
 import torch.nn.functional as F
@@ -28,7 +30,7 @@ def test_loss_leaves_out_frames_without_gaze(gaze):
 def test_argmax_prediction_is_the_centre_of_the_best_cell(gaze, lang, monkeypatch):
     logits = torch.zeros(4, 576)
     logits[:, 2 * 32 + 5] = 10.0  # row 2, col 5
-    monkeypatch.setattr(gaze, "forward", lambda image, lang: logits)
+    monkeypatch.setattr(gaze, "forward", lambda image, lang, state=None: logits)
     prob, xy = gaze.predict(torch.rand(4, 3, 144, 256), lang, sample=False)
     assert prob.shape == (4, 18, 32)
     assert torch.allclose(prob.sum((1, 2)), torch.ones(4))
@@ -84,3 +86,15 @@ def test_refined_gaze_sits_between_cells_that_share_the_probability():
     xy = refine_cell(prob, torch.tensor([4 * 32 + 10, 0]))
     assert torch.allclose(xy[0], torch.tensor([11.0 / 32, 4.5 / 18]))
     assert torch.allclose(xy[1], torch.tensor([(0.6 * 0.5 + 0.2 * 1.5) / 0.8 / 32, 0.5 / 18]))
+
+
+def test_the_state_input_changes_where_it_looks_and_is_required(cfg, lang):
+    model = build_gaze(replace(cfg, gaze=replace(cfg.gaze, state_input=True))).eval()
+    image = torch.rand(4, 3, 144, 256)
+    a, b = model(image, lang, torch.zeros(4, 20)), model(image, lang, torch.ones(4, 20))
+    assert not torch.allclose(a, b)
+    with pytest.raises(ValueError, match="state_input"):
+        model(image, lang)
+    logits = model.train()(image, lang, torch.randn(4, 20))
+    model.loss(logits, torch.rand(4, 2), torch.ones(4, dtype=torch.bool)).backward()
+    assert model.state_proj.weight.grad.abs().sum() > 0

@@ -170,6 +170,11 @@ class Normalizer:
             raise CheckpointError(f"{path}: lacks {', '.join(missing)}")
         return Normalizer(**{k: arrays[k] for k in _FIELDS + _CHUNK_FIELDS if k in arrays})
 
+    def same_states(self, other: Normalizer) -> bool:
+        """Whether both normalise states alike (what a state-reading gaze predictor needs)."""
+        return (np.array_equal(self.state_mean, other.state_mean)
+                and np.array_equal(self.state_std, other.state_std))
+
     def equals(self, other: Normalizer) -> bool:
         if (self.chunk_std is None) != (other.chunk_std is None):
             return False

@@ -39,12 +39,15 @@ class DaaPolicy:
 
     name = "daa"
 
-    def __init__(self, cfg, gaze_model, policy_model, normalizer, language, device: str = "cpu"):
+    def __init__(self, cfg, gaze_model, policy_model, normalizer, language, device: str = "cpu",
+                 gaze_normalizer=None):
         if policy_model is None:
             raise CheckpointError("the run has no trained policy model; train with `daa train all` "
                                   "or `daa train policy`")
         self.cfg, self.gaze_model, self.policy_model = cfg, gaze_model, policy_model
         self.normalizer, self.language = normalizer, language
+        self.gaze_normalizer = gaze_normalizer or normalizer
+        """The statistics the gaze predictor's state input was trained with (its own run's)."""
         self.device = torch.device(device)
         self.last_prob: np.ndarray | None = None
         """The gaze distribution [rows, cols] of the last step, for drawing."""
@@ -58,15 +61,16 @@ class DaaPolicy:
         from daa.train.checkpoint import load_models
 
         cfg, gaze, policy, normalizer, language = load_models(run_dir, device)
+        gaze_normalizer = normalizer
         if gaze_run:
-            gcfg, gaze, _policy, _nrm, _lang = load_models(gaze_run, device, parts=("gaze",))
+            gcfg, gaze, _policy, gaze_normalizer, _lang = load_models(gaze_run, device, parts=("gaze",))
             if gaze is None:
                 raise CheckpointError(f"{gaze_run}: the run has no trained gaze model")
             if gcfg.language != cfg.language:
                 raise CheckpointError(f"{gaze_run}: its language encoder differs from {run_dir}'s "
                                       f"({gcfg.language} vs {cfg.language})")
             cfg = replace(cfg, gaze=gcfg.gaze)
-        return DaaPolicy(cfg, gaze, policy, normalizer, language, device)
+        return DaaPolicy(cfg, gaze, policy, normalizer, language, device, gaze_normalizer)
 
     @property
     def side_frac(self) -> float:
@@ -97,7 +101,11 @@ class DaaPolicy:
         self.require_gaze()
         g = self.cfg.gaze
         small = resize_frames(obs[IMAGE_LEFT][None], g.image_height, g.image_width)
-        prob, xy = self.gaze_model.predict(_chw(small, self.device), lang)
+        state = None
+        if g.state_input:
+            z = self.gaze_normalizer.normalize_state(np.asarray(obs[STATE], np.float32)[None])
+            state = torch.from_numpy(z.astype(np.float32)).to(self.device)
+        prob, xy = self.gaze_model.predict(_chw(small, self.device), lang, state=state)
         self.last_prob = prob[0].float().cpu().numpy()
         return xy[0].double().cpu().numpy()
 

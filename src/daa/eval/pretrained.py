@@ -65,9 +65,13 @@ class PretrainedPolicy:
         from daa.checksum import sha256_file
         from daa.train.checkpoint import save_tensors
 
+        p = self.policy
+        if p.cfg.gaze.state_input and not p.gaze_normalizer.same_states(p.normalizer):
+            raise ConfigError(f"{path}: the gaze predictor reads arm states normalised by its "
+                              "own run's statistics, not the policy's; an export holds one "
+                              "normaliser, so export networks trained on the same data")
         out = Path(path)
         out.mkdir(parents=True, exist_ok=True)
-        p = self.policy
         tensors = {f"gaze.{k}": v for k, v in p.gaze_model.state_dict().items()}
         tensors |= {f"policy.{k}": v for k, v in p.policy_model.state_dict().items()}
         save_tensors(tensors, out / MODEL_FILE)

@@ -4,7 +4,8 @@ Left global view [B,3,144,256] -> EfficientNetV2 -> stride-8 map 18x32 (deeper s
 and stride-32 maps are projected and added to it, so each cell sees beyond its own
 8x8 pixels) -> one token per cell with a 2-D sine-cosine position -> layers of
 self-attention over cells and cross-attention from cells (queries) to language tokens
-(keys, values) -> one logit per cell. Training is classification: cross-entropy against
+(keys, values; with `state_input`, one more token from both arms' states) -> one logit
+per cell. Training is classification: cross-entropy against
 the cell holding the recorded left gaze, with frames where the eye was lost left out.
 The paper found this more robust than regressing coordinates with an MDN when several
 objects are in view. The right gaze follows from the left by stereo geometry
@@ -18,6 +19,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from daa.config import GazeConfig
+from daa.data.schema import STATE_DIM
 from daa.geometry import cell_center, gaze_cell
 from daa.models.backbones import backbone_from_config
 from daa.models.language import LanguageEmbedding
@@ -35,6 +37,7 @@ class GazePredictor(nn.Module):
         self.backbone = backbone_from_config(cfg.backbone, strides=strides)
         self.lateral = nn.ModuleList(nn.Conv2d(c, cfg.width, 1) for c in self.backbone.channels)
         self.lang_proj = nn.Linear(lang_dim, cfg.width)
+        self.state_proj = nn.Linear(STATE_DIM, cfg.width) if cfg.state_input else None
         self.layers = nn.ModuleList(
             decoder_layer(cfg.width, cfg.heads, 4 * cfg.width, cfg.dropout) for _ in range(cfg.layers)
         )
@@ -45,9 +48,11 @@ class GazePredictor(nn.Module):
     def cells(self) -> int:
         return self.cfg.grid_rows * self.cfg.grid_cols
 
-    def forward(self, image: torch.Tensor, lang: LanguageEmbedding) -> torch.Tensor:
-        """image [B,3,H,W] float in [0,1] (H, W = cfg.image_height, image_width) ->
-        logits [B, rows*cols], row-major."""
+    def forward(self, image: torch.Tensor, lang: LanguageEmbedding,
+                state: torch.Tensor | None = None) -> torch.Tensor:
+        """image [B,3,H,W] float in [0,1] (H, W = cfg.image_height, image_width), state
+        [B,20] normalised (needed with `cfg.state_input`, ignored without) -> logits
+        [B, rows*cols], row-major."""
         rows, cols = self.cfg.grid_rows, self.cfg.grid_cols
         feats = self.backbone(image)
         x = 0
@@ -60,6 +65,12 @@ class GazePredictor(nn.Module):
         tokens = tokens + sincos_2d(rows, cols, self.cfg.width, tokens.device, tokens.dtype)
         memory = self.lang_proj(lang.tokens.to(tokens.dtype))
         pad = ~lang.mask
+        if self.state_proj is not None:
+            if state is None:
+                raise ValueError("this gaze predictor reads the arm states (gaze.state_input); "
+                                 "pass state [B,20]")
+            memory = torch.cat([memory, self.state_proj(state.to(tokens.dtype))[:, None]], 1)
+            pad = torch.cat([pad, pad.new_zeros(pad.shape[0], 1)], 1)
         for layer in self.layers:
             tokens = layer(tokens, memory, memory_key_padding_mask=pad)
         return self.head(self.norm(tokens)).squeeze(-1)
@@ -81,6 +92,7 @@ class GazePredictor(nn.Module):
         lang: LanguageEmbedding,
         sample: bool | None = None,
         generator: torch.Generator | None = None,
+        state: torch.Tensor | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """(prob [B,rows,cols], gaze_xy [B,2] at the chosen cell's centre).
 
@@ -88,7 +100,7 @@ class GazePredictor(nn.Module):
         False takes the arg-max."""
         if sample is None:
             sample = self.cfg.sample == "sample"
-        logits = self(image, lang)
+        logits = self(image, lang, state)
         prob = torch.softmax(logits.float(), dim=-1)
         if sample:
             index = torch.multinomial(prob.cpu(), 1, generator=generator).squeeze(-1).to(prob.device)

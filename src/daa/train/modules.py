@@ -81,7 +81,7 @@ class TrainModule(nn.Module):
         losses: dict[str, torch.Tensor] = {}
         total = 0.0
         if self.gaze is not None:
-            logits = self.gaze(images(batch["global_image"]), lang)
+            logits = self.gaze(images(batch["global_image"]), lang, batch["state"])
             losses["gaze"] = self.gaze.loss(logits.float(), batch["gaze_xy"], batch["gaze_valid"])
             total = total + losses["gaze"]
             if not self.training and self.fovea_side:
