@@ -26,5 +26,6 @@ def test_model_summary_counts_an_ablation_or_baseline(capsys):
     assert main([*args, "--ablation", "rt1"]) == 0
     rt1 = capsys.readouterr().out
     assert "policy.decoder" in daa and "policy.decoder" not in rt1  # RT-1 has no decoder
+    assert "policy.backbone (frozen)" in daa and "(frozen)" not in rt1.replace("encoder (frozen)", "")
     assert "1,424,384" in rt1  # its FiLM conditioner
 

@@ -26,12 +26,15 @@ def run_summary(args: argparse.Namespace) -> int:
 
     cfg = preset_or_file(args.config).override(overrides(args))
     counts = parameter_counts(cfg)
-    width = max(len(k) for k in counts)
+    frozen = {f"{part}.backbone" for part in ("gaze", "policy")
+              if getattr(cfg, part).backbone.frozen and not (part == "policy" and cfg.policy.arch == "rt1")}
+    names = {k: f"{k} (frozen)" if k in frozen else k for k in counts}
+    width = max(len(k) for k in names.values())
     print(f"config {args.config}: parameters per part")
     for name, n in counts.items():
         if name == "total":
             print("-" * (width + 16))
-        print(f"  {name:<{width}} {n:>12,d}  ({n / 1e6:7.2f}M)")
+        print(f"  {names[name]:<{width}} {n:>12,d}  ({n / 1e6:7.2f}M)")
     n = paper_comparable(counts)
     print(f"  {'policy + language':<{width}} {n:>12,d}  ({n / 1e6:7.2f}M; counted as the paper counts its 350M model)")
     return 0
