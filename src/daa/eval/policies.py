@@ -46,7 +46,7 @@ class DaaPolicy:
                                   "or `daa train policy`")
         self.cfg, self.gaze_model, self.policy_model = cfg, gaze_model, policy_model
         self.normalizer, self.language = normalizer, language
-        self.gaze_normalizer = gaze_normalizer or normalizer
+        self.gaze_normalizer = normalizer if gaze_normalizer is None else gaze_normalizer
         """The statistics the gaze predictor's state input was trained with (its own run's)."""
         self.device = torch.device(device)
         self.last_prob: np.ndarray | None = None
