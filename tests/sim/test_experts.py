@@ -108,6 +108,25 @@ def test_command_noise_perturbs_the_arm_but_records_the_clean_command(grasp_env)
     assert drift > 1e-3  # while the arms were sent somewhere else
 
 
+def test_command_noise_has_its_own_std_in_local_frames():
+    from daa.sim.experts import CommandNoise
+
+    def stationary_std(noise, local):
+        rng, offset, seen = np.random.default_rng(0), np.zeros((2, 3)), []
+        for _ in range(5000):
+            offset = noise.offsets(rng, offset, local)
+            seen.append(offset)
+        return float(np.std(seen))
+
+    noise = CommandNoise(0.01, local_sigma=0.004)
+    assert abs(stationary_std(noise, local=False) - 0.01) < 0.001
+    assert abs(stationary_std(noise, local=True) - 0.004) < 0.0004
+    # without local noise an offset only decays in a local frame
+    start = np.full((2, 3), 0.01)
+    decayed = CommandNoise(0.01).offsets(np.random.default_rng(0), start, local=True)
+    np.testing.assert_array_equal(decayed, 0.8 * start)
+
+
 def test_an_expert_sees_the_scene_through_its_view_not_the_gym_env(grasp_env):
     from daa.sim.experts import make_expert
     from daa.sim.tasks.base import SceneView

@@ -60,6 +60,20 @@ def test_the_arm_stiffness_is_recorded_and_a_dataset_keeps_one(tmp_path):
     assert again.tasks["grasp"].existing == 1 and again.tasks["grasp"].attempted == 0
 
 
+def test_command_noise_is_recorded_per_episode_and_in_the_card(tmp_path):
+    """A user mixing clean and noisy demonstrations must be able to tell them apart."""
+    out = tmp_path / "ds"
+    generate(out, ["grasp"], 1, height=36, width=64, depth=False, progress=False, noise=0.01,
+             local_noise=0.003)
+    with DatasetWriter(out, __import__("daa.data.schema").data.schema.Schema(36, 64, False)) as w:
+        (meta,) = w.episode_metas()
+    assert meta.extra["command_noise_m"] == 0.01 and meta.extra["command_noise_local_m"] == 0.003
+    card = (out / "README.md").read_text()
+    assert "while reaching (m, episodes): 0.01: 1" in card and "in local frames (m, episodes): 0.003: 1" in card
+    with pytest.raises(ConfigError, match="local noise must be >= 0"):
+        generate(out, ["grasp"], 1, progress=False, local_noise=-0.001)
+
+
 def test_episodes_from_before_the_stiffness_was_recorded_read_as_the_old_arm():
     assert recorded_controller_kp(EpisodeMeta(task_group="grasp", source="sim")) == LEGACY_CONTROLLER_KP
     assert recorded_controller_kp(EpisodeMeta(task_group="grasp", source="real")) is None

@@ -6,7 +6,8 @@ import pytest
 import torch
 
 from daa.cli import main
-from daa.errors import DatasetError, TrainingError, UnknownNameError
+from daa.data.normalize import Normalizer
+from daa.errors import ConfigError, DatasetError, TrainingError, UnknownNameError
 from daa.train import train
 from daa.train.metrics import read_metrics
 from daa.train.modules import TrainModule
@@ -155,12 +156,20 @@ def test_a_run_initialised_from_another_starts_from_its_weights(make_config, dat
 
     train(make_config(), dataset, tmp_path / "base", "policy", epochs=1, **QUIET)
     still = ("train.lr=1e-9", "train.lr_min=0")  # one step that moves no weight measurably
-    train(make_config(*still, f"train.init_from={tmp_path / 'base'}"), dataset, tmp_path / "tuned",
-          "policy", epochs=1, max_steps=1, **QUIET)
-    train(make_config(*still), dataset, tmp_path / "fresh", "policy", epochs=1, max_steps=1, **QUIET)
+    other_split = "train.seed=1"  # other training frames: other statistics, if fitted anew
+    train(make_config(*still, other_split, f"train.init_from={tmp_path / 'base'}"), dataset,
+          tmp_path / "tuned", "policy", epochs=1, max_steps=1, **QUIET)
+    train(make_config(*still, other_split), dataset, tmp_path / "fresh", "policy", epochs=1, max_steps=1, **QUIET)
     base, tuned, fresh = weights(tmp_path / "base"), weights(tmp_path / "tuned"), weights(tmp_path / "fresh")
     assert all(torch.allclose(tuned[k], base[k], atol=1e-6) for k in base)
     assert not all(torch.allclose(fresh[k], base[k], atol=1e-6) for k in base)
+    # the weights keep the units they were learnt in: the source run's normaliser
+    stats = {run: Normalizer.load(tmp_path / run) for run in ("base", "tuned", "fresh")}
+    assert stats["tuned"].same_states(stats["base"]) and not stats["fresh"].same_states(stats["base"])
+    np.testing.assert_array_equal(stats["tuned"].delta_std, stats["base"].delta_std)
+    with pytest.raises(ConfigError, match="covers 1 local steps"):
+        train(make_config("policy.local_chunk=4", f"train.init_from={tmp_path / 'base'}"), dataset,
+              tmp_path / "chunked", "policy", epochs=1, max_steps=1, **QUIET)
 
     with pytest.raises(CheckpointError, match="no trained gaze"):  # the base trained no gaze
         train(make_config(f"train.init_from={tmp_path / 'base'}"), dataset, tmp_path / "g", "gaze",

@@ -27,7 +27,7 @@ def dataset_card(ds: DaaDataset, command: str | None = None) -> str:
     s = ds.schema
     instructions: dict[str, set[str]] = defaultdict(set)
     conditions: dict[str, Counter] = {k: Counter() for k in VARIATIONS}
-    noise, kp, sources = Counter(), Counter(), Counter()
+    noise, local_noise, kp, sources = Counter(), Counter(), Counter(), Counter()
     for ep in range(ds.num_episodes):
         meta = ds.episode_meta(ep)
         instructions[meta.task_group].add(ds.episode_task(ep))
@@ -35,6 +35,7 @@ def dataset_card(ds: DaaDataset, command: str | None = None) -> str:
             conditions[k][getattr(meta, k)] += 1
         sources[meta.source] += 1
         noise[meta.extra.get("command_noise_m", 0.0)] += 1
+        local_noise[meta.extra.get("command_noise_local_m", 0.0)] += 1
         if "controller_kp" in meta.extra:
             kp[meta.extra["controller_kp"]] += 1
     lines = [
@@ -68,6 +69,9 @@ def dataset_card(ds: DaaDataset, command: str | None = None) -> str:
     if noise.keys() - {0.0}:
         lines.append("- DART-style command noise while reaching (m, episodes): "
                      + ", ".join(f"{k:g}: {n}" for k, n in sorted(noise.items())))
+    if local_noise.keys() - {0.0}:
+        lines.append("- the same noise in local frames (m, episodes): "
+                     + ", ".join(f"{k:g}: {n}" for k, n in sorted(local_noise.items())))
     if kp:
         lines.append("- arm stiffness (kp, episodes): " + ", ".join(f"{k:g}: {n}" for k, n in sorted(kp.items())))
     lines += ["", "## Task groups", "",

@@ -1,7 +1,7 @@
 """Mean/std normalisation of states and local-action deltas, saved with every checkpoint.
 
 States (and the targets that are states: the global trajectory and the goal) share one
-set of statistics; the local action s(t+1) - s(t) is orders of magnitude smaller and has
+set of statistics; the local action a(t) - s(t) is orders of magnitude smaller and has
 its own. A policy that predicts a chunk of local steps a(t+k) - s(t) (`policy.local_chunk`)
 has statistics per step k too: the k-step delta spreads about k times as far. Gaze stays in [0, 1] and is not normalised. A floor on the std keeps constant
 dimensions (a gripper that never moves) from blowing up at test time.
@@ -40,9 +40,9 @@ class Normalizer:
     state_std: np.ndarray
     """(20,) std of `observation.state`, floored."""
     delta_mean: np.ndarray
-    """(20,) mean of s(t+1) - s(t)."""
+    """(20,) mean of the local action a(t) - s(t) (the command's offset from the state)."""
     delta_std: np.ndarray
-    """(20,) std of s(t+1) - s(t), floored."""
+    """(20,) std of a(t) - s(t), floored."""
     chunk_mean: np.ndarray | None = None
     """(K, 20) mean of a(t+k) - s(t) for k < K (a chunked local action); None: one step."""
     chunk_std: np.ndarray | None = None
@@ -125,7 +125,7 @@ class Normalizer:
         return z * _like(self.state_std, z) + _like(self.state_mean, z)
 
     def normalize_delta(self, x: Array) -> Array:
-        """(..., 20) local action s(t+1) - s(t) -> normalised."""
+        """(..., 20) local action a(t) - s(t) -> normalised."""
         return (x - _like(self.delta_mean, x)) / _like(self.delta_std, x)
 
     def unnormalize_delta(self, z: Array) -> Array:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from daa.cliargs import add_ablation_argument, overrides
 from daa.config import preset_or_file
-from daa.train.cli import add_ablation_argument, overrides
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

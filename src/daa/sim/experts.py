@@ -171,21 +171,30 @@ class CommandNoise:
     lead back to it, so the demonstrations contain the recoveries a policy needs when its
     own small errors compound. Off (0) by default; the offset is an AR(1) process.
 
-    Only global-action (reaching) frames draw new noise; in local frames the offset decays
-    to zero. A scripted expert does not re-plan after a pushed coin, so noise during
-    contact only discards episodes (1 cm everywhere: 84 of 161 attempts failed, the pick
-    group no longer finished), while the reach is where a policy's errors compound."""
+    Global-action (reaching) frames draw noise of std `sigma`, local frames of std
+    `local_sigma` (default 0: there the offset only decays). A scripted expert does not
+    re-plan after a pushed coin, so 1 cm during contact only discards episodes (84 of 161
+    attempts failed, the pick group no longer finished), while the reach is where a
+    policy's errors compound; a small `local_sigma` adds recoveries to long local phases
+    (thread carries the rod 10 cm on local actions alone)."""
 
     sigma: float = 0.0
-    """Stationary std (m) of each arm's position offset; 0 = no noise."""
+    """Stationary std (m) of each arm's position offset while reaching; 0 = no noise."""
+    local_sigma: float = 0.0
+    """Stationary std (m) of the offset in local frames; 0 = the offset decays there."""
     correlation: float = 0.8
     """AR(1) coefficient per 10 Hz step (smooth drifts the arm's controller can follow)."""
 
+    @property
+    def active(self) -> bool:
+        return self.sigma > 0 or self.local_sigma > 0
+
     def offsets(self, rng: np.random.Generator, offset: np.ndarray, local: bool) -> np.ndarray:
-        """The next (2, 3) offsets from the current ones (decaying only, in a local frame)."""
+        """The next (2, 3) offsets from the current ones (in a local frame of std local_sigma)."""
         rho = self.correlation
-        fresh = rng.normal(0.0, self.sigma, offset.shape)  # drawn always: same stream either way
-        return rho * offset + (0.0 if local else np.sqrt(1 - rho**2)) * fresh
+        fresh = rng.standard_normal(offset.shape)  # drawn always: same stream either way
+        std = self.local_sigma if local else self.sigma
+        return rho * offset + np.sqrt(1 - rho**2) * (std * fresh)  # as N(0, std): same bits
 
 
 def make_expert(env, rng: np.random.Generator) -> Expert:
@@ -206,7 +215,7 @@ def rollout(env, seed: int, options: dict | None = None, gaze: GazeConfig | None
     expert = make_expert(env, np.random.default_rng([seed, 7]))
     if gaze is not None:
         expert.gaze = GazeModel(gaze, expert.rng)
-    noisy = noise is not None and noise.sigma > 0
+    noisy = noise is not None and noise.active
     noise_rng, offset = np.random.default_rng([seed, 11]), np.zeros((len(ARMS), 3))
     rows: dict[str, list] = {}
     success = False

@@ -122,7 +122,8 @@ worker runs many episodes. Keyed by the options too, so that two `generate` call
 process with different image sizes never share an env."""
 
 
-def _simulate(task: str, seed: int, variation: dict, sim_options: dict, noise: float = 0.0):
+def _simulate(task: str, seed: int, variation: dict, sim_options: dict, noise: float = 0.0,
+              local_noise: float = 0.0):
     """Run one expert episode in this process (envs are cached per task)."""
     from daa.sim import make
     from daa.sim.experts import CommandNoise, rollout
@@ -132,11 +133,14 @@ def _simulate(task: str, seed: int, variation: dict, sim_options: dict, noise: f
         env = _ENVS.get(key)
         if env is None:
             env = _ENVS[key] = make(task, **sim_options)
-        frames, success = rollout(env, seed, options=variation, noise=CommandNoise(noise))
+        frames, success = rollout(env, seed, options=variation,
+                                 noise=CommandNoise(noise, local_sigma=local_noise))
         u = env.unwrapped
         meta = u.episode_meta()
         if noise:
             meta.extra["command_noise_m"] = noise
+        if local_noise:
+            meta.extra["command_noise_local_m"] = local_noise
         return task, seed, frames if success else None, u.instruction, meta, success, None
     except RenderError:  # no episode can be recorded: stop, do not count one failure per seed
         raise
@@ -187,6 +191,7 @@ def generate(
     max_attempts: float = 3.0,
     progress: bool = True,
     noise: float = 0.0,
+    local_noise: float = 0.0,
     controller_kp: float | None = None,
     command: str | None = None,
 ) -> GenerateSummary:
@@ -195,7 +200,8 @@ def generate(
     `variations`: allowed values per variation (see parse_variations). A task stops after
     `max_attempts * episodes + 5` candidates of this run if its expert keeps failing.
     `noise`: std (m) of the DART-style command noise (`daa.sim.experts.CommandNoise`),
-    recorded in each episode's metadata; 0 = clean demonstrations.
+    recorded in each episode's metadata; 0 = clean demonstrations. `local_noise`: its std
+    in local (precise-interaction) frames, where it otherwise only decays.
     `height`, `width`, `depth`, `image_kind`: the dataset's schema; None = the resumed
     dataset's, else 360, 640, True, "video" (a given value that differs from a resumed
     dataset's is a SchemaError).
@@ -211,8 +217,8 @@ def generate(
     for t in tasks:
         if t not in GROUPS:
             raise UnknownNameError("task", t, GROUPS)
-    if noise < 0:
-        raise ConfigError(f"noise must be >= 0 (metres), got {noise}")
+    if noise < 0 or local_noise < 0:
+        raise ConfigError(f"noise and local noise must be >= 0 (metres), got {noise} and {local_noise}")
     if episodes < 0 or workers < 1:
         raise ConfigError(f"episodes must be >= 0 and workers >= 1, got {episodes} and {workers}")
     allowed = parse_variations(variations)
@@ -284,7 +290,7 @@ def generate(
             queue: list = []
             submit_more(queue.append)
             while queue:
-                handle(_simulate(*queue.pop(0), sim_options, noise))
+                handle(_simulate(*queue.pop(0), sim_options, noise, local_noise))
                 submit_more(queue.append)
         else:
             ctx = mp.get_context("spawn")  # OpenGL contexts do not survive fork
@@ -295,7 +301,7 @@ def generate(
                 futures: deque[Future] = deque()
 
                 def submit(job) -> None:
-                    futures.append(pool.submit(_simulate, *job, sim_options, noise))
+                    futures.append(pool.submit(_simulate, *job, sim_options, noise, local_noise))
 
                 submit_more(submit)
                 while futures:

@@ -7,7 +7,8 @@ import json
 import os
 from pathlib import Path
 
-from daa.config import ABLATIONS, PRESETS, DaaConfig, preset_or_file
+from daa.cliargs import add_ablation_argument, overrides
+from daa.config import PRESETS, DaaConfig, preset_or_file
 from daa.errors import ConfigError
 
 
@@ -56,17 +57,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     v.add_argument("--views-dir", type=Path, default=None, help="store here instead of ~/.cache/daa/views ($DAA_VIEWS_CACHE)")
     v.add_argument("--workers", type=int, default=0, help="decoding processes (0 = this one)")
     v.set_defaults(func=run_views)
-
-
-def add_ablation_argument(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--ablation", choices=tuple(ABLATIONS), default=None,
-                        help="the paper's ablation on top of --config: " + "; ".join(
-                            f"{k} = {' '.join(v)}" for k, v in ABLATIONS.items()))
-
-
-def overrides(args: argparse.Namespace) -> list[str]:
-    """The ablation's overrides, then `--set`'s (which win)."""
-    return [*ABLATIONS.get(args.ablation or "", ()), *args.set]
 
 
 def check_resume_overrides(cfg: DaaConfig, out: Path, assignments: list[str]) -> None:

@@ -266,6 +266,25 @@ class TrainState:
                                self.trainer_state(epoch, in_epoch), self.env.main)
 
 
+def _fit_normalizer(store: ViewStore, frames: np.ndarray, chunk: int) -> Normalizer:
+    """Statistics of the training split's states and local actions (and chunks of them)."""
+    s = store["state"][frames]
+    chunks = None if chunk == 1 else local_chunk(store["state"], store["action"], chunk, frames,
+                                                 store["episode_end"][frames])
+    return Normalizer.from_arrays(s, store["action"][frames] - s, chunks=chunks)
+
+
+def _source_normalizer(source: str, cfg: DaaConfig, parts: tuple[str, ...]) -> Normalizer:
+    """A fine-tuned run keeps the statistics of the run it starts from: its weights were
+    learnt in those units, and new statistics would move every input and target under them
+    (a gaze run that reads the states would then no longer fit the policy either)."""
+    normalizer = Normalizer.load(source)
+    if "policy" in parts and normalizer.chunk != cfg.policy.local_chunk:
+        raise ConfigError(f"{source}: its normaliser covers {normalizer.chunk} local steps, the "
+                          f"config {cfg.policy.local_chunk} (policy.local_chunk; train.init_from)")
+    return normalizer
+
+
 def set_up(cfg: DaaConfig, ds, out: Path, parts: tuple[str, ...], ckpt: Path | None, env,
            views_dir, workers: int, tensorboard: bool, progress: bool) -> TrainState:
     """Views, splits, normaliser, networks, optimiser: a fresh run's, or the checkpoint's."""
@@ -303,10 +322,8 @@ def set_up(cfg: DaaConfig, ds, out: Path, parts: tuple[str, ...], ckpt: Path | N
     if ckpt:
         normalizer = Normalizer.load(out)
     else:
-        s, k = store["state"][train_frames], cfg.policy.local_chunk
-        chunks = None if k == 1 else local_chunk(store["state"], store["action"], k, train_frames,
-                                                 store["episode_end"][train_frames])
-        normalizer = Normalizer.from_arrays(s, store["action"][train_frames] - s, chunks=chunks)
+        normalizer = (_source_normalizer(tc.init_from, cfg, parts) if tc.init_from
+                      else _fit_normalizer(store, train_frames, cfg.policy.local_chunk))
         if env.main:
             normalizer.save(out)
             cfg.to_json(out / "config.json")
