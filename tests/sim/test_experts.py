@@ -2,7 +2,10 @@ import numpy as np
 import pytest
 
 import daa.sim
-from daa.data.schema import ACTION, DUAL_ACTION, GAZE, IMAGE_LEFT, STATE
+from daa.data.schema import ACTION, ARM_OFFSET, ARMS, DUAL_ACTION, GAZE, GRIPPER, IMAGE_LEFT, STATE
+from daa.fovea import SIDE_FRAC, end_effector_xy, inside_fovea
+from daa.sim.camera import StereoRig, calibration
+from daa.sim.config import SimConfig
 from daa.sim.experts import min_jerk, run_expert_episode, slerp_matrix
 from daa.sim.tasks.common import rot_z
 from daa.sim.variations import Variation
@@ -40,7 +43,7 @@ def test_expert_succeeds_and_frames_fit_the_schema(task, seed):
         assert meta.extra["details"]["goal"] == ("knock" if seed == first_seed_with_goal("knock") else "upright")
     assert isinstance(instruction, str) and instruction
     n = len(frames[ACTION])
-    assert 10 < n < 80
+    assert 10 < n < SimConfig().max_steps  # the expert finished, the cap did not end it
     assert frames[IMAGE_LEFT].shape == (n, 36, 64, 3)
     assert frames[STATE].dtype == np.float32 and frames[DUAL_ACTION].dtype == np.int64
     assert frames[GAZE].shape == (n, 4) and np.isfinite(frames[GAZE]).all()
@@ -50,6 +53,16 @@ def test_expert_succeeds_and_frames_fit_the_schema(task, seed):
     # the action is the next target: the state follows it
     err = np.linalg.norm(frames[STATE][1:, 0:3] - frames[ACTION][:-1, 0:3], axis=-1)
     assert np.median(err) < 0.02
+    if task != "bottle":  # (a bottle is knocked over with a closed hand, looked at or not)
+        # every grasp is looked at: the policy sees only the fovea, so a hand that closes
+        # outside it closes on something no policy could have seen
+        cal = calibration(StereoRig(), 64, 36)
+        for arm in ARMS:
+            closing = np.flatnonzero(frames[ACTION][:, ARM_OFFSET[arm] + GRIPPER] < 0.5)
+            if len(closing):
+                t = closing[0]
+                xy, _ = end_effector_xy(frames[STATE][t], cal, arms=(arm,))
+                assert inside_fovea(xy, frames[GAZE][t, :2].reshape(1, 2), SIDE_FRAC, 64 / 36)[0], arm
 
 
 def test_gaze_leads_the_hand_to_the_next_target():

@@ -32,8 +32,9 @@ class SimConfig:
     fovea_frac: float = SIDE_FRAC
     """Fovea window side as a fraction of the image width (the paper's 256 of 1280): the
     window of the experts' dual-action labels (`daa.fovea.dual_action_mode`)."""
-    max_steps: int = 80
-    """Steps (10 Hz) after which an episode is truncated."""
+    max_steps: int = 120
+    """Steps (10 Hz) after which an episode is truncated: a cap above every expert's length
+    (thread's, the longest, is 78-93); evaluation sets its own horizon from the task."""
     mesh_faces: int = 400
     """Visual meshes are decimated to at most this many triangles each (0 = original meshes)."""
     controller_kp: float = 2500.0

@@ -101,30 +101,42 @@ class Thread(TaskGroup):
 
 
 class ThreadExpert(Expert):
-    """Left: grasp the ring's wall, hold it up at MEET. Right: grasp the rod near its top,
-    bring it above the ring, lower it through."""
+    """Left: grasp the ring's handle, hold it up at MEET. Right: grasp the rod near its top,
+    bring it above the ring, lower it through.
+
+    One grasp after the other, each looked at, as a demonstrator does: the policy sees only
+    the fovea, and with both grasps at once (the gaze on the ring) the right hand closed on
+    the rod outside it in 48 of 48 demonstrations, so no policy could see where the rod was
+    (docs/training.md §7 row 46)."""
 
     def attention_points(self):
         ring = self.view.scene.body_pose("ring")[0]
-        return {"ring": ring, "rod": self.view.scene.body_pose("rod")[0] + np.array([0, 0, ROD_HALF]),
+        return {"ring": ring, "handle": ring + np.array([0.0, STEM_GRIP, 0.0]),
+                "rod": self.view.scene.body_pose("rod")[0] + np.array([0, 0, ROD_HALF]),
                 "hole": ring + np.array([0.0, 0.0, RING_HALF])}
 
     def plan(self):
         scene = self.view.scene
-        def grasp_targets(height: float, opening: float):
+        def ring_grasp(height: float, opening: float):
             def targets():
                 ring = scene.body_pose("ring")[0]
-                rod = scene.body_pose("rod")[0]
                 left = ring + np.array([0.0, STEM_GRIP, 0.0]) + self.jitter(0.001)
                 left[2] = grasp_height(ring[2]) + height
-                right = rod + self.jitter(0.001)
-                right[2] = rod[2] + ROD_HALF - 0.02 + height
-                return {"left": (left, R_ACROSS_STEM, opening), "right": (right, R_DOWN, opening)}
+                return {"left": (left, R_ACROSS_STEM, opening)}
             return targets
 
-        def hold(opening: float | None = None):
+        def rod_grasp(height: float, opening: float):
             def targets():
-                return {a: (p, R, g if opening is None else opening) for a, (p, R, g) in
+                rod = scene.body_pose("rod")[0]
+                right = rod + self.jitter(0.001)
+                right[2] = rod[2] + ROD_HALF - 0.02 + height
+                return {"right": (right, R_DOWN, opening)}
+            return targets
+
+        def hold(opening: float | None = None, arms: tuple[str, ...] = ("left", "right")):
+            """Both arms stay; the grippers of `arms` go to `opening` (None: as they are)."""
+            def targets():
+                return {a: (p, R, g if opening is None or a not in arms else opening) for a, (p, R, g) in
                         ((a, self.command[a]) for a in ("left", "right"))}
             return targets
 
@@ -150,10 +162,17 @@ class ThreadExpert(Expert):
             return targets
 
         return [
-            Phase("approach", self.duration(14), "ring", grasp_targets(0.08, 1.0)),
-            Phase("pre-grasp", self.duration(7), "ring", grasp_targets(0.0, 1.0), local=True),
-            Phase("settle", 3, "ring", hold(), local=True),
-            Phase("grasp", self.duration(4, 0.1), "ring", hold(0.0), local=True),
+            Phase("approach ring", self.duration(14), "ring", ring_grasp(0.08, 1.0)),
+            Phase("pre-grasp ring", self.duration(7), "handle", ring_grasp(0.0, 1.0), local=True),
+            Phase("settle ring", 3, "handle", hold(), local=True),
+            Phase("grasp ring", self.duration(4, 0.1), "handle", hold(0.0, ("left",)), local=True),
+            # looked at until the fingers have closed: the gaze leads the hand by 3 steps
+            Phase("secure ring", 3, "handle", hold(), local=True),
+            Phase("approach rod", self.duration(14), "rod", rod_grasp(0.08, 1.0)),
+            Phase("pre-grasp rod", self.duration(7), "rod", rod_grasp(0.0, 1.0), local=True),
+            Phase("settle rod", 3, "rod", hold(), local=True),
+            Phase("grasp rod", self.duration(4, 0.1), "rod", hold(0.0, ("right",)), local=True),
+            Phase("secure rod", 3, "rod", hold(), local=True),
             Phase("present", self.duration(12), "hole", present),
             Phase("align", self.duration(8), "hole", over_hole(0.0), local=True),
             Phase("insert", self.duration(8), "hole", over_hole(2 * RING_HALF + 0.035), local=True),
