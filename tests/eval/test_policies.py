@@ -80,3 +80,20 @@ def test_a_no_gaze_policy_trains_on_whole_frames_and_acts_the_same_wherever_the_
     obs[IMAGE_LEFT] = 255 - obs[IMAGE_LEFT]  # but it does see the image
     assert not np.array_equal(p.plan(obs, np.array([0.2, 0.3, 0.15, 0.3]), lang).local_delta,
                               here.local_delta)
+
+
+def test_plain_rt1_runs_no_gaze_predictor_and_needs_none():
+    """RT-1's network never sees the gaze and acts every step: looking would cost a gaze
+    forward pass per step for nothing (and a run without a gaze model would be refused)."""
+    def policy(name):  # the policy network is not needed to look (or not)
+        return DaaPolicy(preset("tiny").override(list(ABLATIONS[name])), None, torch.nn.Identity(), None, None)
+
+    rt1 = policy("rt1")
+    assert not rt1.looks
+    rt1.require_gaze()  # no gaze model, and none needed
+    assert np.isnan(rt1.gaze(_obs(np.random.default_rng(0)), None)).all()  # the controller's lost gaze
+    for name in ("rt1-gaze", "no-gaze", "no-dual"):  # each of these still needs one
+        other = policy(name)
+        assert other.looks
+        with pytest.raises(CheckpointError, match="no trained gaze model"):
+            other.require_gaze()

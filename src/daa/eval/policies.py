@@ -83,6 +83,13 @@ class DaaPolicy:
         return self.cfg.policy.vision != "global"
 
     @property
+    def looks(self) -> bool:
+        """False for plain RT-1: its network never sees the gaze and, with a new action
+        every step, no mode depends on it, so no gaze predictor runs (nor is needed)."""
+        p = self.cfg.policy
+        return p.vision != "global" or p.dual_action or p.gaze_anchor
+
+    @property
     def vergence_hold(self) -> float:
         return self.cfg.fovea.vergence_hold
 
@@ -90,14 +97,16 @@ class DaaPolicy:
         return self.language.encode([instruction]).to(self.device)
 
     def require_gaze(self, run: str | Path = "the run") -> None:
-        """A CheckpointError unless there is a gaze predictor to look with."""
-        if self.gaze_model is None:
+        """A CheckpointError unless there is a gaze predictor to look with (if it looks)."""
+        if self.gaze_model is None and self.looks:
             raise CheckpointError(f"{run}: the run has no trained gaze model; train with `daa "
                                   "train all` or `daa train gaze`, or look with another run's "
                                   "(daa eval --gaze-run RUN)")
 
     @torch.no_grad()
     def gaze(self, obs: dict[str, np.ndarray], lang: Any) -> np.ndarray:
+        if not self.looks:
+            return np.full(2, np.nan)  # no gaze: the controller's "lost gaze"
         self.require_gaze()
         g = self.cfg.gaze
         small = resize_frames(obs[IMAGE_LEFT][None], g.image_height, g.image_width)
@@ -192,6 +201,13 @@ class ExpertGazePolicy:
     @property
     def side_frac(self) -> float:
         return self.policy.side_frac
+
+    @property
+    def looks(self) -> bool:
+        """False for plain RT-1: its network never sees the gaze and, with a new action
+        every step, no mode depends on it, so no gaze predictor runs (nor is needed)."""
+        p = self.cfg.policy
+        return p.vision != "global" or p.dual_action or p.gaze_anchor
 
     @property
     def vergence_hold(self) -> float:

@@ -122,7 +122,7 @@ def run_episode(
     try:
         for t in range(max_steps):
             info = ctrl.step(obs)
-            if t == 0:
+            if t == 0 and np.all(np.isfinite(info.gaze[:2])):  # (none from an agent that does not look)
                 result.extra["gaze0"] = [float(v) for v in info.gaze[:2]]
             if info.mode and "local_at" not in result.extra:
                 result.extra["local_at"] = t
