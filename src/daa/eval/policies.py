@@ -203,13 +203,6 @@ class ExpertGazePolicy:
         return self.policy.side_frac
 
     @property
-    def looks(self) -> bool:
-        """False for plain RT-1: its network never sees the gaze and, with a new action
-        every step, no mode depends on it, so no gaze predictor runs (nor is needed)."""
-        p = self.cfg.policy
-        return p.vision != "global" or p.dual_action or p.gaze_anchor
-
-    @property
     def vergence_hold(self) -> float:
         return self.policy.vergence_hold
 

@@ -122,25 +122,24 @@ worker runs many episodes. Keyed by the options too, so that two `generate` call
 process with different image sizes never share an env."""
 
 
-def _simulate(task: str, seed: int, variation: dict, sim_options: dict, noise: float = 0.0,
-              local_noise: float = 0.0):
-    """Run one expert episode in this process (envs are cached per task)."""
+def _simulate(task: str, seed: int, variation: dict, sim_options: dict, noise):
+    """Run one expert episode in this process (envs are cached per task), with `noise`
+    (`daa.sim.experts.CommandNoise`) on the executed commands, recorded in its metadata."""
     from daa.sim import make
-    from daa.sim.experts import CommandNoise, rollout
+    from daa.sim.experts import rollout
 
     try:
         key = (task, tuple(sorted(sim_options.items())))
         env = _ENVS.get(key)
         if env is None:
             env = _ENVS[key] = make(task, **sim_options)
-        frames, success = rollout(env, seed, options=variation,
-                                 noise=CommandNoise(noise, local_sigma=local_noise))
+        frames, success = rollout(env, seed, options=variation, noise=noise)
         u = env.unwrapped
         meta = u.episode_meta()
-        if noise:
-            meta.extra["command_noise_m"] = noise
-        if local_noise:
-            meta.extra["command_noise_local_m"] = local_noise
+        if noise.sigma:
+            meta.extra["command_noise_m"] = noise.sigma
+        if noise.local_sigma:
+            meta.extra["command_noise_local_m"] = noise.local_sigma
         return task, seed, frames if success else None, u.instruction, meta, success, None
     except RenderError:  # no episode can be recorded: stop, do not count one failure per seed
         raise
@@ -213,6 +212,7 @@ def generate(
     """
     from daa.data.card import write_dataset_card
     from daa.data.writer import DatasetWriter
+    from daa.sim.experts import CommandNoise
 
     for t in tasks:
         if t not in GROUPS:
@@ -222,6 +222,7 @@ def generate(
     if episodes < 0 or workers < 1:
         raise ConfigError(f"episodes must be >= 0 and workers >= 1, got {episodes} and {workers}")
     allowed = parse_variations(variations)
+    command_noise = CommandNoise(noise, local_sigma=local_noise)
     schema = _dataset_schema(Path(out), height, width, depth, image_kind)
     height, width, depth = schema.image_height, schema.image_width, schema.depth
     calib = calibration(StereoRig(), width, height)
@@ -290,7 +291,7 @@ def generate(
             queue: list = []
             submit_more(queue.append)
             while queue:
-                handle(_simulate(*queue.pop(0), sim_options, noise, local_noise))
+                handle(_simulate(*queue.pop(0), sim_options, command_noise))
                 submit_more(queue.append)
         else:
             ctx = mp.get_context("spawn")  # OpenGL contexts do not survive fork
@@ -301,7 +302,7 @@ def generate(
                 futures: deque[Future] = deque()
 
                 def submit(job) -> None:
-                    futures.append(pool.submit(_simulate, *job, sim_options, noise, local_noise))
+                    futures.append(pool.submit(_simulate, *job, sim_options, command_noise))
 
                 submit_more(submit)
                 while futures:
