@@ -3,6 +3,7 @@ from dataclasses import replace
 
 import pytest
 
+from daa.config import ABLATIONS
 from daa.errors import ConfigError, UnknownNameError
 from daa.experiment import (
     BUDGETS,
@@ -22,6 +23,9 @@ def test_each_experiment_names_the_runs_and_agents_of_the_papers_comparison():
     specific = next(a for a in multitask.agents if a.name == "task-specific")
     assert dict(specific.runs) == {"grasp": "task-specific-grasp", "thread": "task-specific-thread"}
     assert {r.name: r.task_groups for r in multitask.runs}["task-specific-thread"] == ("thread",)
+    multi = next(a for a in multitask.agents if a.name == "multi-task")
+    assert dict(multi.runs) == {"*": "daa"}  # the ablation's run: one --out trains it once
+    assert next(r for r in multitask.runs if r.name == "daa") == next(r for r in ablation.runs if r.name == "daa")
     threading = experiment("threading", ("grasp", "thread"))
     runs = {r.name: r for r in threading.runs}
     assert runs["fine-tuned"].init_from == "pretrained" and runs["pretrained"].task_groups == ("grasp",)
@@ -40,7 +44,9 @@ def test_a_run_config_carries_the_ablation_the_epochs_and_the_groups(tmp_path):
     assert cfg.policy.vision == "global" and not cfg.policy.gaze_anchor
     assert cfg.train.epochs == budget.epochs and cfg.data.task_groups == ("thread",)
     assert cfg.train.init_from == str(tmp_path / "pretrained")
-    assert cfg.policy.local_chunk == 10  # the reference recipe underneath
+    assert cfg.policy.local_chunk == 10  # the shipped reference's recipe underneath
+    assert cfg.policy.backbone.frozen and cfg.gaze.state_input
+    assert run_config(budget, RunPlan("rt1", ABLATIONS["rt1"]), tmp_path).policy.arch == "rt1"
     assert run_config(budget, None, tmp_path).train.epochs == budget.gaze_epochs
 
 
@@ -64,6 +70,9 @@ def test_a_run_planned_otherwise_is_refused_not_retrained_over(tmp_path):
 def test_experiment_config_rejects_nonsense(tmp_path):
     with pytest.raises(UnknownNameError):
         ExperimentConfig("ablation", "huge", tmp_path)
+    with pytest.raises(UnknownNameError, match="no-such-task"):
+        run_experiment(ExperimentConfig("ablation", "smoke", tmp_path / "x", tasks=("no-such-task",)))
+    assert not (tmp_path / "x").exists()  # refused before anything is written
     with pytest.raises(ConfigError, match="workers"):
         ExperimentConfig("ablation", "smoke", tmp_path, workers=0)
 

@@ -703,8 +703,8 @@ PRESETS = ("tiny", "small", "paper")
 ROW30_RECIPE = ("policy.local_chunk=10", "policy.velocity=true", "data.gaze_shift=0.15")
 """Row 30's reference recipe (docs/training.md §7 rows 24 and 30): a chunk of 10 local
 steps with temporal ensembling, the velocity input, the gaze predictor on views shifted by
-up to 15%. Every run of `daa experiment` starts from it (its comparisons were measured
-with it); the demo and the shipped reference add `PRETRAINED_VISION`."""
+up to 15%. The comparisons of docs/evaluation.md before 2026-12-18 were measured with it;
+`REFERENCE_RECIPE` adds `PRETRAINED_VISION` and `GAZE_STATE`."""
 
 PRETRAINED_VISION = (
     "policy.backbone.name=efficientnet_lite0", "policy.backbone.channels=1.0",
@@ -725,6 +725,16 @@ when the lift ends, a few pixels of the 144x256 frame; without the states the pr
 gaze stayed on the object, the controller stayed local and place failed (docs/training.md
 §7 row 45: held-out carry frames within the fixation hold 64% -> 93%, place 3 -> 11 of 20
 held-out seeds with the same policy)."""
+
+REFERENCE_RECIPE = (*ROW30_RECIPE, *PRETRAINED_VISION, *GAZE_STATE)
+"""The shipped reference's recipe (docs/training.md §7), which `daa demo`, `daa reference`
+and every run of `daa experiment` start from: the gaze predictor trained on views shifted
+by up to 15% (row 30: with 48 demonstrations per task its validation loss fell through 6
+epochs, 1.99 -> 0.84, where unshifted it rose after 3-4) and reading the arm states (row
+45: place 3 -> 11 of 20); the policy with a chunk of 10 local steps and the velocity input
+(row 24) and its vision from a frozen ImageNet Lite0 (row 37; the demo's policy 0 -> 5, 7
+and 9 of 36 in three runs with it, row 41). The RT-1 baselines (`ABLATIONS`) take the
+gaze predictor's part and replace the policy network, whose backbone fields they ignore."""
 
 _RT1 = ("policy.arch=rt1", "policy.dual_action=false", "policy.local_chunk=1", "policy.gaze_anchor=false",
         "policy.velocity=false", "policy.previous_command=false", "fovea.size=112",

@@ -24,7 +24,7 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from daa.config import GAZE_STATE, PRETRAINED_VISION, ROW30_RECIPE
+from daa.config import REFERENCE_RECIPE
 from daa.errors import ConfigError
 from daa.sim.config import LEGACY_CONTROLLER_KP
 
@@ -32,13 +32,8 @@ REFERENCE_DIR = Path(__file__).resolve().parents[2] / "models" / "reference"
 """The shipped reference policy (a training run's checkpoint, `daa reference` writes it)."""
 
 
-DEMO_OVERRIDES = (*ROW30_RECIPE, *PRETRAINED_VISION, *GAZE_STATE)
-"""The reference's recipe (docs/training.md §7): the gaze predictor trained on views
-shifted by up to 15% (row 30: with 48 demonstrations per task its validation loss fell
-through 6 epochs, 1.99 -> 0.84, where unshifted it rose after 3-4) and reading the arm
-states (row 45: place 3 -> 11 of 20); the policy with a chunk of 10 local steps and the
-velocity input (row 24) and its vision from a frozen ImageNet Lite0 (row 37; the demo's
-policy 0 -> 5, 7 and 9 of 36 in three runs with it, row 41)."""
+DEMO_OVERRIDES = REFERENCE_RECIPE
+"""What the demo trains: the shipped reference's recipe (`daa.config.REFERENCE_RECIPE`)."""
 
 
 @dataclass

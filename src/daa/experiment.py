@@ -38,14 +38,8 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from daa.config import ABLATIONS, ROW30_RECIPE, DaaConfig, preset
+from daa.config import ABLATIONS, REFERENCE_RECIPE, DaaConfig, preset
 from daa.errors import ConfigError, UnknownNameError
-
-REFERENCE_RECIPE = ROW30_RECIPE
-"""What every run of an experiment starts from: row 30's recipe, with which the
-comparisons of docs/evaluation.md were measured. The shipped reference's recipe
-(`daa.reference.RECIPE_OVERRIDES`) adds the frozen ImageNet vision
-(`daa.config.PRETRAINED_VISION`), which the RT-1 baselines have no slot for."""
 
 
 @dataclass(frozen=True)
@@ -82,15 +76,17 @@ BUDGETS: dict[str, Budget] = {
     "smoke": Budget(train_episodes=2, eval_episodes=1, height=72, width=128, preset="tiny",
                     epochs=1, gaze_epochs=1, tasks=("grasp", "thread"), train_steps=2, max_steps=6,
                     overrides=(*REFERENCE_RECIPE, "train.batch_size=4")),
-    "cpu": Budget(train_episodes=48, eval_episodes=12, height=180, width=320, preset="tiny",
-                  epochs=10, gaze_epochs=6),
+    "cpu": Budget(train_episodes=48, eval_episodes=20, height=180, width=320, preset="tiny",
+                  epochs=10, gaze_epochs=6, tasks=("grasp", "bottle")),
     "gpu": Budget(train_episodes=96, eval_episodes=30, height=180, width=320, preset="small",
                   epochs=20, gaze_epochs=6),
 }
 """`smoke`: every stage in a few minutes (what the tests run; its numbers mean nothing).
 `cpu`: the shipped reference's recipe (48 demonstrations per task, `tiny`, the policy 10
-epochs, the gaze predictor 6) and 12 evaluation episodes per task. `gpu`: twice the data,
-the `small` preset, 20 epochs, 30 episodes per task."""
+epochs, the gaze predictor 6) on two task groups, 20 evaluation episodes per task: the
+ablation's five policies fit in under 2.5 h on 2 cores (docs/evaluation.md; every group
+is `--tasks bottle grasp move-bowl pick place thread`, about three times longer). `gpu`:
+twice the data, the `small` preset, 20 epochs, 30 episodes per task, every group."""
 
 
 @dataclass(frozen=True)
@@ -143,17 +139,18 @@ def experiment(name: str, tasks: tuple[str, ...]) -> Experiment:
     if name == "ablation":
         runs = (RunPlan("daa"), *(RunPlan(k, v) for k, v in ABLATIONS.items()))
         return Experiment(runs, tuple(_every(r.name) for r in runs))
-    if name == "multitask":
+    if name == "multitask":  # the multi-task run is the ablation's `daa`: one --out trains it once
         specific = tuple(RunPlan(f"task-specific-{t}", task_groups=(t,)) for t in tasks)
         return Experiment(
-            (RunPlan("multi-task"), *specific),
-            (_every("multi-task"), AgentPlan("task-specific", tuple((t, f"task-specific-{t}") for t in tasks))),
+            (RunPlan("daa"), *specific),
+            (AgentPlan("multi-task", (("*", "daa"),)),
+             AgentPlan("task-specific", tuple((t, f"task-specific-{t}") for t in tasks))),
         )
     if name in VARIATION_EXPERIMENTS:
         return Experiment((RunPlan("daa"),), (_every("daa"),), (VARIATION_EXPERIMENTS[name],))
     if name == "threading":
         if "thread" not in tasks:
-            raise ConfigError("the threading experiment needs the thread task in the budget's tasks")
+            raise ConfigError("the threading experiment needs the thread task: add --tasks ... thread")
         others = tuple(t for t in tasks if t != "thread")
         if not others:
             raise ConfigError("the threading experiment needs another task to pretrain on")
@@ -174,6 +171,8 @@ class ExperimentConfig:
     """A key of `BUDGETS`."""
     out: Path = Path("experiment")
     """Folder of everything it writes: data/, runs/, eval/, results.json, table.md, report.md."""
+    tasks: tuple[str, ...] = ()
+    """Simulator tasks it generates, trains on and evaluates (empty = the budget's)."""
     eval_episodes: int | None = None
     """Evaluation episodes per task and variation (None = the budget's)."""
     seed_base: int | None = None
@@ -315,7 +314,10 @@ def run_experiment(cfg: ExperimentConfig, progress: bool = True) -> dict:
 
     logging.getLogger("robosuite_logs").setLevel(logging.ERROR)
     budget = BUDGETS[cfg.budget]
-    tasks = tuple(budget.tasks or TASKS)
+    tasks = tuple(cfg.tasks or budget.tasks or TASKS)
+    unknown = [t for t in tasks if t not in TASKS]
+    if unknown:
+        raise UnknownNameError("task", unknown[0], TASKS)
     exp = experiment(cfg.name, tasks)
     out = cfg.out
     out.mkdir(parents=True, exist_ok=True)
@@ -458,6 +460,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="smoke (minutes, numbers meaningless), cpu (the reference recipe, hours on "
                    "2 cores) or gpu (default smoke)")
     p.add_argument("--out", type=Path, required=True, help="experiment folder (created; re-run to resume)")
+    p.add_argument("--tasks", nargs="+", default=(), metavar="TASK",
+                   help="tasks to generate, train on and evaluate (default: the budget's; cpu: grasp bottle)")
     p.add_argument("--eval-episodes", type=int, default=None, help="evaluation episodes per task (default: the budget's)")
     p.add_argument("--seed-base", type=int, default=None, help="first evaluation seed (default 2^31)")
     p.add_argument("--seed", type=int, default=0, help="data generation seed (default 0)")
@@ -473,8 +477,10 @@ def run(args: argparse.Namespace) -> int:
     from daa.train.distributed import check_device
 
     check_device(args.device, "--device")
-    cfg = ExperimentConfig(args.name, args.budget, args.out, args.eval_episodes, args.seed_base, args.seed,
-                           args.workers, not args.no_expert, args.videos, args.device)
+    cfg = ExperimentConfig(args.name, args.budget, args.out, tasks=tuple(args.tasks),
+                           eval_episodes=args.eval_episodes, seed_base=args.seed_base, seed=args.seed,
+                           workers=args.workers, expert=not args.no_expert, videos=args.videos,
+                           device=args.device)
     run_experiment(cfg, progress=not args.no_progress)
     return 0
 
