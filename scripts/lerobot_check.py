@@ -2,10 +2,13 @@
 
     .venv-lerobot/bin/python scripts/lerobot_check.py [--workdir DIR]
 
-1. daa writes synthetic datasets (mp4 cameras; PNG cameras + uint16 depth);
-   LeRobotDataset(repo_id, root=path) loads them and every frame's state, action, gaze,
-   dual-action label, task, images (and depth) are compared.
-2. LeRobot writes a dataset with the same features; DaaDataset reads it and compares;
+1. daa writes synthetic datasets (mp4 cameras; mp4 cameras + depth, the form `daa
+   generate` writes by default; PNG cameras + depth); LeRobotDataset(repo_id, root=path)
+   loads them and every frame's state, action, gaze, dual-action label, task, images and
+   depth (LeRobot's depth camera, in mm) are compared.
+2. `lerobot-train` trains ACT for a few steps on the mp4 + depth dataset, and
+   `lerobot-doctor check` (when installed) reports no failure on it.
+3. LeRobot writes a dataset with the same features; DaaDataset reads it and compares;
    DatasetWriter appends an episode to it and LeRobot loads the result.
 Prints one line per check and exits 1 on any mismatch.
 """
@@ -13,7 +16,9 @@ Prints one line per check and exits 1 on any mismatch.
 from __future__ import annotations
 
 import argparse
+import json
 import shutil
+import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -29,13 +34,21 @@ IMAGE_TOL = 12.0  # mean absolute pixel error allowed after lossy video (0..255)
 
 
 def lerobot_reads_ours(root: Path, image_kind: str, depth: bool = False) -> list[str]:
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
     schema = Schema(image_height=64, image_width=96, image_kind=image_kind, depth=depth)
     write_sample_dataset(root, episodes=3, length=12, schema=schema, seed=1)
+    return lerobot_reads(root, f"{image_kind}{' + depth' if depth else ''}")
+
+
+def lerobot_reads(root: Path, label: str) -> list[str]:
+    """LeRobotDataset on a dataset of ours, every frame compared with DaaDataset's."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
     ours = DaaDataset(root)
+    depth = ours.schema.depth
     theirs = LeRobotDataset("daa/check", root=root, video_backend="pyav")
     problems = []
+    if depth and theirs.meta.depth_keys != [DEPTH_LEFT]:
+        problems.append(f"lerobot's depth cameras {theirs.meta.depth_keys}, expected [{DEPTH_LEFT!r}]")
     if len(theirs) != ours.num_frames or theirs.num_episodes != ours.num_episodes:
         problems.append(
             f"sizes: lerobot {len(theirs)} frames/{theirs.num_episodes} eps, daa {ours.num_frames}/{ours.num_episodes}"
@@ -46,8 +59,8 @@ def lerobot_reads_ours(root: Path, image_kind: str, depth: bool = False) -> list
         for key in NUMERIC:
             if not np.array_equal(a[key], b[key].numpy(), equal_nan=True):
                 problems.append(f"frame {i} {key} differs")
-        if depth and not np.array_equal(a[DEPTH_LEFT], b[DEPTH_LEFT].numpy()):
-            problems.append(f"frame {i} depth differs")
+        if depth and not np.array_equal(a[DEPTH_LEFT], b[DEPTH_LEFT].numpy().reshape(a[DEPTH_LEFT].shape)):
+            problems.append(f"frame {i} depth differs")  # LeRobot: float32 (1, H, W) millimetres
         if int(a[DUAL_ACTION][0]) != int(b[DUAL_ACTION]):
             problems.append(f"frame {i} dual_action differs")
         if b["task"] != ours.episode_task(int(a["episode_index"])):
@@ -59,17 +72,61 @@ def lerobot_reads_ours(root: Path, image_kind: str, depth: bool = False) -> list
             if err > 1.0:  # both decode the same stored frames
                 problems.append(f"frame {i} {key}: mean |diff| {err:.2f} between decoders")
     print(
-        f"[daa -> lerobot, {image_kind}{' + depth' if depth else ''}] {ours.num_episodes} episodes, {ours.num_frames} frames; "
+        f"[daa -> lerobot, {label}] {ours.num_episodes} episodes, {ours.num_frames} frames; "
         f"numeric bit-exact: {not any('differs' in p for p in problems)}; "
         f"image max mean|diff| lerobot vs daa decode: {worst:.3f}"
     )
     return problems
 
 
+def lerobot_trains_on_ours(root: Path) -> list[str]:
+    """`lerobot-train` ACT for 2 steps on a dataset of ours. ACT builds one 3-channel ResNet
+    for every camera, so it is given the RGB cameras and the state as its inputs: LeRobot's
+    own choice for a depth camera it cannot take (its conv1 refuses one channel)."""
+    bin_dir = Path(sys.executable).parent
+    schema = DaaDataset(root).schema
+    features = {k: {"type": "VISUAL", "shape": [3, schema.image_height, schema.image_width]} for k in CAMERA_KEYS}
+    features[STATE] = {"type": "STATE", "shape": list(schema.features[STATE].shape)}
+    cmd = [str(bin_dir / "lerobot-train"), "--dataset.repo_id=daa/check", f"--dataset.root={root}",
+           "--dataset.video_backend=pyav", "--policy.type=act", "--policy.device=cpu",
+           "--policy.push_to_hub=false", "--policy.pretrained_backbone_weights=null",
+           "--policy.chunk_size=8", "--policy.n_action_steps=8",
+           f"--policy.input_features={json.dumps(features)}", "--steps=2", "--batch_size=2",
+           "--num_workers=0", f"--output_dir={root.parent / 'act-run'}", "--save_checkpoint=false",
+           "--wandb.enable=false", "--log_freq=1"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+    log = proc.stdout + proc.stderr
+    trained = proc.returncode == 0 and "step:2 " in log
+    print(f"[lerobot-train act on ours] 2 steps: {'ok' if trained else 'FAILED'}")
+    return [] if trained else [f"lerobot-train act failed (rc {proc.returncode}): {log[-1500:]}"]
+
+
+FORMAT_CHECKS = "metadata,temporal,videos,consistency,portability"
+"""lerobot-doctor's checks of the format; the others judge the content (constant state
+dimensions, lost gaze samples), which a synthetic dataset has by design."""
+
+
+def doctor_checks_ours(root: Path, checks: str | None = None) -> list[str]:
+    """The third-party validator `lerobot-doctor`, when installed in this env."""
+    doctor = Path(sys.executable).parent / "lerobot-doctor"
+    if not doctor.exists():
+        print("[lerobot-doctor] not installed: skipped (pip install lerobot-doctor)")
+        return []
+    cmd = [str(doctor), "check", str(root), *(["--checks", checks] if checks else [])]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+    failed = [line for line in proc.stdout.splitlines() if line.startswith(("[FAIL]", "[ERROR]"))]
+    print(f"[lerobot-doctor check on {root.name}, {'checks ' + checks if checks else 'every check'}] "
+          f"exit {proc.returncode}, {len(failed)} failing: {', '.join(failed) or 'none'}")
+    if proc.returncode != 0 or failed:
+        return [f"lerobot-doctor: exit {proc.returncode}: {(proc.stdout + proc.stderr)[-1500:]}"]
+    return []
+
+
 def ours_reads_lerobot(root: Path, image_kind: str = "video") -> list[str]:
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    schema = Schema(image_height=64, image_width=96, image_kind=image_kind)
+    depth = image_kind == "image"  # LeRobot's own depth camera: a TIFF per frame in the parquet
+    schema = Schema(image_height=64, image_width=96, image_kind=image_kind, depth=depth)
     features = {k: {**f.lerobot_info()} for k, f in schema.features.items()}
     for f in features.values():
         f["shape"] = tuple(f["shape"])
@@ -88,18 +145,22 @@ def ours_reads_lerobot(root: Path, image_kind: str = "video") -> list[str]:
         task = f"lerobot task {ep}"
         for t in range(len(frames[STATE])):
             frame = {k: v[t] for k, v in frames.items()}
+            if depth:
+                frame[DEPTH_LEFT] = frame[DEPTH_LEFT][..., None]  # LeRobot's (H, W, 1)
             ds.add_frame({**frame, "task": task})
         ds.save_episode()
         written.append((frames, task))
     ds.finalize()
+    from daa.data.validate import validate_dataset
+
     ours = DaaDataset(root)
-    problems = []
+    problems = [f"daa validate: {p}" for p in validate_dataset(root)]
     worst = 0.0
     for ep, (frames, task) in enumerate(written):
         got = ours.episode(ep)
         if ours.episode_task(ep) != task:
             problems.append(f"episode {ep} task {ours.episode_task(ep)!r} != {task!r}")
-        for key in (*NUMERIC, DUAL_ACTION):
+        for key in (*NUMERIC, DUAL_ACTION, *([DEPTH_LEFT] if depth else [])):
             if not np.array_equal(got[key], frames[key], equal_nan=True):
                 problems.append(f"episode {ep} {key} differs")
         for key in CAMERA_KEYS:
@@ -108,7 +169,7 @@ def ours_reads_lerobot(root: Path, image_kind: str = "video") -> list[str]:
             if err > (IMAGE_TOL if image_kind == "video" else 0.0):
                 problems.append(f"episode {ep} {key}: mean |diff| {err:.2f} > {IMAGE_TOL}")
     print(
-        f"[lerobot -> daa, {image_kind}] {ours.num_episodes} episodes, {ours.num_frames} frames, tasks {ours.tasks}; "
+        f"[lerobot -> daa, {image_kind}{' + depth' if depth else ''}] {ours.num_episodes} episodes, {ours.num_frames} frames, tasks {ours.tasks}; "
         f"numeric bit-exact: {not any('differs' in p for p in problems)}; "
         f"image mean|diff| vs source ({'AV1, lossy' if image_kind == 'video' else 'PNG'}): {worst:.2f}"
     )
@@ -133,6 +194,9 @@ def ours_reads_lerobot(root: Path, image_kind: str = "video") -> list[str]:
     for ep, (frames, _) in enumerate(written):
         if not np.array_equal(again.episode(ep, cameras=())[STATE], frames[STATE]):
             problems.append(f"episode {ep} changed by the append")
+    if depth and not np.array_equal(last[DEPTH_LEFT].numpy().reshape(extra[DEPTH_LEFT][-1].shape),
+                                    extra[DEPTH_LEFT][-1]):
+        problems.append("appended episode's depth differs in lerobot")
     print(
         f"[daa appends to lerobot's] lerobot sees {theirs.num_episodes} episodes, {len(theirs)} frames; "
         f"tasks {theirs.meta.tasks.index.tolist()}"
@@ -143,12 +207,24 @@ def ours_reads_lerobot(root: Path, image_kind: str = "video") -> list[str]:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--workdir", type=Path, default=None)
+    parser.add_argument("--generated", type=Path, default=None,
+                        help="a dataset `daa generate` wrote (the main env's): also read, trained on and "
+                        "checked by every lerobot-doctor check")
     args = parser.parse_args()
     work = args.workdir or Path(tempfile.mkdtemp(prefix="daa-lerobot-check-"))
     shutil.rmtree(work, ignore_errors=True)
     work.mkdir(parents=True)
     problems = lerobot_reads_ours(work / "ours-video", "video")
+    problems += lerobot_reads_ours(work / "ours-video-depth", "video", depth=True)
     problems += lerobot_reads_ours(work / "ours-image", "image", depth=True)
+    problems += lerobot_trains_on_ours(work / "ours-video-depth")
+    problems += doctor_checks_ours(work / "ours-video-depth", FORMAT_CHECKS)
+    if args.generated:
+        generated = work / "generated"
+        shutil.copytree(args.generated, generated)  # lerobot-train writes nothing into it, but keep it safe
+        problems += lerobot_reads(generated, "daa generate")
+        problems += lerobot_trains_on_ours(generated)
+        problems += doctor_checks_ours(generated)
     problems += ours_reads_lerobot(work / "theirs")
     problems += ours_reads_lerobot(work / "theirs-image", "image")
     for p in problems[:20]:

@@ -1,4 +1,5 @@
 import json
+import re
 from dataclasses import replace
 
 import pytest
@@ -92,12 +93,15 @@ def test_ablation_smoke_trains_compares_on_paired_seeds_and_resumes(tmp_path, mo
     assert nogaze["vision"] == "global" and not nogaze["gaze_anchor"]
     rt1 = json.loads((out / "runs" / "rt1-gaze" / "config.json").read_text())["policy"]
     assert rt1["arch"] == "rt1" and rt1["vision"] == "foveated" and not rt1["dual_action"]
-    results = json.loads((out / "results.json").read_text())
+    results = json.loads((out / "ablation" / "results.json").read_text())
     seeds = {a: {e["seed"] for e in results["episodes"] if e["agent"] == a} for a in doc["success"]}
     assert len({frozenset(s) for s in seeds.values()}) == 1  # the same seeds for everyone
-    table = (out / "table.md").read_text()
+    table = (out / "ablation" / "table.md").read_text()
     assert "| no-dual |" in table and "against daa" in table
-    assert (out / "report.md").is_file() and (out / "figures" / "task_group.png").is_file()
+    report = (out / "ablation" / "report.md").read_text()
+    assert (out / "ablation" / "figures" / "task_group.png").is_file()
+    links = re.findall(r"\]\(([^)]+\.mp4)\)", report)
+    assert links and all((out / "ablation" / link).is_file() for link in links)  # from the report's folder
     stamp = (out / "runs" / "daa" / "run.json").stat().st_mtime_ns
     again = run_experiment(cfg, progress=False)
     assert again["success"] == doc["success"]

@@ -13,9 +13,11 @@ much: demonstrations, epochs, evaluation episodes. Four resumable stages:
    unfinished one resumes, one planned differently is refused (never retrained over);
 3. evaluation: every agent on the same held-out seeds through the same controller, and
    the scripted expert beside them, one folder each (`DIR/eval/NAME`, reused when done);
-4. `DIR/results.json` (every episode), `DIR/table.md` (success per task group, paired
-   gains and losses against the first agent with the sign test) and `DIR/report.md` with
-   its figures (one bar per agent and task group, 95% Wilson intervals).
+4. `DIR/NAME/results.json` (every episode), `DIR/NAME/table.md` (success per task group,
+   paired gains and losses against the first agent with the sign test) and
+   `DIR/NAME/report.md` with its figures (one bar per agent and task group, 95% Wilson
+   intervals), NAME the experiment's: experiments sharing one `DIR` share its data, runs
+   and evaluations (`multitask`'s multi-task model is `ablation`'s `daa`), not their tables.
 
 The experiments follow the paper's Section IV: `ablation` (DAA, No-gaze, No-dual, RT-1,
 RT-1 with gaze: the model's switches and the baseline network, `daa.config.ABLATIONS`),
@@ -33,6 +35,7 @@ import argparse
 import json
 import logging
 import multiprocessing
+import os
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
@@ -298,7 +301,7 @@ def train_runs(jobs: dict[str, tuple[Path, dict]], data: Path, device: str, work
 
 
 def run_experiment(cfg: ExperimentConfig, progress: bool = True) -> dict:
-    """The four stages; returns (and writes to `out/experiment.json`) what they gave."""
+    """The four stages; returns (and writes to `out/NAME/experiment.json`) what they gave."""
     from daa.eval.agents import AgentSpec
     from daa.eval.controller import ControllerConfig
     from daa.eval.experiments import (
@@ -320,7 +323,7 @@ def run_experiment(cfg: ExperimentConfig, progress: bool = True) -> dict:
         raise UnknownNameError("task", unknown[0], TASKS)
     exp = experiment(cfg.name, tasks)
     out = cfg.out
-    out.mkdir(parents=True, exist_ok=True)
+    (out / cfg.name).mkdir(parents=True, exist_ok=True)
     data, runs_dir, eval_dir = out / "data", out / "runs", out / "eval"
 
     print(f"[1/4] {budget.train_episodes} expert demonstrations per task ({', '.join(tasks)}) "
@@ -362,17 +365,17 @@ def run_experiment(cfg: ExperimentConfig, progress: bool = True) -> dict:
     if cfg.expert:
         parts.append((eval_dir / "expert", AgentSpec("expert", "expert"), specs))
     results = [r for folder, agent, chosen in parts
-               for r in _evaluate_part(out, folder, agent, chosen, runner, progress)]
+               for r in _evaluate_part(out / cfg.name, folder, agent, chosen, runner, progress)]
 
     print("[4/4] writing results.json, table.md and report.md", flush=True)
-    doc = write_outputs(out, results, exp, cfg, budget, trained)
-    print((out / "table.md").read_text())
+    doc = write_outputs(out / cfg.name, results, exp, cfg, budget, trained)
+    print((out / cfg.name / "table.md").read_text())
     return doc
 
 
-def _evaluate_part(out: Path, folder: Path, agent, specs: list, runner, progress: bool) -> list:
+def _evaluate_part(report: Path, folder: Path, agent, specs: list, runner, progress: bool) -> list:
     """One agent's episodes (reused from `folder` when it holds exactly these), video paths
-    made relative to the experiment folder."""
+    made relative to the folder of the experiment's report."""
     from daa.eval.results import load_results
     from daa.eval.runner import evaluate
 
@@ -385,13 +388,13 @@ def _evaluate_part(out: Path, folder: Path, agent, specs: list, runner, progress
             results = done
     if results is None:
         results = evaluate([agent], specs, runner, folder, {"plan": plan}, progress=progress)
-    prefix = folder.relative_to(out).as_posix()
+    prefix = Path(os.path.relpath(folder, report)).as_posix()
     return [replace(r, video=f"{prefix}/{r.video}") if r.video else r for r in results]
 
 
 def write_outputs(out: Path, results: list, exp: Experiment, cfg: ExperimentConfig, budget: Budget,
                   trained: dict[str, dict]) -> dict:
-    """results.json, table.md, report.md (with figures) and experiment.json in `out`."""
+    """results.json, table.md, report.md (with figures) and experiment.json in `out` (DIR/NAME)."""
     from dataclasses import asdict
 
     from daa.eval.metrics import group_rates, paired, rate_of, value_of
@@ -400,7 +403,7 @@ def write_outputs(out: Path, results: list, exp: Experiment, cfg: ExperimentConf
     from daa.eval.stages import StageSettings, failure_stages
 
     meta = {"experiment": cfg.name, "budget": cfg.budget, "image size": f"{budget.height}x{budget.width}",
-            "training data": str(out / "data"), "gaze predictor": str(out / "runs" / "gaze"),
+            "training data": str(out.parent / "data"), "gaze predictor": str(out.parent / "runs" / "gaze"),
             "agents": ", ".join(a.name for a in exp.agents)}
     stages = failure_stages(results, StageSettings(budget.width, budget.height)) \
         if any(r.agent == "expert" for r in results) else {}

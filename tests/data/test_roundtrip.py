@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
 import pytest
 
 from daa.data.reader import DaaDataset
@@ -13,6 +17,7 @@ from daa.data.schema import (
     Schema,
 )
 from daa.data.synthetic import make_episode
+from daa.data.validate import validate_dataset
 from daa.data.writer import DatasetWriter
 
 VIDEO_MEAN_ABS_TOL = 4.0
@@ -79,6 +84,45 @@ def test_image_kind_and_depth_round_trip_bit_exact(tmp_path):
     for key in schema.features:
         np.testing.assert_array_equal(got[key], frames[key], err_msg=key)
     assert not (tmp_path / "ds" / "videos").exists()
+
+
+def test_depth_is_stored_as_lerobots_depth_image(tmp_path):
+    """LeRobot reads a `dtype: image` feature with `is_depth_map` as a depth camera; the
+    plain uint16 (H, W) column it typed as state and `lerobot-train` crashed on."""
+    schema = Schema(image_height=16, image_width=24, depth=True)
+    frames = make_episode(schema, 5, np.random.default_rng(1))
+    with DatasetWriter(tmp_path / "ds", schema) as w:
+        w.write_episode(frames, "t", EpisodeMeta(task_group="grasp"))
+    info = json.loads((tmp_path / "ds" / "meta" / "info.json").read_text())
+    assert info["features"][DEPTH_LEFT] == {
+        "dtype": "image", "shape": [16, 24, 1], "names": ["height", "width", "channels"],
+        "info": {"is_depth_map": True, "depth_unit": "mm"}}
+    table = pq.read_table(next((tmp_path / "ds" / "data").rglob("*.parquet")), columns=[DEPTH_LEFT])
+    assert pa.types.is_struct(table.schema.field(DEPTH_LEFT).type)  # {bytes: 16-bit PNG, path}
+    np.testing.assert_array_equal(DaaDataset(tmp_path / "ds").episode(0)[DEPTH_LEFT], frames[DEPTH_LEFT])
+
+
+def test_a_dataset_with_depth_as_arrays_reads_and_resumes_in_its_own_form(tmp_path):
+    """Datasets written before 2026-12-18 hold depth as nested lists and say nothing of it."""
+    old = Schema(image_height=16, image_width=24, depth=True, depth_storage="array")
+    rng = np.random.default_rng(2)
+    first = make_episode(old, 4, rng)
+    with DatasetWriter(tmp_path / "ds", old) as w:
+        w.write_episode(first, "t", EpisodeMeta(task_group="grasp"))
+    info_file = tmp_path / "ds" / "meta" / "info.json"
+    info = json.loads(info_file.read_text())
+    del info["daa"]["schema"]["depth_storage"]
+    assert info["features"][DEPTH_LEFT]["dtype"] == "uint16"
+    info_file.write_text(json.dumps(info))
+    ds = DaaDataset(tmp_path / "ds")
+    assert ds.schema.depth_storage == "array"
+    second = make_episode(old, 3, rng)
+    with DatasetWriter(tmp_path / "ds", ds.schema) as w:
+        w.write_episode(second, "t", EpisodeMeta(task_group="grasp"))
+    ds = DaaDataset(tmp_path / "ds")
+    for ep, frames in enumerate((first, second)):
+        np.testing.assert_array_equal(ds.episode(ep)[DEPTH_LEFT], frames[DEPTH_LEFT])
+    assert validate_dataset(tmp_path / "ds") == []
 
 
 def test_tasks_metadata_and_bookkeeping_are_stored(tmp_path, tiny_schema, write_eps):

@@ -226,15 +226,18 @@ def _json_kind(value) -> str:
 
 def schema_from_info(info: dict, path: Path) -> Schema:
     """Our Schema from info.json: the `daa` block if present, else inferred from LeRobot features."""
-    daa = info.get(DAA_KEY) or {}
-    if "schema" in daa:
-        try:
-            return Schema(**daa["schema"])
-        except (TypeError, ConfigError) as e:
-            raise SchemaError(path, f"bad daa.schema ({e})") from e
-    feats = info["features"]
     from daa.data.schema import DEPTH_LEFT, IMAGE_LEFT
 
+    daa = info.get(DAA_KEY) or {}
+    feats = info.get("features") or {}
+    depth_feature = feats.get(DEPTH_LEFT)
+    # datasets before 2026-12-18 say nothing of it and hold nested lists
+    storage = "array" if isinstance(depth_feature, dict) and depth_feature.get("dtype") != "image" else "image"
+    if "schema" in daa:
+        try:
+            return Schema(**{"depth_storage": storage, **daa["schema"]})
+        except (TypeError, ConfigError) as e:
+            raise SchemaError(path, f"bad daa.schema ({e})") from e
     if IMAGE_LEFT not in feats:
         raise SchemaError(path, f"no feature {IMAGE_LEFT!r}")
     cam = feats[IMAGE_LEFT]
@@ -244,6 +247,7 @@ def schema_from_info(info: dict, path: Path) -> Schema:
             image_height=int(h),
             image_width=int(w),
             depth=DEPTH_LEFT in feats,
+            depth_storage=storage,
             image_kind="video" if cam["dtype"] == "video" else "image",
             fps=int(info["fps"]),
         )

@@ -83,6 +83,9 @@ class Feature:
     """Physical unit or value range, for the docs and for `daa dataset info`."""
     names: tuple[str, ...] | None = None
     """Names of the vector entries (numeric features) or of the axes (images)."""
+    array: bool = False
+    """Depth only: stored as nested uint16 lists (`Schema.depth_storage = "array"`, datasets
+    written before 2026-12-18) instead of one 16-bit PNG per frame."""
 
     def lerobot_info(self) -> dict:
         """The entry of this feature in LeRobot's `meta/info.json` `features`."""
@@ -98,8 +101,15 @@ class Feature:
                 "shape": list(self.shape),
                 "names": ["height", "width", "channels"],
             }
-        if self.kind == "depth":
+        if self.kind == "depth" and self.array:
             return {"dtype": self.dtype, "shape": list(self.shape), "names": ["height", "width"]}
+        if self.kind == "depth":  # LeRobot's depth image: a camera of one channel, in mm
+            return {
+                "dtype": "image",
+                "shape": [*self.shape, 1],
+                "names": ["height", "width", "channels"],
+                "info": {"is_depth_map": True, "depth_unit": "mm"},
+            }
         return {"dtype": self.dtype, "shape": list(self.shape), "names": list(self.names or ())}
 
     def validate(self, value: np.ndarray, where: str = "") -> np.ndarray:
@@ -127,6 +137,12 @@ class Schema:
     """Width of each global-vision frame in pixels (sim default 640, real 1280)."""
     depth: bool = False
     """Whether the dataset stores `observation.depth.left` (uint16 millimetres)."""
+    depth_storage: Literal["image", "array"] = "image"
+    """How depth is stored: `image` (LeRobot's depth image: a lossless 16-bit PNG per frame,
+    `dtype: image`, shape (H, W, 1), `info.is_depth_map`, `depth_unit: mm`, which
+    LeRobot's reader and `lerobot-doctor` take as a depth camera) or `array` (nested uint16
+    lists, what datasets before 2026-12-18 hold: LeRobot typed it as state and
+    `lerobot-train` crashed on it). Read back bit for bit either way."""
     image_kind: Literal["video", "image"] = "video"
     """How camera frames are stored: `video` (mp4, lossy) or `image` (PNG in parquet, lossless)."""
     fps: int = DEFAULT_FPS
@@ -143,6 +159,8 @@ class Schema:
             )
         if self.image_kind not in ("video", "image"):
             raise UnknownNameError("image kind", self.image_kind, ["video", "image"])
+        if self.depth_storage not in ("image", "array"):
+            raise UnknownNameError("depth storage", self.depth_storage, ["image", "array"])
         if self.fps <= 0:
             raise ConfigError(f"fps must be positive, got {self.fps}")
 
@@ -162,6 +180,7 @@ class Schema:
                     "uint16",
                     hw3[:2],
                     "millimetres along the optical axis, 0 = no depth",
+                    array=self.depth_storage == "array",
                 )
             )
         feats += [

@@ -1,7 +1,8 @@
 """Arrow conversions between stacked numpy frames and LeRobot's parquet column types.
 
 Vectors are `fixed_size_list<float>[D]`, shape-(1,) features plain scalars, lossless images
-LeRobot's `{bytes, path}` struct holding a PNG, depth maps nested fixed-size lists of uint16.
+and depth maps LeRobot's `{bytes, path}` struct holding a PNG (16-bit for depth; older
+datasets' depth: nested fixed-size lists of uint16).
 """
 
 from __future__ import annotations
@@ -25,13 +26,18 @@ def encode_png(img: np.ndarray) -> bytes:
 
 
 def decode_png(data: bytes) -> np.ndarray:
+    """Any image PIL reads (LeRobot writes depth as TIFF) as numpy; 16-bit gray may come as int32."""
     return np.asarray(Image.open(io.BytesIO(data)))
+
+
+def _as_png(feat: Feature) -> bool:
+    return feat.kind == "image" or (feat.kind == "depth" and not feat.array)
 
 
 def to_arrow(feat: Feature, values: np.ndarray) -> pa.Array:
     """One feature over an episode, (T, *shape), as its parquet column."""
     t = len(values)
-    if feat.kind == "image":
+    if _as_png(feat):
         return pa.array([{"bytes": encode_png(v), "path": None} for v in values], type=IMAGE_TYPE)
     if feat.shape == (1,):
         return pa.array(values.reshape(t))
@@ -46,9 +52,11 @@ def from_arrow(feat: Feature, column: pa.ChunkedArray | pa.Array) -> np.ndarray:
     if isinstance(column, pa.ChunkedArray):
         column = column.combine_chunks()
     t = len(column)
-    if feat.kind == "image":
-        imgs = [decode_png(v["bytes"]) for v in column.to_pylist()]
-        return np.stack(imgs) if imgs else np.zeros((0, *feat.shape), np.uint8)
+    if _as_png(feat):
+        imgs = [decode_png(v["bytes"]).reshape(feat.shape) for v in column.to_pylist()]
+        if not imgs:
+            return np.zeros((0, *feat.shape), feat.dtype)
+        return np.stack(imgs).astype(feat.dtype, copy=False)  # exact: PNG is lossless
     values = column
     while pa.types.is_fixed_size_list(values.type) or pa.types.is_list(values.type):
         values = values.flatten()

@@ -124,7 +124,8 @@ def _check_episode_stats(ds: DaaDataset) -> list[str]:
                    and c.count("/") == key.count("/") + 2}
             shape = (3, 1, 1) if feat.kind in ("video", "image") else (int(np.prod(feat.shape)),)
             if feat.kind == "depth" and np.size(raw.get("mean", 0)) != shape[0]:
-                shape = (1,)  # over the whole map (per pixel before 2026-12-17)
+                # over the whole map (per pixel before 2026-12-17); LeRobot's own: (1, 1, 1)
+                shape = (1, 1, 1) if np.ndim(raw.get("mean", 0)) == 3 else (1,)
             problems += [f"{where}: episode {row[EPISODE_INDEX]}: stats/{key}: {p}"
                          for p in stats_problems(raw, shape, int(row["length"]))]
     return problems

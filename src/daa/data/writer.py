@@ -325,6 +325,7 @@ class DatasetWriter:
         ep_stats[EPISODE_INDEX] = stats.feature_stats(np.full(length, ep))
         ep_stats[INDEX] = stats.feature_stats(start + frame_index)
         ep_stats[TASK_INDEX] = stats.feature_stats(np.full(length, task_index))
+        ep_stats = {k: _shaped_like(s, self._ep_stats.get(k)) for k, s in ep_stats.items()}
         for key, s in ep_stats.items():
             for name, value in s.items():
                 if name == "valid" and value.ndim > 1:
@@ -421,3 +422,15 @@ def remove_dataset(root: str | Path) -> None:
         except BlockingIOError as e:
             raise WriterLockedError(root, "another writer has this dataset open") from e
         shutil.rmtree(root)
+
+
+def _shaped_like(new: dict[str, np.ndarray], existing: dict[str, np.ndarray] | None) -> dict[str, np.ndarray]:
+    """An episode's stats in the shape the dataset's earlier episodes hold them: LeRobot
+    keeps a depth camera's one value per channel as (1, 1, 1), daa as (1,)."""
+    if not existing or "mean" not in existing or "mean" not in new:
+        return new
+    shape = np.shape(existing["mean"])
+    if np.shape(new["mean"]) == shape or np.size(new["mean"]) != int(np.prod(shape)):
+        return new
+    return {k: v if k == "count" else np.reshape(v, shape) if np.size(v) == int(np.prod(shape)) else v
+            for k, v in new.items()}
