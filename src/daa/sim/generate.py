@@ -155,8 +155,10 @@ def _dataset_schema(out: Path, height, width, depth, image_kind) -> Schema:
     (else the defaults), so `generate --out EXISTING` needs no repeated size."""
     from daa.data import layout
 
-    given = {"image_height": height, "image_width": width, "depth": depth, "image_kind": image_kind}
-    base = {"image_height": 360, "image_width": 640, "depth": True, "image_kind": "video"}
+    given = {"image_height": height, "image_width": width, "depth": depth, "image_kind": image_kind,
+             "depth_storage": None}  # never asked for: the dataset's own, else LeRobot's depth image
+    base = {"image_height": 360, "image_width": 640, "depth": True, "image_kind": "video",
+            "depth_storage": "image"}
     if (out / layout.INFO_PATH).is_file():
         stored = layout.schema_from_info(layout.load_info(out), out / layout.INFO_PATH)
         base = {k: getattr(stored, k) for k in base}
