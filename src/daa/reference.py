@@ -34,9 +34,7 @@ GAZE_WEIGHTS = "checkpoint/gaze.safetensors"
 
 
 RECIPE_OVERRIDES = DEMO_OVERRIDES
-"""The demo's recipe (docs/training.md §7): row 24's policy (a chunk of 10 local steps
-with temporal ensembling, the velocity input) with row 37's frozen ImageNet vision, and
-row 30's gaze predictor (views shifted by up to 15%) reading the arm states (row 45)."""
+"""The reference's recipe, the demo's too: `daa.config.REFERENCE_RECIPE` (docs/training.md §7)."""
 
 
 @dataclass
