@@ -7,15 +7,15 @@ STAMP  := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
-.PHONY: setup demo test lint bench clean
+.PHONY: setup demo test lint bench clean lerobot-check
 
 setup: $(STAMP)
 
 # Re-install only when the project's dependency list changes.
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml constraints.txt
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev]'
+	$(PY) -m pip install --quiet -c constraints.txt -e '.[dev]'
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -29,6 +29,11 @@ test: $(STAMP)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check src tests
 	$(VENV)/bin/ruff format --check src tests
+
+# The two-way LeRobot 0.6 check in the side environment (LeRobot and daa together).
+lerobot-check:
+	scripts/lerobot_env.sh
+	.venv-lerobot/bin/python scripts/lerobot_check.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache

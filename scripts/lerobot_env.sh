@@ -1,20 +1,27 @@
 #!/usr/bin/env bash
-# Build the side environment `.venv-lerobot` (Python 3.12 + lerobot 0.6.x) used only by the
-# two-way LeRobot check (scripts/lerobot_check.py) and by `daa bench dataset --lerobot`.
-# daa itself never imports lerobot. Idempotent: an existing, working env is kept.
+# Build `.venv-lerobot`: one Python 3.12 environment holding LeRobot 0.6 and daa together
+# (daa with all its dependencies, resolved against LeRobot's torch < 2.12 and numpy >= 2).
+# Used by the two-way LeRobot check (`make lerobot-check`), by `daa bench dataset --lerobot`,
+# and by anyone who trains LeRobot policies on daa data in the same process.
+# Idempotent: an existing, working env is kept.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-PY312="${PY312:-$HOME/.pyenv/versions/3.12.1/bin/python}"
 ENV=.venv-lerobot
-if [ -x "$ENV/bin/python" ] && "$ENV/bin/python" -c "import lerobot.datasets.lerobot_dataset, accelerate, lerobot_doctor, daa" 2>/dev/null; then
+IMPORTS="import lerobot.datasets.lerobot_dataset, accelerate, lerobot_doctor, daa.sim, daa.models, robosuite"
+if [ -x "$ENV/bin/python" ] && "$ENV/bin/python" -c "$IMPORTS" 2>/dev/null; then
   echo "$ENV ready: lerobot $("$ENV/bin/python" -c 'import importlib.metadata as m; print(m.version("lerobot"))')"
   exit 0
 fi
-test -x "$PY312" || { echo "need Python 3.12 at $PY312 (set PY312=...)" >&2; exit 1; }
+# Python 3.12 (LeRobot 0.6 needs >= 3.12): $PY312, else python3.12 on PATH, else pyenv's.
+is312() { [ -n "$1" ] && "$1" -c 'import sys; assert sys.version_info[:2] == (3, 12)' 2>/dev/null; }
+PY312="${PY312:-}"
+is312 "$PY312" || PY312="$(command -v python3.12 || true)"
+if ! is312 "$PY312" && command -v pyenv >/dev/null; then
+  PY312="$(pyenv root)/versions/$(pyenv versions --bare | grep -E '^3\.12' | tail -1)/bin/python"
+fi
+is312 "$PY312" || { echo "lerobot_env.sh: need Python 3.12 (none found; set PY312=/path/to/python3.12)" >&2; exit 1; }
 test -x "$ENV/bin/python" || "$PY312" -m venv "$ENV"
 "$ENV/bin/python" -m pip install --quiet --upgrade pip
-"$ENV/bin/python" -m pip install "lerobot[dataset,training]==0.6.*" "lerobot-doctor==0.2.*"
-# daa without its heavy deps (the check needs only numpy, pyarrow, av, pillow, tqdm).
-"$ENV/bin/python" -m pip install --no-deps -e .
-"$ENV/bin/python" -m pip install numpy pyarrow av pillow tqdm
-"$ENV/bin/python" -c "import lerobot.datasets.lerobot_dataset, daa; print('lerobot side env ready')"
+# One resolve, so pip picks versions both accept (robosuite 1.5.1 with a numpy-2 mink).
+"$ENV/bin/python" -m pip install "lerobot[dataset,training]==0.6.*" "lerobot-doctor==0.2.*" -e '.[dev]'
+"$ENV/bin/python" -c "$IMPORTS; print('lerobot side env ready: lerobot and daa in one environment')"

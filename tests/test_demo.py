@@ -25,10 +25,10 @@ def test_demo_end_to_end_smoke_writes_an_honest_report(tmp_path, monkeypatch):
     assert (out / "run" / "checkpoint" / "policy.safetensors").is_file()
     assert (out / "run-gaze" / "checkpoint" / "gaze.safetensors").is_file()
     assert set(doc["success"]) == {"daa", "expert"}
-    from daa.sim import TASKS
+    from daa.sim import BASE_TASKS
 
     for agent in ("daa", "expert"):
-        assert doc["success"][agent]["trials"] == cfg.eval_episodes * len(TASKS)
+        assert doc["success"][agent]["trials"] == cfg.eval_episodes * len(BASE_TASKS)
     results = json.loads((out / "eval" / "results.json").read_text())
     agents = {e["agent"] for e in results["episodes"]}
     assert agents == {"daa", "expert"}

@@ -43,7 +43,7 @@ class DemoConfig:
     out: Path = Path("demo")
     """Folder of everything the demo writes: data/, run/, eval/ (with report.md)."""
     tasks: tuple[str, ...] = ()
-    """Simulator tasks (empty = every task)."""
+    """Simulator tasks (empty = the six base groups, `daa.sim.BASE_TASKS`)."""
     train_episodes: int = 24
     """Expert demonstrations generated per task."""
     eval_episodes: int = 6
@@ -116,12 +116,12 @@ def run_demo(cfg: DemoConfig, progress: bool = True) -> dict:
     from daa.eval.metrics import rate_of
     from daa.eval.report import headline, render_report
     from daa.eval.runner import AgentSpec, RunnerConfig, evaluate
-    from daa.sim import TASKS
+    from daa.sim import BASE_TASKS
     from daa.sim.generate import generate
     from daa.train.apart import train_apart
 
     logging.getLogger("robosuite_logs").setLevel(logging.ERROR)  # per-reset warnings drown the bars
-    tasks = list(cfg.tasks or TASKS)
+    tasks = list(cfg.tasks or BASE_TASKS)
     out = cfg.out
     out.mkdir(parents=True, exist_ok=True)
     data, run, gaze_run, ev = out / "data", out / "run", out / "run-gaze", out / "eval"
@@ -220,7 +220,7 @@ def usable_reference(path: Path | None, height: int, width: int,
 def add_recipe_arguments(p: argparse.ArgumentParser, d) -> None:
     """The data-and-training flags `daa demo` and `daa reference` share; `d` is the
     command's config with its defaults (a DemoConfig or a ReferenceConfig)."""
-    p.add_argument("--tasks", nargs="+", default=None, help="simulator tasks (default: all)")
+    p.add_argument("--tasks", nargs="+", default=None, help="simulator tasks (default: the six base groups)")
     p.add_argument("--train-episodes", type=int, default=d.train_episodes,
                    help=f"demonstrations per task (default {d.train_episodes})")
     p.add_argument("--preset", default=d.preset, help=f"model preset (default {d.preset})")

@@ -64,7 +64,7 @@ class Budget:
     gaze_epochs: int
     """Gaze predictor training epochs."""
     tasks: tuple[str, ...] = ()
-    """Simulator tasks (empty = every task)."""
+    """Simulator tasks (empty = the six base groups, `daa.sim.BASE_TASKS`)."""
     train_steps: int | None = None
     """Stop every training after this many steps (None = all epochs); the smoke budget's."""
     max_steps: int | None = None
@@ -312,12 +312,12 @@ def run_experiment(cfg: ExperimentConfig, progress: bool = True) -> dict:
         training_facts,
     )
     from daa.eval.runner import RunnerConfig
-    from daa.sim import TASKS
+    from daa.sim import BASE_TASKS, TASKS
     from daa.sim.generate import generate
 
     logging.getLogger("robosuite_logs").setLevel(logging.ERROR)
     budget = BUDGETS[cfg.budget]
-    tasks = tuple(cfg.tasks or budget.tasks or TASKS)
+    tasks = tuple(cfg.tasks or budget.tasks or BASE_TASKS)
     unknown = [t for t in tasks if t not in TASKS]
     if unknown:
         raise UnknownNameError("task", unknown[0], TASKS)

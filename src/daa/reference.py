@@ -46,7 +46,7 @@ class ReferenceConfig:
     ship: Path | None = REFERENCE_DIR
     """Where the evaluation files and provenance go (None = leave them in `out/run`)."""
     tasks: tuple[str, ...] = ()
-    """Simulator tasks (empty = every task)."""
+    """Simulator tasks (empty = the six base groups, `daa.sim.BASE_TASKS`)."""
     train_episodes: int = 48
     """Demonstrations per task (docs/training.md §7 row 24: 48)."""
     height: int = 180
@@ -167,13 +167,13 @@ def run_reference(cfg: ReferenceConfig, argv: list[str] | None = None, progress:
 
     from daa.config import preset
     from daa.eval.experiments import training_facts
-    from daa.sim import TASKS
+    from daa.sim import BASE_TASKS
     from daa.sim.generate import generate
     from daa.train.apart import train_apart
 
     commit = git_commit()  # what runs is the code of the start, not of the end
     command = " ".join(["daa", "reference", *(argv if argv is not None else sys.argv[2:])])
-    tasks = list(cfg.tasks or TASKS)
+    tasks = list(cfg.tasks or BASE_TASKS)
     data, run, gaze_run = cfg.out / "data", cfg.out / "run", cfg.out / "run-gaze"
     cfg.out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()

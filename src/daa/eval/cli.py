@@ -26,7 +26,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    "looking with GAZE_RUN's gaze predictor when given (repeatable; with --run "
                    "its agent is named daa)")
     p.add_argument("--tasks", nargs="+", default=None, metavar="TASK",
-                   help="simulator tasks (default: every task)")
+                   help="simulator tasks (default: the six base groups, daa.sim.BASE_TASKS)")
     p.add_argument("--episodes", type=int, default=10, help="episodes per task and variation (default 10)")
     p.add_argument("--variations", nargs="+", default=["default"], metavar="EXPERIMENT",
                    help=f"named experiments: {', '.join(EXPERIMENTS)} (default: default)")
@@ -92,10 +92,10 @@ def run_eval(args: argparse.Namespace) -> int:
     from daa.eval.report import render_report
     from daa.eval.runner import RunnerConfig, evaluate
     from daa.outdir import prepare_out_dir
-    from daa.sim import TASKS
+    from daa.sim import BASE_TASKS, TASKS
     from daa.train.distributed import check_device
 
-    tasks = args.tasks or list(TASKS)
+    tasks = args.tasks or list(BASE_TASKS)
     for t in tasks:
         if t not in TASKS:
             raise UnknownNameError("task", t, TASKS)

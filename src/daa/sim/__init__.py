@@ -13,7 +13,7 @@ import gymnasium as gym
 
 from daa.errors import ConfigError
 from daa.sim.config import SimConfig
-from daa.sim.tasks import GROUPS, get_task
+from daa.sim.tasks import BASE_GROUPS, GROUPS, get_task
 
 
 def _load_triton_before_opengl() -> None:
@@ -50,6 +50,9 @@ logging.getLogger("robosuite_logs").addFilter(_RobosuiteNoise())  # before robos
 TASKS: tuple[str, ...] = tuple(GROUPS)
 """Every task name `make` accepts (each task group is one task)."""
 
+BASE_TASKS: tuple[str, ...] = BASE_GROUPS
+"""The tasks the commands take when no `--tasks` is given (`daa.sim.tasks.BASE_GROUPS`)."""
+
 task_groups: dict[str, tuple[str, ...]] = {name: (name,) for name in GROUPS}
 """Task group -> its tasks (one task per group for now)."""
 
@@ -83,4 +86,4 @@ def _register() -> None:
 
 _register()
 
-__all__ = ["TASKS", "SimConfig", "gym_id", "make", "task_groups"]
+__all__ = ["BASE_TASKS", "TASKS", "SimConfig", "gym_id", "make", "task_groups"]

@@ -17,8 +17,14 @@ GROUPS: dict[str, str] = {
     "bottle": "daa.sim.tasks.bottle:Bottle",
     "move-bowl": "daa.sim.tasks.move_bowl:MoveBowl",
     "thread": "daa.sim.tasks.thread:Thread",
+    "handover": "daa.sim.tasks.handover:Handover",
 }
 """Task group name -> `module:class` of its TaskGroup."""
+
+BASE_GROUPS: tuple[str, ...] = ("grasp", "place", "pick", "bottle", "move-bowl", "thread")
+"""The groups `daa demo`, `daa reference`, `daa experiment` and `daa eval` take when no
+`--tasks` is given: the shipped reference policy was trained on these six, and their
+figures stay comparable across releases. Groups added later are chosen by name."""
 
 
 def get_task(name: str):
@@ -29,4 +35,4 @@ def get_task(name: str):
     return getattr(importlib.import_module(module), cls)()
 
 
-__all__ = ["GROUPS", "get_task"]
+__all__ = ["BASE_GROUPS", "GROUPS", "get_task"]
