@@ -256,6 +256,11 @@ class TabletopScene(TwoArmEnv):
         jid = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_JOINT, joint)
         return self.mj_data.xanchor[jid].copy()
 
+    def joint_position(self, joint: str) -> float:
+        """Position (m or rad) of the one-degree-of-freedom MuJoCo joint named `joint`."""
+        jid = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_JOINT, joint)
+        return float(self.mj_data.qpos[self.mj_model.jnt_qposadr[jid]])
+
     def gripper_opening(self, arm: str) -> float:
         """Measured opening in [0, 1] (1 fully open) from the finger joint angle."""
         q = self.mj_data.qpos[self._finger_qpos[arm]]

@@ -18,6 +18,7 @@ GROUPS: dict[str, str] = {
     "move-bowl": "daa.sim.tasks.move_bowl:MoveBowl",
     "thread": "daa.sim.tasks.thread:Thread",
     "handover": "daa.sim.tasks.handover:Handover",
+    "zipper": "daa.sim.tasks.zipper:Zipper",
 }
 """Task group name -> `module:class` of its TaskGroup."""
 

@@ -79,6 +79,10 @@ class SceneReadings(Protocol):
         """World position of a robot joint's anchor, by MuJoCo joint name."""
         ...
 
+    def joint_position(self, joint: str) -> float:
+        """Position of a hinge or slide joint (rad or m), by MuJoCo joint name."""
+        ...
+
 
 @dataclass(frozen=True)
 class SceneView:
