@@ -1,6 +1,6 @@
 """`daa bench sim`: simulator steps per second, daa's renderer against robosuite's stock one.
 
-Both run the same scene (the grasp task's, same seed) with both eyes at the same size plus
+Both run the same scene (the grasp task's, same seed; `--tasks` adds daa rows for others) with both eyes at the same size plus
 the left depth, in the same process, one after the other:
 - daa: decimated visual meshes, one render pass per eye (depth read from the left colour
   pass), no shadows or reflections, 4 ms physics step.
@@ -21,6 +21,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--height", type=int, default=360)
     parser.add_argument("--width", type=int, default=640)
     parser.add_argument("--no-stock", action="store_true", help="skip the stock robosuite run")
+    parser.add_argument("--tasks", nargs="+", default=["grasp"], metavar="TASK",
+                        help="scenes daa's renderer runs (the stock run is grasp's)")
 
 
 def _wiggle(state: np.ndarray, k: int) -> np.ndarray:
@@ -30,10 +32,10 @@ def _wiggle(state: np.ndarray, k: int) -> np.ndarray:
     return a
 
 
-def bench_daa(steps: int, height: int, width: int) -> dict:
+def bench_daa(steps: int, height: int, width: int, task: str = "grasp") -> dict:
     import daa.sim
 
-    env = daa.sim.make("grasp", height=height, width=width, depth=True)
+    env = daa.sim.make(task, height=height, width=width, depth=True)
     obs, _ = env.reset(seed=0)
     u = env.unwrapped
     start = obs["observation.state"]
@@ -50,7 +52,7 @@ def bench_daa(steps: int, height: int, width: int) -> dict:
     faces = int(u.scene.mj_model.mesh_facenum.sum())
     env.close()
     total = physics + render
-    return {"name": "daa", "steps_per_s": steps / total, "physics_ms": 1e3 * physics / steps,
+    return {"name": f"daa {task}", "steps_per_s": steps / total, "physics_ms": 1e3 * physics / steps,
             "render_ms": 1e3 * render / steps, "mesh_faces": faces}
 
 
@@ -86,7 +88,13 @@ def bench_stock(steps: int, height: int, width: int) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
-    rows = [bench_daa(args.steps, args.height, args.width)]
+    from daa.errors import UnknownNameError
+    from daa.sim import TASKS
+
+    for task in args.tasks:
+        if task not in TASKS:
+            raise UnknownNameError("task", task, TASKS)
+    rows = [bench_daa(args.steps, args.height, args.width, task) for task in args.tasks]
     if not args.no_stock:
         rows.append(bench_stock(args.steps, args.height, args.width))
     print(f"stereo {args.height}x{args.width} + left depth, {args.steps} steps at 10 Hz")
@@ -94,6 +102,7 @@ def run(args: argparse.Namespace) -> int:
     for r in rows:
         print(f"{r['name']:<18}{r['steps_per_s']:>9.2f}{r['physics_ms']:>12.1f}{r['render_ms']:>11.1f}"
               f"{r['mesh_faces']:>12}")
-    if len(rows) == 2:
-        print(f"speed-up: {rows[0]['steps_per_s'] / rows[1]['steps_per_s']:.2f}x")
+    ours = [r for r in rows if r["name"] == "daa grasp"]
+    if not args.no_stock and ours:
+        print(f"speed-up (grasp): {ours[0]['steps_per_s'] / rows[-1]['steps_per_s']:.2f}x")
     return 0
