@@ -256,6 +256,11 @@ class TabletopScene(TwoArmEnv):
         jid = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_JOINT, joint)
         return self.mj_data.xanchor[jid].copy()
 
+    def geom_position(self, geom: str) -> np.ndarray:
+        """World position of the MuJoCo geom named `geom` (a part of a task object)."""
+        gid = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_GEOM, geom)
+        return self.mj_data.geom_xpos[gid].copy()
+
     def joint_position(self, joint: str) -> float:
         """Position (m or rad) of the one-degree-of-freedom MuJoCo joint named `joint`."""
         jid = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_JOINT, joint)

@@ -19,6 +19,7 @@ GROUPS: dict[str, str] = {
     "thread": "daa.sim.tasks.thread:Thread",
     "handover": "daa.sim.tasks.handover:Handover",
     "zipper": "daa.sim.tasks.zipper:Zipper",
+    "peel": "daa.sim.tasks.peel:Peel",
 }
 """Task group name -> `module:class` of its TaskGroup."""
 

@@ -79,6 +79,10 @@ class SceneReadings(Protocol):
         """World position of a robot joint's anchor, by MuJoCo joint name."""
         ...
 
+    def geom_position(self, geom: str) -> np.ndarray:
+        """World position of a task object's geom, by MuJoCo geom name."""
+        ...
+
     def joint_position(self, joint: str) -> float:
         """Position of a hinge or slide joint (rad or m), by MuJoCo joint name."""
         ...
