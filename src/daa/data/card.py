@@ -17,7 +17,7 @@ from daa.data.reader import DaaDataset
 from daa.data.summary import summarize
 
 CARD_NAME = "README.md"
-VARIATIONS = ("object_set", "lighting", "background")
+VARIATIONS = ("object_set", "lighting", "background", "clutter")
 """Episode metadata fields that say under which condition an episode was recorded."""
 
 

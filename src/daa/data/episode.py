@@ -15,6 +15,7 @@ META_COLUMNS = (
     "object_set",
     "lighting",
     "background",
+    "clutter",
     "success",
     "source",
     "seed",

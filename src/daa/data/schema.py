@@ -317,6 +317,8 @@ def _transform(rows) -> tuple[tuple[float, ...], ...]:
 LIGHTINGS = ("easy", "medium", "difficult")
 BACKGROUNDS = ("green", "yellow", "complex", "gray")
 OBJECT_SETS = ("train", "novel")
+CLUTTERS = ("none", "some")
+"""Distractor objects on the table: none, or some (`daa.sim.clutter`)."""
 SOURCES = ("sim", "real")
 
 
@@ -332,6 +334,8 @@ class EpisodeMeta:
     """Lighting condition: easy, medium or difficult."""
     background: str = "green"
     """Tablecloth: green (default), yellow, complex or gray."""
+    clutter: str = "none"
+    """Distractor objects: none (default; datasets from before have none) or some."""
     success: bool = True
     """Whether the demonstration (or rollout) succeeded."""
     source: str = "sim"
@@ -346,6 +350,7 @@ class EpisodeMeta:
             ("lighting", self.lighting, LIGHTINGS),
             ("background", self.background, BACKGROUNDS),
             ("object set", self.object_set, OBJECT_SETS),
+            ("clutter", self.clutter, CLUTTERS),
             ("source", self.source, SOURCES),
         ):
             if value not in valid:

@@ -22,14 +22,16 @@ VARIATION_ORDER = {
     "object_set": ("train", "novel"),
     "lighting": ("easy", "medium", "difficult"),
     "background": ("green", "yellow", "complex", "gray"),
+    "clutter": ("none", "some"),
 }
 TITLES = {
     "task_group": "Success per task group",
     "object_set": "Seen (train) versus novel objects",
     "lighting": "Robustness to lighting",
     "background": "Robustness to the tablecloth",
+    "clutter": "Robustness to distractor objects",
 }
-EXPERIMENT_KEY = {"objects": "object_set", "lighting": "lighting", "background": "background"}
+EXPERIMENT_KEY = {"objects": "object_set", "lighting": "lighting", "background": "background", "clutter": "clutter"}
 
 
 def _ordered(keys: Sequence[str], order: Sequence[str] = ()) -> list[str]:
@@ -149,7 +151,7 @@ def _videos(results: list[EpisodeResult], out: Path, per_kind: int) -> list[str]
             lines.append(f"**{a}, {'successes' if success else 'failures'}**\n")
             for r in chosen:
                 v = r.variation
-                label = f"{r.task} seed {r.seed} ({v.lighting}, {v.background}, {v.object_set})"
+                label = f"{r.task} seed {r.seed} ({v.lighting}, {v.background}, {v.object_set}, clutter {v.clutter})"
                 thumb = Path(r.video).with_suffix(".png")
                 if (out / thumb).is_file():
                     lines.append(f"[![{label}]({thumb.as_posix()})]({r.video}) ")

@@ -19,6 +19,8 @@ class SimConfig:
     """Lighting condition: easy, medium or difficult."""
     background: str = "green"
     """Tablecloth: green, yellow, complex or gray (gray is held out of training data)."""
+    clutter: str = "none"
+    """Distractor objects on the table: none, or some (`daa.sim.clutter`)."""
     height: int = 360
     """Rendered image height per eye (pixels); 16:9 with `width` is the camera's aspect."""
     width: int = 640
@@ -50,7 +52,7 @@ class SimConfig:
     start poses while the objects come to rest."""
 
     def __post_init__(self):
-        Variation(self.object_set, self.lighting, self.background)  # checks the names
+        _ = self.variation  # checks the names
         if not (16 <= self.width <= 1280 and 16 <= self.height <= 720):
             raise ConfigError(f"image size {self.height}x{self.width} outside 16x16 .. 720x1280")
         if not 0 < self.fovea_frac <= 1:
@@ -62,8 +64,8 @@ class SimConfig:
 
     @property
     def variation(self) -> Variation:
-        """The three variation fields as one `Variation` (the default of every episode)."""
-        return Variation(self.object_set, self.lighting, self.background)
+        """The variation fields as one `Variation` (the default of every episode)."""
+        return Variation(self.object_set, self.lighting, self.background, self.clutter)
 
     @classmethod
     def from_options(cls, **options) -> SimConfig:

@@ -27,6 +27,7 @@ from daa.data.schema import (
 )
 from daa.errors import SimError
 from daa.sim.camera import VISIBLE_GROUPS, StereoRenderer, StereoRig, calibration
+from daa.sim.clutter import WithClutter, sample_clutter
 from daa.sim.config import SimConfig
 from daa.sim.scene import HOME, R_DOWN, ROBOT_FOR_ARM, TabletopScene
 from daa.sim.tasks.base import EpisodeSpec, SceneView, TaskGroup
@@ -70,15 +71,18 @@ class DaaEnv(gym.Env):
     # --- gymnasium API ---------------------------------------------------------------------
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        """Start an episode. `options` may override this episode's `lighting`, `background`
-        and `object_set` (so one environment serves every variation)."""
+        """Start an episode. `options` may override this episode's `lighting`, `background`,
+        `object_set` and `clutter` (so one environment serves every variation)."""
         super().reset(seed=seed)
         self._seed = seed
         cfg = self.config
         variation = cfg.variation.with_options(options)
         self.episode_spec = self.task_group.sample(self.np_random, variation)
+        if variation.clutter != "none":  # drawn after the task's own sample: the same layout
+            taken = [pos for pos, _ in self.episode_spec.poses.values()]
+            self.episode_spec.extra["clutter"] = sample_clutter(self.np_random, variation.clutter, taken)
         if self._scene is None:
-            self._scene = TabletopScene(self.task_group, self.episode_spec, self.rig, cfg.mesh_faces, cfg.controller_kp,
+            self._scene = TabletopScene(WithClutter(self.task_group), self.episode_spec, self.rig, cfg.mesh_faces, cfg.controller_kp,
                                         cfg.physics_timestep, torque_every=cfg.torque_every)
         else:
             self._scene.spec = self.episode_spec

@@ -32,8 +32,10 @@ from daa.sim.tasks import GROUPS
 from daa.sim.variations import TRAIN_BACKGROUNDS, Variation
 
 VARIATION_KEYS = Variation.keys()
-DEFAULT_VARIATIONS = {"lighting": LIGHTINGS, "background": TRAIN_BACKGROUNDS, "object_set": ("train",)}
-"""Training data by default: every lighting, the training tablecloths, training objects."""
+DEFAULT_VARIATIONS = {"lighting": LIGHTINGS, "background": TRAIN_BACKGROUNDS, "object_set": ("train",),
+                      "clutter": ("none",)}
+"""Training data by default: every lighting, the training tablecloths, training objects, no
+distractors (`--variations clutter=none,some` adds them)."""
 
 
 @dataclass

@@ -1,4 +1,4 @@
-"""Scene variations for the robustness tests: lighting, tablecloth, object set.
+"""Scene variations for the robustness tests: lighting, tablecloth, object set, clutter.
 
 Each variation is a small edit of the scene's MJCF before it is compiled, so a variation
 is part of the episode's model and a seed reproduces it. Names come from the schema.
@@ -9,7 +9,7 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 from dataclasses import asdict, dataclass, fields, replace
 
-from daa.data.schema import BACKGROUNDS, LIGHTINGS, OBJECT_SETS
+from daa.data.schema import BACKGROUNDS, CLUTTERS, LIGHTINGS, OBJECT_SETS
 from daa.errors import UnknownNameError
 
 TRAIN_BACKGROUNDS = ("green", "yellow", "complex")
@@ -58,9 +58,11 @@ class Variation:
     """Lighting condition: easy, medium or difficult."""
     background: str = "green"
     """Tablecloth: green, yellow, complex or gray (gray is held out of training data)."""
+    clutter: str = "none"
+    """Distractor objects on the table: none, or some (`daa.sim.clutter`)."""
 
     def __post_init__(self):
-        check_variation(self.lighting, self.background, self.object_set)
+        check_variation(self.lighting, self.background, self.object_set, self.clutter)
 
     @classmethod
     def keys(cls) -> tuple[str, ...]:
@@ -79,16 +81,18 @@ class Variation:
         return asdict(self)
 
     def label(self) -> str:
-        """`train-easy-green`: the variation in a file name."""
-        return "-".join(self.to_dict().values())
+        """`train-easy-green` (`-some` added with clutter): the variation in a file name."""
+        values = list(self.to_dict().values())
+        return "-".join(values if self.clutter != "none" else values[:-1])
 
 
-def check_variation(lighting: str, background: str, object_set: str) -> None:
+def check_variation(lighting: str, background: str, object_set: str, clutter: str = "none") -> None:
     """Raise UnknownNameError naming the first unknown variation value."""
     for kind, value, valid in (
         ("lighting", lighting, LIGHTINGS),
         ("background", background, BACKGROUNDS),
         ("object set", object_set, OBJECT_SETS),
+        ("clutter", clutter, CLUTTERS),
     ):
         if value not in valid:
             raise UnknownNameError(kind, value, valid)
