@@ -48,3 +48,38 @@ def test_variations_reach_the_compiled_scene_and_the_image(grasp_env):
     assert means[("difficult", "green")].sum() < means[("easy", "green")].sum()  # darker
     yellow, green = means[("easy", "yellow")], means[("easy", "green")]
     assert yellow[0] > green[0] + 10  # a yellow cloth has far more red than a green one
+
+
+def test_clutter_adds_distractors_away_from_an_unchanged_task_layout(grasp_env):
+    from daa.sim.clutter import CLEARANCE, DISTRACTORS
+
+    env = grasp_env.unwrapped
+    grasp_env.reset(seed=5)
+    plain = env.episode_spec
+    grasp_env.reset(seed=5, options={"clutter": "some"})
+    cluttered = env.episode_spec
+    assert cluttered.instruction == plain.instruction  # the same episode, with distractors
+    np.testing.assert_array_equal(cluttered.poses["object"][0], plain.poses["object"][0])
+    distractors = [n for n in env.scene.objects if n.startswith("clutter")]
+    assert len(distractors) == DISTRACTORS["some"] == len(cluttered.extra["clutter"])
+    target = plain.poses["object"][0][:2]
+    for name in distractors:
+        pos = env.scene.body_pose(name)[0]
+        assert np.linalg.norm(pos[:2] - target) >= CLEARANCE - 0.01  # resting where drawn
+        assert pos[2] > 0.8  # on the table
+    meta = env.episode_meta()
+    assert meta.clutter == "some" and len(meta.extra["details"]["clutter"]) == 3
+    grasp_env.reset(seed=5)
+    assert not [n for n in env.scene.objects if n.startswith("clutter")]  # gone again
+    with pytest.raises(UnknownNameError, match="some"):
+        grasp_env.reset(seed=5, options={"clutter": "lots"})
+
+
+def test_a_dataset_from_before_clutter_reads_as_none():
+    from daa.data.episode import meta_from_row, meta_to_row
+    from daa.data.schema import EpisodeMeta
+
+    row = meta_to_row(EpisodeMeta(task_group="grasp", clutter="some"))
+    assert meta_from_row(row).clutter == "some"
+    del row["clutter"]  # written before the field existed
+    assert meta_from_row(row).clutter == "none"
