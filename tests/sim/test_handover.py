@@ -5,7 +5,7 @@ import numpy as np
 import daa.sim
 from daa.sim.experts import make_expert
 from daa.sim.tasks import get_task
-from daa.sim.tasks.handover import OTHER, SIDE
+from daa.sim.tasks.base import OTHER_ARM, SIDE
 from daa.sim.variations import Variation
 
 
@@ -15,7 +15,7 @@ def test_the_stick_starts_on_the_givers_side_and_the_plate_on_the_takers():
         spec = group.sample(np.random.default_rng(seed), Variation())
         giver = spec.extra["giver"]
         assert np.sign(spec.poses["stick"][0][1]) == SIDE[giver]
-        assert np.sign(spec.poses["plate"][0][1]) == SIDE[OTHER[giver]]
+        assert np.sign(spec.poses["plate"][0][1]) == SIDE[OTHER_ARM[giver]]
 
 
 def test_the_taker_holds_the_stick_alone_after_the_giver_lets_go():
@@ -31,7 +31,7 @@ def test_the_taker_holds_the_stick_alone_after_the_giver_lets_go():
             phase = expert._phase_at(expert.t - 1).name
             obs, _, _, _, info = env.step(action)
             if phase in ("present", "withdraw"):
-                held_by.append((phase, scene.is_grasping(giver, "stick"), scene.is_grasping(OTHER[giver], "stick")))
+                held_by.append((phase, scene.is_grasping(giver, "stick"), scene.is_grasping(OTHER_ARM[giver], "stick")))
         assert ("present", True, False) in held_by  # the giver carries it alone
         assert held_by[-1] == ("withdraw", False, True)  # then the taker does
         assert info["is_success"]

@@ -117,6 +117,21 @@ class Expert:
         """The arm's current command, unchanged."""
         return self.command[arm]
 
+    def stay(self, arms: tuple[str, ...] = (), opening: float | None = None) -> Callable[[], dict[str, Pose]]:
+        """Phase targets: both arms stay where they are commanded; the grippers of `arms`
+        go to `opening` (None: as they are)."""
+        def targets():
+            return {a: (p, R, opening if a in arms and opening is not None else g)
+                    for a, (p, R, g) in ((a, self.command[a]) for a in ARMS)}
+        return targets
+
+    def let_go_and_rise(self, height: float = 0.06) -> Callable[[], dict[str, Pose]]:
+        """Phase targets: both grippers open and both hands rise by `height`."""
+        def targets():
+            return {a: (p + np.array([0.0, 0.0, height]), R, 1.0)
+                    for a, (p, R, _) in ((a, self.command[a]) for a in ARMS)}
+        return targets
+
     # --- running ---------------------------------------------------------------------------
 
     @property

@@ -144,6 +144,16 @@ class TaskGroup:
         raise NotImplementedError
 
 
+SIDE = {"left": 1.0, "right": -1.0}
+"""Sign of world y on each arm's side of the table."""
+OTHER_ARM = {"left": "right", "right": "left"}
+
+
+def arm_phrase_pairs() -> list[tuple[str, str]]:
+    """Every (first arm's phrase, other arm's phrase) of two-arm instructions, both ways."""
+    return [(a, b) for side in ARM_PHRASES for a in ARM_PHRASES[side] for b in ARM_PHRASES[OTHER_ARM[side]]]
+
+
 def arm_phrase(rng: np.random.Generator, arm: str) -> str:
     """How an instruction names an arm: by side, by colour or both."""
     return str(rng.choice(ARM_PHRASES[arm]))

@@ -83,6 +83,24 @@ def close_across_x(R_object: np.ndarray) -> np.ndarray:
     return rot_z(np.pi / 2 + wrap_yaw(yaw_of(R_object), np.pi)) @ R_DOWN
 
 
+def slippery(obj, friction: float) -> None:
+    """Give a robosuite object's collision geoms `friction` and priority 1, so that friction
+    (not the larger of the two geoms') governs all their contacts, the table's included."""
+    for geom in obj.get_obj().iter("geom"):
+        if geom.get("group") == "0":
+            geom.set("friction", f"{friction:g} 0.01 0.001")
+            geom.set("priority", "1")
+
+
+def end_grasp(pos: np.ndarray, R: np.ndarray, along: float, height: float) -> tuple[np.ndarray, np.ndarray]:
+    """(grip-site position, rotation) that grasps a body lying along its local y `along`
+    metres from its centre (pose `pos`, `R`), fingers across its local x, `height` above the
+    grasp."""
+    goal = pos + along * R[:, 1]
+    goal[2] = grasp_height(pos[2]) + height
+    return goal, close_across_x(R)
+
+
 def grasp_height(center_z: float) -> float:
     """Grip-site height that puts the finger pads (centred ~1 cm above the site) on an
     object centred at `center_z`, without the fingertips (~0.8 cm below, sweeping lower as they close) touching the table."""

@@ -14,7 +14,7 @@ from robosuite.models.objects import BoxObject, CylinderObject
 from daa.sim.experts import Expert, Phase
 from daa.sim.objects import COLOURS, NOVEL_COLOURS, TRAIN_COLOURS
 from daa.sim.scene import TABLE_TOP_Z
-from daa.sim.tasks.base import ARM_PHRASES, EpisodeSpec, TaskGroup, arm_phrase
+from daa.sim.tasks.base import OTHER_ARM, SIDE, EpisodeSpec, TaskGroup, arm_phrase, arm_phrase_pairs
 from daa.sim.tasks.common import close_across_x, grasp_height
 
 STICK_HALF = (0.011, 0.10, 0.011)
@@ -29,9 +29,6 @@ PLATE_X, PLATE_SIDE = (-0.12, 0.04), (0.14, 0.24)
 PLATE_COLOURS = ("white", "blue", "black", "orange", "pink")
 MEET = np.array([-0.04, 0.0, 0.94])
 """Where the giver presents the stick's centre, between the arms."""
-SIDE = {"left": 1.0, "right": -1.0}
-"""Sign of world y on each arm's side."""
-OTHER = {"left": "right", "right": "left"}
 NOUNS = ("stick", "bar", "baton")
 
 TEMPLATES = (
@@ -50,7 +47,7 @@ class Handover(TaskGroup):
     def sample(self, rng, variation) -> EpisodeSpec:
         palette = TRAIN_COLOURS if variation.object_set == "train" else NOVEL_COLOURS
         giver = str(rng.choice(("left", "right")))
-        taker = OTHER[giver]
+        taker = OTHER_ARM[giver]
         colour = str(rng.choice(palette))
         plate_colour = str(rng.choice([c for c in PLATE_COLOURS if c != colour]))
         stick = np.array([rng.uniform(*STICK_X), SIDE[giver] * rng.uniform(*STICK_SIDE),
@@ -95,9 +92,8 @@ class Handover(TaskGroup):
     def instructions(self) -> set[str]:
         sticks = [f"{c} {n}" for c in COLOURS for n in NOUNS]
         plates = [f"{c} plate" for c in PLATE_COLOURS]
-        pairs = [(g, t) for side in ARM_PHRASES for g in ARM_PHRASES[side] for t in ARM_PHRASES[OTHER[side]]]
         return {tpl.format(obj=s, plate=p, giver=g, taker=t)
-                for tpl, s, p, (g, t) in itertools.product(TEMPLATES, sticks, plates, pairs)}
+                for tpl, s, p, (g, t) in itertools.product(TEMPLATES, sticks, plates, arm_phrase_pairs())}
 
 
 class HandoverExpert(Expert):
@@ -118,7 +114,7 @@ class HandoverExpert(Expert):
     def plan(self):
         scene = self.view.scene
         giver = self.view.spec.extra["giver"]
-        taker = OTHER[giver]
+        taker = OTHER_ARM[giver]
         s = SIDE[giver]
 
         def end_grasp(arm: str, sign: float, height: float, opening: float):
@@ -130,13 +126,7 @@ class HandoverExpert(Expert):
                 return {arm: (goal, close_across_x(R), opening)}
             return targets
 
-        def hold(arms: tuple[str, ...] = (), opening: float | None = None):
-            """Both arms stay; the grippers of `arms` go to `opening`."""
-            def targets():
-                return {a: (p, R, opening if a in arms and opening is not None else g)
-                        for a, (p, R, g) in ((a, self.command[a]) for a in ("left", "right"))}
-            return targets
-
+        hold = self.stay
         def present():
             """The stick's centre to MEET (the giver's hand moves by as much); the taker
             hovers above where the stick's other end will be."""

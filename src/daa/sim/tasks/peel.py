@@ -19,8 +19,8 @@ from robosuite.models.objects import BoxObject
 from daa.sim.experts import Expert, Phase
 from daa.sim.objects import COLOURS, NOVEL_COLOURS, TRAIN_COLOURS
 from daa.sim.scene import TABLE_TOP_Z
-from daa.sim.tasks.base import ARM_PHRASES, EpisodeSpec, TaskGroup, arm_phrase
-from daa.sim.tasks.common import close_across_x, grasp_height
+from daa.sim.tasks.base import OTHER_ARM, EpisodeSpec, TaskGroup, arm_phrase, arm_phrase_pairs
+from daa.sim.tasks.common import close_across_x, end_grasp, slippery
 
 FRUIT_HALF = (0.025, 0.12, 0.018)
 """The fruit lies along its local y; +y points to the holder."""
@@ -40,8 +40,6 @@ PEELED_HEIGHT = 0.015
 MAX_FRUIT_SHIFT = 0.01
 """How far (m) the fruit may move on the table while it is peeled."""
 FRUIT_X, FRUIT_Y, FRUIT_YAW = (-0.10, -0.02), (-0.03, 0.03), 0.2
-SIDE = {"left": 1.0, "right": -1.0}
-OTHER = {"left": "right", "right": "left"}
 NOUNS = ("banana", "fruit", "log")
 
 TEMPLATES = (
@@ -70,7 +68,7 @@ class Peel(TaskGroup):
         noun = str(rng.choice(NOUNS))
         instruction = str(rng.choice(TEMPLATES)).format(
             fruit=f"{fruit_colour} {noun}", strip=f"{strip_colour} strip", holder=arm_phrase(rng, holder),
-            puller=arm_phrase(rng, OTHER[holder]))
+            puller=arm_phrase(rng, OTHER_ARM[holder]))
         return EpisodeSpec(
             task=self.name, instruction=instruction, variation=variation, arm=None,
             objects={"fruit": {"colour": fruit_colour, "strip": strip_colour, "noun": noun}},
@@ -81,10 +79,8 @@ class Peel(TaskGroup):
     def build_objects(self, spec):
         colours = spec.objects["fruit"]
         fruit = BoxObject(name="fruit", size=FRUIT_HALF, rgba=(*COLOURS[colours["colour"]], 1.0), density=300.0,
-                          friction=(FRUIT_FRICTION, 0.01, 0.001), solref=(0.01, 1.0), solimp=(0.95, 0.99, 0.001))
-        for geom in fruit.get_obj().iter("geom"):
-            if geom.get("group") == "0":
-                geom.set("priority", "1")
+                          solref=(0.01, 1.0), solimp=(0.95, 0.99, 0.001))
+        slippery(fruit, FRUIT_FRICTION)
         rgba = " ".join(f"{v:g}" for v in (*COLOURS[colours["strip"]], 1.0))
         parent = fruit.get_obj()
         for i in range(LINKS):
@@ -123,9 +119,8 @@ class Peel(TaskGroup):
     def instructions(self) -> set[str]:
         fruits = [f"{c} {n}" for c in COLOURS for n in NOUNS]
         strips = [f"{c} strip" for c in COLOURS]
-        pairs = [(h, p) for side in ARM_PHRASES for h in ARM_PHRASES[side] for p in ARM_PHRASES[OTHER[side]]]
         return {t.format(fruit=f, strip=s, holder=h, puller=p)
-                for t, f, s, (h, p) in itertools.product(TEMPLATES, fruits, strips, pairs)}
+                for t, f, s, (h, p) in itertools.product(TEMPLATES, fruits, strips, arm_phrase_pairs())}
 
 
 class PeelExpert(Expert):
@@ -142,14 +137,12 @@ class PeelExpert(Expert):
     def plan(self):
         scene = self.view.scene
         holder = self.view.spec.extra["holder"]
-        puller = OTHER[holder]
+        puller = OTHER_ARM[holder]
 
         def hold_grasp(height: float, opening: float):
             def targets():
-                pos, R = scene.body_pose("fruit")
-                goal = pos + HOLD_AT * R[:, 1] + self.jitter(0.001)
-                goal[2] = grasp_height(pos[2]) + height
-                return {holder: (goal, close_across_x(R), opening)}
+                goal, R = end_grasp(*scene.body_pose("fruit"), HOLD_AT, height)
+                return {holder: (goal + self.jitter(0.001) * np.array([1.0, 1.0, 0.0]), R, opening)}
             return targets
 
         def tab_grasp(height: float, opening: float):
@@ -159,13 +152,7 @@ class PeelExpert(Expert):
                 return {puller: (tab, close_across_x(scene.body_pose("fruit")[1]), opening)}
             return targets
 
-        def hold(arms: tuple[str, ...] = (), opening: float | None = None):
-            """Both arms stay; the grippers of `arms` go to `opening`."""
-            def targets():
-                return {a: (p, R, opening if a in arms and opening is not None else g)
-                        for a, (p, R, g) in ((a, self.command[a]) for a in ("left", "right"))}
-            return targets
-
+        hold = self.stay
         def peel_to(along: float, up: float):
             """The tab to `along` (m, the fruit's local y from its middle) and `up` above its top."""
             def targets():
@@ -175,10 +162,6 @@ class PeelExpert(Expert):
                 goal = pos + along * R[:, 1] + np.array([0.0, 0.0, FRUIT_HALF[2] + up]) + site_above_tab
                 return {puller: (goal, R_p, g), holder: self.command[holder]}
             return targets
-
-        def let_go_and_rise():
-            return {a: (p + np.array([0.0, 0.0, 0.06]), R, 1.0)
-                    for a, (p, R, _) in ((a, self.command[a]) for a in ("left", "right"))}
 
         strip = 2 * LINKS * LINK_HALF[1]
         return [
@@ -195,5 +178,5 @@ class PeelExpert(Expert):
             Phase("peel up", self.duration(8), "root", peel_to(-0.8 * strip, 0.5 * strip), local=True),
             Phase("peel back", self.duration(12), "root", peel_to(-0.1 * strip, 0.9 * strip), local=True),
             Phase("release", 3, "root", hold(("left", "right"), 1.0), local=True),
-            Phase("retreat", self.duration(5), "root", let_go_and_rise),
+            Phase("retreat", self.duration(5), "root", self.let_go_and_rise()),
         ]

@@ -16,8 +16,8 @@ from robosuite.models.objects import BoxObject
 from daa.sim.experts import Expert, Phase
 from daa.sim.objects import COLOURS, NOVEL_COLOURS, TRAIN_COLOURS
 from daa.sim.scene import TABLE_TOP_Z
-from daa.sim.tasks.base import ARM_PHRASES, EpisodeSpec, TaskGroup, arm_phrase
-from daa.sim.tasks.common import close_across_x, grasp_height
+from daa.sim.tasks.base import OTHER_ARM, EpisodeSpec, TaskGroup, arm_phrase, arm_phrase_pairs
+from daa.sim.tasks.common import close_across_x, end_grasp, slippery
 
 CASE_HALF = (0.03, 0.13, 0.02)
 """The case lies along its local y, between the arms (m)."""
@@ -38,9 +38,6 @@ of all its contacts): about 0.55 N moves it."""
 MAX_CASE_SHIFT = 0.005
 """How far (m) the case may move on the table while the slider is pulled."""
 CASE_X, CASE_Y, CASE_YAW = (-0.10, -0.02), (-0.03, 0.03), 0.2
-SIDE = {"left": 1.0, "right": -1.0}
-"""Sign of world y on each arm's side."""
-OTHER = {"left": "right", "right": "left"}
 NOUNS = ("pencil case", "pouch", "zip bag")
 
 TEMPLATES = (
@@ -76,7 +73,7 @@ class Zipper(TaskGroup):
         yaw = float(rng.uniform(-CASE_YAW, CASE_YAW)) + (0.0 if holder == "left" else np.pi)
         noun = str(rng.choice(NOUNS))
         instruction = str(rng.choice(TEMPLATES)).format(
-            case=f"{case_colour} {noun}", holder=arm_phrase(rng, holder), puller=arm_phrase(rng, OTHER[holder]))
+            case=f"{case_colour} {noun}", holder=arm_phrase(rng, holder), puller=arm_phrase(rng, OTHER_ARM[holder]))
         return EpisodeSpec(
             task=self.name, instruction=instruction, variation=variation, arm=None,
             objects={"case": {"colour": case_colour, "tab": tab_colour, "noun": noun}},
@@ -87,10 +84,8 @@ class Zipper(TaskGroup):
     def build_objects(self, spec):
         colours = spec.objects["case"]
         case = BoxObject(name="case", size=CASE_HALF, rgba=(*COLOURS[colours["colour"]], 1.0), density=300.0,
-                         friction=(CASE_FRICTION, 0.01, 0.001), solref=(0.01, 1.0), solimp=(0.95, 0.99, 0.001))
-        for geom in case.get_obj().iter("geom"):  # its friction, not the table's, on every contact
-            if geom.get("group") == "0":
-                geom.set("priority", "1")
+                         solref=(0.01, 1.0), solimp=(0.95, 0.99, 0.001))
+        slippery(case, CASE_FRICTION)
         rgba = " ".join(f"{v:g}" for v in (*COLOURS[colours["tab"]], 1.0))
         size = " ".join(f"{v:g}" for v in TAB_HALF)
         slider = ET.SubElement(case.get_obj(), "body", name="case_slider",
@@ -115,9 +110,8 @@ class Zipper(TaskGroup):
 
     def instructions(self) -> set[str]:
         cases = [f"{c} {n}" for c in COLOURS for n in NOUNS]
-        pairs = [(h, p) for side in ARM_PHRASES for h in ARM_PHRASES[side] for p in ARM_PHRASES[OTHER[side]]]
         return {t.format(case=c, holder=h, puller=p)
-                for t, c, (h, p) in itertools.product(TEMPLATES, cases, pairs)}
+                for t, c, (h, p) in itertools.product(TEMPLATES, cases, arm_phrase_pairs())}
 
 
 class ZipperExpert(Expert):
@@ -135,14 +129,12 @@ class ZipperExpert(Expert):
     def plan(self):
         scene = self.view.scene
         holder = self.view.spec.extra["holder"]
-        puller = OTHER[holder]
+        puller = OTHER_ARM[holder]
 
         def hold_grasp(height: float, opening: float):
             def targets():
-                pos, R = scene.body_pose("case")
-                goal = pos + HOLD_AT * R[:, 1] + self.jitter(0.001)
-                goal[2] = grasp_height(pos[2]) + height
-                return {holder: (goal, close_across_x(R), opening)}
+                goal, R = end_grasp(*scene.body_pose("case"), HOLD_AT, height)
+                return {holder: (goal + self.jitter(0.001) * np.array([1.0, 1.0, 0.0]), R, opening)}
             return targets
 
         def tab_grasp(height: float, opening: float):
@@ -155,13 +147,7 @@ class ZipperExpert(Expert):
                 return {puller: (tab, close_across_x(R_case), opening)}
             return targets
 
-        def hold(arms: tuple[str, ...] = (), opening: float | None = None):
-            """Both arms stay; the grippers of `arms` go to `opening`."""
-            def targets():
-                return {a: (p, R, opening if a in arms and opening is not None else g)
-                        for a, (p, R, g) in ((a, self.command[a]) for a in ("left", "right"))}
-            return targets
-
+        hold = self.stay
         def pull():
             pos, R = scene.body_pose("case")
             p, R_p, g = self.command[puller]
@@ -171,10 +157,6 @@ class ZipperExpert(Expert):
             # pressed the case onto the table, and then it stayed put even unheld
             goal[2] = scene.eef_pose(puller)[0][2]
             return {puller: (goal, R_p, g), holder: self.command[holder]}
-
-        def let_go_and_rise():
-            return {a: (p + np.array([0.0, 0.0, 0.08]), R, 1.0)
-                    for a, (p, R, _) in ((a, self.command[a]) for a in ("left", "right"))}
 
         return [
             Phase("approach case", self.duration(13), "hold", hold_grasp(0.08, 1.0)),
@@ -190,5 +172,5 @@ class ZipperExpert(Expert):
             Phase("pull", self.duration(14), "end", pull, local=True),
             Phase("settle pull", 4, "end", hold(), local=True),  # the arm lags its command
             Phase("release", 3, "end", hold(("left", "right"), 1.0), local=True),
-            Phase("retreat", self.duration(5), "end", let_go_and_rise),
+            Phase("retreat", self.duration(5), "end", self.let_go_and_rise(0.08)),
         ]
