@@ -60,9 +60,10 @@ def bench_stock(steps: int, height: int, width: int) -> dict:
     from daa.sim.camera import LEFT_CAMERA, RIGHT_CAMERA, StereoRig
     from daa.sim.scene import TabletopScene
     from daa.sim.tasks import get_task
+    from daa.sim.variations import Variation
 
     task = get_task("grasp")
-    spec = task.sample(np.random.default_rng(0), "easy", "green", "train")
+    spec = task.sample(np.random.default_rng(0), Variation())
     cams = {"camera_names": [LEFT_CAMERA, RIGHT_CAMERA], "camera_heights": height, "camera_widths": width,
             "camera_depths": [True, False]}
     scene = TabletopScene(task, spec, StereoRig(), mesh_faces=0, kp=700.0, timestep=0.002, stock_cameras=cams)
