@@ -7,7 +7,7 @@ import daa.sim
 from daa.sim.experts import rollout
 from daa.sim.tasks import get_task
 from daa.sim.tasks import zipper as zipper_task
-from daa.sim.tasks.base import ARM_PHRASES
+from daa.sim.tasks.base import ARM_PHRASES, SIDE
 from daa.sim.variations import Variation
 
 
@@ -17,7 +17,7 @@ def test_holder_and_puller_are_opposite_arms_named_in_the_instruction():
         spec = group.sample(np.random.default_rng(seed), Variation())
         holder = spec.extra["holder"]
         R = daa.geometry.matrix_from_quat(spec.poses["case"][1])
-        assert np.sign(R[1, 1]) == zipper_task.SIDE[holder]  # the case's +y points to the holder
+        assert np.sign(R[1, 1]) == SIDE[holder]  # the case's +y points to the holder
         assert any(p in spec.instruction for p in ARM_PHRASES[holder])
 
 
