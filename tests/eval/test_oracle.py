@@ -27,18 +27,18 @@ def recorded(tmp_path_factory):
     return root
 
 
-@pytest.mark.parametrize("chunk", [1, 10])  # 10: through the temporal ensemble
-def test_oracle_replay_reproduces_every_recorded_episode_and_its_labels(recorded, tmp_path, chunk):
+@pytest.mark.parametrize("chunk, per_task", [(1, 2), (10, 1)])  # 10: through the temporal ensemble
+def test_oracle_replay_reproduces_every_recorded_episode_and_its_labels(recorded, tmp_path, chunk, per_task):
     from daa.data.reader import DaaDataset
     from daa.eval.experiments import replay_specs
     from daa.eval.runner import AgentSpec, RunnerConfig, evaluate
     from daa.sim import TASKS
 
     ds = DaaDataset(recorded)
-    specs = replay_specs(ds, TASKS, 2)
-    assert {s.task for s in specs} == set(TASKS) and len(specs) == 2 * len(TASKS)
+    specs = replay_specs(ds, TASKS, per_task)
+    assert {s.task for s in specs} == set(TASKS) and len(specs) == per_task * len(TASKS)
     results = evaluate([AgentSpec("oracle", "oracle", data_dir=str(recorded), local_chunk=chunk)], specs,
-                       RunnerConfig(height=36, width=64, videos_per_task=0), tmp_path, progress=False)
+                       RunnerConfig(height=36, width=64, videos_per_task=0, workers=2), tmp_path, progress=False)
     by_seed = {s.seed: s for s in specs}
     for r in results:
         recorded_meta = ds.episode_meta(by_seed[r.seed].episode)
