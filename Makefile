@@ -21,10 +21,13 @@ $(STAMP): pyproject.toml constraints.txt
 demo: $(STAMP)
 	$(VENV)/bin/daa demo
 
+# Test files run in TEST_WORKERS processes (pytest-xdist; a file's tests stay in one, so
+# its module fixtures are built once): 2 halves the suite on the 2-core CI machine.
+TEST_WORKERS ?= 2
 test: export OMP_NUM_THREADS ?= 1
 test: $(STAMP)
 	$(VENV)/bin/ruff check src tests
-	$(VENV)/bin/pytest
+	$(VENV)/bin/pytest -n $(TEST_WORKERS) --dist loadfile
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check src tests

@@ -7,7 +7,7 @@ from daa.errors import ConfigError
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(300)
+@pytest.mark.timeout(600)  # 190 s alone, 220 s beside another test file
 def test_demo_end_to_end_smoke_writes_an_honest_report(tmp_path, monkeypatch):
     """A few episodes, a few training steps, one evaluation episode: every stage runs."""
     import torch
