@@ -83,3 +83,40 @@ def test_a_dataset_from_before_clutter_reads_as_none():
     assert meta_from_row(row).clutter == "some"
     del row["clutter"]  # written before the field existed
     assert meta_from_row(row).clutter == "none"
+
+
+def test_table_height_moves_the_table_and_every_object_and_the_expert_still_succeeds(grasp_env):
+    from daa.sim.experts import rollout
+    from daa.sim.scene import TABLE_TOP_Z
+    from daa.sim.variations import TABLE_HEIGHT
+
+    env = grasp_env.unwrapped
+    grasp_env.reset(seed=5)
+    plain = env.episode_spec
+    rest = env.scene.body_pose("object")[0]
+    for height in ("low", "high"):
+        frames, success = rollout(grasp_env, 5, options={"table_height": height})
+        spec, dz = env.episode_spec, TABLE_HEIGHT[height]
+        assert spec.instruction == plain.instruction and abs(dz) >= 0.02
+        assert env.scene.table_top == pytest.approx(TABLE_TOP_Z + dz)
+        table = env.scene.mj_model.geom("table_collision")
+        top = env.scene.mj_data.geom_xpos[table.id][2] + table.size[2]
+        assert top == pytest.approx(TABLE_TOP_Z + dz, abs=1e-6)  # the compiled table itself
+        np.testing.assert_allclose(spec.poses["object"][0], plain.poses["object"][0] + (0, 0, dz))
+        assert success, height  # the expert plans every height from this table's top
+        assert env.episode_meta().table_height == height
+    grasp_env.reset(seed=5, options={"table_height": "low"})
+    grasp_env.reset(seed=5)  # and back to the standard table, object at rest where it was
+    np.testing.assert_allclose(env.scene.body_pose("object")[0], rest, atol=1e-6)
+    with pytest.raises(UnknownNameError, match="standard"):
+        grasp_env.reset(seed=5, options={"table_height": "tall"})
+
+
+def test_a_dataset_from_before_table_height_reads_as_standard():
+    from daa.data.episode import meta_from_row, meta_to_row
+    from daa.data.schema import EpisodeMeta
+
+    row = meta_to_row(EpisodeMeta(task_group="grasp", table_height="high"))
+    assert meta_from_row(row).table_height == "high"
+    del row["table_height"]  # written before the field existed
+    assert meta_from_row(row).table_height == "standard"

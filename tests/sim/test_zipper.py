@@ -36,3 +36,4 @@ def test_the_pull_drags_an_unheld_case_and_a_held_one_stays(monkeypatch):
         assert not unheld and moved > 2 * zipper_task.MAX_CASE_SHIFT
     finally:
         env.close()
+

@@ -17,7 +17,7 @@ from daa.data.reader import DaaDataset
 from daa.data.summary import summarize
 
 CARD_NAME = "README.md"
-VARIATIONS = ("object_set", "lighting", "background", "clutter")
+VARIATIONS = ("object_set", "lighting", "background", "clutter", "table_height")
 """Episode metadata fields that say under which condition an episode was recorded."""
 
 

@@ -16,6 +16,7 @@ META_COLUMNS = (
     "lighting",
     "background",
     "clutter",
+    "table_height",
     "success",
     "source",
     "seed",

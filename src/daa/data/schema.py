@@ -319,6 +319,8 @@ BACKGROUNDS = ("green", "yellow", "complex", "gray")
 OBJECT_SETS = ("train", "novel")
 CLUTTERS = ("none", "some")
 """Distractor objects on the table: none, or some (`daa.sim.clutter`)."""
+TABLE_HEIGHTS = ("standard", "low", "high")
+"""The table top's height against the robots and the head camera (`daa.sim.variations.TABLE_HEIGHT`)."""
 SOURCES = ("sim", "real")
 
 
@@ -336,6 +338,8 @@ class EpisodeMeta:
     """Tablecloth: green (default), yellow, complex or gray."""
     clutter: str = "none"
     """Distractor objects: none (default; datasets from before have none) or some."""
+    table_height: str = "standard"
+    """The table's height: standard (default; datasets from before have it), low or high."""
     success: bool = True
     """Whether the demonstration (or rollout) succeeded."""
     source: str = "sim"
@@ -351,6 +355,7 @@ class EpisodeMeta:
             ("background", self.background, BACKGROUNDS),
             ("object set", self.object_set, OBJECT_SETS),
             ("clutter", self.clutter, CLUTTERS),
+            ("table height", self.table_height, TABLE_HEIGHTS),
             ("source", self.source, SOURCES),
         ):
             if value not in valid:

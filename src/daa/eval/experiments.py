@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
-from daa.data.schema import BACKGROUNDS, CLUTTERS, LIGHTINGS, OBJECT_SETS
+from daa.data.schema import BACKGROUNDS, CLUTTERS, LIGHTINGS, OBJECT_SETS, TABLE_HEIGHTS
 from daa.errors import ConfigError, UnknownNameError
 from daa.sim.variations import Variation
 
@@ -34,6 +34,7 @@ EXPERIMENTS: dict[str, tuple[dict[str, str], ...]] = {
     "lighting": tuple({"lighting": v} for v in LIGHTINGS),
     "background": tuple({"background": v} for v in BACKGROUNDS),
     "clutter": tuple({"clutter": v} for v in CLUTTERS),
+    "table": tuple({"table_height": v} for v in TABLE_HEIGHTS),
 }
 """Experiment name -> the variations it runs (each a partial set of sim options)."""
 
@@ -113,7 +114,7 @@ def replay_specs(ds, tasks: list[str] | tuple[str, ...], episodes: int) -> list[
         if m.task_group not in count or count[m.task_group] >= episodes or m.seed is None:
             continue
         specs.append(EpisodeSpec(m.task_group, int(m.seed), "replay",
-                                 Variation(m.object_set, m.lighting, m.background, m.clutter), index=count[m.task_group],
+                                 Variation.of(m), index=count[m.task_group],
                                  max_steps=ds.episode_length(ep), episode=ep))
         count[m.task_group] += 1
     missing = [t for t, n in count.items() if n == 0]

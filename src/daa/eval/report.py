@@ -23,6 +23,7 @@ VARIATION_ORDER = {
     "lighting": ("easy", "medium", "difficult"),
     "background": ("green", "yellow", "complex", "gray"),
     "clutter": ("none", "some"),
+    "table_height": ("low", "standard", "high"),
 }
 TITLES = {
     "task_group": "Success per task group",
@@ -30,8 +31,10 @@ TITLES = {
     "lighting": "Robustness to lighting",
     "background": "Robustness to the tablecloth",
     "clutter": "Robustness to distractor objects",
+    "table_height": "Robustness to the table's height",
 }
-EXPERIMENT_KEY = {"objects": "object_set", "lighting": "lighting", "background": "background", "clutter": "clutter"}
+EXPERIMENT_KEY = {"objects": "object_set", "lighting": "lighting", "background": "background", "clutter": "clutter",
+                  "table": "table_height"}
 
 
 def _ordered(keys: Sequence[str], order: Sequence[str] = ()) -> list[str]:
@@ -151,7 +154,7 @@ def _videos(results: list[EpisodeResult], out: Path, per_kind: int) -> list[str]
             lines.append(f"**{a}, {'successes' if success else 'failures'}**\n")
             for r in chosen:
                 v = r.variation
-                label = f"{r.task} seed {r.seed} ({v.lighting}, {v.background}, {v.object_set}, clutter {v.clutter})"
+                label = f"{r.task} seed {r.seed} ({v.lighting}, {v.background}, {v.object_set}, clutter {v.clutter}, table {v.table_height})"
                 thumb = Path(r.video).with_suffix(".png")
                 if (out / thumb).is_file():
                     lines.append(f"[![{label}]({thumb.as_posix()})]({r.video}) ")

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from daa.sim.objects import ObjectChoice, build_small_object, sample_small_object
-from daa.sim.scene import TABLE_TOP_Z
+from daa.sim.scene import table_top
 from daa.sim.tasks.common import object_quat
 
 DISTRACTORS = {"none": 0, "some": 3}
@@ -58,7 +58,7 @@ def clutter_poses(spec: Any) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     poses = {}
     for i, d in enumerate(spec.extra.get("clutter", [])):
         obj = _choice(d["object"])
-        pos = np.array([*d["position"], TABLE_TOP_Z + obj.half_height + 0.001])
+        pos = np.array([*d["position"], table_top(spec.variation) + obj.half_height + 0.001])
         poses[f"clutter{i}"] = (pos, object_quat(obj, d["yaw"]))
     return poses
 

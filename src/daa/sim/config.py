@@ -21,6 +21,8 @@ class SimConfig:
     """Tablecloth: green, yellow, complex or gray (gray is held out of training data)."""
     clutter: str = "none"
     """Distractor objects on the table: none, or some (`daa.sim.clutter`)."""
+    table_height: str = "standard"
+    """The table top's height: standard, low (3 cm lower) or high (3 cm higher)."""
     height: int = 360
     """Rendered image height per eye (pixels); 16:9 with `width` is the camera's aspect."""
     width: int = 640
@@ -65,7 +67,7 @@ class SimConfig:
     @property
     def variation(self) -> Variation:
         """The variation fields as one `Variation` (the default of every episode)."""
-        return Variation(self.object_set, self.lighting, self.background, self.clutter)
+        return Variation.of(self)
 
     @classmethod
     def from_options(cls, **options) -> SimConfig:

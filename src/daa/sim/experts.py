@@ -26,6 +26,7 @@ from daa.data.schema import (
 )
 from daa.fovea import dual_action_mode
 from daa.sim.gaze import GazeConfig, GazeModel
+from daa.sim.scene import table_top
 from daa.sim.tasks.base import SceneView
 
 Pose = tuple[np.ndarray, np.ndarray, float]  # position (3,), rotation (3, 3), gripper opening
@@ -81,6 +82,9 @@ class Expert:
     def __init__(self, view: SceneView, rng: np.random.Generator, gaze: GazeConfig | None = None):
         self.view = view
         self.rng = rng
+        self.table_top = table_top(view.spec.variation)
+        """Height (world z, m) of the episode's table top: every height the expert plans
+        above the table is measured from it."""
         self.gaze = GazeModel(gaze or GazeConfig(), rng)
         state = self.view.state()
         self.command: dict[str, Pose] = {}
@@ -131,6 +135,19 @@ class Expert:
             return {a: (p + np.array([0.0, 0.0, height]), R, 1.0)
                     for a, (p, R, _) in ((a, self.command[a]) for a in ARMS)}
         return targets
+
+    def holding_still(self) -> tuple[str, ...]:
+        """The arms that hold something still in the current phase: gripper commanded
+        closed, the phase moving its hand by under a millimetre (an arm steadying a
+        body while the other works)."""
+        m = self._motion
+        still = []
+        for arm in ARMS:
+            if self.command[arm][2] >= 0.5:
+                continue
+            if m is None or arm not in m.end or np.linalg.norm(m.end[arm][0] - m.start[arm][0]) < 1e-3:
+                still.append(arm)
+        return tuple(still)
 
     # --- running ---------------------------------------------------------------------------
 
@@ -191,7 +208,11 @@ class CommandNoise:
     re-plan after a pushed coin, so 1 cm during contact only discards episodes (84 of 161
     attempts failed, the pick group no longer finished), while the reach is where a
     policy's errors compound; a small `local_sigma` adds recoveries to long local phases
-    (thread carries the rod 10 cm on local actions alone)."""
+    (thread carries the rod 10 cm on local actions alone). An arm that holds a body still
+    (`Expert.holding_still`: zipper's case, peel's fruit, thread's ring while the other hand
+    reaches, ~10 reaching frames an episode) draws no fresh noise with `spare_holding`, its
+    offset only decays: a drift drags the body, which the expert does not re-plan for, so
+    it only discarded episodes (peel kept 24 of 29)."""
 
     sigma: float = 0.0
     """Stationary std (m) of each arm's position offset while reaching; 0 = no noise."""
@@ -199,6 +220,8 @@ class CommandNoise:
     """Stationary std (m) of the offset in local frames; 0 = the offset decays there."""
     correlation: float = 0.8
     """AR(1) coefficient per 10 Hz step (smooth drifts the arm's controller can follow)."""
+    spare_holding: bool = True
+    """No fresh offset on an arm while it holds something still (`Expert.holding_still`)."""
 
     @property
     def active(self) -> bool:
@@ -243,7 +266,11 @@ def rollout(env, seed: int, options: dict | None = None, gaze: GazeConfig | None
         rows.setdefault(DUAL_ACTION, []).append(np.array([label], np.int64))
         executed = action
         if noisy:
-            offset = noise.offsets(noise_rng, offset, local=bool(label))
+            previous, offset = offset, noise.offsets(noise_rng, offset, local=bool(label))
+            if noise.spare_holding:
+                for i, arm in enumerate(ARMS):
+                    if arm in expert.holding_still():  # its offset only decays
+                        offset[i] = noise.correlation * previous[i]
             executed = action.copy()
             for i, arm in enumerate(ARMS):
                 executed[ARM_OFFSET[arm] : ARM_OFFSET[arm] + 3] += offset[i].astype(np.float32)

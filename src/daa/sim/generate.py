@@ -33,9 +33,10 @@ from daa.sim.variations import TRAIN_BACKGROUNDS, Variation
 
 VARIATION_KEYS = Variation.keys()
 DEFAULT_VARIATIONS = {"lighting": LIGHTINGS, "background": TRAIN_BACKGROUNDS, "object_set": ("train",),
-                      "clutter": ("none",)}
+                      "clutter": ("none",), "table_height": ("standard",)}
 """Training data by default: every lighting, the training tablecloths, training objects, no
-distractors (`--variations clutter=none,some` adds them)."""
+distractors, the standard table (`--variations clutter=none,some table_height=low,standard,high`
+adds the others)."""
 
 
 @dataclass
@@ -142,6 +143,8 @@ def _simulate(task: str, seed: int, variation: dict, sim_options: dict, noise):
             meta.extra["command_noise_m"] = noise.sigma
         if noise.local_sigma:
             meta.extra["command_noise_local_m"] = noise.local_sigma
+        if noise.active:
+            meta.extra["command_noise_spares_holding"] = noise.spare_holding
         return task, seed, frames if success else None, u.instruction, meta, success, None
     except RenderError:  # no episode can be recorded: stop, do not count one failure per seed
         raise

@@ -47,6 +47,7 @@ class SceneTask(Protocol):
 
 TABLE_SIZE = (0.8, 1.0, 0.05)
 TABLE_TOP_Z = 0.8
+"""Height (world z, m) of the standard table's top; `table_top` gives an episode's."""
 ROBOT_FOR_ARM = {"left": 1, "right": 0}
 GRIPPER_COLOUR = {"left": (0.08, 0.08, 0.08, 1.0), "right": (0.95, 0.95, 0.95, 1.0)}
 GRIPPER_NAME = {"left": "left black gripper", "right": "right white gripper"}
@@ -107,6 +108,11 @@ def fine_fingertips(root: ET.Element) -> None:
                           friction=f"{FINGERTIP_TABLE_FRICTION} {FINGERTIP_TABLE_FRICTION} 0.005 0.0001 0.0001")
 
 
+def table_top(variation: Variation) -> float:
+    """Height (world z, m) of the table top in a scene of `variation` (its table height)."""
+    return TABLE_TOP_Z + variation.table_offset
+
+
 class TabletopScene(TwoArmEnv):
     """robosuite environment for every daa task group (see the module docstring)."""
 
@@ -143,7 +149,7 @@ class TabletopScene(TwoArmEnv):
             xpos = np.array(robot.robot_model.base_xpos_offset["table"](TABLE_SIZE[0])) + (0, offset, 0)
             robot.robot_model.set_base_xpos(xpos)
         arena = TableArena(table_full_size=TABLE_SIZE, table_friction=(1.0, 5e-3, 1e-4),
-                           table_offset=(0, 0, TABLE_TOP_Z), has_legs=True)
+                           table_offset=(0, 0, self.table_top), has_legs=True)
         arena.set_origin([0, 0, 0])
         for cam in camera_elements(self.rig):
             arena.worldbody.append(cam)
@@ -231,6 +237,11 @@ class TabletopScene(TwoArmEnv):
             ctrl[ids] = FINGER_CLOSED * (1.0 - self._gripper_target[arm])
 
     # --- state -----------------------------------------------------------------------------
+
+    @property
+    def table_top(self) -> float:
+        """Height (world z, m) of this episode's table top."""
+        return table_top(self.spec.variation)
 
     @property
     def mj_model(self) -> mujoco.MjModel:

@@ -1,4 +1,5 @@
-"""Scene variations for the robustness tests: lighting, tablecloth, object set, clutter.
+"""Scene variations for the robustness tests: lighting, tablecloth, object set, clutter,
+table height.
 
 Each variation is a small edit of the scene's MJCF before it is compiled, so a variation
 is part of the episode's model and a seed reproduces it. Names come from the schema.
@@ -9,7 +10,7 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 from dataclasses import asdict, dataclass, fields, replace
 
-from daa.data.schema import BACKGROUNDS, CLUTTERS, LIGHTINGS, OBJECT_SETS
+from daa.data.schema import BACKGROUNDS, CLUTTERS, LIGHTINGS, OBJECT_SETS, TABLE_HEIGHTS
 from daa.errors import UnknownNameError
 
 TRAIN_BACKGROUNDS = ("green", "yellow", "complex")
@@ -46,6 +47,12 @@ TABLECLOTH = {
 }
 
 
+TABLE_HEIGHT = {"standard": 0.0, "low": -0.03, "high": 0.03}
+"""Table-top offset (m) of each table height. The robots and the head camera stay: a higher
+table brings every object 3 cm nearer the camera and higher in the arms' frame, as
+RoboTwin 2.0's table-height axis does."""
+
+
 @dataclass(frozen=True, order=True)
 class Variation:
     """One scene variation, as the simulator builds it, the generator records it and the
@@ -60,14 +67,21 @@ class Variation:
     """Tablecloth: green, yellow, complex or gray (gray is held out of training data)."""
     clutter: str = "none"
     """Distractor objects on the table: none, or some (`daa.sim.clutter`)."""
+    table_height: str = "standard"
+    """The table top's height: standard, low or high (`TABLE_HEIGHT`)."""
 
     def __post_init__(self):
-        check_variation(self.lighting, self.background, self.object_set, self.clutter)
+        check_variation(self.lighting, self.background, self.object_set, self.clutter, self.table_height)
 
     @classmethod
     def keys(cls) -> tuple[str, ...]:
         """The field names, which are also the simulator options and episode metadata keys."""
         return tuple(f.name for f in fields(cls))
+
+    @classmethod
+    def of(cls, source) -> Variation:
+        """The variation of anything with the same fields (a `SimConfig`, an `EpisodeMeta`)."""
+        return cls(**{f.name: getattr(source, f.name) for f in fields(cls)})
 
     def with_options(self, options: dict[str, str] | None) -> Variation:
         """This variation with some fields replaced by name (`env.reset(options=...)`); an
@@ -81,18 +95,28 @@ class Variation:
         return asdict(self)
 
     def label(self) -> str:
-        """`train-easy-green` (`-some` added with clutter): the variation in a file name."""
-        values = list(self.to_dict().values())
-        return "-".join(values if self.clutter != "none" else values[:-1])
+        """`train-easy-green` (`-some` added with clutter, `-high` / `-low` with another
+        table height): the variation in a file name."""
+        values = [self.object_set, self.lighting, self.background]
+        values += [self.clutter] if self.clutter != "none" else []
+        values += [self.table_height] if self.table_height != "standard" else []
+        return "-".join(values)
+
+    @property
+    def table_offset(self) -> float:
+        """How far (m) the table top is above its standard height."""
+        return TABLE_HEIGHT[self.table_height]
 
 
-def check_variation(lighting: str, background: str, object_set: str, clutter: str = "none") -> None:
+def check_variation(lighting: str, background: str, object_set: str, clutter: str = "none",
+                    table_height: str = "standard") -> None:
     """Raise UnknownNameError naming the first unknown variation value."""
     for kind, value, valid in (
         ("lighting", lighting, LIGHTINGS),
         ("background", background, BACKGROUNDS),
         ("object set", object_set, OBJECT_SETS),
         ("clutter", clutter, CLUTTERS),
+        ("table height", table_height, TABLE_HEIGHTS),
     ):
         if value not in valid:
             raise UnknownNameError(kind, value, valid)

@@ -15,7 +15,7 @@ from robosuite.models.objects import CylinderObject
 from daa import geometry
 from daa.sim.experts import Expert, Phase
 from daa.sim.objects import COLOURS, NOVEL_COLOURS, TRAIN_COLOURS
-from daa.sim.scene import R_DOWN, ROBOT_FOR_ARM, TABLE_TOP_Z
+from daa.sim.scene import R_DOWN, ROBOT_FOR_ARM, table_top
 from daa.sim.tasks.base import ARM_PHRASES, EpisodeSpec, TaskGroup, arm_phrase
 from daa.sim.tasks.common import grasp_height, place_on_side, rot_z, rotation_about, wrap_yaw
 
@@ -55,6 +55,7 @@ class Bottle(TaskGroup):
     description = "one arm knocks a standing bottle over, or sets a lying one upright"
 
     def sample(self, rng, variation) -> EpisodeSpec:
+        table_z = table_top(variation)
         object_set = variation.object_set
         # The draws up to the goal are those of the knock-only group, so a seed whose goal
         # is knock gives the episode it gave before upright existed.
@@ -63,7 +64,7 @@ class Bottle(TaskGroup):
         u = rng.random()
         radius, half = RADIUS[0] + u * (RADIUS[1] - RADIUS[0]), HALF_HEIGHT[0] + u * (HALF_HEIGHT[1] - HALF_HEIGHT[0])
         size_word = "tall" if u >= 0.5 else "short"
-        pos = place_on_side(rng, arm, half, x_range=(-0.1, 0.05))
+        pos = place_on_side(rng, arm, half, table_z, x_range=(-0.1, 0.05))
         bottle = f"{size_word} {colour} bottle" if rng.random() < 0.4 else f"{colour} bottle"
         template = str(rng.choice(TEMPLATES))
         arm_words = arm_phrase(rng, arm)
@@ -71,7 +72,7 @@ class Bottle(TaskGroup):
         quat, extra = np.array([1.0, 0.0, 0.0, 0.0]), {"goal": goal}
         if goal == "upright":
             yaw = float(rng.uniform(-np.pi / 2, np.pi / 2))  # a cylinder's heading repeats every pi
-            pos[2] = TABLE_TOP_Z + radius + 0.001
+            pos[2] = table_z + radius + 0.001
             quat, extra["yaw"] = lying_quat(yaw), yaw
             template = str(rng.choice(UPRIGHT_TEMPLATES))
         return EpisodeSpec(
@@ -95,7 +96,7 @@ class Bottle(TaskGroup):
         pos, R = scene.body_pose("bottle")
         if scene.spec.extra.get("goal", "knock") == "knock":
             return bool(R[2, 2] < TIPPED)
-        standing = abs(pos[2] - (TABLE_TOP_Z + scene.spec.objects["bottle"]["half_height"])) < STANDING_TOL
+        standing = abs(pos[2] - (scene.table_top + scene.spec.objects["bottle"]["half_height"])) < STANDING_TOL
         return bool(abs(R[2, 2]) > UPRIGHT and standing and not scene.is_grasping(scene.spec.arm, "bottle"))
 
     def make_expert(self, view, rng):
@@ -122,7 +123,7 @@ class BottleExpert(Expert):
         arm = self.view.spec.arm
         b = self.view.spec.objects["bottle"]
         base = self.view.spec.poses["bottle"][0]
-        push_z = TABLE_TOP_Z + 2 * b["half_height"] * 0.75
+        push_z = self.table_top + 2 * b["half_height"] * 0.75
         behind = base - np.array([b["radius"] + 0.045, 0.0, 0.0])
 
         def at(point, opening=0.0):
@@ -156,7 +157,7 @@ class UprightExpert(Expert):
     def attention_points(self):
         pos = self.view.scene.body_pose("bottle")[0]
         start = self.view.spec.poses["bottle"][0]
-        return {"bottle": pos, "stand": np.array([start[0], start[1], TABLE_TOP_Z])}
+        return {"bottle": pos, "stand": np.array([start[0], start[1], self.table_top])}
 
     def plan(self):
         arm = self.view.spec.arm
@@ -170,7 +171,7 @@ class UprightExpert(Expert):
                 # fingers close along rot_z(yaw) @ y: perpendicular to the axis when yaw is its heading
                 yaw = wrap_yaw(float(np.arctan2(axis[1], axis[0])), np.pi)
                 goal = pos + self.jitter(0.0015)
-                goal[2] = grasp_height(pos[2]) + height + self.PAD_RAISE
+                goal[2] = grasp_height(pos[2], self.table_top) + height + self.PAD_RAISE
                 return {arm: (goal, rot_z(yaw) @ R_DOWN, 1.0)}
             return targets
 
@@ -216,7 +217,7 @@ class UprightExpert(Expert):
             R_goal = R
             if 1e-4 < tilt < np.radians(30):
                 R_goal = rotation_about(np.cross(axis, [0.0, 0.0, 1.0]), tilt) @ R
-            goal = np.array([centre[0], centre[1], TABLE_TOP_Z + half + self.DROP])
+            goal = np.array([centre[0], centre[1], self.table_top + half + self.DROP])
             goal[:2] += self.jitter(0.001)[:2]
             return {arm: (holding(goal, R_goal), R_goal, g)}
 

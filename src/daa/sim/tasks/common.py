@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from daa.sim.objects import SMALL_SHAPES, ObjectChoice
-from daa.sim.scene import R_DOWN, TABLE_TOP_Z
+from daa.sim.scene import R_DOWN
 
 # Where each arm works: x (towards the table's far side) and y ranges on its side (m).
 WORK_X = (-0.14, 0.08)
@@ -35,11 +35,11 @@ def yaw_of(R: np.ndarray) -> float:
     return float(np.arctan2(R[1, 0], R[0, 0]))
 
 
-def place_on_side(rng: np.random.Generator, arm: str, half_height: float,
+def place_on_side(rng: np.random.Generator, arm: str, half_height: float, table_z: float,
                   x_range=WORK_X, y_range=None) -> np.ndarray:
-    """A resting position on the table in front of `arm`."""
+    """A resting position on the table (top at height `table_z`) in front of `arm`."""
     y_lo, y_hi = y_range or WORK_Y[arm]
-    return np.array([rng.uniform(*x_range), rng.uniform(y_lo, y_hi), TABLE_TOP_Z + half_height + 0.001])
+    return np.array([rng.uniform(*x_range), rng.uniform(y_lo, y_hi), table_z + half_height + 0.001])
 
 
 def object_quat(obj: ObjectChoice, yaw: float) -> np.ndarray:
@@ -92,16 +92,18 @@ def slippery(obj, friction: float) -> None:
             geom.set("priority", "1")
 
 
-def end_grasp(pos: np.ndarray, R: np.ndarray, along: float, height: float) -> tuple[np.ndarray, np.ndarray]:
+def end_grasp(pos: np.ndarray, R: np.ndarray, along: float, height: float,
+              table_z: float) -> tuple[np.ndarray, np.ndarray]:
     """(grip-site position, rotation) that grasps a body lying along its local y `along`
     metres from its centre (pose `pos`, `R`), fingers across its local x, `height` above the
-    grasp."""
+    grasp, on a table whose top is at `table_z`."""
     goal = pos + along * R[:, 1]
-    goal[2] = grasp_height(pos[2]) + height
+    goal[2] = grasp_height(pos[2], table_z) + height
     return goal, close_across_x(R)
 
 
-def grasp_height(center_z: float) -> float:
+def grasp_height(center_z: float, table_z: float) -> float:
     """Grip-site height that puts the finger pads (centred ~1 cm above the site) on an
-    object centred at `center_z`, without the fingertips (~0.8 cm below, sweeping lower as they close) touching the table."""
-    return max(center_z - 0.004, TABLE_TOP_Z + 0.012)
+    object centred at `center_z`, without the fingertips (~0.8 cm below, sweeping lower as
+    they close) touching the table top at `table_z`."""
+    return max(center_z - 0.004, table_z + 0.012)

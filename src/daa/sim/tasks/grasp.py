@@ -18,7 +18,7 @@ from daa.sim.objects import (
     build_small_object,
     sample_small_object,
 )
-from daa.sim.scene import TABLE_TOP_Z
+from daa.sim.scene import table_top
 from daa.sim.tasks.base import ARM_PHRASES, EpisodeSpec, TaskGroup, arm_phrase
 from daa.sim.tasks.common import grasp_height, grasp_rotation, object_quat, place_on_side
 
@@ -39,11 +39,12 @@ class Grasp(TaskGroup):
     description = "one arm grasps and lifts a small object (cube, nut, candy, peg, ...)"
 
     def sample(self, rng, variation) -> EpisodeSpec:
+        table_z = table_top(variation)
         object_set = variation.object_set
         arm = str(rng.choice(("left", "right")))
         obj = sample_small_object(rng, object_set)
         yaw = float(rng.uniform(-np.pi / 4, np.pi / 4))
-        pos = place_on_side(rng, arm, obj.half_height)
+        pos = place_on_side(rng, arm, obj.half_height, table_z)
         instruction = str(rng.choice(TEMPLATES)).format(
             obj=obj.describe(with_size=bool(rng.random() < 0.4)), arm=arm_phrase(rng, arm)
         )
@@ -58,7 +59,7 @@ class Grasp(TaskGroup):
     def success(self, scene) -> bool:
         obj = scene.spec.objects["object"]
         z = scene.body_pose("object")[0][2]
-        return bool(z > TABLE_TOP_Z + obj.half_height + LIFT_HEIGHT and scene.is_grasping(scene.spec.arm, "object"))
+        return bool(z > scene.table_top + obj.half_height + LIFT_HEIGHT and scene.is_grasping(scene.spec.arm, "object"))
 
     def make_expert(self, view, rng):
         return GraspExpert(view, rng)
@@ -87,7 +88,7 @@ class GraspExpert(Expert):
             def targets():
                 pos, R = self.view.scene.body_pose("object")
                 goal = pos + self.jitter(0.0015)
-                goal[2] = grasp_height(pos[2]) + height
+                goal[2] = grasp_height(pos[2], self.table_top) + height
                 return {arm: (goal, grasp_rotation(R, obj), opening)}
             return targets
 

@@ -13,7 +13,7 @@ from robosuite.models.objects import BoxObject, CylinderObject
 
 from daa.sim.experts import Expert, Phase
 from daa.sim.objects import COLOURS, NOVEL_COLOURS, TRAIN_COLOURS
-from daa.sim.scene import TABLE_TOP_Z
+from daa.sim.scene import table_top
 from daa.sim.tasks.base import OTHER_ARM, SIDE, EpisodeSpec, TaskGroup, arm_phrase, arm_phrase_pairs
 from daa.sim.tasks.common import close_across_x, grasp_height
 
@@ -27,8 +27,8 @@ PLATE_RADIUS, PLATE_HALF_THICKNESS = 0.07, 0.005
 PLATE_X, PLATE_SIDE = (-0.12, 0.04), (0.14, 0.24)
 """The plate lies in front of the taker: x range and |y| range on its side (m)."""
 PLATE_COLOURS = ("white", "blue", "black", "orange", "pink")
-MEET = np.array([-0.04, 0.0, 0.94])
-"""Where the giver presents the stick's centre, between the arms."""
+MEET = np.array([-0.04, 0.0, 0.14])
+"""Where the giver presents the stick's centre, between the arms (z above the table top)."""
 NOUNS = ("stick", "bar", "baton")
 
 TEMPLATES = (
@@ -45,15 +45,16 @@ class Handover(TaskGroup):
     description = "one arm picks up a stick and hands it to the other, which puts it on a plate"
 
     def sample(self, rng, variation) -> EpisodeSpec:
+        table_z = table_top(variation)
         palette = TRAIN_COLOURS if variation.object_set == "train" else NOVEL_COLOURS
         giver = str(rng.choice(("left", "right")))
         taker = OTHER_ARM[giver]
         colour = str(rng.choice(palette))
         plate_colour = str(rng.choice([c for c in PLATE_COLOURS if c != colour]))
         stick = np.array([rng.uniform(*STICK_X), SIDE[giver] * rng.uniform(*STICK_SIDE),
-                          TABLE_TOP_Z + STICK_HALF[2] + 0.001])
+                          table_z + STICK_HALF[2] + 0.001])
         plate = np.array([rng.uniform(*PLATE_X), SIDE[taker] * rng.uniform(*PLATE_SIDE),
-                          TABLE_TOP_Z + PLATE_HALF_THICKNESS])
+                          table_z + PLATE_HALF_THICKNESS])
         yaw = float(rng.uniform(-0.3, 0.3))
         noun = str(rng.choice(NOUNS))
         instruction = str(rng.choice(TEMPLATES)).format(
@@ -80,7 +81,7 @@ class Handover(TaskGroup):
     def success(self, scene) -> bool:
         pos, R = scene.body_pose("stick")
         centre = scene.spec.poses["plate"][0]
-        top = TABLE_TOP_Z + 2 * PLATE_HALF_THICKNESS
+        top = scene.table_top + 2 * PLATE_HALF_THICKNESS
         on_plate = np.linalg.norm(pos[:2] - centre[:2]) < PLATE_RADIUS - 0.02
         resting = top < pos[2] < top + 2 * STICK_HALF[2] + 0.01 and abs(R[2, 1]) < 0.2
         released = not (scene.is_grasping("left", "stick") or scene.is_grasping("right", "stick"))
@@ -103,13 +104,17 @@ class HandoverExpert(Expert):
     Each grasp is looked at until its fingers have closed (the gaze leads the hand by 3
     steps), as thread's are: the policy sees only the fovea."""
 
+    def meet(self) -> np.ndarray:
+        """Where the stick's centre is handed over (world)."""
+        return MEET + (0.0, 0.0, self.table_top)
+
     def attention_points(self):
         scene = self.view.scene
         pos, R = scene.body_pose("stick")
         s = SIDE[self.view.spec.extra["giver"]]
         along = R[:, 1]
         return {"give": pos + s * GRIP_OFFSET * along, "take": pos - s * GRIP_OFFSET * along,
-                "meet": MEET, "plate": self.view.spec.poses["plate"][0]}
+                "meet": self.meet(), "plate": self.view.spec.poses["plate"][0]}
 
     def plan(self):
         scene = self.view.scene
@@ -122,7 +127,7 @@ class HandoverExpert(Expert):
             def targets():
                 pos, R = scene.body_pose("stick")
                 goal = pos + sign * GRIP_OFFSET * R[:, 1] + self.jitter(0.001)
-                goal[2] = (grasp_height(pos[2]) if pos[2] < TABLE_TOP_Z + 0.05 else pos[2] - 0.004) + height
+                goal[2] = (grasp_height(pos[2], self.table_top) if pos[2] < self.table_top + 0.05 else pos[2] - 0.004) + height
                 return {arm: (goal, close_across_x(R), opening)}
             return targets
 
@@ -132,9 +137,10 @@ class HandoverExpert(Expert):
             hovers above where the stick's other end will be."""
             pos, R = scene.body_pose("stick")
             p_g, R_g, g_g = self.command[giver]
-            take = MEET - s * GRIP_OFFSET * R[:, 1]
-            take[2] = MEET[2] - 0.004 + 0.08
-            return {giver: (p_g + (MEET - pos), R_g, g_g),
+            meet = self.meet()
+            take = meet - s * GRIP_OFFSET * R[:, 1]
+            take[2] = meet[2] - 0.004 + 0.08
+            return {giver: (p_g + (meet - pos), R_g, g_g),
                     taker: (take, close_across_x(R), 1.0)}
 
         def withdraw():
@@ -147,7 +153,7 @@ class HandoverExpert(Expert):
                 p, R_t, g = self.command[taker]
                 site = scene.eef_pose(taker)[0]
                 goal = self.view.spec.poses["plate"][0] + (site - pos) + self.jitter(0.002)
-                goal[2] = TABLE_TOP_Z + 2 * PLATE_HALF_THICKNESS + STICK_HALF[2] + (site[2] - pos[2]) + clearance
+                goal[2] = self.table_top + 2 * PLATE_HALF_THICKNESS + STICK_HALF[2] + (site[2] - pos[2]) + clearance
                 return {taker: (goal, R_t, g)}
             return targets
 

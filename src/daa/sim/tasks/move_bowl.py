@@ -13,7 +13,7 @@ from robosuite.models.objects import CylinderObject, PotWithHandlesObject
 
 from daa.sim.experts import Expert, Phase
 from daa.sim.objects import COLOURS, NOVEL_COLOURS, TRAIN_COLOURS
-from daa.sim.scene import R_DOWN, TABLE_TOP_Z
+from daa.sim.scene import R_DOWN, table_top
 from daa.sim.tasks.base import EpisodeSpec, TaskGroup
 from daa.sim.tasks.common import rot_z
 
@@ -38,12 +38,13 @@ class MoveBowl(TaskGroup):
     description = "both arms hold a pot by its handles and move it onto a plate"
 
     def sample(self, rng, variation) -> EpisodeSpec:
+        table_z = table_top(variation)
         object_set = variation.object_set
         colour = str(rng.choice(TRAIN_COLOURS if object_set == "train" else NOVEL_COLOURS))
         plate_colour = str(rng.choice([c for c in PLATE_COLOURS if c != colour]))
-        pot = np.array([rng.uniform(*POT_X), rng.uniform(*POT_Y), TABLE_TOP_Z + POT_HALF[2] + 0.001])
+        pot = np.array([rng.uniform(*POT_X), rng.uniform(*POT_Y), table_z + POT_HALF[2] + 0.001])
         plate = pot + np.array([rng.uniform(*MOVE_X), rng.uniform(*MOVE_Y), 0.0])
-        plate[2] = TABLE_TOP_Z + PLATE_HALF_THICKNESS
+        plate[2] = table_z + PLATE_HALF_THICKNESS
         yaw = float(rng.uniform(-0.2, 0.2))
         noun = str(rng.choice(("pot", "bowl")))
         instruction = str(rng.choice(TEMPLATES)).format(pot=f"{colour} {noun}", plate=f"{plate_colour} plate")
@@ -67,7 +68,7 @@ class MoveBowl(TaskGroup):
         pos, R = scene.body_pose("pot")
         target = scene.spec.poses["plate"][0]
         on_plate = np.linalg.norm(pos[:2] - target[:2]) < 0.05
-        resting = pos[2] < TABLE_TOP_Z + 2 * PLATE_HALF_THICKNESS + POT_HALF[2] + 0.01
+        resting = pos[2] < scene.table_top + 2 * PLATE_HALF_THICKNESS + POT_HALF[2] + 0.01
         released = not (scene.is_grasping("left", "pot") or scene.is_grasping("right", "pot"))
         return bool(on_plate and resting and R[2, 2] > 0.95 and released)
 

@@ -18,7 +18,7 @@ from robosuite.models.objects import BoxObject
 
 from daa.sim.experts import Expert, Phase
 from daa.sim.objects import COLOURS, NOVEL_COLOURS, TRAIN_COLOURS
-from daa.sim.scene import TABLE_TOP_Z
+from daa.sim.scene import table_top
 from daa.sim.tasks.base import OTHER_ARM, EpisodeSpec, TaskGroup, arm_phrase, arm_phrase_pairs
 from daa.sim.tasks.common import close_across_x, end_grasp, slippery
 
@@ -60,10 +60,11 @@ class Peel(TaskGroup):
     description = "one arm holds a fruit steady, the other peels a flexible strip off it by its tab"
 
     def sample(self, rng, variation) -> EpisodeSpec:
+        table_z = table_top(variation)
         palette = TRAIN_COLOURS if variation.object_set == "train" else NOVEL_COLOURS
         holder = str(rng.choice(("left", "right")))
         fruit_colour, strip_colour = (str(c) for c in rng.choice(palette, 2, replace=len(palette) < 2))
-        fruit = np.array([rng.uniform(*FRUIT_X), rng.uniform(*FRUIT_Y), TABLE_TOP_Z + FRUIT_HALF[2] + 0.001])
+        fruit = np.array([rng.uniform(*FRUIT_X), rng.uniform(*FRUIT_Y), table_z + FRUIT_HALF[2] + 0.001])
         yaw = float(rng.uniform(-FRUIT_YAW, FRUIT_YAW)) + (0.0 if holder == "left" else np.pi)
         noun = str(rng.choice(NOUNS))
         instruction = str(rng.choice(TEMPLATES)).format(
@@ -141,7 +142,7 @@ class PeelExpert(Expert):
 
         def hold_grasp(height: float, opening: float):
             def targets():
-                goal, R = end_grasp(*scene.body_pose("fruit"), HOLD_AT, height)
+                goal, R = end_grasp(*scene.body_pose("fruit"), HOLD_AT, height, self.table_top)
                 return {holder: (goal + self.jitter(0.001) * np.array([1.0, 1.0, 0.0]), R, opening)}
             return targets
 

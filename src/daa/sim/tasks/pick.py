@@ -14,7 +14,7 @@ from robosuite.models.objects import BoxObject
 
 from daa.sim.experts import Expert, Phase
 from daa.sim.objects import COLOURS, NOVEL_COLOURS, TRAIN_COLOURS
-from daa.sim.scene import R_DOWN, TABLE_TOP_Z
+from daa.sim.scene import R_DOWN, table_top
 from daa.sim.tasks.base import ARM_PHRASES, EpisodeSpec, TaskGroup, arm_phrase, yaw_quat
 from daa.sim.tasks.common import close_across_x, place_on_side
 
@@ -60,6 +60,7 @@ class Pick(TaskGroup):
     description = "one arm lifts a thin object (coin, card) off the table"
 
     def sample(self, rng, variation) -> EpisodeSpec:
+        table_z = table_top(variation)
         object_set = variation.object_set
         arm = str(rng.choice(("left", "right")))
         if object_set == "train":
@@ -70,7 +71,7 @@ class Pick(TaskGroup):
         u = rng.random()
         size = [float(lo + u * (hi - lo)) for lo, hi in THIN_SHAPES[shape]]
         yaw = float(rng.uniform(-np.pi / 4, np.pi / 4))
-        pos = place_on_side(rng, arm, size[-1], x_range=PICK_X)
+        pos = place_on_side(rng, arm, size[-1], table_z, x_range=PICK_X)
         size_word = "large" if u >= 0.5 else "small"
         noun = f"{size_word} {colour} {shape}" if rng.random() < 0.3 else f"{colour} {shape}"
         instruction = str(rng.choice(TEMPLATES)).format(obj=noun, arm=arm_phrase(rng, arm))
@@ -85,7 +86,7 @@ class Pick(TaskGroup):
 
     def success(self, scene) -> bool:
         z = scene.body_pose("object")[0][2]
-        return bool(z > TABLE_TOP_Z + LIFT_HEIGHT and scene.is_grasping(scene.spec.arm, "object", pads_only=False))
+        return bool(z > scene.table_top + LIFT_HEIGHT and scene.is_grasping(scene.spec.arm, "object", pads_only=False))
 
     def make_expert(self, view, rng):
         return PickExpert(view, rng)
@@ -166,7 +167,7 @@ class PickExpert(Expert):
             def targets():
                 pos, R = scene.body_pose("object")
                 goal = pos + self.jitter(0.001)
-                goal[2] = TABLE_TOP_Z + height
+                goal[2] = self.table_top + height
                 R_grip = R_DOWN if obj["shape"] == "coin" else close_across_x(R)  # a disc: any yaw
                 return {arm: (goal, R_grip, preshape)}
             return targets
@@ -182,7 +183,7 @@ class PickExpert(Expert):
                 site = scene.eef_pose(arm)[0][2]
                 tip = scene.fingertip_height(arm)
                 goal = p.copy()
-                goal[2] = site - (tip - TABLE_TOP_Z) - self.PRESS
+                goal[2] = site - (tip - self.table_top) - self.PRESS
                 squeezed = opening if self._touched_at is None else max(opening, self._touched_at - self.SQUEEZE)
                 return {arm: (goal, R, squeezed)}
             return targets

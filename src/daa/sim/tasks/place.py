@@ -19,7 +19,7 @@ from daa.sim.objects import (
     build_small_object,
     sample_small_object,
 )
-from daa.sim.scene import TABLE_TOP_Z
+from daa.sim.scene import table_top
 from daa.sim.tasks.base import ARM_PHRASES, EpisodeSpec, TaskGroup, arm_phrase
 from daa.sim.tasks.common import object_quat, place_on_side
 from daa.sim.tasks.grasp import GraspExpert
@@ -45,14 +45,15 @@ class Place(TaskGroup):
     description = "one arm picks up a small object and puts it onto a plate"
 
     def sample(self, rng, variation) -> EpisodeSpec:
+        table_z = table_top(variation)
         object_set = variation.object_set
         arm = str(rng.choice(("left", "right")))
         obj = sample_small_object(rng, object_set)
-        pos = place_on_side(rng, arm, obj.half_height)
+        pos = place_on_side(rng, arm, obj.half_height, table_z)
         plate_colour = str(rng.choice([c for c in PLATE_COLOURS if c != obj.colour]))
         radius = float(rng.uniform(*PLATE_RADIUS))
         for _ in range(100):
-            plate = np.array([rng.uniform(*PLATE_X), rng.uniform(*PLATE_Y), TABLE_TOP_Z + PLATE_HALF_THICKNESS])
+            plate = np.array([rng.uniform(*PLATE_X), rng.uniform(*PLATE_Y), table_z + PLATE_HALF_THICKNESS])
             if np.linalg.norm(plate[:2] - pos[:2]) >= MIN_DISTANCE:
                 break
         yaw = float(rng.uniform(-np.pi / 4, np.pi / 4))
@@ -78,7 +79,7 @@ class Place(TaskGroup):
         plate = scene.spec.objects["plate"]
         pos = scene.body_pose("object")[0]
         centre = scene.spec.poses["plate"][0]
-        top = TABLE_TOP_Z + 2 * PLATE_HALF_THICKNESS
+        top = scene.table_top + 2 * PLATE_HALF_THICKNESS
         on_plate = np.linalg.norm(pos[:2] - centre[:2]) < plate["radius"] - 0.005
         resting = top < pos[2] < top + 2 * obj.half_height + 0.01
         return bool(on_plate and resting and not scene.is_grasping(scene.spec.arm, "object"))
@@ -106,7 +107,7 @@ class PlaceExpert(GraspExpert):
         arm = self.view.spec.arm
         obj = self.view.spec.objects["object"]
         plate = self.view.spec.poses["plate"][0]
-        top = TABLE_TOP_Z + 2 * PLATE_HALF_THICKNESS
+        top = self.table_top + 2 * PLATE_HALF_THICKNESS
 
         def above_plate(clearance: float):
             def targets():

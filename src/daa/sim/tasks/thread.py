@@ -16,7 +16,7 @@ from robosuite.models.objects.composite import HollowCylinderObject
 
 from daa.sim.experts import Expert, Phase
 from daa.sim.objects import COLOURS, NOVEL_COLOURS, TRAIN_COLOURS
-from daa.sim.scene import R_DOWN, TABLE_TOP_Z
+from daa.sim.scene import R_DOWN, table_top
 from daa.sim.tasks.base import EpisodeSpec, TaskGroup
 from daa.sim.tasks.common import grasp_height, rot_z
 
@@ -45,11 +45,12 @@ class Thread(TaskGroup):
     description = "the left arm holds up a ring, the right arm passes a rod through it"
 
     def sample(self, rng, variation) -> EpisodeSpec:
+        table_z = table_top(variation)
         object_set = variation.object_set
         palette = TRAIN_COLOURS if object_set == "train" else NOVEL_COLOURS
         ring_colour, rod_colour = (str(c) for c in rng.choice(palette, 2, replace=len(palette) < 2))
-        ring = np.array([rng.uniform(-0.12, -0.04), rng.uniform(0.14, 0.22), TABLE_TOP_Z + RING_HALF + 0.001])
-        rod = np.array([rng.uniform(-0.12, -0.04), rng.uniform(-0.24, -0.16), TABLE_TOP_Z + ROD_HALF + 0.001])
+        ring = np.array([rng.uniform(-0.12, -0.04), rng.uniform(0.14, 0.22), table_z + RING_HALF + 0.001])
+        rod = np.array([rng.uniform(-0.12, -0.04), rng.uniform(-0.24, -0.16), table_z + ROD_HALF + 0.001])
         instruction = str(rng.choice(TEMPLATES)).format(ring=f"{ring_colour} ring", rod=f"{rod_colour} rod")
         one = np.array([1.0, 0, 0, 0])
         return EpisodeSpec(
@@ -90,7 +91,7 @@ class Thread(TaskGroup):
         crossing = rod + s * axis
         inside = np.linalg.norm((crossing - ring) - np.dot(crossing - ring, n) * n) < RING_INNER - ROD_RADIUS
         through = float(np.dot(bottom - ring, n)) < -RING_HALF
-        return bool(inside and through and abs(s) < ROD_HALF and ring[2] > TABLE_TOP_Z + 0.05)
+        return bool(inside and through and abs(s) < ROD_HALF and ring[2] > scene.table_top + 0.05)
 
     def make_expert(self, view, rng):
         return ThreadExpert(view, rng)
@@ -121,7 +122,7 @@ class ThreadExpert(Expert):
             def targets():
                 ring = scene.body_pose("ring")[0]
                 left = ring + np.array([0.0, STEM_GRIP, 0.0]) + self.jitter(0.001)
-                left[2] = grasp_height(ring[2]) + height
+                left[2] = grasp_height(ring[2], self.table_top) + height
                 return {"left": (left, R_ACROSS_STEM, opening)}
             return targets
 

@@ -15,7 +15,7 @@ from robosuite.models.objects import BoxObject
 
 from daa.sim.experts import Expert, Phase
 from daa.sim.objects import COLOURS, NOVEL_COLOURS, TRAIN_COLOURS
-from daa.sim.scene import TABLE_TOP_Z
+from daa.sim.scene import table_top
 from daa.sim.tasks.base import OTHER_ARM, EpisodeSpec, TaskGroup, arm_phrase, arm_phrase_pairs
 from daa.sim.tasks.common import close_across_x, end_grasp, slippery
 
@@ -65,10 +65,11 @@ class Zipper(TaskGroup):
     description = "one arm holds a pencil case steady, the other pulls its zipper's slider to the end"
 
     def sample(self, rng, variation) -> EpisodeSpec:
+        table_z = table_top(variation)
         palette = TRAIN_COLOURS if variation.object_set == "train" else NOVEL_COLOURS
         holder = str(rng.choice(("left", "right")))
         case_colour, tab_colour = (str(c) for c in rng.choice(palette, 2, replace=len(palette) < 2))
-        case = np.array([rng.uniform(*CASE_X), rng.uniform(*CASE_Y), TABLE_TOP_Z + CASE_HALF[2] + 0.001])
+        case = np.array([rng.uniform(*CASE_X), rng.uniform(*CASE_Y), table_z + CASE_HALF[2] + 0.001])
         # the case's local +y points to the holder, so the slider travels towards the puller
         yaw = float(rng.uniform(-CASE_YAW, CASE_YAW)) + (0.0 if holder == "left" else np.pi)
         noun = str(rng.choice(NOUNS))
@@ -133,7 +134,7 @@ class ZipperExpert(Expert):
 
         def hold_grasp(height: float, opening: float):
             def targets():
-                goal, R = end_grasp(*scene.body_pose("case"), HOLD_AT, height)
+                goal, R = end_grasp(*scene.body_pose("case"), HOLD_AT, height, self.table_top)
                 return {holder: (goal + self.jitter(0.001) * np.array([1.0, 1.0, 0.0]), R, opening)}
             return targets
 
