@@ -134,13 +134,6 @@ class ThreadExpert(Expert):
                 return {"right": (right, R_DOWN, opening)}
             return targets
 
-        def hold(opening: float | None = None, arms: tuple[str, ...] = ("left", "right")):
-            """Both arms stay; the grippers of `arms` go to `opening` (None: as they are)."""
-            def targets():
-                return {a: (p, R, g if opening is None or a not in arms else opening) for a, (p, R, g) in
-                        ((a, self.command[a]) for a in ("left", "right"))}
-            return targets
-
         def present():
             """Ring centre to MEET; rod raised and parked beside it, bottom above the ring."""
             ring = scene.body_pose("ring")[0]
@@ -165,17 +158,17 @@ class ThreadExpert(Expert):
         return [
             Phase("approach ring", self.duration(14), "ring", ring_grasp(0.08, 1.0)),
             Phase("pre-grasp ring", self.duration(7), "handle", ring_grasp(0.0, 1.0), local=True),
-            Phase("settle ring", 3, "handle", hold(), local=True),
-            Phase("grasp ring", self.duration(4, 0.1), "handle", hold(0.0, ("left",)), local=True),
+            Phase("settle ring", 3, "handle", self.stay(), local=True),
+            Phase("grasp ring", self.duration(4, 0.1), "handle", self.stay(("left",), 0.0), local=True),
             # looked at until the fingers have closed: the gaze leads the hand by 3 steps
-            Phase("secure ring", 3, "handle", hold(), local=True),
+            Phase("secure ring", 3, "handle", self.stay(), local=True),
             Phase("approach rod", self.duration(14), "rod", rod_grasp(0.08, 1.0)),
             Phase("pre-grasp rod", self.duration(7), "rod", rod_grasp(0.0, 1.0), local=True),
-            Phase("settle rod", 3, "rod", hold(), local=True),
-            Phase("grasp rod", self.duration(4, 0.1), "rod", hold(0.0, ("right",)), local=True),
-            Phase("secure rod", 3, "rod", hold(), local=True),
+            Phase("settle rod", 3, "rod", self.stay(), local=True),
+            Phase("grasp rod", self.duration(4, 0.1), "rod", self.stay(("right",), 0.0), local=True),
+            Phase("secure rod", 3, "rod", self.stay(), local=True),
             Phase("present", self.duration(12), "hole", present),
             Phase("align", self.duration(8), "hole", over_hole(0.0), local=True),
             Phase("insert", self.duration(8), "hole", over_hole(2 * RING_HALF + 0.035), local=True),
-            Phase("hold", 2, "hole", hold(), local=True),
+            Phase("hold", 2, "hole", self.stay(), local=True),
         ]
