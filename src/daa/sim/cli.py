@@ -14,8 +14,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int, default=1, help="simulation worker processes")
     p.add_argument("--variations", nargs="*", default=None, metavar="KEY=V1,V2",
                    help="allowed variations, e.g. lighting=easy,medium background=green object_set=train "
-                        "clutter=none,some (default: every lighting, tablecloths green/yellow/complex, "
-                        "training objects, no clutter)")
+                        "clutter=none,some table_height=low,standard,high (default: every lighting, "
+                        "tablecloths green/yellow/complex, training objects, no clutter, the standard table)")
     p.add_argument("--seed", type=int, default=0, help="base seed; episode seeds derive from it")
     p.add_argument("--height", type=int, default=None,
                    help="image height per eye (default 360, or the resumed dataset's)")
