@@ -75,14 +75,15 @@ def test_clutter_adds_distractors_away_from_an_unchanged_task_layout(grasp_env):
         grasp_env.reset(seed=5, options={"clutter": "lots"})
 
 
-def test_a_dataset_from_before_clutter_reads_as_none():
+@pytest.mark.parametrize(("field", "value", "default"), [("clutter", "some", "none"), ("table_height", "high", "standard")])
+def test_a_dataset_from_before_a_variation_field_reads_as_its_default(field, value, default):
     from daa.data.episode import meta_from_row, meta_to_row
     from daa.data.schema import EpisodeMeta
 
-    row = meta_to_row(EpisodeMeta(task_group="grasp", clutter="some"))
-    assert meta_from_row(row).clutter == "some"
-    del row["clutter"]  # written before the field existed
-    assert meta_from_row(row).clutter == "none"
+    row = meta_to_row(EpisodeMeta(task_group="grasp", **{field: value}))
+    assert getattr(meta_from_row(row), field) == value
+    del row[field]  # written before the field existed
+    assert getattr(meta_from_row(row), field) == default
 
 
 def test_table_height_moves_the_table_and_every_object_and_the_expert_still_succeeds(grasp_env):
@@ -110,13 +111,3 @@ def test_table_height_moves_the_table_and_every_object_and_the_expert_still_succ
     np.testing.assert_allclose(env.scene.body_pose("object")[0], rest, atol=1e-6)
     with pytest.raises(UnknownNameError, match="standard"):
         grasp_env.reset(seed=5, options={"table_height": "tall"})
-
-
-def test_a_dataset_from_before_table_height_reads_as_standard():
-    from daa.data.episode import meta_from_row, meta_to_row
-    from daa.data.schema import EpisodeMeta
-
-    row = meta_to_row(EpisodeMeta(task_group="grasp", table_height="high"))
-    assert meta_from_row(row).table_height == "high"
-    del row["table_height"]  # written before the field existed
-    assert meta_from_row(row).table_height == "standard"
