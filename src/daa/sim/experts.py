@@ -136,6 +136,10 @@ class Expert:
                     for a, (p, R, _) in ((a, self.command[a]) for a in ARMS)}
         return targets
 
+    def above_table(self, point: np.ndarray) -> np.ndarray:
+        """The world point of `point` given with z above the episode's table top."""
+        return np.asarray(point, float) + (0.0, 0.0, self.table_top)
+
     def holding_still(self) -> tuple[str, ...]:
         """The arms that hold something still in the current phase: gripper commanded
         closed, the phase moving its hand by under a millimetre (an arm steadying a
@@ -268,8 +272,9 @@ def rollout(env, seed: int, options: dict | None = None, gaze: GazeConfig | None
         if noisy:
             previous, offset = offset, noise.offsets(noise_rng, offset, local=bool(label))
             if noise.spare_holding:
+                still = expert.holding_still()
                 for i, arm in enumerate(ARMS):
-                    if arm in expert.holding_still():  # its offset only decays
+                    if arm in still:  # its offset only decays
                         offset[i] = noise.correlation * previous[i]
             executed = action.copy()
             for i, arm in enumerate(ARMS):

@@ -104,17 +104,13 @@ class HandoverExpert(Expert):
     Each grasp is looked at until its fingers have closed (the gaze leads the hand by 3
     steps), as thread's are: the policy sees only the fovea."""
 
-    def meet(self) -> np.ndarray:
-        """Where the stick's centre is handed over (world)."""
-        return MEET + (0.0, 0.0, self.table_top)
-
     def attention_points(self):
         scene = self.view.scene
         pos, R = scene.body_pose("stick")
         s = SIDE[self.view.spec.extra["giver"]]
         along = R[:, 1]
         return {"give": pos + s * GRIP_OFFSET * along, "take": pos - s * GRIP_OFFSET * along,
-                "meet": self.meet(), "plate": self.view.spec.poses["plate"][0]}
+                "meet": self.above_table(MEET), "plate": self.view.spec.poses["plate"][0]}
 
     def plan(self):
         scene = self.view.scene
@@ -137,7 +133,7 @@ class HandoverExpert(Expert):
             hovers above where the stick's other end will be."""
             pos, R = scene.body_pose("stick")
             p_g, R_g, g_g = self.command[giver]
-            meet = self.meet()
+            meet = self.above_table(MEET)
             take = meet - s * GRIP_OFFSET * R[:, 1]
             take[2] = meet[2] - 0.004 + 0.08
             return {giver: (p_g + (meet - pos), R_g, g_g),

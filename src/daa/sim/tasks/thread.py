@@ -28,8 +28,8 @@ STEM_HALF = (0.008, 0.045, 0.008)
 """A handle on the ring's +y side: the holder grips its end, far from the rod's gripper."""
 STEM_GRIP = RING_OUTER + 2 * STEM_HALF[1] - 0.015
 ROD_RADIUS, ROD_HALF = 0.007, 0.05
-MEET = np.array([-0.02, -0.03, 0.91])
-"""Where the ring is held up (its centre), roughly between the arms."""
+MEET = np.array([-0.02, -0.03, 0.11])
+"""Where the ring is held up (its centre), roughly between the arms (z above the table top)."""
 
 TEMPLATES = (
     "thread the {rod} through the {ring}",
@@ -136,13 +136,13 @@ class ThreadExpert(Expert):
 
         def present():
             """Ring centre to MEET; rod raised and parked beside it, bottom above the ring."""
-            ring = scene.body_pose("ring")[0]
+            ring, meet = scene.body_pose("ring")[0], self.above_table(MEET)
             p_l, R_l, g_l = self.command["left"]
-            left = p_l + (MEET - ring)
+            left = p_l + (meet - ring)
             p_r, R_r, g_r = self.command["right"]
             rod = scene.body_pose("rod")[0]
-            right = MEET + np.array([0.0, -0.10, 0.0])
-            right[2] = MEET[2] + RING_HALF + 0.03 + ROD_HALF + (p_r[2] - rod[2])
+            right = meet + np.array([0.0, -0.10, 0.0])
+            right[2] = meet[2] + RING_HALF + 0.03 + ROD_HALF + (p_r[2] - rod[2])
             return {"left": (left, R_l, g_l), "right": (right, R_r, g_r)}
 
         def over_hole(depth: float):
