@@ -2,7 +2,7 @@ import json
 
 import pytest
 
-from daa.demo import DemoConfig, run_demo
+from daa.demo import DEMO_OVERRIDES, DemoConfig, run_demo
 from daa.errors import ConfigError
 
 
@@ -16,7 +16,8 @@ def test_demo_end_to_end_smoke_writes_an_honest_report(tmp_path, monkeypatch):
     torch.set_num_threads(1)  # two spinning threads on a shared 2-core box crawl
     cfg = DemoConfig(
         out=tmp_path / "demo", train_episodes=2, eval_episodes=1, height=72, width=128,
-        train_steps=2, max_steps=6, workers=1, videos=1, overrides=["train.batch_size=4"],
+        train_steps=2, max_steps=6, workers=1, videos=1,
+        overrides=[*DEMO_OVERRIDES, "train.batch_size=4"],
     )
     doc = run_demo(cfg, progress=False)
     out = tmp_path / "demo"
@@ -24,6 +25,10 @@ def test_demo_end_to_end_smoke_writes_an_honest_report(tmp_path, monkeypatch):
     assert doc["training"]["steps"] == 2 and doc["gaze_training"]["steps"] == 2  # trained apart
     assert (out / "run" / "checkpoint" / "policy.safetensors").is_file()
     assert (out / "run-gaze" / "checkpoint" / "gaze.safetensors").is_file()
+    policy_cfg = json.loads((out / "run" / "config.json").read_text())
+    gaze_cfg = json.loads((out / "run-gaze" / "config.json").read_text())
+    assert policy_cfg["train"]["vision_cache"] and not gaze_cfg["train"]["vision_cache"]
+    assert policy_cfg["train"]["batch_size"] == gaze_cfg["train"]["batch_size"] == 4  # --set wins
     assert set(doc["success"]) == {"daa", "expert"}
     from daa.sim import BASE_TASKS
 

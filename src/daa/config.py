@@ -462,6 +462,13 @@ class TrainConfig(ScheduleConfig):
     being trained, which the run must hold, loaded exactly (same architecture). The optimiser,
     the schedule and the normaliser start anew on this run's data; a resume ignores it
     (the run's own checkpoint wins). Empty: random init."""
+    vision_cache: bool = False
+    """Compute the policy's frozen backbone maps of every frame's crops once, when the run
+    starts (`daa.train.features`), instead of at every step: the backbone's forward is 44%
+    of a `tiny` policy step with the frozen Lite0 at batch 8. Needs
+    `policy.backbone.frozen` and `data.fovea_jitter` 0 (a map is of the centred crop); the
+    policy then trains without colour and lighting augmentation (the gaze predictor keeps
+    them). Otherwise the same losses as computing the maps at every step."""
 
     def __post_init__(self):
         _positive("train", epochs=self.epochs, batch_size=self.batch_size,

@@ -35,6 +35,12 @@ REFERENCE_DIR = Path(__file__).resolve().parents[2] / "models" / "reference"
 DEMO_OVERRIDES = REFERENCE_RECIPE
 """What the demo trains: the shipped reference's recipe (`daa.config.REFERENCE_RECIPE`)."""
 
+DEMO_POLICY_OVERRIDES = ("train.vision_cache=true", "data.fovea_jitter=0.0", "train.batch_size=16")
+"""How the demo's policy trains in the time its gaze predictor takes: its frozen vision
+computed once (`train.vision_cache`, which needs the fovea unjittered) and batches of 16,
+20 epochs (9,720 steps) where the recipe before made 6 of 8 (5,832): on the demo's data and
+36 seeds, 8 -> 13 of 36 with the same gaze predictor (docs/training.md §7 row 48)."""
+
 
 @dataclass
 class DemoConfig:
@@ -54,10 +60,10 @@ class DemoConfig:
     """Rendered image width (pixels)."""
     preset: str = "tiny"
     """Model preset trained."""
-    epochs: int | None = 6
+    epochs: int | None = 20
     """Policy training epochs (None = the preset's). The gaze predictor and the policy
     train at once as two processes (`daa.train.apart`), each on one core, the policy for
-    as long as the gaze predictor takes for its `gaze_epochs`."""
+    about as long as the gaze predictor takes for its `gaze_epochs`."""
     gaze_epochs: int | None = 4
     """Gaze predictor training epochs (None = the preset's); its validation loss is lowest
     after about four (docs/training.md §7, row 20)."""
@@ -84,6 +90,9 @@ class DemoConfig:
     preset 8x slower (2.9 against 22 samples/s) as soon as any other process wanted a core."""
     overrides: list[str] = field(default_factory=lambda: list(DEMO_OVERRIDES))
     """Config overrides `section.field=value` applied to the preset."""
+    policy_overrides: list[str] = field(default_factory=lambda: list(DEMO_POLICY_OVERRIDES))
+    """Overrides for the policy's training only, applied before `overrides` (so `--set`
+    can undo them)."""
     reference: Path | None = REFERENCE_DIR
     """A trained run evaluated beside the fresh one on the same seeds (None = none); it
     is skipped, with a line saying why, where it is missing or was trained at another
@@ -146,8 +155,9 @@ def run_demo(cfg: DemoConfig, progress: bool = True) -> dict:
         trained = {part: json.loads((r / "run.json").read_text()) for part, r in runs.items()}
     else:
         model_cfg = preset(cfg.preset).override(cfg.overrides)
+        policy_cfg = preset(cfg.preset).override([*cfg.policy_overrides, *cfg.overrides])
         trained = train_apart(model_cfg, data, runs, {"gaze": cfg.gaze_epochs, "policy": cfg.epochs},
-                              cfg.train_steps, cfg.device, cfg.threads, progress)
+                              cfg.train_steps, cfg.device, cfg.threads, progress, policy_cfg)
     result = trained["policy"]
     timings["train_s"] = time.perf_counter() - t
 

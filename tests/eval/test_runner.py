@@ -231,3 +231,30 @@ def test_a_renderer_that_cannot_start_stops_the_evaluation_with_one_error(tmp_pa
     with pytest.raises(RenderError, match="gladLoadGL error"):
         evaluate([AgentSpec("expert", "expert")], [EpisodeSpec("grasp", 1)],
                  RunnerConfig(height=36, width=64, videos_per_task=0), tmp_path, progress=False)
+
+
+def test_an_unreadable_run_config_is_one_error_before_any_worker_starts(tmp_path):
+    import json
+
+    from daa.eval.runner import evaluate
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.json").write_text(json.dumps({"train": {"no_such_field": 1}}))
+    with pytest.raises(ConfigError, match="unknown config key train.no_such_field"):
+        evaluate([AgentSpec("daa", "daa", str(run))], [], RunnerConfig(workers=2), tmp_path / "out")
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_worker_that_cannot_start_ends_the_evaluation_with_its_reason(tmp_path):
+    from daa.config import preset
+    from daa.errors import DaaError
+    from daa.eval.runner import evaluate
+
+    run = tmp_path / "run"
+    run.mkdir()
+    preset("tiny").to_json(run / "config.json")  # a config, but no weights
+    specs = episode_specs(["grasp"], 2)
+    with pytest.raises(DaaError, match="could not start"):
+        evaluate([AgentSpec("daa", "daa", str(run))], specs, RunnerConfig(workers=2, height=36, width=64),
+                 tmp_path / "out", progress=False)

@@ -294,7 +294,7 @@ def test_a_finer_vision_stride_gives_more_tokens_from_a_shorter_backbone(cfg, la
     def tokens_and_blocks(stride):
         c = replace(cfg, policy=replace(cfg.policy, vision_stride=stride))
         p = build_policy(c).eval()
-        left, right = p._vision_tokens(*_inputs(c, lang)[:2], lang.pooled)
+        left, right = p._vision_tokens(p.vision_features(*_inputs(c, lang)[:2], lang.pooled))
         assert p(*_inputs(c, lang)).local.shape == (B, 20)
         return left.shape[1], sum(1 for _ in p.backbone.blocks.modules())
 

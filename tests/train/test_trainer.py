@@ -6,6 +6,7 @@ import pytest
 import torch
 
 from daa.cli import main
+from daa.config import PRETRAINED_VISION
 from daa.data.normalize import Normalizer
 from daa.errors import ConfigError, DatasetError, TrainingError, UnknownNameError
 from daa.train import train
@@ -177,3 +178,25 @@ def test_a_run_initialised_from_another_starts_from_its_weights(make_config, dat
     with pytest.raises(CheckpointError, match="same architecture"):
         train(make_config("policy.width=32", f"train.init_from={tmp_path / 'base'}"), dataset,
               tmp_path / "wide", "policy", epochs=1, max_steps=1, **QUIET)
+
+
+def test_cached_frozen_vision_trains_as_the_live_backbone_does(make_config, dataset, tmp_path):
+    frozen = (*PRETRAINED_VISION, "data.fovea_jitter=0.0", "data.color_jitter=0.0",
+              "data.lighting_jitter=0.0")
+    live = train(make_config(*frozen), dataset, tmp_path / "live", "policy", epochs=2, **QUIET)
+    cached = train(make_config(*frozen, "train.vision_cache=true"), dataset, tmp_path / "cached",
+                   "policy", epochs=2, **QUIET)
+    assert cached.steps == live.steps > 0
+    for kind in ("train", "val"):
+        got, want = losses(tmp_path / "cached", kind), losses(tmp_path / "live", kind)
+        assert [s for s, _ in got] == [s for s, _ in want]
+        for (_, a), (_, b) in zip(got, want, strict=True):
+            assert a == pytest.approx(b, rel=1e-4, abs=1e-5), kind
+
+
+@pytest.mark.parametrize("setting, match", [(("data.fovea_jitter=0.0",), "frozen"),
+                                            (PRETRAINED_VISION, "fovea_jitter")])
+def test_vision_cache_refuses_what_would_make_its_maps_stale(make_config, dataset, tmp_path, setting, match):
+    cfg = make_config(*setting, "train.vision_cache=true")
+    with pytest.raises(ConfigError, match=match):
+        train(cfg, dataset, tmp_path / "run", "policy", epochs=1, **QUIET)

@@ -10,7 +10,9 @@ For each preset asked for, on a synthetic dataset at the simulator's 360x640:
   cameras; no crops yet), where the `.venv-lerobot` side environment exists;
 - model: samples/s of training steps (forward, backward, AdamW) on one prepared batch;
 - train: samples/s of the full trainer (`daa.train.train`, both networks), first step
-  excluded.
+  excluded; with a frozen policy backbone (`--set` the demo's recipe) also the policy
+  trained alone with the backbone run at every step and with its maps computed once
+  (`train.vision_cache`; the one-off computation is not in the rate).
 ratio = pipeline / model: above 1 the input pipeline is not the bottleneck.
 Numbers depend on the machine and its load; see docs/benchmarks.md.
 """
@@ -68,6 +70,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-train", action="store_true", help="skip the full-trainer run")
     parser.add_argument("--no-model", action="store_true",
                         help="input pipeline only (e.g. the paper preset on a CPU)")
+    parser.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                        help="override a config field of every preset (repeatable), e.g. the demo's "
+                        "recipe; with a frozen policy backbone the policy's training is also timed "
+                        "with its maps computed once (train.vision_cache)")
     parser.add_argument("--workdir", type=Path, default=None, help="where to write (default: temp)")
     parser.add_argument("--json", type=Path, default=None, help="also write the results here")
 
@@ -148,12 +154,12 @@ def _model_rate(cfg, store: ViewStore, samples: TrainingSamples, batch: int, ste
     return steps * batch / (time.perf_counter() - t)
 
 
-def _train_rate(cfg, root: Path, out: Path, steps: int, device: str | None) -> float:
+def _train_rate(cfg, root: Path, out: Path, steps: int, device: str | None, part: str = "all") -> float:
     from daa.train import train
     from daa.train.metrics import read_metrics
 
     shutil.rmtree(out, ignore_errors=True)
-    train(cfg, root, out, "all", max_steps=steps + 1, device=device, progress=False, tensorboard=False)
+    train(cfg, root, out, part, max_steps=steps + 1, device=device, progress=False, tensorboard=False)
     rates = [r["samples_per_s"] for r in read_metrics(out) if r["kind"] == "train"][1:]
     return float(np.median(rates)) if rates else 0.0
 
@@ -183,7 +189,7 @@ def run(args: argparse.Namespace) -> int:
         cfg = preset(name)
         if name == "paper" and cfg.language.encoder == "declutr" and not cfg.language.path:
             cfg = cfg.override(["language.encoder=minilm", "language.dim=384"])  # no DeCLUTR offline
-        cfg = cfg.override([f"train.batch_size={args.batch or cfg.train.batch_size}"])
+        cfg = cfg.override([*args.set, f"train.batch_size={args.batch or cfg.train.batch_size}"])
         batch = cfg.train.batch_size
         settings = view_settings(cfg)
         shutil.rmtree(view_dir(root, settings), ignore_errors=True)
@@ -205,6 +211,15 @@ def run(args: argparse.Namespace) -> int:
             r["model_samples_per_s"] = _model_rate(cfg, store, samples, batch, args.steps, device, ds.calibration)
         if not args.no_train:
             r["train_samples_per_s"] = _train_rate(cfg, root, work / f"run-{name}", args.steps, args.device)
+        if not args.no_train and cfg.policy.backbone.frozen:  # the backbone run live, then once
+            live = cfg.override(["data.fovea_jitter=0.0", "train.vision_cache=false"])
+            r["policy_train_samples_per_s"] = _train_rate(live, root, work / f"run-{name}-live", args.steps,
+                                                          args.device, "policy")
+            r["policy_train_cached_vision_samples_per_s"] = _train_rate(
+                live.override(["train.vision_cache=true"]), root, work / f"run-{name}-cached", args.steps,
+                args.device, "policy")
+            r["ratio_cached_over_live"] = (r["policy_train_cached_vision_samples_per_s"]
+                                           / r["policy_train_samples_per_s"])
         best_pipe = max(r["pipeline_samples_per_s"], r[f"pipeline_{args.workers}_workers_samples_per_s"])
         if "model_samples_per_s" in r:
             r["ratio_pipeline_over_model"] = best_pipe / r["model_samples_per_s"]

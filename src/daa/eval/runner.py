@@ -225,15 +225,25 @@ class _Worker:
 
 
 _WORKER: _Worker | None = None  # only ever set inside a spawned worker process
+_WORKER_ERROR: Exception | None = None  # why it could not be set
 
 
 def _init_worker(agents, config, out_dir, threads):
-    global _WORKER
+    # An initializer that raises makes multiprocessing.Pool start the worker again, forever:
+    # keep the error and raise it from the first job instead, which ends the evaluation.
+    global _WORKER, _WORKER_ERROR
     os.environ.setdefault("MUJOCO_GL", "egl")
-    _WORKER = _Worker(agents, config, out_dir, threads)
+    try:
+        _WORKER = _Worker(agents, config, out_dir, threads)
+    except Exception as e:  # noqa: BLE001 - re-raised by _run_job
+        _WORKER_ERROR = e
 
 
 def _run_job(job):
+    if _WORKER_ERROR is not None:  # as a plain message: not every error type unpickles
+        e = _WORKER_ERROR
+        kind = DaaError if isinstance(e, DaaError) else RuntimeError
+        raise kind(f"an evaluation worker could not start: {e}")
     agent, spec, video = job
     return _WORKER.run(agent, spec, video)
 
@@ -284,6 +294,17 @@ def _horizons(specs: list[EpisodeSpec], default: int) -> dict[str, int] | int:
     return per_task if set(per_task.values()) - {default} else default
 
 
+def _check_runs(agents: list[AgentSpec]) -> None:
+    """Read every agent's run configs here, so that a missing or unreadable one is one
+    clear error before any worker starts (a worker's failing start would be retried)."""
+    from daa.train.checkpoint import load_config
+
+    for a in agents:
+        for run in (a.run_dir, a.gaze_run):
+            if run:
+                load_config(run)
+
+
 def evaluate(
     agents: list[AgentSpec],
     specs: list[EpisodeSpec],
@@ -298,6 +319,7 @@ def evaluate(
     names = [a.name for a in agents]
     if len(set(names)) != len(names):
         raise ConfigError(f"agent names must be distinct, got {names}")
+    _check_runs(agents)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     jobs = jobs_of(agents, specs, config.videos_per_task)

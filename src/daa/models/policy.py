@@ -262,10 +262,19 @@ class PolicyPredictor(nn.Module):
 
     # --- encoder input ------------------------------------------------------------------
 
-    def _vision_tokens(self, fovea_left, fovea_right, pooled) -> tuple[torch.Tensor, torch.Tensor]:
+    def vision_features(self, fovea_left: torch.Tensor, fovea_right: torch.Tensor,
+                        pooled: torch.Tensor) -> torch.Tensor:
+        """The backbone's maps of both eyes' crops [B,2,C,h,w]: what a frozen backbone
+        makes of a crop never changes, so a trainer may compute them once
+        (`daa.train.features`) and pass them to `forward` as `features`."""
         b = fovea_left.shape[0]
         both = torch.cat([fovea_left, fovea_right])  # one backbone pass for both eyes
-        fmap = self.vision_proj(self.backbone(both, torch.cat([pooled, pooled]))[0])
+        fmap = self.backbone(both, torch.cat([pooled, pooled]))[0]
+        return torch.stack([fmap[:b], fmap[b:]], 1)
+
+    def _vision_tokens(self, features: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        b = features.shape[0]
+        fmap = self.vision_proj(torch.cat([features[:, 0], features[:, 1]]))  # [2B, w, h', w']
         rows, cols = fmap.shape[-2:]
         tokens = fmap.flatten(2).transpose(1, 2)  # [2B, rows*cols, w]
         tokens = tokens + sincos_2d(rows, cols, self.cfg.width, tokens.device, tokens.dtype)
@@ -321,12 +330,14 @@ class PolicyPredictor(nn.Module):
         gaze: torch.Tensor,
         lang: LanguageEmbedding,
         previous: torch.Tensor | None = None,
+        features: torch.Tensor | None = None,
     ) -> PolicyOutput:
         """fovea_left/right [B,3,S,S] float in [0,1]; state [B,20] (normalised);
         gaze [B,4] in [0,1] (NaN = lost); lang: B instructions; previous [B,20] the
         previous command a(t-1) (with `previous_command`) or state s(t-1) (with
-        `velocity`), normalised as states; the state itself at an episode's first step
-        -> PolicyOutput."""
+        `velocity`), normalised as states; the state itself at an episode's first step;
+        features: `vision_features` of the crops, computed before (the crops are then
+        not read and may be None) -> PolicyOutput."""
         cfg, b = self.cfg, state.shape[0]
         if cfg.previous_command and previous is None:
             raise ValueError("policy.previous_command needs the previous command a(t-1)")
@@ -334,7 +345,9 @@ class PolicyPredictor(nn.Module):
             raise ValueError("policy.velocity needs the previous state s(t-1)")
         base = previous if cfg.previous_command else state  # what the outputs are relative to
         anchor, ok = self.anchor(gaze) if self.gates else (None, None)
-        vision = self._vision_tokens(fovea_left, fovea_right, lang.pooled.to(state.dtype))
+        if features is None:
+            features = self.vision_features(fovea_left, fovea_right, lang.pooled.to(state.dtype))
+        vision = self._vision_tokens(features)
         memory, pad = self.encode(vision, state, gaze, lang, previous, (anchor, ok))
         k = cfg.mdn_components
         g = self.goal_head(memory[:, 0])

@@ -34,20 +34,27 @@ def _train_one(cfg: dict, data: str, run: str, part: str, epochs: int | None,
 
 def train_apart(cfg: DaaConfig, data: str | Path, runs: dict[str, Path],
                 epochs: dict[str, int | None], max_steps: int | None = None,
-                device: str = "cpu", threads: int = 1, progress: bool = True) -> dict[str, dict]:
+                device: str = "cpu", threads: int = 1, progress: bool = True,
+                policy_cfg: DaaConfig | None = None) -> dict[str, dict]:
     """Train `runs["gaze"]` and `runs["policy"]` (run folders) from `cfg` on `data` at once,
     each in its own process with `threads` torch threads and `epochs[part]` epochs (None:
-    the config's); a run left unfinished resumes exactly. The training views are built
-    once, before the two start. Returns each run's `RunResult.to_dict()`; a run that fails
-    raises its error here."""
+    the config's); `policy_cfg` (None: `cfg`) is the policy's where its training differs
+    (its batch, `train.vision_cache`), with the same training views. A run left unfinished
+    resumes exactly. The views are built once, before the two start. Returns each run's
+    `RunResult.to_dict()`; a run that fails raises its error here."""
     from daa.data.reader import DaaDataset
     from daa.data.views import build_views
+    from daa.errors import ConfigError
     from daa.train.trainer import view_settings
 
+    cfgs = {"gaze": cfg, "policy": policy_cfg or cfg}
+    if view_settings(cfgs["policy"]) != view_settings(cfg):
+        raise ConfigError("the policy's config must cut the same training views as the gaze "
+                          "predictor's (input sizes, fovea side and size, margin)")
     build_views(DaaDataset(data), view_settings(cfg), progress=progress, workers=cfg.train.num_workers)
     ctx = multiprocessing.get_context("spawn")  # no fork of a process holding torch threads
     with ProcessPoolExecutor(len(PARTS), mp_context=ctx) as pool:
-        futures = {part: pool.submit(_train_one, cfg.to_dict(), str(data), str(runs[part]), part,
+        futures = {part: pool.submit(_train_one, cfgs[part].to_dict(), str(data), str(runs[part]), part,
                                      epochs.get(part), max_steps, device, threads,
                                      progress and part == "policy")  # one bar: the policy's
                    for part in PARTS}

@@ -61,6 +61,13 @@ class TrainModule(nn.Module):
         self.register_buffer("lang_tokens", table.tokens.float(), persistent=False)
         self.register_buffer("lang_mask", table.mask.bool(), persistent=False)
         self.register_buffer("lang_pooled", table.pooled.float(), persistent=False)
+        self.vision_rows: torch.Tensor | None = None
+        self.vision_maps: torch.Tensor | None = None
+
+    def set_vision_maps(self, rows: torch.Tensor, maps: torch.Tensor) -> None:
+        """Use the policy's precomputed backbone maps (`daa.train.features.frozen_maps`):
+        each batch gathers its frames' maps by store index and the crops are not read."""
+        self.vision_rows, self.vision_maps = rows, maps
 
     @property
     def parts(self) -> tuple[str, ...]:
@@ -86,9 +93,16 @@ class TrainModule(nn.Module):
             total = total + losses["gaze"]
             if not self.training and self.fovea_side:
                 losses["gaze/in_fovea"] = self._in_fovea(logits, batch)
-        if self.policy is not None:
+        if self.policy is not None and self.vision_maps is not None:
+            rows = self.vision_rows[batch["index"].long()]
+            if (rows < 0).any():
+                raise TrainingError("a batch holds frames whose vision maps were not computed")
+            out = self.policy(None, None, batch["state"], batch["gaze"], lang, batch.get("previous"),
+                              features=self.vision_maps[rows])
+        elif self.policy is not None:
             out = self.policy(images(batch["fovea_left"]), images(batch["fovea_right"]),
                               batch["state"], batch["gaze"], lang, batch.get("previous"))
+        if self.policy is not None:
             out = _float(out)
             terms = self.policy.loss(out, batch)
             losses["policy"] = terms.pop("total")

@@ -51,6 +51,7 @@ from daa.train.checkpoint import (
     read_trainer_state,
     save_checkpoint,
 )
+from daa.train.features import check_cacheable, frozen_maps, store_frames
 from daa.train.metrics import RunLog, plot_curves
 from daa.train.modules import PART_CHOICES, TrainModule
 from daa.train.steps import NonFiniteLoss, Optimization
@@ -341,6 +342,15 @@ def set_up(cfg: DaaConfig, ds, out: Path, parts: tuple[str, ...], ckpt: Path | N
                                      store["dual_action"], cfg.policy.horizon)
     module = TrainModule(gaze, policy, table, normalizer, ds.calibration, step_std,
                          fovea_side=cfg.fovea.side_frac).to(env.device)
+    grid = (cfg.gaze.grid_rows, cfg.gaze.grid_cols)
+    previous = "state" if cfg.policy.velocity else "command"
+    centred = SampleSettings(jitter=0.0, horizon=cfg.policy.horizon, seed=tc.seed, chunk=cfg.policy.local_chunk,
+                             whole=cfg.policy.vision == "global", previous=previous)
+    if policy is not None and tc.vision_cache:
+        check_cacheable(cfg)
+        every = TrainingSamples(store_path, store_frames(train_frames, val_frames), normalizer, centred, grid)
+        module.set_vision_maps(*frozen_maps(policy, every, module.lang_pooled, env.device,
+                                            workers=workers, progress=progress and env.main))
     wrapped = dist_.wrap(module, env, tc.distributed)
     optimizer = torch.optim.AdamW(_param_groups(module, cfg), lr=tc.lr_min, betas=(0.9, 0.999))
     autocast, scaler = _autocast(cfg, env.device)
@@ -362,17 +372,12 @@ def set_up(cfg: DaaConfig, ds, out: Path, parts: tuple[str, ...], ckpt: Path | N
     # its first checkpoint) go, and with them a line half-written by a kill.
     log.truncate_after(step)
 
-    grid = (cfg.gaze.grid_rows, cfg.gaze.grid_cols)
-    previous = "state" if cfg.policy.velocity else "command"
     samples = TrainingSamples(store_path, train_frames, normalizer, SampleSettings(
         jitter=cfg.data.fovea_jitter, color=cfg.data.color_jitter,
         lighting=cfg.data.lighting_jitter, horizon=cfg.policy.horizon, seed=tc.seed,
         chunk=cfg.policy.local_chunk, whole=cfg.policy.vision == "global", gaze_shift=cfg.data.gaze_shift,
         previous=previous, previous_noise=cfg.data.previous_noise), grid)
-    val_samples = TrainingSamples(store_path, val_frames, normalizer, SampleSettings(
-        jitter=0.0, horizon=cfg.policy.horizon, seed=tc.seed, chunk=cfg.policy.local_chunk,
-        whole=cfg.policy.vision == "global",
-        previous=previous), grid)
+    val_samples = TrainingSamples(store_path, val_frames, normalizer, centred, grid)
     return TrainState(
         cfg, env, out, parts, store_path, key, list(train_eps), list(val_eps), samples,
         val_samples, module, wrapped, optimization, autocast, log, per_epoch, step,
