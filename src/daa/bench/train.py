@@ -32,7 +32,6 @@ import torch
 
 from daa.config import preset
 from daa.data.loader import SampleSettings, StepBatches, TrainingSamples, make_loader
-from daa.data.normalize import Normalizer
 from daa.data.reader import DaaDataset
 from daa.data.schema import IMAGE_LEFT, IMAGE_RIGHT, Schema
 from daa.data.targets import fill_gaze
@@ -184,22 +183,26 @@ def run(args: argparse.Namespace) -> int:
     lerobot = None if args.no_lerobot else _lerobot_rate(root, min(args.samples, 32), ds.num_frames)
     results["lerobot_getitem_samples_per_s"] = lerobot
     for name in args.presets:
-        from daa.train.trainer import view_settings
+        from daa.train.trainer import fit_normalizer, view_settings
 
         cfg = preset(name)
         if name == "paper" and cfg.language.encoder == "declutr" and not cfg.language.path:
             cfg = cfg.override(["language.encoder=minilm", "language.dim=384"])  # no DeCLUTR offline
-        cfg = cfg.override([*args.set, f"train.batch_size={args.batch or cfg.train.batch_size}"])
+        cfg = cfg.override(args.set)
+        if args.batch:
+            cfg = cfg.override([f"train.batch_size={args.batch}"])
         batch = cfg.train.batch_size
         settings = view_settings(cfg)
         shutil.rmtree(view_dir(root, settings), ignore_errors=True)
         t = time.perf_counter()
         store = ViewStore(build_views(ds, settings, progress=False))
         views_fps = store.num_frames / (time.perf_counter() - t)
-        nrm = Normalizer.from_arrays(store["state"], store["action"] - store["state"])
-        samples = TrainingSamples(store.path, np.arange(store.num_frames), nrm, SampleSettings(
-            jitter=cfg.data.fovea_jitter, color=cfg.data.color_jitter, lighting=cfg.data.lighting_jitter),
-            (cfg.gaze.grid_rows, cfg.gaze.grid_cols))
+        frames = np.arange(store.num_frames)
+        nrm = fit_normalizer(store, frames, cfg.policy.local_chunk)
+        samples = TrainingSamples(store.path, frames, nrm, SampleSettings(
+            jitter=cfg.data.fovea_jitter, color=cfg.data.color_jitter, lighting=cfg.data.lighting_jitter,
+            horizon=cfg.policy.horizon, chunk=cfg.policy.local_chunk,
+            previous="state" if cfg.policy.velocity else "command"), (cfg.gaze.grid_rows, cfg.gaze.grid_cols))
         r = {
             "batch": batch,
             "views_frames_per_s": views_fps,

@@ -267,7 +267,7 @@ class TrainState:
                                self.trainer_state(epoch, in_epoch), self.env.main)
 
 
-def _fit_normalizer(store: ViewStore, frames: np.ndarray, chunk: int) -> Normalizer:
+def fit_normalizer(store: ViewStore, frames: np.ndarray, chunk: int) -> Normalizer:
     """Statistics of the training split's states and local actions (and chunks of them)."""
     s = store["state"][frames]
     chunks = None if chunk == 1 else local_chunk(store["state"], store["action"], chunk, frames,
@@ -324,7 +324,7 @@ def set_up(cfg: DaaConfig, ds, out: Path, parts: tuple[str, ...], ckpt: Path | N
         normalizer = Normalizer.load(out)
     else:
         normalizer = (_source_normalizer(tc.init_from, cfg, parts) if tc.init_from
-                      else _fit_normalizer(store, train_frames, cfg.policy.local_chunk))
+                      else fit_normalizer(store, train_frames, cfg.policy.local_chunk))
         if env.main:
             normalizer.save(out)
             cfg.to_json(out / "config.json")
