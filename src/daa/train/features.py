@@ -12,7 +12,6 @@ runs the backbone on each crop it cuts, as before.
 
 from __future__ import annotations
 
-import numpy as np
 import torch
 from tqdm import tqdm
 
@@ -50,8 +49,3 @@ def frozen_maps(policy: torch.nn.Module, samples: TrainingSamples, lang_pooled: 
         maps.append(policy.vision_features(to_float(b["fovea_left"].to(device)),
                                            to_float(b["fovea_right"].to(device)), pooled.to(device)))
     return rows.to(device), torch.cat(maps)
-
-
-def store_frames(*frames: np.ndarray) -> np.ndarray:
-    """The union of frame-index arrays, in order."""
-    return np.unique(np.concatenate(frames))

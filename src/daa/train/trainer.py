@@ -51,7 +51,7 @@ from daa.train.checkpoint import (
     read_trainer_state,
     save_checkpoint,
 )
-from daa.train.features import check_cacheable, frozen_maps, store_frames
+from daa.train.features import check_cacheable, frozen_maps
 from daa.train.metrics import RunLog, plot_curves
 from daa.train.modules import PART_CHOICES, TrainModule
 from daa.train.steps import NonFiniteLoss, Optimization
@@ -348,7 +348,7 @@ def set_up(cfg: DaaConfig, ds, out: Path, parts: tuple[str, ...], ckpt: Path | N
                              whole=cfg.policy.vision == "global", previous=previous)
     if policy is not None and tc.vision_cache:
         check_cacheable(cfg)
-        every = TrainingSamples(store_path, store_frames(train_frames, val_frames), normalizer, centred, grid)
+        every = TrainingSamples(store_path, np.union1d(train_frames, val_frames), normalizer, centred, grid)
         module.set_vision_maps(*frozen_maps(policy, every, module.lang_pooled, env.device,
                                             workers=workers, progress=progress and env.main))
     wrapped = dist_.wrap(module, env, tc.distributed)
