@@ -189,11 +189,14 @@ class LegoExpert(Expert):
                 brick, R_brick = scene.body_pose("brick")
                 base, R_base = scene.body_pose("base")
                 turn = wrap_yaw(yaw_of(R_base) - yaw_of(R_brick), np.pi / 2)
-                held = site - brick  # the brick's centre relative to the hand, kept while turning
-                held = rot_z(turn) @ held
+                held = rot_z(turn) @ (site - brick)  # the hand seen from the brick, once turned
                 goal = base + np.array([0.0, 0.0, SEATED + clearance]) + held + self.jitter(jitter)
                 return {arm: (goal, rot_z(turn) @ R, g)}
             return targets
+
+        def rise():  # the lift, and the retreat
+            p, R, g = self.command[arm]
+            return {arm: (p + np.array([0.0, 0.0, 0.08]), R, g)}
 
         def press():
             p, R, g = self.command[arm]
@@ -207,10 +210,6 @@ class LegoExpert(Expert):
                 return {arm: (p, R, opening)}
             return targets
 
-        def retreat():
-            p, R, g = self.command[arm]
-            return {arm: (p + np.array([0.0, 0.0, 0.08]), R, g)}
-
         # Alignment re-reads the poses every few steps: the brick must come within 1.5 mm.
         align = [Phase("align", 3, "studs", over_studs(0.015), local=True) for _ in range(4)]
         lower = [Phase("lower", 2, "studs", over_studs(h), local=True) for h in (0.010, 0.006, 0.003, 0.0)]
@@ -219,13 +218,12 @@ class LegoExpert(Expert):
             Phase("pre-grasp", self.duration(7), "brick", at_brick(0.0), local=True),
             Phase("settle", 3, "brick", lambda: {arm: self.command[arm]}, local=True),
             Phase("grasp", self.duration(4, 0.1), "brick", close, local=True),
-            Phase("lift", self.duration(6), "lift", lambda: {arm: (self.command[arm][0] + [0, 0, 0.08],
-                                                                  *self.command[arm][1:])}),
+            Phase("lift", self.duration(6), "lift", rise),
             Phase("transport", self.duration(12), "studs", over_studs(0.05, 0.003)),
             *align,
             *lower,
             Phase("press", 4, "studs", press, local=True),
             Phase("loosen", 4, "studs", release(opening_for(2 * BRICK_HALF[0])), local=True),
             Phase("release", 3, "studs", release(preshape), local=True),
-            Phase("retreat", self.duration(5), "studs", retreat),
+            Phase("retreat", self.duration(5), "studs", rise),
         ]
