@@ -1,7 +1,19 @@
-import json, sys
-out, agent, parts = sys.argv[1], sys.argv[2], sys.argv[3:]
-eps = []
-for p in parts:
-    eps += [e for e in json.load(open(f"{p}/results.json"))["episodes"] if e["agent"] == agent]
-json.dump({"episodes": eps, "meta": {"source": parts}}, open(out, "w"))
-print(out, len(eps), sum(e["success"] for e in eps))
+"""Pool one agent's episodes of several evaluations: `python pool.py OUT.json AGENT DIR ...`
+(each DIR holding a `results.json`), for `paired.py`."""
+
+import json
+import sys
+
+
+def main(out: str, agent: str, parts: list[str]) -> None:
+    episodes = []
+    for part in parts:
+        with open(f"{part}/results.json") as f:
+            episodes += [e for e in json.load(f)["episodes"] if e["agent"] == agent]
+    with open(out, "w") as f:
+        json.dump({"episodes": episodes, "meta": {"source": parts}}, f)
+    print(out, len(episodes), sum(e["success"] for e in episodes))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1], sys.argv[2], sys.argv[3:])
