@@ -93,16 +93,16 @@ class TrainModule(nn.Module):
             total = total + losses["gaze"]
             if not self.training and self.fovea_side:
                 losses["gaze/in_fovea"] = self._in_fovea(logits, batch)
-        if self.policy is not None and self.vision_maps is not None:
-            rows = self.vision_rows[batch["index"].long()]
-            if (rows < 0).any():
-                raise TrainingError("a batch holds frames whose vision maps were not computed")
-            out = self.policy(None, None, batch["state"], batch["gaze"], lang, batch.get("previous"),
-                              features=self.vision_maps[rows])
-        elif self.policy is not None:
-            out = self.policy(images(batch["fovea_left"]), images(batch["fovea_right"]),
-                              batch["state"], batch["gaze"], lang, batch.get("previous"))
         if self.policy is not None:
+            if self.vision_maps is None:
+                fovea, features = (images(batch["fovea_left"]), images(batch["fovea_right"])), None
+            else:
+                rows = self.vision_rows[batch["index"].long()]
+                if (rows < 0).any():
+                    raise TrainingError("a batch holds frames whose vision maps were not computed")
+                fovea, features = (None, None), self.vision_maps[rows]
+            out = self.policy(*fovea, batch["state"], batch["gaze"], lang, batch.get("previous"),
+                              features=features)
             out = _float(out)
             terms = self.policy.loss(out, batch)
             losses["policy"] = terms.pop("total")

@@ -1,6 +1,9 @@
-"""Placement and grasp geometry shared by the task groups (pure functions)."""
+"""Placement and grasp geometry shared by the task groups (pure functions), and the one
+MJCF helper they share (`add_box`)."""
 
 from __future__ import annotations
+
+import xml.etree.ElementTree as ET
 
 import numpy as np
 
@@ -107,3 +110,14 @@ def grasp_height(center_z: float, table_z: float) -> float:
     object centred at `center_z`, without the fingertips (~0.8 cm below, sweeping lower as
     they close) touching the table top at `table_z`."""
     return max(center_z - 0.004, table_z + 0.012)
+
+
+def add_box(body: ET.Element, name: str, pos, size, rgba, **collision: str) -> None:
+    """A box part added to a robosuite object's MJCF `body`: the collision geom `name`
+    (group 0, with the `collision` attributes: density, friction, solref, ...) and its drawn
+    twin `name_vis` (group 1, no contacts, no mass). `pos`, `size` (half extents) and
+    `rgba` are number sequences."""
+    pos, size, rgba = (" ".join(f"{v:g}" for v in xs) for xs in (pos, size, rgba))
+    ET.SubElement(body, "geom", name=name, type="box", pos=pos, size=size, group="0", rgba=rgba, **collision)
+    ET.SubElement(body, "geom", name=f"{name}_vis", type="box", pos=pos, size=size, group="1",
+                  contype="0", conaffinity="0", mass="0", rgba=rgba)

@@ -20,7 +20,7 @@ from daa.sim.experts import Expert, Phase
 from daa.sim.objects import COLOURS, NOVEL_COLOURS, TRAIN_COLOURS
 from daa.sim.scene import R_DOWN, table_top
 from daa.sim.tasks.base import ARM_PHRASES, EpisodeSpec, TaskGroup, arm_phrase, yaw_quat
-from daa.sim.tasks.common import place_on_side, rot_z, wrap_yaw, yaw_of
+from daa.sim.tasks.common import add_box, place_on_side, rot_z, wrap_yaw, yaw_of
 from daa.sim.tasks.pick import opening_for, stiff
 
 BRICK_HALF = (0.02, 0.02, 0.016)
@@ -37,6 +37,8 @@ SEATED = BASE_HALF[2] + BRICK_HALF[2]
 SEAT_TOLERANCE = 0.002
 """How far (m) above SEATED the brick may be and count as pressed on; resting on top of
 the studs it stands 9 mm higher."""
+STIFF_CONTACT = dict(friction="1.0 0.01 0.001", solref="0.005 1", solimp="0.95 0.99 0.0005", priority="1")
+"""The added walls' and studs' contacts: pick's stiff ones (`pick.stiff`), which govern."""
 BASE_X, BASE_Y = (-0.12, 0.04), (-0.12, 0.12)
 MIN_DISTANCE = 0.13
 """Closest the base's centre may be to the brick's (m), so the hand has to carry it."""
@@ -103,18 +105,6 @@ def seated(brick: np.ndarray, R_brick: np.ndarray, base: np.ndarray, R_base: np.
     return bool(upright and np.linalg.norm(rel[:2]) < 0.003 and abs(rel[2] - SEATED) < SEAT_TOLERANCE)
 
 
-def _box(root: ET.Element, name: str, pos, size, rgba: str, density: str | None = None) -> None:
-    """A box geom pair (collision, group 0; drawn, group 1) in body `root`."""
-    pos, size = (" ".join(f"{v:g}" for v in xs) for xs in (pos, size))
-    collision = dict(name=name, type="box", pos=pos, size=size, group="0", rgba=rgba,
-                     friction="1.0 0.01 0.001", solref="0.005 1", solimp="0.95 0.99 0.0005", priority="1")
-    if density is not None:
-        collision["density"] = density
-    ET.SubElement(root, "geom", collision)
-    ET.SubElement(root, "geom", name=f"{name}_vis", type="box", pos=pos, size=size, group="1",
-                  contype="0", conaffinity="0", mass="0", rgba=rgba)
-
-
 def build_brick(colour: str) -> BoxObject:
     """A free body: the top plate (the BoxObject's own geoms, moved up), four walls and
     four drawn studs on top; the body's origin is the brick's centre."""
@@ -127,10 +117,12 @@ def build_brick(colour: str) -> BoxObject:
         g.set("pos", f"0 0 {hz - TOP / 2:g}")
     colour_attr = " ".join(f"{v:g}" for v in rgba)
     wall_h, wall_z = hz - TOP / 2, -TOP / 2  # walls hang from the top to the bottom
-    _box(root, "brick_wall_px", (hx - WALL / 2, 0, wall_z), (WALL / 2, hy, wall_h), colour_attr, "1000")
-    _box(root, "brick_wall_nx", (-(hx - WALL / 2), 0, wall_z), (WALL / 2, hy, wall_h), colour_attr, "1000")
-    _box(root, "brick_wall_py", (0, hy - WALL / 2, wall_z), (hx - WALL, WALL / 2, wall_h), colour_attr, "1000")
-    _box(root, "brick_wall_ny", (0, -(hy - WALL / 2), wall_z), (hx - WALL, WALL / 2, wall_h), colour_attr, "1000")
+    walls = {"px": ((hx - WALL / 2, 0, wall_z), (WALL / 2, hy, wall_h)),
+             "nx": ((-(hx - WALL / 2), 0, wall_z), (WALL / 2, hy, wall_h)),
+             "py": ((0, hy - WALL / 2, wall_z), (hx - WALL, WALL / 2, wall_h)),
+             "ny": ((0, -(hy - WALL / 2), wall_z), (hx - WALL, WALL / 2, wall_h))}
+    for side, (pos, size) in walls.items():
+        add_box(root, f"brick_wall_{side}", pos, size, rgba, density="1000", **STIFF_CONTACT)
     for i, (sx, sy) in enumerate(itertools.product((-STUD_PITCH, STUD_PITCH), repeat=2)):
         ET.SubElement(root, "geom", name=f"brick_knob{i}_vis", type="cylinder", pos=f"{sx:g} {sy:g} {hz + 0.002:g}",
                       size="0.005 0.002", group="1", contype="0", conaffinity="0", mass="0", rgba=colour_attr)
@@ -143,9 +135,8 @@ def build_base(colour: str) -> BoxObject:
     rgba = (*COLOURS[colour], 1.0)
     body = BoxObject(name="base", size=BASE_HALF, rgba=rgba, joints=None, friction=(1.0, 0.01, 0.001))
     root = body.get_obj()
-    colour_attr = " ".join(f"{v:g}" for v in rgba)
     for i, (sx, sy) in enumerate(itertools.product((-STUD_PITCH, STUD_PITCH), repeat=2)):
-        _box(root, f"base_stud{i}", (sx, sy, BASE_HALF[2] + STUD_HALF[2]), STUD_HALF, colour_attr)
+        add_box(root, f"base_stud{i}", (sx, sy, BASE_HALF[2] + STUD_HALF[2]), STUD_HALF, rgba, **STIFF_CONTACT)
     return body
 
 

@@ -8,7 +8,6 @@ build_objects / success, then the expert.
 from __future__ import annotations
 
 import itertools
-import xml.etree.ElementTree as ET
 
 import numpy as np
 from robosuite.models.objects import CylinderObject
@@ -18,7 +17,7 @@ from daa.sim.experts import Expert, Phase
 from daa.sim.objects import COLOURS, NOVEL_COLOURS, TRAIN_COLOURS
 from daa.sim.scene import R_DOWN, table_top
 from daa.sim.tasks.base import EpisodeSpec, TaskGroup
-from daa.sim.tasks.common import grasp_height, rot_z
+from daa.sim.tasks.common import add_box, grasp_height, rot_z
 
 R_ACROSS_STEM = rot_z(np.pi / 2) @ R_DOWN
 """Left gripper turned so its fingers close across the stem (along x)."""
@@ -63,14 +62,8 @@ class Thread(TaskGroup):
         ring = HollowCylinderObject(name="ring", outer_radius=RING_OUTER, inner_radius=RING_INNER,
                                          height=RING_HALF, ngeoms=12, density=300.0, friction=(1.5, 0.01, 0.001),
                                          rgba=(*COLOURS[spec.objects["ring"]["colour"]], 1.0))
-        rgba = " ".join(f"{v:g}" for v in (*COLOURS[spec.objects["ring"]["colour"]], 1.0))
-        pos = f"0 {RING_OUTER + STEM_HALF[1] - 0.002:g} 0"
-        size = " ".join(f"{v:g}" for v in STEM_HALF)
-        body = ring.get_obj()
-        ET.SubElement(body, "geom", name="ring_stem", type="box", pos=pos, size=size, group="0",
-                      density="300", friction="1.5 0.01 0.001", rgba=rgba)
-        ET.SubElement(body, "geom", name="ring_stem_vis", type="box", pos=pos, size=size, group="1",
-                      contype="0", conaffinity="0", mass="0", rgba=rgba)
+        add_box(ring.get_obj(), "ring_stem", (0, RING_OUTER + STEM_HALF[1] - 0.002, 0), STEM_HALF,
+                (*COLOURS[spec.objects["ring"]["colour"]], 1.0), density="300", friction="1.5 0.01 0.001")
         return {
             "ring": ring,
             "rod": CylinderObject(name="rod", size=(ROD_RADIUS, ROD_HALF), density=300.0,

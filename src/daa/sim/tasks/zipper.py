@@ -17,7 +17,7 @@ from daa.sim.experts import Expert, Phase
 from daa.sim.objects import COLOURS, NOVEL_COLOURS, TRAIN_COLOURS
 from daa.sim.scene import table_top
 from daa.sim.tasks.base import OTHER_ARM, EpisodeSpec, TaskGroup, arm_phrase, arm_phrase_pairs
-from daa.sim.tasks.common import close_across_x, end_grasp, slippery
+from daa.sim.tasks.common import add_box, close_across_x, end_grasp, slippery
 
 CASE_HALF = (0.03, 0.13, 0.02)
 """The case lies along its local y, between the arms (m)."""
@@ -87,18 +87,14 @@ class Zipper(TaskGroup):
         case = BoxObject(name="case", size=CASE_HALF, rgba=(*COLOURS[colours["colour"]], 1.0), density=300.0,
                          solref=(0.01, 1.0), solimp=(0.95, 0.99, 0.001))
         slippery(case, CASE_FRICTION)
-        rgba = " ".join(f"{v:g}" for v in (*COLOURS[colours["tab"]], 1.0))
-        size = " ".join(f"{v:g}" for v in TAB_HALF)
         slider = ET.SubElement(case.get_obj(), "body", name="case_slider",
                                pos=f"0 {SLIDER_START:g} {CASE_HALF[2] + TAB_HALF[2]:g}")
         lo, hi = SLIDER_END - SLIDER_START, 0.0
         ET.SubElement(slider, "joint", name="case_slider_joint", type="slide", axis="0 1 0", limited="true",
                       range=f"{lo:g} {hi:g}", frictionloss=f"{SLIDER_FRICTION:g}", solreffriction="0.004 1",
                       damping="2", armature="0.01")
-        ET.SubElement(slider, "geom", name="case_tab", type="box", size=size, group="0", density="300",
-                      friction="1.5 0.01 0.001", solref="0.01 1", solimp="0.95 0.99 0.001", rgba=rgba)
-        ET.SubElement(slider, "geom", name="case_tab_vis", type="box", size=size, group="1", contype="0",
-                      conaffinity="0", mass="0", rgba=rgba)
+        add_box(slider, "case_tab", (0, 0, 0), TAB_HALF, (*COLOURS[colours["tab"]], 1.0), density="300",
+                friction="1.5 0.01 0.001", solref="0.01 1", solimp="0.95 0.99 0.001")
         return {"case": case}
 
     def success(self, scene) -> bool:
