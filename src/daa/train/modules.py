@@ -94,15 +94,14 @@ class TrainModule(nn.Module):
             if not self.training and self.fovea_side:
                 losses["gaze/in_fovea"] = self._in_fovea(logits, batch)
         if self.policy is not None:
-            if self.vision_maps is None:
-                fovea, features = (images(batch["fovea_left"]), images(batch["fovea_right"])), None
+            if self.vision_maps is None:  # (an RT-1 policy takes no `features`)
+                fovea, cached = (images(batch["fovea_left"]), images(batch["fovea_right"])), {}
             else:
                 rows = self.vision_rows[batch["index"].long()]
                 if (rows < 0).any():
                     raise TrainingError("a batch holds frames whose vision maps were not computed")
-                fovea, features = (None, None), self.vision_maps[rows]
-            out = self.policy(*fovea, batch["state"], batch["gaze"], lang, batch.get("previous"),
-                              features=features)
+                fovea, cached = (None, None), {"features": self.vision_maps[rows]}
+            out = self.policy(*fovea, batch["state"], batch["gaze"], lang, batch.get("previous"), **cached)
             out = _float(out)
             terms = self.policy.loss(out, batch)
             losses["policy"] = terms.pop("total")
