@@ -76,5 +76,11 @@ class WithClutter:
     def initial_poses(self, spec: Any) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         return {**self.task.initial_poses(spec), **clutter_poses(spec)}
 
+    def edit_model(self, root: Any, spec: Any) -> None:
+        self.task.edit_model(root, spec)
+
+    def control(self, scene: Any) -> None:
+        self.task.control(scene)
+
     def success(self, scene: Any) -> bool:
         return self.task.success(scene)

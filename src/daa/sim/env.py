@@ -79,7 +79,7 @@ class DaaEnv(gym.Env):
         variation = cfg.variation.with_options(options)
         self.episode_spec = self.task_group.sample(self.np_random, variation)
         if variation.clutter != "none":  # drawn after the task's own sample: the same layout
-            taken = [pos for pos, _ in self.episode_spec.poses.values()]
+            taken = self.task_group.occupied(self.episode_spec)
             self.episode_spec.extra["clutter"] = sample_clutter(self.np_random, variation.clutter, taken)
         if self._scene is None:
             self._scene = TabletopScene(WithClutter(self.task_group), self.episode_spec, self.rig, cfg.mesh_faces, cfg.controller_kp,

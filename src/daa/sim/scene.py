@@ -43,6 +43,10 @@ class SceneTask(Protocol):
 
     def initial_poses(self, spec: Any) -> dict[str, tuple[np.ndarray, np.ndarray]]: ...
 
+    def edit_model(self, root: ET.Element, spec: Any) -> None: ...
+
+    def control(self, scene: TabletopScene) -> None: ...
+
     def success(self, scene: TabletopScene) -> bool: ...
 
 TABLE_SIZE = (0.8, 1.0, 0.05)
@@ -171,6 +175,7 @@ class TabletopScene(TwoArmEnv):
         apply_lighting(root, self.spec.variation.lighting)
         apply_tablecloth(root, self.spec.variation.background)
         fine_fingertips(root)
+        self.task.edit_model(root, self.spec)  # parts robosuite does not model (a flex cloth)
         root.find("option").set("timestep", f"{self.physics_timestep}")
         super()._initialize_sim(ET.tostring(root, encoding="unicode"))
         self._colour_grippers()
@@ -230,6 +235,8 @@ class TabletopScene(TwoArmEnv):
         # robosuite recomputes the OSC torques in Python at every physics substep; holding
         # them for `torque_every` substeps keeps the 2 ms physics and cuts that cost.
         self._substep = 0 if policy_step else self._substep + 1
+        if policy_step:
+            self.task.control(self)  # once per control step, before its physics
         if self._substep % self.torque_every == 0:
             super()._pre_action(action, policy_step)
         ctrl = self.sim.data._data.ctrl
@@ -277,6 +284,28 @@ class TabletopScene(TwoArmEnv):
         jid = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_JOINT, joint)
         return float(self.mj_data.qpos[self.mj_model.jnt_qposadr[jid]])
 
+    def flex_vertices(self, flex: str) -> np.ndarray:
+        """World positions (n, 3) of the vertices of the MuJoCo flex named `flex` (a cloth)."""
+        m = self.mj_model
+        fid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_FLEX, flex)
+        start = m.flex_vertadr[fid]
+        return self.mj_data.flexvert_xpos[start : start + m.flex_vertnum[fid]].copy()
+
+    def is_pinching(self, arm: str, flex: str) -> bool:
+        """Whether the flex touches both fingers of the arm's gripper (a pinched cloth)."""
+        m, d = self.mj_model, self.mj_data
+        fid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_FLEX, flex)
+        gripper = self.robots[ROBOT_FOR_ARM[arm]].gripper["right"]
+        fingers = [{mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, g) for g in gripper.important_geoms[k]}
+                   for k in ("left_finger", "right_finger")]
+        touched = [False, False]
+        for c in d.contact[: d.ncon]:
+            if fid in c.flex:
+                geom = c.geom[0] if c.geom[0] >= 0 else c.geom[1]
+                for i, ids in enumerate(fingers):
+                    touched[i] |= geom in ids
+        return all(touched)
+
     def gripper_opening(self, arm: str) -> float:
         """Measured opening in [0, 1] (1 fully open) from the finger joint angle."""
         q = self.mj_data.qpos[self._finger_qpos[arm]]
@@ -303,10 +332,11 @@ class TabletopScene(TwoArmEnv):
         return float(lowest)
 
     def holding(self) -> bool:
-        """Whether either gripper holds any object of the scene between both fingers
-        (the grasp stage of an evaluation's failure analysis)."""
-        return any(self.is_grasping(arm, name, pads_only=False)
-                   for arm in ROBOT_FOR_ARM for name in self.objects)
+        """Whether either gripper holds any object (or flex) of the scene between both
+        fingers (the grasp stage of an evaluation's failure analysis)."""
+        flexes = [mujoco.mj_id2name(self.mj_model, mujoco.mjtObj.mjOBJ_FLEX, i) for i in range(self.mj_model.nflex)]
+        return any(self.is_grasping(arm, name, pads_only=False) for arm in ROBOT_FOR_ARM for name in self.objects) \
+            or any(self.is_pinching(arm, flex) for arm in ROBOT_FOR_ARM for flex in flexes)
 
     def is_grasping(self, arm: str, name: str, pads_only: bool = True) -> bool:
         """Whether the object touches both fingers of the arm's gripper: both finger pads,

@@ -20,6 +20,7 @@ GROUPS: dict[str, str] = {
     "handover": "daa.sim.tasks.handover:Handover",
     "zipper": "daa.sim.tasks.zipper:Zipper",
     "peel": "daa.sim.tasks.peel:Peel",
+    "fold": "daa.sim.tasks.fold:Fold",
     "lego": "daa.sim.tasks.lego:Lego",
 }
 """Task group name -> `module:class` of its TaskGroup."""

@@ -87,6 +87,10 @@ class SceneReadings(Protocol):
         """Position of a hinge or slide joint (rad or m), by MuJoCo joint name."""
         ...
 
+    def flex_vertices(self, flex: str) -> np.ndarray:
+        """World positions (n, 3) of a flex's vertices (a cloth), by MuJoCo flex name."""
+        ...
+
 
 @dataclass(frozen=True)
 class SceneView:
@@ -132,6 +136,17 @@ class TaskGroup:
 
     def initial_poses(self, spec: EpisodeSpec) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         return spec.poses
+
+    def edit_model(self, root, spec: EpisodeSpec) -> None:
+        """Add to the compiled scene's MJCF what is not a robosuite object (e.g. a flex)."""
+
+    def control(self, scene: TabletopScene) -> None:
+        """Called once per control step before its physics: what the task's own mechanics
+        decide from the scene's state (a cloth's pinch); nothing for rigid groups."""
+
+    def occupied(self, spec: EpisodeSpec) -> list[np.ndarray]:
+        """Points (world) a distractor must keep clear of: the objects' start positions."""
+        return [pos for pos, _ in spec.poses.values()]
 
     def success(self, scene: TabletopScene) -> bool:
         raise NotImplementedError
