@@ -1,17 +1,19 @@
-"""Expert success of the fold prototype on seeds FIRST..LAST-1, with module constants set.
+"""The fold expert on seeds FIRST..LAST-1, with module constants of `daa.sim.tasks.fold` set.
 
-    python fold_sweep.py FIRST LAST [CONSTANT=VALUE ...]    (after `git apply fold.patch`)
+    MUJOCO_GL=egl python fold_probe.py FIRST LAST [CONSTANT=VALUE ...]
 
-Prints one line: the settings, successes, and per seed (mean fold error, near-to-far edge
-error, highest vertex above the table) in cm.
+Prints one line per seed: (seed, success, mean fold error cm, near-to-far edge error cm,
+highest vertex above the table cm, wall seconds, episode length in control steps).
+`GRID` is not one of the constants (the corner indices are computed from it at import).
 """
 
 import sys
+import time
 
-import daa.sim.tasks.fold as fold
 import numpy as np
 
 import daa.sim
+import daa.sim.tasks.fold as fold
 from daa.sim.experts import rollout
 
 
@@ -23,16 +25,15 @@ def main(argv: list[str]) -> None:
     env = daa.sim.make("fold", height=72, width=128, depth=False)
     near = [fold.grid_index(0, iy) for iy in range(fold.GRID)]
     far = [fold.grid_index(fold.GRID - 1, iy) for iy in range(fold.GRID)]
-    successes, errors = 0, []
     for seed in seeds:
-        _, success = rollout(env, seed)
+        start = time.time()
+        frames, success = rollout(env, seed)
         scene = env.unwrapped.scene
         v = scene.flex_vertices("cloth")
-        successes += success
         edge = np.linalg.norm(v[near, :2] - v[far, :2], axis=1).mean()
         top = v[:, 2].max() - scene.table_top
-        errors.append((round(fold.fold_error(v) * 100, 1), round(edge * 100, 1), round(top * 100, 1)))
-    print(argv[2:], f"{successes}/{len(seeds)}", "(mean, edge, top) cm", errors, flush=True)
+        print((seed, int(success), round(fold.fold_error(v) * 100, 1), round(edge * 100, 1), round(top * 100, 1),
+               round(time.time() - start), len(frames["action"])), flush=True)
 
 
 if __name__ == "__main__":
