@@ -7,7 +7,7 @@ each other, added to the compiled scene by `edit_model` and read back by its ver
 (`scene.flex_vertices`). A corner is pinched by an equality, not by friction: when the
 fingers close with a corner vertex between them, `control` ties the vertex to the hand
 until they open (SoftGym's pickers attach likewise; a contact-only pinch let a coarse
-cloth slip out and needed a 9 × 9 grid, three times the solver's cost). Its physics runs
+cloth slip out and needed a 9 × 9 grid, 2.5× the solver's cost). Its physics runs
 on robosuite's solver (Newton, elliptic cones): CG went unstable with the pinch. The flex
 makes the solver's system 150 degrees of freedom larger, so this group runs slower than the
 rigid ones (docs/benchmarks.md).
@@ -79,7 +79,7 @@ plane) of their mirror vertices of the far half (SoftGym's ClothFold measure).""
 LYING = 0.05
 """Success: no vertex more than this (m) above the table top: the fold lies, it is not
 held up (a pinched corner lifted clear of the table is 8 cm up; the loose bend at the
-fold line of a laid fold stands 3-4 cm)."""
+fold line of a laid fold stands 2-5 cm)."""
 PINCH_REACH = 0.02
 """A corner is pinched when the fingers have closed (below `PINCH_CLOSED`) with its vertex
 this close (m) to the grip site, the point between the fingertips."""
@@ -114,7 +114,7 @@ def pinch_equality(arm: str, corner: str) -> str:
     return f"pinch {arm} {corner}"
 
 
-def pinch_elements(root: ET.Element) -> list[ET.Element]:
+def pinch_elements() -> list[ET.Element]:
     """One inactive `connect` per arm and corner: the corner's vertex body to the hand (the
     gripper's eef body, which holds the grip site)."""
     out = []
@@ -183,11 +183,11 @@ class Fold(TaskGroup):
         equality = root.find("equality")
         if equality is None:
             equality = ET.SubElement(root, "equality")
-        equality.extend(pinch_elements(root))
+        equality.extend(pinch_elements())
 
     def control(self, scene) -> None:
         """The pinch: a corner between closed fingers follows the hand until they open (a
-        9 x 9 flex slips out of a contact-only pinch; SoftGym's pickers attach likewise)."""
+        contact-only pinch let the corner slip out; SoftGym's pickers attach likewise)."""
         m, d = scene.mj_model, scene.mj_data
         vertices = scene.flex_vertices("cloth")
         for arm in ROBOT_FOR_ARM:
@@ -230,8 +230,8 @@ class Fold(TaskGroup):
 
 class FoldExpert(Expert):
     """Both hands: pinch a near corner each (fingers across its diagonal, pressed onto the
-    table), swing it over the middle row on a half circle to above its far corner, lay it
-    down, let go. The swing is slow (3-4 s): faster, the corners slipped out at its top."""
+    table), swing it over the middle row on a half ellipse to just past its far corner and a
+    little above the cloth, let go there, rise."""
 
     def attention_points(self):
         c = corners(self.view.scene.flex_vertices("cloth"))
@@ -243,8 +243,8 @@ class FoldExpert(Expert):
         R_cloth = rot_z(yaw)
         inward = {"left": R_cloth @ np.array([1.0, -1.0, 0.0]) / np.sqrt(2),
                   "right": R_cloth @ np.array([1.0, 1.0, 0.0]) / np.sqrt(2)}
-        # R_DOWN closes along world y; turned by a, along (-sin a, cos a): across the diagonal
         outward = {"left": R_cloth[:, 1], "right": -R_cloth[:, 1]}
+        # R_DOWN closes along world y; turned by a, along (-sin a, cos a): across the diagonal
         grip_R = {"left": rot_z(yaw - GRIP_TURN) @ R_DOWN, "right": rot_z(yaw + GRIP_TURN) @ R_DOWN}
         swing: dict[str, tuple[np.ndarray, float]] = {}  # arm -> (pinch point, radius about the middle row)
 
