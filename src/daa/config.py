@@ -321,6 +321,12 @@ class PolicyConfig:
     cannot tell from rest. The input is in the local delta's units (divided by its std),
     so a step of a few millimetres reads as order one, not as 0.05 of the workspace's
     spread. Excludes `previous_command`."""
+    other_arm: bool = False
+    """Give each arm token the other hand's position relative to its own (in its own
+    normalised position units). In a two-arm task what must be precise is where one hand
+    is against the other (thread: the rod above the ring the other hand holds, 15 mm of
+    clearance), a difference of two states; from separate arm tokens the Transformer has
+    to compute it by attention. One-arm tasks read it and may ignore it."""
     global_step_norm: bool = False
     """Measure each global step's error in the spread of its own offset a(t+k) - s(t)
     (over the training frames' valid global steps) instead of the state's spread. The
@@ -385,7 +391,8 @@ class PolicyConfig:
         if self.arch not in POLICY_ARCHS:
             raise UnknownNameError("policy arch", self.arch, POLICY_ARCHS)
         if self.arch == "rt1":
-            kept = [f"policy.{k}=false" for k in ("dual_action", "gaze_anchor", "velocity", "previous_command")
+            kept = [f"policy.{k}=false" for k in ("dual_action", "gaze_anchor", "velocity", "previous_command",
+                                                  "other_arm")
                     if getattr(self, k)] + (["policy.local_chunk=1"] if self.local_chunk != 1 else [])
             if kept:
                 raise ConfigError(f"policy.arch=rt1 predicts one binned action from the current frame: "
@@ -744,7 +751,7 @@ and 9 of 36 in three runs with it, row 41). The RT-1 baselines (`ABLATIONS`) tak
 gaze predictor's part and replace the policy network, whose backbone fields they ignore."""
 
 _RT1 = ("policy.arch=rt1", "policy.dual_action=false", "policy.local_chunk=1", "policy.gaze_anchor=false",
-        "policy.velocity=false", "policy.previous_command=false", "fovea.size=112",
+        "policy.velocity=false", "policy.previous_command=false", "policy.other_arm=false", "fovea.size=112",
         "policy.vision_goal_weight=0")
 
 ABLATIONS: dict[str, tuple[str, ...]] = {

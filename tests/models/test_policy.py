@@ -243,6 +243,26 @@ def test_velocity_is_an_input_and_outputs_stay_relative_to_the_state(cfg, lang):
         cfg.override(["policy.previous_command=true"])
 
 
+def test_other_arm_offset_is_the_other_hands_position_in_each_arms_own_units(cfg, lang):
+    from daa.models.policy import POSITION_INDEX
+
+    cfg = cfg.override(["policy.other_arm=true"])
+    policy = build_policy(cfg).eval()
+    mean, std = torch.randn(20), torch.rand(20) + 0.5
+    policy.set_state_stats(mean, std)
+    state = _state()
+    offset = policy._other_arm_offset(state)
+    metres = (state * std + mean)[:, POSITION_INDEX].view(B, 2, 3)
+    want_left = (metres[:, 1] - metres[:, 0]) / std[POSITION_INDEX[:3]]
+    assert torch.allclose(offset[:, 0], want_left, atol=1e-5)
+    assert torch.allclose(offset[:, 1] * std[POSITION_INDEX[3:]], metres[:, 0] - metres[:, 1], atol=1e-5)
+    # translating both hands together leaves it unchanged: it is where one is against the other
+    shifted = state.clone()
+    shifted[:, POSITION_INDEX] += (0.3 / std[POSITION_INDEX]).repeat(B, 1)
+    assert torch.allclose(policy._other_arm_offset(shifted), offset, atol=1e-5)
+    assert policy(*_inputs(cfg, lang)).local.shape == (B, 20)
+
+
 def test_a_chunked_local_action_has_k_steps_in_their_own_units_and_every_step_is_trained(cfg, lang):
     cfg.policy.local_chunk = 3
     policy = build_policy(cfg)

@@ -15,7 +15,8 @@ Gaze anchoring (`gaze_anchor`; on in the tiny and small presets): the stereo gaz
 point p it fixates (`daa.geometry.triangulate_gaze`, with the camera the trainer stores by
 `set_camera`); every arm's predicted position in the goal and the global steps is
 s + g (p - s) + r, and its local delta g (p - s) + r, each with its own learned gate g in
-(0, 1) and residual r; each arm token also gets its offset to p. The crop has lost where on the table it was cut; anchored outputs
+(0, 1) and residual r; each arm token also gets its offset to p (and, with `other_arm`, to
+the other hand). The crop has lost where on the table it was cut; anchored outputs
 let "reach what I look at" be learned once instead of once per table position. A lost
 gaze (NaN) closes the gates.
 
@@ -123,8 +124,10 @@ class PolicyPredictor(nn.Module):
         self.backbone = backbone_from_config(cfg.backbone, lang_dim, strides=(cfg.vision_stride,))
         self.vision_proj = nn.Conv2d(self.backbone.channels[0], w, 1)
         anchor, previous = cfg.gaze_anchor, cfg.previous_command
-        # per arm: state, + its previous command's lead or its velocity, + its offset to the anchor
-        self.state_proj = nn.Linear(ARM_STATE_DIM * (1 + (previous or cfg.velocity)) + 3 * anchor, w)
+        # per arm: state, + its previous command's lead or its velocity, + its offset to the
+        # anchor, + the other hand's offset
+        self.state_proj = nn.Linear(
+            ARM_STATE_DIM * (1 + (previous or cfg.velocity)) + 3 * anchor + 3 * cfg.other_arm, w)
         self.sees_gaze = cfg.vision != "global"  # No-gaze: no gaze token
         if self.sees_gaze:
             self.gaze_proj = nn.Linear(GAZE_DIM, w)
@@ -255,6 +258,15 @@ class PolicyPredictor(nn.Module):
         pull = gate[..., None] * to_anchor * scale[:, idx].view(-1, 2, 3)
         return out.index_add(-1, idx, pull.reshape(*out.shape[:-1], 6))
 
+    def _other_arm_offset(self, state: torch.Tensor) -> torch.Tensor:
+        """[B,20] normalised states -> [B,2,3]: for each arm, the other hand's position minus
+        its own, in its own normalised position units (each arm has its own statistics)."""
+        idx = POSITION_INDEX.to(state.device)
+        mean = self.state_mean[idx].view(2, 3).to(state.dtype)
+        std = self.state_std[idx].view(2, 3).to(state.dtype)
+        metres = state[:, idx].view(-1, 2, 3) * std + mean
+        return (metres.flip(1) - metres) / std
+
     def _valid_states(self, z: torch.Tensor) -> torch.Tensor:
         """Normalised states [..., 20] -> the same with orthonormal rotation parts."""
         mean, std = self.state_mean.to(z.dtype), self.state_std.to(z.dtype)
@@ -299,6 +311,8 @@ class PolicyPredictor(nn.Module):
             anchor, ok = anchored if anchored is not None else self.anchor(gaze)
             offset = (state.view(b, 2, ARM_STATE_DIM)[..., POS] - anchor) * ok.view(b, 1, 1)
             arm_states = torch.cat([arm_states, offset.to(state.dtype)], -1)
+        if self.cfg.other_arm:
+            arm_states = torch.cat([arm_states, self._other_arm_offset(state)], -1)
         arms = self.state_proj(arm_states)  # [B, 2, w]
         if self.sees_gaze:
             lost = torch.isnan(gaze).any(-1, keepdim=True)  # [B, 1]
