@@ -323,10 +323,12 @@ class PolicyConfig:
     spread. Excludes `previous_command`."""
     other_arm: bool = False
     """Give each arm token the other hand's position relative to its own (in its own
-    normalised position units). In a two-arm task what must be precise is where one hand
-    is against the other (thread: the rod above the ring the other hand holds, 15 mm of
-    clearance), a difference of two states; from separate arm tokens the Transformer has
-    to compute it by attention. One-arm tasks read it and may ignore it."""
+    normalised position units). In a two-arm task where one hand must go is often fixed
+    against the other (thread: the rod's target is the ring hand plus a constant to 2 mm,
+    where the gaze anchor is 14 cm off), a difference of two states that separate arm
+    tokens must otherwise compute by attention. On the 120 held-out seeds 67 and 65 of 120
+    in two trainings against 57, 57 and 59 without it, thread unchanged (docs/training.md
+    §7 row 50); not yet in the reference's recipe."""
     global_step_norm: bool = False
     """Measure each global step's error in the spread of its own offset a(t+k) - s(t)
     (over the training frames' valid global steps) instead of the state's spread. The

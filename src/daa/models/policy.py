@@ -219,9 +219,13 @@ class PolicyPredictor(nn.Module):
         ok = ~torch.isnan(gaze).any(-1)
         g = torch.nan_to_num(gaze.float(), nan=0.5)
         p = triangulate_gaze(g, self.camera, self.world_from_left)  # [B, 3] metres
-        idx = POSITION_INDEX.to(p.device)
-        mean, std = self.state_mean[idx].view(2, 3), self.state_std[idx].view(2, 3)
+        mean, std = self._position_stats()
         return ((p[:, None] - mean) / std).to(gaze.dtype), ok
+
+    def _position_stats(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """Each arm's position mean and std [2, 3] (metres)."""
+        idx = POSITION_INDEX.to(self.state_mean.device)
+        return self.state_mean[idx].view(2, 3), self.state_std[idx].view(2, 3)
 
     def _anchored(self, base: torch.Tensor, raw: torch.Tensor, anchor, ok) -> torch.Tensor:
         """base [B,...,20] + residual, each arm's position pulled toward the anchor by its gate.
@@ -261,10 +265,8 @@ class PolicyPredictor(nn.Module):
     def _other_arm_offset(self, state: torch.Tensor) -> torch.Tensor:
         """[B,20] normalised states -> [B,2,3]: for each arm, the other hand's position minus
         its own, in its own normalised position units (each arm has its own statistics)."""
-        idx = POSITION_INDEX.to(state.device)
-        mean = self.state_mean[idx].view(2, 3).to(state.dtype)
-        std = self.state_std[idx].view(2, 3).to(state.dtype)
-        metres = state[:, idx].view(-1, 2, 3) * std + mean
+        mean, std = (x.to(state.dtype) for x in self._position_stats())
+        metres = state[:, POSITION_INDEX.to(state.device)].view(-1, 2, 3) * std + mean
         return (metres.flip(1) - metres) / std
 
     def _valid_states(self, z: torch.Tensor) -> torch.Tensor:
