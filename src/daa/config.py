@@ -742,14 +742,21 @@ gaze stayed on the object, the controller stayed local and place failed (docs/tr
 §7 row 45: held-out carry frames within the fixation hold 64% -> 93%, place 3 -> 11 of 20
 held-out seeds with the same policy)."""
 
-REFERENCE_RECIPE = (*ROW30_RECIPE, *PRETRAINED_VISION, *GAZE_STATE)
+OTHER_ARM = ("policy.other_arm=true",)
+"""Each arm token reads the other hand's position relative to its own
+(`PolicyConfig.other_arm`): 67 and 65 of 120 held-out seeds in two trainings against 57,
+57 and 59 without it on the same data, every one of the six pairings the same way
+(docs/training.md §7 row 50)."""
+
+REFERENCE_RECIPE = (*ROW30_RECIPE, *PRETRAINED_VISION, *GAZE_STATE, *OTHER_ARM)
 """The shipped reference's recipe (docs/training.md §7), which `daa demo`, `daa reference`
 and every run of `daa experiment` start from: the gaze predictor trained on views shifted
 by up to 15% (row 30: with 48 demonstrations per task its validation loss fell through 6
 epochs, 1.99 -> 0.84, where unshifted it rose after 3-4) and reading the arm states (row
 45: place 3 -> 11 of 20); the policy with a chunk of 10 local steps and the velocity input
 (row 24) and its vision from a frozen ImageNet Lite0 (row 37; the demo's policy 0 -> 5, 7
-and 9 of 36 in three runs with it, row 41). The RT-1 baselines (`ABLATIONS`) take the
+and 9 of 36 in three runs with it, row 41), and each arm token reading the other hand's
+position (row 50: 132 of 240 against 173 of 360 without). The RT-1 baselines (`ABLATIONS`) take the
 gaze predictor's part and replace the policy network, whose backbone fields they ignore."""
 
 _RT1 = ("policy.arch=rt1", "policy.dual_action=false", "policy.local_chunk=1", "policy.gaze_anchor=false",

@@ -128,13 +128,15 @@ class ThreadExpert(Expert):
             return targets
 
         def present():
-            """Ring centre to MEET; rod raised and parked beside it, bottom above the ring."""
+            """Ring centre to MEET; the rod raised and brought over it, its bottom 3 cm above
+            the ring's top: the two move together, so the rod clears the ring's rim long
+            before it is above it (it is 21 cm aside when its bottom passes the rim's height)."""
             ring, meet = scene.body_pose("ring")[0], self.above_table(MEET)
             p_l, R_l, g_l = self.command["left"]
             left = p_l + (meet - ring)
             p_r, R_r, g_r = self.command["right"]
             rod = scene.body_pose("rod")[0]
-            right = meet + np.array([0.0, -0.10, 0.0])
+            right = p_r + (meet - rod)  # rod axis onto where the ring's centre will be
             right[2] = meet[2] + RING_HALF + 0.03 + ROD_HALF + (p_r[2] - rod[2])
             return {"left": (left, R_l, g_l), "right": (right, R_r, g_r)}
 
