@@ -212,7 +212,7 @@ class CommandNoise:
     re-plan after a pushed coin, so 1 cm during contact only discards episodes (84 of 161
     attempts failed, the pick group no longer finished), while the reach is where a
     policy's errors compound; a small `local_sigma` adds recoveries to long local phases
-    (thread carries the rod 10 cm on local actions alone). An arm that holds a body still
+    (thread carries the rod up and over the ring on local actions alone). An arm that holds a body still
     (`Expert.holding_still`: zipper's case, peel's fruit, thread's ring while the other hand
     reaches, ~10 reaching frames an episode) draws no fresh noise with `spare_holding`, its
     offset only decays: a drift drags the body, which the expert does not re-plan for, so
