@@ -328,7 +328,7 @@ class PolicyConfig:
     where the gaze anchor is 14 cm off), a difference of two states that separate arm
     tokens must otherwise compute by attention. On the 120 held-out seeds 67 and 65 of 120
     in two trainings against 57, 57 and 59 without it, thread unchanged (docs/training.md
-    §7 row 50); not yet in the reference's recipe."""
+    §7 row 50); in the reference's recipe (`OTHER_ARM`) since row 51."""
     global_step_norm: bool = False
     """Measure each global step's error in the spread of its own offset a(t+k) - s(t)
     (over the training frames' valid global steps) instead of the state's spread. The

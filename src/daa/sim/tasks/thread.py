@@ -127,26 +127,27 @@ class ThreadExpert(Expert):
                 return {"right": (right, R_DOWN, opening)}
             return targets
 
+        def rod_over(centre: np.ndarray, clearance: float, depth: float = 0.0) -> np.ndarray:
+            """The rod hand's position that puts the rod's axis on a ring centred at `centre`,
+            its bottom `clearance` above the ring's top, lowered by `depth`."""
+            p_r, rod = self.command["right"][0], scene.body_pose("rod")[0]
+            goal = p_r + (centre - rod)
+            goal[2] = centre[2] + RING_HALF + clearance + ROD_HALF + (p_r[2] - rod[2]) - depth
+            return goal
+
         def present():
             """Ring centre to MEET; the rod raised and brought over it, its bottom 3 cm above
             the ring's top: the two move together, so the rod clears the ring's rim long
             before it is above it (it is 21 cm aside when its bottom passes the rim's height)."""
             ring, meet = scene.body_pose("ring")[0], self.above_table(MEET)
             p_l, R_l, g_l = self.command["left"]
-            left = p_l + (meet - ring)
-            p_r, R_r, g_r = self.command["right"]
-            rod = scene.body_pose("rod")[0]
-            right = p_r + (meet - rod)  # rod axis onto where the ring's centre will be
-            right[2] = meet[2] + RING_HALF + 0.03 + ROD_HALF + (p_r[2] - rod[2])
-            return {"left": (left, R_l, g_l), "right": (right, R_r, g_r)}
+            _, R_r, g_r = self.command["right"]
+            return {"left": (p_l + (meet - ring), R_l, g_l), "right": (rod_over(meet, 0.03), R_r, g_r)}
 
         def over_hole(depth: float):
             def targets():
-                ring = scene.body_pose("ring")[0]
-                rod = scene.body_pose("rod")[0]
-                p_r, R_r, g_r = self.command["right"]
-                goal = p_r + (ring - rod)  # rod axis onto the ring's centre
-                goal[2] = ring[2] + RING_HALF + 0.02 + ROD_HALF + (p_r[2] - rod[2]) - depth
+                _, R_r, g_r = self.command["right"]
+                goal = rod_over(scene.body_pose("ring")[0], 0.02, depth)
                 return {"right": (goal + self.jitter(0.0005), R_r, g_r)}
             return targets
 
