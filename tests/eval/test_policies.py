@@ -1,4 +1,5 @@
-"""A policy trained alone looks with another run's gaze predictor (`daa eval --gaze-run`)."""
+"""A policy trained alone looks with another run's gaze predictor (`daa eval --gaze-run`);
+several runs' policies act as one ensemble."""
 
 import numpy as np
 import pytest
@@ -9,7 +10,8 @@ from daa.data.schema import IMAGE_LEFT, IMAGE_RIGHT, STATE, Schema
 from daa.data.synthetic import write_sample_dataset
 from daa.errors import CheckpointError
 from daa.eval.agents import AgentSpec, DaaAgent
-from daa.eval.policies import DaaPolicy
+from daa.eval.controller import Plan
+from daa.eval.policies import DaaPolicy, EnsemblePolicy, average_plans
 from daa.train import train
 from daa.train.checkpoint import load_models
 
@@ -19,8 +21,8 @@ SMALL = ["language.encoder=hash", "language.dim=32", "gaze.image_height=48", "ga
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
-    """A gaze-only run, a policy-only run, a gaze-only run with another language encoder and
-    a No-gaze policy."""
+    """A gaze-only run, two policy-only runs (seeds 0 and 1), a gaze-only run with another
+    language encoder and a No-gaze policy."""
     root = tmp_path_factory.mktemp("split")
     data = write_sample_dataset(root / "ds", episodes=4, length=12,
                                 schema=Schema(image_height=64, image_width=96))
@@ -29,6 +31,7 @@ def runs(tmp_path_factory):
     out = {}
     try:
         for name, part, extra in (("gaze", "gaze", []), ("policy", "policy", []),
+                                  ("policy-s1", "policy", ["train.seed=1"]),
                                   ("other", "gaze", ["language.dim=16"]),
                                   ("no-gaze", "policy", list(ABLATIONS["no-gaze"]))):
             cfg = preset("tiny").override(SMALL + extra)
@@ -97,3 +100,39 @@ def test_plain_rt1_runs_no_gaze_predictor_and_needs_none():
         assert other.looks
         with pytest.raises(CheckpointError, match="no trained gaze model"):
             other.require_gaze()
+
+
+def test_an_ensemble_acts_on_the_mean_of_its_members_plans_and_looks_with_the_first(runs):
+    gaze = str(runs["gaze"])
+    one, two = (DaaAgent(AgentSpec("m", "daa", str(runs[r]), gaze_run=gaze), "cpu").policy
+                for r in ("policy", "policy-s1"))
+    ens = DaaAgent(AgentSpec("e", "daa", str(runs["policy"]), gaze_run=gaze,
+                             ensemble=(str(runs["policy-s1"]),)), "cpu").policy
+    assert isinstance(ens, EnsemblePolicy) and len(ens.members) == 2
+    assert ens.side_frac == one.side_frac and ens.looks
+    obs = _obs(np.random.default_rng(2))
+    lang = ens.encode("grasp the red nut")
+    assert np.array_equal(ens.gaze(obs, lang), one.gaze(obs, one.encode("grasp the red nut")))
+    g = np.array([0.4, 0.5, 0.35, 0.5])
+    a, b = (p.plan(obs, g, p.encode("grasp the red nut")) for p in (one, two))
+    assert not np.allclose(a.local_delta, b.local_delta)  # two draws, two policies
+    mean = ens.plan(obs, g, lang)
+    np.testing.assert_allclose(mean.local_delta, (a.local_delta + b.local_delta) / 2, atol=1e-6)
+    np.testing.assert_allclose(mean.trajectory, (a.trajectory + b.trajectory) / 2, atol=1e-6)
+
+
+def test_average_plans_rounds_the_global_length_and_keeps_missing_heads_missing():
+    z = np.zeros(20)
+    plans = [Plan(z + 1, np.ones((4, 20)), 2), Plan(z + 3, 3 * np.ones((4, 20)), 3)]
+    mean = average_plans(plans)
+    assert np.array_equal(mean.local_delta, z + 2) and np.array_equal(mean.trajectory, 2 * np.ones((4, 20)))
+    assert mean.length == 2 and mean.local_chunk is None  # round(2.5) = 2 (to even)
+    local_only = average_plans([Plan(z + 1), Plan(z + 2)])
+    assert local_only.trajectory is None and local_only.length == 0
+
+
+def test_ensemble_members_trained_on_another_fovea_are_refused(runs):
+    one = DaaPolicy.from_run(runs["policy"], gaze_run=runs["gaze"])
+    other = DaaPolicy.from_run(runs["no-gaze"], gaze_run=runs["gaze"])
+    with pytest.raises(CheckpointError, match="must share"):
+        EnsemblePolicy([one, other])

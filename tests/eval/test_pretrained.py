@@ -9,6 +9,7 @@ from daa.data.reader import DaaDataset
 from daa.data.schema import IMAGE_LEFT, IMAGE_RIGHT, STATE, Schema
 from daa.data.synthetic import write_sample_dataset
 from daa.errors import CheckpointError, ConfigError
+from daa.eval.policies import ENSEMBLE_FILE, EnsemblePolicy
 from daa.eval.pretrained import MODEL_FILE, PretrainedPolicy
 from daa.train import train
 
@@ -27,6 +28,8 @@ def trained(tmp_path_factory):
     try:
         train(preset("tiny").override(SMALL), data, root / "run", "all", max_steps=2,
               progress=False, tensorboard=False)
+        train(preset("tiny").override([*SMALL, "train.seed=1"]), data, root / "member", "policy",
+              max_steps=2, progress=False, tensorboard=False)
     finally:
         torch.set_num_threads(threads)
     return root / "run", DaaDataset(data).calibration
@@ -87,3 +90,29 @@ def test_an_export_refuses_a_gaze_predictor_whose_state_statistics_are_not_the_p
     with pytest.raises(ConfigError, match="own run's statistics"):
         agent.save_pretrained(tmp_path / "export")
     assert not (tmp_path / "export").exists()
+
+
+def test_a_run_folder_naming_ensemble_members_acts_as_their_mean_and_exports_whole(trained, tmp_path):
+    import json
+    import shutil
+
+    run, calibration = trained
+    alone = _episode(PretrainedPolicy.from_pretrained(run), calibration)
+    folder = tmp_path / "reference"
+    shutil.copytree(run, folder)
+    shutil.copytree(run.parent / "member", folder / "members" / "seed1")
+    (folder / ENSEMBLE_FILE).write_text(json.dumps({"members": ["members/seed1"]}))
+    agent = PretrainedPolicy.from_pretrained(folder)
+    assert isinstance(agent.policy, EnsemblePolicy) and len(agent.policy.members) == 2
+    actions = _episode(agent, calibration)
+    assert np.isfinite(actions).all() and not np.allclose(actions, alone)  # the member counts
+
+    export = agent.save_pretrained(tmp_path / "export")
+    assert "mean of 2" in (export / "README.md").read_text()
+    again = PretrainedPolicy.from_pretrained(export)
+    assert isinstance(again.policy, EnsemblePolicy)
+    np.testing.assert_array_equal(_episode(again, calibration), actions)
+
+    (folder / ENSEMBLE_FILE).write_text(json.dumps({"members": "members/seed1"}))
+    with pytest.raises(CheckpointError, match="'members' must be a list"):
+        PretrainedPolicy.from_pretrained(folder)

@@ -175,7 +175,10 @@ def test_agents_are_built_by_kind_and_named_on_the_command_line():
     assert parse_agent("small=runs/small") == AgentSpec("small", "daa", run_dir="runs/small")
     assert parse_agent("ref=models/ref@runs/gaze") == AgentSpec("ref", "daa", run_dir="models/ref",
                                                                 gaze_run="runs/gaze")
-    for bad in ("small", "=runs/x", "small=", "expert=runs/x", "small=runs/x@", "small=@runs/g"):
+    assert parse_agent("ens=runs/a+runs/b@runs/g") == AgentSpec("ens", "daa", run_dir="runs/a",
+                                                                gaze_run="runs/g", ensemble=("runs/b",))
+    for bad in ("small", "=runs/x", "small=", "expert=runs/x", "small=runs/x@", "small=@runs/g",
+                "ens=runs/a+", "ens=+runs/b"):
         with pytest.raises(ConfigError, match="--agent"):
             parse_agent(bad)
     with pytest.raises(ConfigError, match="unknown agent kind 'rt9'"):

@@ -55,6 +55,10 @@ class AgentSpec:
     gaze_run: str = ""
     """Training run whose gaze predictor the run's policy looks with (kinds `daa`); empty =
     the run's own."""
+    ensemble: tuple[str, ...] = ()
+    """More training runs of the same recipe whose policies are averaged with `run_dir`'s
+    (kind `daa`, `daa.eval.policies.EnsemblePolicy`); empty = those the run's
+    `ensemble.json` lists, if any (the shipped reference's)."""
 
     def __post_init__(self):
         if self.kind not in AGENT_KINDS:
@@ -64,6 +68,8 @@ class AgentSpec:
             raise ConfigError(f"agent {self.name!r} needs a training run folder")
         if need == "data_dir" and not self.data_dir:
             raise ConfigError(f"agent {self.name!r} needs the dataset it replays")
+        if self.ensemble and self.kind != "daa":
+            raise ConfigError(f"agent {self.name!r}: only a trained run (kind daa) can be an ensemble")
         if self.local_chunk < 1:
             raise ConfigError(f"agent {self.name!r}: local_chunk must be >= 1, got {self.local_chunk}")
 
@@ -76,15 +82,17 @@ def build_agent(spec: AgentSpec, device: str = "cpu"):
 
 def parse_agent(text: str) -> AgentSpec:
     """`NAME=RUN` or `NAME=RUN@GAZE_RUN` (a trained run, kind `daa`, looking with its own
-    gaze predictor or with GAZE_RUN's) from the command line, as an AgentSpec."""
+    gaze predictor or with GAZE_RUN's) from the command line, as an AgentSpec;
+    `NAME=RUN+RUN2+...` averages the policies of several runs (an ensemble)."""
     name, sep, runs = text.partition("=")
     run, at, gaze_run = runs.partition("@")
-    if not sep or not name or not run or (at and not gaze_run):
-        raise ConfigError(f"--agent {text!r}: expected NAME=RUN or NAME=RUN@GAZE_RUN, e.g. "
-                          "--agent small=runs/small")
+    run, *more = run.split("+")
+    if not sep or not name or not run or (at and not gaze_run) or not all(more):
+        raise ConfigError(f"--agent {text!r}: expected NAME=RUN, NAME=RUN@GAZE_RUN or "
+                          "NAME=RUN+RUN2@GAZE_RUN, e.g. --agent small=runs/small")
     if name in ("expert", "oracle"):
         raise ConfigError(f"--agent {text!r}: {name!r} names the scripted agent; pick another name")
-    return AgentSpec(name, "daa", run_dir=run, gaze_run=gaze_run)
+    return AgentSpec(name, "daa", run_dir=run, gaze_run=gaze_run, ensemble=tuple(more))
 
 
 class DaaAgent:
@@ -93,9 +101,9 @@ class DaaAgent:
     recorded_gaze = False
 
     def __init__(self, spec: AgentSpec, device: str):
-        from daa.eval.policies import DaaPolicy
+        from daa.eval.policies import load_policy
 
-        self.policy = DaaPolicy.from_run(spec.run_dir, device, spec.gaze_run or None)
+        self.policy = load_policy(spec.run_dir, device, spec.gaze_run or None, spec.ensemble)
         self.policy.require_gaze(spec.run_dir)
 
     def policy_for(self, env, episode: EpisodeSpec):

@@ -9,6 +9,10 @@ with the same image functions the training views use (`daa.fovea.resize_frames`,
 one step: its next action), so the expert's reference row goes through the very same
 controller, runner and metrics as the learned policy. Baselines plug in the same way.
 
+`EnsemblePolicy` averages the plans of several runs of one recipe (other seeds); a run
+folder lists its members in `ensemble.json` (`load_policy` reads it), as the shipped
+reference does.
+
 `OraclePolicy` replays a recorded episode's own training targets (built by
 `daa.data.targets.episode_targets`, the reference the training loader is tested against)
 and recorded gaze. Run on the episode's seed and variation, it must reproduce the
@@ -71,6 +75,16 @@ class DaaPolicy:
                                       f"({gcfg.language} vs {cfg.language})")
             cfg = replace(cfg, gaze=gcfg.gaze)
         return DaaPolicy(cfg, gaze, policy, normalizer, language, device, gaze_normalizer)
+
+    @staticmethod
+    def policy_of(run_dir: str | Path, device: str = "cpu") -> DaaPolicy:
+        """The run's policy alone (no gaze predictor read): an ensemble member."""
+        from daa.train.checkpoint import load_models
+
+        cfg, _gaze, policy, normalizer, language = load_models(run_dir, device, parts=("policy",))
+        if policy is None:
+            raise CheckpointError(f"{run_dir}: the run has no trained policy model")
+        return DaaPolicy(cfg, None, policy, normalizer, language, device)
 
     @property
     def side_frac(self) -> float:
@@ -150,6 +164,84 @@ class DaaPolicy:
         traj = nrm.unnormalize_state(out.global_traj[0].float().cpu().numpy().astype(np.float64))
         length = int(global_length(out.global_valid_logits.float())[0])
         return Plan(local, traj, length, chunk)
+
+
+ENSEMBLE_FILE = "ensemble.json"
+"""In a run folder: `{"members": [FOLDER, ...]}`, more runs (paths relative to the folder)
+whose policies act with the folder's own as one `EnsemblePolicy`."""
+
+
+def ensemble_members(run_dir: str | Path) -> list[Path]:
+    """The extra member runs a run folder's `ensemble.json` names (none without one)."""
+    from daa.train.checkpoint import read_json_object
+
+    path = Path(run_dir) / ENSEMBLE_FILE
+    if not path.is_file():
+        return []
+    members = read_json_object(path).get("members")
+    if not isinstance(members, list) or not all(isinstance(m, str) and m for m in members):
+        raise CheckpointError(f"{path}: 'members' must be a list of run folders")
+    return [Path(run_dir) / m for m in members]
+
+
+def load_policy(run_dir: str | Path, device: str = "cpu", gaze_run: str | Path | None = None,
+                ensemble: tuple[str | Path, ...] = ()) -> DaaPolicy | EnsemblePolicy:
+    """The run's networks (`DaaPolicy.from_run`) or, with `ensemble` runs given or listed in
+    the run's `ensemble.json`, the ensemble of its policy and theirs, looking with its gaze."""
+    first = DaaPolicy.from_run(run_dir, device, gaze_run)
+    more = list(ensemble) or ensemble_members(run_dir)
+    if not more:
+        return first
+    return EnsemblePolicy([first, *(DaaPolicy.policy_of(run, device) for run in more)])
+
+
+class EnsemblePolicy:
+    """Policies trained alike (same data and recipe, other seeds), their plans averaged.
+
+    Training draws of one recipe differ by as much as recipe changes do (docs/training.md
+    §7): each member's closed-loop errors are partly its own, and the mean of their plans
+    keeps what they agree on. The gaze is the first member's (the members look with one
+    gaze predictor); every member sees the same fovea.
+    """
+
+    name = "daa"
+
+    def __init__(self, members: list[DaaPolicy]):
+        if not members:
+            raise CheckpointError("an ensemble needs at least one policy")
+        first = members[0]
+        for m in members[1:]:
+            if (m.side_frac, m.vergence_hold, m.cfg.policy.vision) != (
+                    first.side_frac, first.vergence_hold, first.cfg.policy.vision):
+                raise CheckpointError("ensemble members must share the fovea, the vergence hold "
+                                      "and the vision input of their training")
+        self.members = members
+
+    def __getattr__(self, name: str) -> Any:  # side_frac, looks, last_prob, ...: the first's
+        if name == "members":
+            raise AttributeError(name)
+        return getattr(self.members[0], name)
+
+    def encode(self, instruction: str) -> Any:
+        return [m.encode(instruction) for m in self.members]
+
+    def gaze(self, obs: dict[str, np.ndarray], lang: Any) -> np.ndarray:
+        return self.members[0].gaze(obs, lang[0])
+
+    def plan(self, obs: dict[str, np.ndarray], gaze: np.ndarray, lang: Any) -> Plan:
+        plans = [m.plan(obs, gaze, code) for m, code in zip(self.members, lang, strict=True)]
+        return average_plans(plans)
+
+
+def average_plans(plans: list[Plan]) -> Plan:
+    """The element-wise mean of plans of one shape; the global length rounded from the mean."""
+    def mean(values):
+        return None if values[0] is None else np.mean(values, axis=0)
+
+    length = int(round(float(np.mean([p.length for p in plans]))))
+    traj = mean([p.trajectory for p in plans])
+    return Plan(mean([p.local_delta for p in plans]), traj,
+                max(1, length) if traj is not None else 0, mean([p.local_chunk for p in plans]))
 
 
 class ExpertPolicy:

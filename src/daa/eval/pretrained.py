@@ -14,7 +14,8 @@ uint8), `observation.state` (20-D) and, where the robot has one, `observation.de
 simulator, the robot's otherwise).
 
 `save_pretrained(path)` writes an export: `config.json` (the run's `DaaConfig`),
-`model.safetensors` (both networks, keys `gaze.*` and `policy.*`), the normaliser,
+`model.safetensors` (both networks, keys `gaze.*` and `policy.*`; an ensemble's further
+policies as `member1.*`, `member2.*`, ..., with their normalisers in `member1/`, ...), the normaliser,
 `checksums.json` (SHA-256 of every tensor file, checked on load) and a model card
 `README.md`. Nothing is pickled and nothing downloads.
 """
@@ -29,7 +30,7 @@ import numpy as np
 from daa.data.schema import StereoCalibration
 from daa.errors import CheckpointError, ConfigError
 from daa.eval.controller import ControllerConfig, DualActionController
-from daa.eval.policies import DaaPolicy
+from daa.eval.policies import DaaPolicy, EnsemblePolicy, load_policy
 
 MODEL_FILE = "model.safetensors"
 CHECKSUMS_FILE = "checksums.json"
@@ -39,7 +40,7 @@ TENSOR_FILES = (MODEL_FILE, "normalizer.safetensors")
 class PretrainedPolicy:
     """The gaze predictor, the policy and the controller that turns them into actions."""
 
-    def __init__(self, policy: DaaPolicy, controller: ControllerConfig | None = None):
+    def __init__(self, policy: DaaPolicy | EnsemblePolicy, controller: ControllerConfig | None = None):
         policy.require_gaze()
         self.policy = policy
         self.controller_config = (controller or ControllerConfig()).trained_with(policy)
@@ -56,7 +57,7 @@ class PretrainedPolicy:
         path = Path(path)
         if not path.is_dir():
             raise CheckpointError(f"{path}: not a folder (an export or a training run)")
-        policy = _load_export(path, device) if (path / MODEL_FILE).is_file() else DaaPolicy.from_run(path, device)
+        policy = _load_export(path, device) if (path / MODEL_FILE).is_file() else load_policy(path, device)
         return cls(policy, controller)
 
     def save_pretrained(self, path: str | Path, card: str = "") -> Path:
@@ -65,21 +66,32 @@ class PretrainedPolicy:
         from daa.checksum import sha256_file
         from daa.train.checkpoint import save_tensors
 
-        p = self.policy
+        members = self.policy.members if isinstance(self.policy, EnsemblePolicy) else [self.policy]
+        p = members[0]
         if p.cfg.gaze.state_input and not p.gaze_normalizer.same_states(p.normalizer):
             raise ConfigError(f"{path}: the gaze predictor reads arm states normalised by its "
                               "own run's statistics, not the policy's; an export holds one "
                               "normaliser, so export networks trained on the same data")
+        for m in members[1:]:
+            if m.cfg.policy != p.cfg.policy:
+                raise ConfigError(f"{path}: an export holds one policy config; its ensemble's "
+                                  "members must be trained alike (their seeds may differ)")
         out = Path(path)
         out.mkdir(parents=True, exist_ok=True)
         tensors = {f"gaze.{k}": v for k, v in p.gaze_model.state_dict().items()}
-        tensors |= {f"policy.{k}": v for k, v in p.policy_model.state_dict().items()}
+        for i, m in enumerate(members):
+            prefix = "policy." if i == 0 else f"member{i}."
+            tensors |= {f"{prefix}{k}": v for k, v in m.policy_model.state_dict().items()}
         save_tensors(tensors, out / MODEL_FILE)
         p.normalizer.save(out)
+        names = list(TENSOR_FILES)
+        for i, m in enumerate(members[1:], 1):  # each member's own split, its own statistics
+            m.normalizer.save(out / f"member{i}")
+            names.append(f"member{i}/normalizer.safetensors")
         p.cfg.to_json(out / "config.json")
-        sums = {name: sha256_file(out / name) for name in TENSOR_FILES}
+        sums = {name: sha256_file(out / name) for name in names}
         (out / CHECKSUMS_FILE).write_text(json.dumps(sums, indent=1) + "\n")
-        (out / "README.md").write_text(model_card(p, card))
+        (out / "README.md").write_text(model_card(self.policy, card))
         return out
 
     # --- acting ------------------------------------------------------------------------
@@ -103,7 +115,7 @@ class PretrainedPolicy:
         return self.controller.step(observation).target
 
 
-def _load_export(path: Path, device: str) -> DaaPolicy:
+def _load_export(path: Path, device: str) -> DaaPolicy | EnsemblePolicy:
     """The networks of an export, each tensor file checked against checksums.json."""
     from daa.data.normalize import Normalizer
     from daa.train.checkpoint import (
@@ -123,15 +135,29 @@ def _load_export(path: Path, device: str) -> DaaPolicy:
     tensors = read_tensors(path / MODEL_FILE, sums[MODEL_FILE])
     read_tensors(path / "normalizer.safetensors", sums["normalizer.safetensors"])
     language, gaze, policy = build_models(bare_backbones(cfg), ("gaze", "policy"))
-    for prefix, model in (("gaze.", gaze), ("policy.", policy)):
+    normalizer = Normalizer.load(path)
+    policies = [DaaPolicy(cfg, gaze, policy, normalizer, language, device)]
+    parts = [("gaze.", gaze), ("policy.", policy)]
+    while any(k.startswith(f"member{len(policies)}.") for k in tensors):
+        name = f"member{len(policies)}"
+        stats = f"{name}/normalizer.safetensors"
+        if not isinstance(sums.get(stats), str):
+            raise CheckpointError(f"{path / CHECKSUMS_FILE}: no SHA-256 for {stats}")
+        read_tensors(path / stats, sums[stats])
+        member = build_models(bare_backbones(cfg), ("policy",))[2]
+        parts.append((f"{name}.", member))
+        policies.append(DaaPolicy(cfg, None, member, Normalizer.load(path / name), language, device))
+    for prefix, model in parts:
         weights = {k[len(prefix):]: v for k, v in tensors.items() if k.startswith(prefix)}
         load_weights(model, weights, path / MODEL_FILE, device)
-    return DaaPolicy(cfg, gaze, policy, Normalizer.load(path), language, device)
+    return policies[0] if len(policies) == 1 else EnsemblePolicy(policies)
 
 
-def model_card(policy: DaaPolicy, extra: str = "") -> str:
+def model_card(policy: DaaPolicy | EnsemblePolicy, extra: str = "") -> str:
     """The export's README.md: what the model is, what it takes and gives, how to run it."""
     cfg = policy.cfg
+    k = len(policy.members) if isinstance(policy, EnsemblePolicy) else 1
+    ensemble = f" (the mean of {k} such policies, trained alike with other seeds)" if k > 1 else ""
     n = lambda m: sum(p.numel() for p in m.parameters())  # noqa: E731
     return f"""# DAA policy (daa)
 
@@ -139,7 +165,7 @@ Dual-Action and Attention policy (Kim, Ohmura, Kuniyoshi, "Multi-task real-robot
 gaze attention for dual-arm fine manipulation"): a gaze predictor on the low-resolution
 left view ({n(policy.gaze_model) / 1e6:.2f}M parameters, {cfg.gaze.grid_rows}x{cfg.gaze.grid_cols} grid) and a
 policy on the foveated crops around the gaze ({n(policy.policy_model) / 1e6:.2f}M parameters, fovea
-{cfg.fovea.size} px cut from {cfg.fovea.side_frac:g} of the image width), language-conditioned
+{cfg.fovea.size} px cut from {cfg.fovea.side_frac:g} of the image width){ensemble}, language-conditioned
 ({cfg.language.encoder}), acting through the dual-action controller at 10 Hz.
 
 - **Input** (one frame, the daa / LeRobot dataset's keys): `observation.images.left`,

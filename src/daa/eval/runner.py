@@ -297,10 +297,12 @@ def _horizons(specs: list[EpisodeSpec], default: int) -> dict[str, int] | int:
 def _check_runs(agents: list[AgentSpec]) -> None:
     """Read every agent's run configs here, so that a missing or unreadable one is one
     clear error before any worker starts (a worker's failing start would be retried)."""
+    from daa.eval.policies import ensemble_members
     from daa.train.checkpoint import load_config
 
     for a in agents:
-        for run in (a.run_dir, a.gaze_run):
+        members = a.ensemble or (ensemble_members(a.run_dir) if a.run_dir else ())
+        for run in (a.run_dir, a.gaze_run, *members):
             if run:
                 load_config(run)
 
