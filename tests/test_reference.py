@@ -1,7 +1,8 @@
 import json
 
 from daa.demo import usable_reference
-from daa.reference import SHIPPED_FILES, ship
+from daa.eval.policies import ENSEMBLE_FILE, ensemble_members
+from daa.reference import MEMBER_FILES, SHIPPED_FILES, ship
 
 
 def _fake_run(root):
@@ -24,6 +25,17 @@ def test_ship_copies_what_evaluation_reads_and_nothing_to_resume_from(tmp_path):
     assert not (dest.parent / "reference.tmp").exists()
     ship(run, dest, {"commit": "def"})  # shipping again replaces the reference whole
     assert json.loads((dest / "provenance.json").read_text())["commit"] == "def"
+
+
+def test_ensemble_members_ship_their_policies_and_are_listed_for_evaluation(tmp_path):
+    members = {"seed1": _fake_run(tmp_path / "run-seed1"), "seed2": _fake_run(tmp_path / "run-seed2")}
+    dest = ship(_fake_run(tmp_path / "run"), tmp_path / "ref", {"commit": "abc"}, members=members)
+    shipped = sorted(str(p.relative_to(dest)) for p in dest.rglob("*") if p.is_file())
+    assert shipped == sorted([*SHIPPED_FILES, "provenance.json", ENSEMBLE_FILE,
+                              *(f"members/{m}/{rel}" for m in members for rel in MEMBER_FILES)])
+    assert "checkpoint/gaze.safetensors" not in MEMBER_FILES  # members look with the reference's gaze
+    assert ensemble_members(dest) == [dest / "members/seed1", dest / "members/seed2"]
+    assert ensemble_members(ship(tmp_path / "run", tmp_path / "single", {})) == []
 
 
 def test_demo_evaluates_a_reference_only_at_the_image_size_it_was_trained_on(tmp_path, capsys):

@@ -6,8 +6,12 @@ docs/training.md §7 as defaults (row 30: 48 demonstrations per task with 1 cm c
 noise, the policy 10 epochs with a chunk of 10 local steps and the velocity input, the
 gaze predictor 6 on views shifted by up to 15%), then `ship`: the files evaluation needs (config, normaliser, gaze and
 policy weights; no optimiser state) copied into `models/reference/` with
-`provenance.json` beside them (commit, command, data seeds, wall time, machine).
+`provenance.json` beside them (commit, command, data seeds, wall time, machine). With
+`members` > 1 the policy is trained again with other seeds and the runs ship as one
+ensemble (`members/seedK/`, listed in `ensemble.json`; `daa.eval.policies.EnsemblePolicy`).
 `daa demo` evaluates that folder next to the policy it trains from scratch.
+A call on a work folder that holds finished stages resumes: they are not redone, and the
+provenance says which were found.
 """
 
 from __future__ import annotations
@@ -31,6 +35,8 @@ SHIPPED_FILES = ("config.json", "normalizer.json", "normalizer.safetensors", "ru
 """What `load_models` reads from a run: enough to evaluate, too little to resume. The
 gaze predictor's weights come from the gaze run, the rest from the policy run."""
 GAZE_WEIGHTS = "checkpoint/gaze.safetensors"
+MEMBER_FILES = tuple(f for f in SHIPPED_FILES if f != GAZE_WEIGHTS)
+"""What an ensemble member ships: its policy (it looks with the reference's gaze)."""
 
 
 RECIPE_OVERRIDES = DEMO_OVERRIDES
@@ -57,6 +63,10 @@ class ReferenceConfig:
     """Model preset."""
     epochs: int = 10
     """Policy training epochs (row 24: 10, 17,730 steps on 48 per task)."""
+    members: int = 3
+    """Policies trained alike, with `train.seed` 0, 1, ..., and shipped as one ensemble
+    whose plans are averaged (row 52: two draws of row 51 as one, 70/120 against 67 and 59
+    alone). The first trains beside the gaze predictor, the others after it on both cores."""
     gaze_epochs: int = 6
     """Gaze predictor training epochs, in a second process beside the policy's
     (`daa.train.apart`; row 30: 6 on shifted views, whose validation loss still falls at
@@ -76,7 +86,7 @@ class ReferenceConfig:
 
     def __post_init__(self):
         self.out = Path(self.out)
-        for name in ("train_episodes", "height", "width", "epochs", "gaze_epochs", "workers"):
+        for name in ("train_episodes", "height", "width", "epochs", "members", "gaze_epochs", "workers"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"reference {name} must be >= 1, got {getattr(self, name)}")
         if self.noise < 0:
@@ -107,11 +117,14 @@ def machine() -> dict:
             "cuda": torch.cuda.get_device_name(0) if torch.cuda.is_available() else None}
 
 
-def ship(run: Path, dest: Path, provenance: dict, gaze_run: Path | None = None) -> Path:
+def ship(run: Path, dest: Path, provenance: dict, gaze_run: Path | None = None,
+         members: dict[str, Path] | None = None) -> Path:
     """Copy the evaluation files of `run` (the gaze predictor's from `gaze_run` when the two
-    trained apart, with its recorded SHA-256 and its config's `gaze` section) and
-    `provenance.json` into `dest` (replaced whole, through a temporary sibling, so an
-    interrupted copy never leaves a half reference)."""
+    trained apart, with its recorded SHA-256 and its config's `gaze` section), of each
+    ensemble member (name -> run: its policy, in `members/NAME/`, listed in
+    `ensemble.json`) and `provenance.json` into `dest` (replaced whole, through a temporary
+    sibling, so an interrupted copy never leaves a half reference)."""
+    from daa.eval.policies import ENSEMBLE_FILE
     from daa.train.checkpoint import CHECKSUMS
 
     if gaze_run is not None:
@@ -133,6 +146,13 @@ def ship(run: Path, dest: Path, provenance: dict, gaze_run: Path | None = None) 
         config = json.loads((tmp / "config.json").read_text())
         config["gaze"] = json.loads((gaze_run / "config.json").read_text()).get("gaze", {})
         (tmp / "config.json").write_text(json.dumps(config, indent=2) + "\n")
+    for name, member in (members or {}).items():
+        for rel in MEMBER_FILES:
+            (tmp / "members" / name / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(member / rel, tmp / "members" / name / rel)
+    if members:
+        listed = {"members": [f"members/{name}" for name in members]}
+        (tmp / ENSEMBLE_FILE).write_text(json.dumps(listed, indent=1) + "\n")
     (tmp / "provenance.json").write_text(json.dumps(provenance, indent=1) + "\n")
     if dest.exists():
         shutil.rmtree(dest)
@@ -169,12 +189,16 @@ def run_reference(cfg: ReferenceConfig, argv: list[str] | None = None, progress:
     from daa.eval.experiments import training_facts
     from daa.sim import BASE_TASKS
     from daa.sim.generate import generate
-    from daa.train.apart import train_apart
+    from daa.train.apart import train_apart, train_run
 
     commit = git_commit()  # what runs is the code of the start, not of the end
     command = " ".join(["daa", "reference", *(argv if argv is not None else sys.argv[2:])])
     tasks = list(cfg.tasks or BASE_TASKS)
     data, run, gaze_run = cfg.out / "data", cfg.out / "run", cfg.out / "run-gaze"
+    model_cfg = preset(cfg.preset).override(cfg.overrides)
+    seeds = [model_cfg.train.seed + k for k in range(1, cfg.members)]
+    members = {f"seed{s}": cfg.out / f"run-seed{s}" for s in seeds}
+    found = [p.name for p in (data, run, gaze_run, *members.values()) if p.exists()]
     cfg.out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     summary = generate(data, tasks, cfg.train_episodes, workers=cfg.workers, seed=cfg.seed,
@@ -182,13 +206,19 @@ def run_reference(cfg: ReferenceConfig, argv: list[str] | None = None, progress:
                        command=command)
     print(summary.table())
     t_gen = time.perf_counter() - t0
-    model_cfg = preset(cfg.preset).override(cfg.overrides)
     t1 = time.perf_counter()
     trained = train_apart(model_cfg, data, {"gaze": gaze_run, "policy": run},
                           {"gaze": cfg.gaze_epochs, "policy": cfg.epochs}, device=cfg.device,
                           threads=cfg.threads, progress=progress)
     result = trained["policy"]
     t_train = time.perf_counter() - t1
+    member_results = {}
+    for (name, member), s in zip(members.items(), seeds, strict=True):
+        member_cfg = model_cfg.override([f"train.seed={s}"])
+        member_results[name] = train_run(member_cfg.to_dict(), str(data), str(member), "policy",
+                                         cfg.epochs, None, cfg.device, 2 * cfg.threads, progress)
+    t_members = time.perf_counter() - t1 - t_train
+    facts = ("steps", "epochs", "train_loss", "val_loss", "samples_per_s")
     provenance = {
         "commit": commit,
         "command": command,
@@ -196,15 +226,18 @@ def run_reference(cfg: ReferenceConfig, argv: list[str] | None = None, progress:
         "data": {"tasks": tasks, "episodes_per_task": cfg.train_episodes, "seed": cfg.seed,
                  "noise_m": cfg.noise, "controller_kp": training_facts(data).controller_kp},
         "image_size": [cfg.height, cfg.width],
-        "training": {k: result.get(k) for k in ("steps", "epochs", "train_loss", "val_loss", "samples_per_s")},
-        "gaze_training": {k: trained["gaze"].get(k)
-                          for k in ("steps", "epochs", "train_loss", "val_loss", "samples_per_s")},
+        "training": {k: result.get(k) for k in facts},
+        "gaze_training": {k: trained["gaze"].get(k) for k in facts},
+        "members": {name: {"seed": s, **{k: r.get(k) for k in facts}}
+                    for (name, r), s in zip(member_results.items(), seeds, strict=True)},
+        "resumed": found,
         "torch_version": torch.__version__,
-        "wall_time_s": {"generate": round(t_gen, 1), "train": round(t_train, 1)},
+        "wall_time_s": {"generate": round(t_gen, 1), "train": round(t_train, 1),
+                        "train_members": round(t_members, 1)},
         "machine": machine(),
     }
     if cfg.ship is not None:
-        dest = ship(run, cfg.ship, provenance, gaze_run)
+        dest = ship(run, cfg.ship, provenance, gaze_run, members)
         size = sum(f.stat().st_size for f in dest.rglob("*") if f.is_file())
         print(f"reference policy: {dest} ({size / 2**20:.1f} MiB)")
     else:
@@ -224,6 +257,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--no-ship", action="store_true", help="keep the run in --out only")
     add_recipe_arguments(p, d)
     p.add_argument("--epochs", type=int, default=d.epochs, help=f"policy training epochs (default {d.epochs})")
+    p.add_argument("--members", type=int, default=d.members,
+                   help=f"policies trained with seeds 0..N-1 and shipped as one ensemble (default {d.members})")
     p.add_argument("--gaze-epochs", type=int, default=d.gaze_epochs,
                    help=f"gaze predictor training epochs (default {d.gaze_epochs})")
     p.set_defaults(func=run)
@@ -233,7 +268,7 @@ def run(args: argparse.Namespace) -> int:
     cfg = ReferenceConfig(
         out=args.out, ship=None if args.no_ship else args.ship, tasks=tuple(args.tasks or ()),
         train_episodes=args.train_episodes, height=args.height, width=args.width, preset=args.preset,
-        epochs=args.epochs, gaze_epochs=args.gaze_epochs, noise=args.noise, seed=args.seed,
+        epochs=args.epochs, members=args.members, gaze_epochs=args.gaze_epochs, noise=args.noise, seed=args.seed,
         workers=args.workers, threads=args.threads, device=args.device,
         overrides=[*RECIPE_OVERRIDES, *args.set],
     )

@@ -19,8 +19,10 @@ from daa.config import DaaConfig
 PARTS = ("gaze", "policy")
 
 
-def _train_one(cfg: dict, data: str, run: str, part: str, epochs: int | None,
+def train_run(cfg: dict, data: str, run: str, part: str, epochs: int | None,
                max_steps: int | None, device: str, threads: int, progress: bool) -> dict:
+    """Train (or resume) one part of one run with `threads` torch threads; picklable
+    arguments, so that it runs as well in a process of its own."""
     import torch
 
     from daa.train.trainer import train
@@ -54,7 +56,7 @@ def train_apart(cfg: DaaConfig, data: str | Path, runs: dict[str, Path],
     build_views(DaaDataset(data), view_settings(cfg), progress=progress, workers=cfg.train.num_workers)
     ctx = multiprocessing.get_context("spawn")  # no fork of a process holding torch threads
     with ProcessPoolExecutor(len(PARTS), mp_context=ctx) as pool:
-        futures = {part: pool.submit(_train_one, cfgs[part].to_dict(), str(data), str(runs[part]), part,
+        futures = {part: pool.submit(train_run, cfgs[part].to_dict(), str(data), str(runs[part]), part,
                                      epochs.get(part), max_steps, device, threads,
                                      progress and part == "policy")  # one bar: the policy's
                    for part in PARTS}
