@@ -21,10 +21,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--run", type=Path, default=None,
                    help="training run folder (omit with --expert-only, --oracle or --agent)")
-    p.add_argument("--agent", action="append", default=[], metavar="NAME=RUN[@GAZE_RUN]",
+    p.add_argument("--agent", action="append", default=[], metavar="NAME=RUN[+RUN2...][@GAZE_RUN]",
                    help="another trained run, evaluated as agent NAME on the same seeds, "
-                   "looking with GAZE_RUN's gaze predictor when given (repeatable; with --run "
-                   "its agent is named daa)")
+                   "looking with GAZE_RUN's gaze predictor when given; RUN+RUN2 averages the "
+                   "policies of runs trained alike (repeatable; with --run its agent is named daa)")
     p.add_argument("--tasks", nargs="+", default=None, metavar="TASK",
                    help="simulator tasks (default: the six base groups, daa.sim.BASE_TASKS)")
     p.add_argument("--episodes", type=int, default=10, help="episodes per task and variation (default 10)")
