@@ -51,6 +51,15 @@ def test_resumed_run_logs_the_same_losses_as_an_uninterrupted_one(make_config, d
     assert losses(tmp_path / "split", "val") == losses(tmp_path / "whole", "val")
 
 
+def test_resuming_a_finished_run_keeps_the_record_of_its_training(make_config, dataset, tmp_path):
+    cfg = make_config()
+    done = train(cfg, dataset, tmp_path / "run", "policy", epochs=1, **QUIET)
+    before = (tmp_path / "run" / "run.json").read_text()
+    again = train(cfg, dataset, tmp_path / "run", "policy", epochs=1, resume=True, **QUIET)
+    assert (tmp_path / "run" / "run.json").read_text() == before  # no empty losses, no 0 samples/s
+    assert again == done and again.train_loss and again.samples_per_s > 0
+
+
 def test_non_finite_loss_stops_with_a_clear_message_and_keeps_the_checkpoint(make_config, dataset, tmp_path, monkeypatch):
     cfg = make_config()
     run = tmp_path / "run"

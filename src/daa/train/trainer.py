@@ -76,7 +76,8 @@ class RunResult:
     val_loss: dict[str, float] | None
     """Losses of the last validation (None without a validation split)."""
     samples_per_s: float
-    """Mean training throughput of this invocation (all processes together)."""
+    """Mean training throughput of the invocation that trained (all processes together; a
+    resume of a finished run reports, and keeps, the `run.json` it finds)."""
     stopped: str
     """`done` (all epochs), `max_steps`."""
 
@@ -475,6 +476,8 @@ def _train(cfg, ds, out, parts, ckpt, env, max_steps, views_dir, num_workers, pr
     finally:
         bar.close()
         ts.log.close()
+    if n_samples == 0 and (done := recorded_result(out, ts.step)) is not None:
+        return done  # nothing trained now: the run.json of the training stays as it was
     elapsed = time.perf_counter() - t_start
     result = RunResult(
         run_dir=out, parts=parts, steps=ts.step, epochs=ts.step / per_epoch, train_loss=last_loss,
@@ -484,6 +487,19 @@ def _train(cfg, ds, out, parts, ckpt, env, max_steps, views_dir, num_workers, pr
         plot_curves(out)
         (out / "run.json").write_text(json.dumps(result.to_dict(), indent=1) + "\n")
     return result
+
+
+def recorded_result(run_dir: Path, steps: int) -> RunResult | None:
+    """The run's `run.json` when it records `steps` steps (a finished run found again),
+    else None."""
+    path = run_dir / "run.json"
+    try:
+        doc = json.loads(path.read_text())
+        if doc.get("steps") != steps:
+            return None
+        return RunResult(**{**doc, "run_dir": run_dir, "parts": tuple(doc["parts"])})
+    except (OSError, ValueError, TypeError, KeyError):
+        return None  # none or unreadable: the resume writes a new one
 
 
 def build_models_weights(cfg: DaaConfig, parts: tuple[str, ...]):
