@@ -121,3 +121,19 @@ def test_a_gaze_run_that_reads_arm_states_ships_only_with_the_same_state_statist
     Normalizer(**(stats | {"state_mean": np.zeros(20, np.float32)})).save(gaze)
     with pytest.raises(ConfigError, match="statistics other than"):
         ship(policy, tmp_path / "reference2", {}, gaze_run=gaze)
+
+
+def test_the_shipped_reference_loads_whole_and_fits_the_repository(tmp_path):
+    """What `daa demo` evaluates on a fresh clone: every member's weights verified against
+    their recorded digests, within the 25 MB the issue allows, with its provenance."""
+    from daa.demo import REFERENCE_DIR
+    from daa.eval.pretrained import PretrainedPolicy
+
+    size = sum(f.stat().st_size for f in REFERENCE_DIR.rglob("*") if f.is_file())
+    assert size <= 25e6, size
+    provenance = json.loads((REFERENCE_DIR / "provenance.json").read_text())
+    members = ensemble_members(REFERENCE_DIR)
+    assert len(members) + 1 == provenance["recipe"]["members"]
+    assert sorted(provenance["members"]) == sorted(m.name for m in members)
+    policy = PretrainedPolicy.from_pretrained(REFERENCE_DIR).policy
+    assert len(getattr(policy, "members", [policy])) == len(members) + 1

@@ -65,8 +65,9 @@ class ReferenceConfig:
     """Policy training epochs (row 24: 10, 17,730 steps on 48 per task)."""
     members: int = 3
     """Policies trained alike, with `train.seed` 0, 1, ..., and shipped as one ensemble
-    whose plans are averaged (row 52: two draws of row 51 as one, 70/120 against 67 and 59
-    alone). The first trains beside the gaze predictor, the others after it on both cores."""
+    whose plans are averaged (docs/training.md §7 row 52: three draws of row 51 as one,
+    71/120, where they reach 59-67 alone). The first trains beside the gaze predictor, the
+    others after the pair, on both cores."""
     gaze_epochs: int = 6
     """Gaze predictor training epochs, in a second process beside the policy's
     (`daa.train.apart`; row 30: 6 on shifted views, whose validation loss still falls at
