@@ -35,6 +35,8 @@ SHIPPED_FILES = ("config.json", "normalizer.json", "normalizer.safetensors", "ru
 """What `load_models` reads from a run: enough to evaluate, too little to resume. The
 gaze predictor's weights come from the gaze run, the rest from the policy run."""
 GAZE_WEIGHTS = "checkpoint/gaze.safetensors"
+FACTS = ("steps", "epochs", "train_loss", "val_loss", "samples_per_s")
+"""What the provenance records of each training (from its `RunResult`)."""
 MEMBER_FILES = tuple(f for f in SHIPPED_FILES if f != GAZE_WEIGHTS)
 """What an ensemble member ships: its policy (it looks with the reference's gaze)."""
 
@@ -213,13 +215,13 @@ def run_reference(cfg: ReferenceConfig, argv: list[str] | None = None, progress:
                           threads=cfg.threads, progress=progress)
     result = trained["policy"]
     t_train = time.perf_counter() - t1
-    member_results = {}
-    for (name, member), s in zip(members.items(), seeds, strict=True):
+    member_facts = {}
+    for s in seeds:
         member_cfg = model_cfg.override([f"train.seed={s}"])
-        member_results[name] = train_run(member_cfg.to_dict(), str(data), str(member), "policy",
-                                         cfg.epochs, None, cfg.device, 2 * cfg.threads, progress)
+        r = train_run(member_cfg.to_dict(), str(data), str(members[f"seed{s}"]), "policy",
+                      cfg.epochs, None, cfg.device, 2 * cfg.threads, progress)
+        member_facts[f"seed{s}"] = {"seed": s, **{k: r.get(k) for k in FACTS}}
     t_members = time.perf_counter() - t1 - t_train
-    facts = ("steps", "epochs", "train_loss", "val_loss", "samples_per_s")
     provenance = {
         "commit": commit,
         "command": command,
@@ -227,10 +229,9 @@ def run_reference(cfg: ReferenceConfig, argv: list[str] | None = None, progress:
         "data": {"tasks": tasks, "episodes_per_task": cfg.train_episodes, "seed": cfg.seed,
                  "noise_m": cfg.noise, "controller_kp": training_facts(data).controller_kp},
         "image_size": [cfg.height, cfg.width],
-        "training": {k: result.get(k) for k in facts},
-        "gaze_training": {k: trained["gaze"].get(k) for k in facts},
-        "members": {name: {"seed": s, **{k: r.get(k) for k in facts}}
-                    for (name, r), s in zip(member_results.items(), seeds, strict=True)},
+        "training": {k: result.get(k) for k in FACTS},
+        "gaze_training": {k: trained["gaze"].get(k) for k in FACTS},
+        "members": member_facts,
         "resumed": found,
         "torch_version": torch.__version__,
         "wall_time_s": {"generate": round(t_gen, 1), "train": round(t_train, 1),

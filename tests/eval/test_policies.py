@@ -9,7 +9,7 @@ from daa.config import ABLATIONS, preset
 from daa.data.schema import IMAGE_LEFT, IMAGE_RIGHT, STATE, Schema
 from daa.data.synthetic import write_sample_dataset
 from daa.errors import CheckpointError
-from daa.eval.agents import AgentSpec, DaaAgent
+from daa.eval.agents import AgentSpec, DaaAgent, ExpertGazeAgent
 from daa.eval.controller import Plan
 from daa.eval.policies import DaaPolicy, EnsemblePolicy, average_plans
 from daa.train import train
@@ -109,6 +109,8 @@ def test_an_ensemble_acts_on_the_mean_of_its_members_plans_and_looks_with_the_fi
     ens = DaaAgent(AgentSpec("e", "daa", str(runs["policy"]), gaze_run=gaze,
                              ensemble=(str(runs["policy-s1"]),)), "cpu").policy
     assert isinstance(ens, EnsemblePolicy) and len(ens.members) == 2
+    spec = AgentSpec("e-expert-gaze", "expert-gaze", str(runs["policy"]), ensemble=(str(runs["policy-s1"]),))
+    assert isinstance(ExpertGazeAgent(spec, "cpu").learned, EnsemblePolicy)  # --expert-gaze keeps it
     assert ens.side_frac == one.side_frac and ens.looks
     obs = _obs(np.random.default_rng(2))
     lang = ens.encode("grasp the red nut")

@@ -57,7 +57,7 @@ class AgentSpec:
     the run's own."""
     ensemble: tuple[str, ...] = ()
     """More training runs of the same recipe whose policies are averaged with `run_dir`'s
-    (kind `daa`, `daa.eval.policies.EnsemblePolicy`); empty = those the run's
+    (kinds `daa`, `expert-gaze`; `daa.eval.policies.EnsemblePolicy`); empty = those the run's
     `ensemble.json` lists, if any (the shipped reference's)."""
 
     def __post_init__(self):
@@ -68,8 +68,8 @@ class AgentSpec:
             raise ConfigError(f"agent {self.name!r} needs a training run folder")
         if need == "data_dir" and not self.data_dir:
             raise ConfigError(f"agent {self.name!r} needs the dataset it replays")
-        if self.ensemble and self.kind != "daa":
-            raise ConfigError(f"agent {self.name!r}: only a trained run (kind daa) can be an ensemble")
+        if self.ensemble and NEEDS.get(self.kind) != "run_dir":
+            raise ConfigError(f"agent {self.name!r}: only trained runs can form an ensemble")
         if self.local_chunk < 1:
             raise ConfigError(f"agent {self.name!r}: local_chunk must be >= 1, got {self.local_chunk}")
 
@@ -160,10 +160,10 @@ class ExpertGazeAgent:
     recorded_gaze = True
 
     def __init__(self, spec: AgentSpec, device: str):
-        from daa.eval.policies import DaaPolicy
+        from daa.eval.policies import load_policy
 
         # the run's gaze predictor is not needed: a run of `daa train policy` alone will do
-        self.learned = DaaPolicy.from_run(spec.run_dir, device, spec.gaze_run or None)
+        self.learned = load_policy(spec.run_dir, device, spec.gaze_run or None, spec.ensemble)
         self.expert = ExpertAgent(spec, device)
 
     def policy_for(self, env, episode: EpisodeSpec):

@@ -134,13 +134,12 @@ def run_eval(args: argparse.Namespace) -> int:
         agents.append(AgentSpec("oracle", "oracle", data_dir=str(args.data)))
     elif not args.expert_only:
         if args.run is not None:
-            agents.append(AgentSpec("daa", "daa", str(args.run), str(args.annotator or "")))
+            agents.append(AgentSpec("daa", "daa", str(args.run), annotator=str(args.annotator or "")))
         agents += [replace(a, annotator=str(args.annotator or "")) for a in named]
         if args.gaze_run is not None:  # the agent's own @GAZE_RUN wins
             agents = [a if a.gaze_run else replace(a, gaze_run=str(args.gaze_run)) for a in agents]
         if args.expert_gaze:
-            agents += [AgentSpec(f"{a.name}-expert-gaze", "expert-gaze", a.run_dir, a.annotator)
-                       for a in list(agents)]
+            agents += [replace(a, name=f"{a.name}-expert-gaze", kind="expert-gaze") for a in list(agents)]
     if not args.no_expert:
         agents.append(AgentSpec("expert", "expert"))
     size, kp = (360, 640), None
