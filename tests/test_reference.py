@@ -2,7 +2,7 @@ import json
 
 from daa.demo import usable_reference
 from daa.eval.policies import ENSEMBLE_FILE, ensemble_members
-from daa.reference import MEMBER_FILES, SHIPPED_FILES, ship
+from daa.reference import MEMBER_FILES, POLICY_WEIGHTS, SHIPPED_FILES, ship
 
 
 def _fake_run(root):
@@ -27,15 +27,59 @@ def test_ship_copies_what_evaluation_reads_and_nothing_to_resume_from(tmp_path):
     assert json.loads((dest / "provenance.json").read_text())["commit"] == "def"
 
 
+def _trained_run(root, **tensors):
+    """A fake run whose policy weights are real tensors with their digest recorded."""
+    from safetensors.torch import save_file
+
+    from daa.checksum import sha256_file
+
+    run = _fake_run(root)
+    save_file(tensors, str(run / POLICY_WEIGHTS))
+    (run / "checkpoint/trainer.json").write_text(json.dumps(
+        {"parts": ["policy"], "sha256": {"policy.safetensors": sha256_file(run / POLICY_WEIGHTS)}}))
+    return run
+
+
 def test_ensemble_members_ship_their_policies_and_are_listed_for_evaluation(tmp_path):
-    members = {"seed1": _fake_run(tmp_path / "run-seed1"), "seed2": _fake_run(tmp_path / "run-seed2")}
-    dest = ship(_fake_run(tmp_path / "run"), tmp_path / "ref", {"commit": "abc"}, members=members)
+    import torch
+
+    members = {f"seed{k}": _trained_run(tmp_path / f"run-seed{k}", w=torch.ones(2)) for k in (1, 2)}
+    dest = ship(_trained_run(tmp_path / "run", w=torch.ones(2)), tmp_path / "ref", {"commit": "abc"},
+                members=members)
     shipped = sorted(str(p.relative_to(dest)) for p in dest.rglob("*") if p.is_file())
     assert shipped == sorted([*SHIPPED_FILES, "provenance.json", ENSEMBLE_FILE,
                               *(f"members/{m}/{rel}" for m in members for rel in MEMBER_FILES)])
     assert "checkpoint/gaze.safetensors" not in MEMBER_FILES  # members look with the reference's gaze
     assert ensemble_members(dest) == [dest / "members/seed1", dest / "members/seed2"]
     assert ensemble_members(ship(tmp_path / "run", tmp_path / "single", {})) == []
+
+
+def test_shipped_members_store_only_their_trained_tensors_and_load_whole(tmp_path):
+    """The frozen backbone is the same in every member: each ships once, in the first's
+    file, and a member's file reads back bitwise as trained, checked by its new digest."""
+    import pytest
+    import torch
+
+    from daa.errors import CheckpointError
+    from daa.train.checkpoint import read_tensors
+
+    frozen, trained = torch.randn(5000), torch.randn(3)
+    first = _trained_run(tmp_path / "run", frozen=frozen, head=torch.zeros(3))
+    member = _trained_run(tmp_path / "run-seed1", frozen=frozen.clone(), head=trained)
+    dest = ship(first, tmp_path / "ref", {}, members={"seed1": member})
+    shipped = dest / "members/seed1" / POLICY_WEIGHTS
+    assert shipped.stat().st_size < (member / POLICY_WEIGHTS).stat().st_size / 10
+    digest = json.loads((dest / "members/seed1/checkpoint/trainer.json").read_text())["sha256"]["policy.safetensors"]
+    back = read_tensors(shipped, digest)
+    assert torch.equal(back["frozen"], frozen) and torch.equal(back["head"], trained)
+    with open(dest / POLICY_WEIGHTS, "r+b") as f:  # the first's file damaged: named, not loaded
+        f.seek(-4, 2)
+        f.write(b"\x00\x00\x00\x01")
+    with pytest.raises(CheckpointError, match="shares tensors|damaged"):
+        read_tensors(shipped, digest)
+    (dest / POLICY_WEIGHTS).unlink()
+    with pytest.raises(CheckpointError, match="which is missing"):
+        read_tensors(shipped, digest)
 
 
 def test_demo_evaluates_a_reference_only_at_the_image_size_it_was_trained_on(tmp_path, capsys):

@@ -35,6 +35,7 @@ SHIPPED_FILES = ("config.json", "normalizer.json", "normalizer.safetensors", "ru
 """What `load_models` reads from a run: enough to evaluate, too little to resume. The
 gaze predictor's weights come from the gaze run, the rest from the policy run."""
 GAZE_WEIGHTS = "checkpoint/gaze.safetensors"
+POLICY_WEIGHTS = "checkpoint/policy.safetensors"
 FACTS = ("steps", "epochs", "train_loss", "val_loss", "samples_per_s")
 """What the provenance records of each training (from its `RunResult`)."""
 MEMBER_FILES = tuple(f for f in SHIPPED_FILES if f != GAZE_WEIGHTS)
@@ -153,6 +154,7 @@ def ship(run: Path, dest: Path, provenance: dict, gaze_run: Path | None = None,
         for rel in MEMBER_FILES:
             (tmp / "members" / name / rel).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(member / rel, tmp / "members" / name / rel)
+        _share_frozen(tmp / "members" / name, tmp)
     if members:
         listed = {"members": [f"members/{name}" for name in members]}
         (tmp / ENSEMBLE_FILE).write_text(json.dumps(listed, indent=1) + "\n")
@@ -161,6 +163,23 @@ def ship(run: Path, dest: Path, provenance: dict, gaze_run: Path | None = None,
         shutil.rmtree(dest)
     tmp.rename(dest)
     return dest
+
+
+def _share_frozen(member: Path, first: Path) -> None:
+    """Store only what a shipped member's policy does not share with the first's: the frozen
+    ImageNet backbone is the same in every member (4.85 of each one's 5.7 MiB). The member's
+    trainer.json then records the new file's SHA-256."""
+    from daa.checksum import sha256_file
+    from daa.train.checkpoint import CHECKSUMS, read_tensors, save_tensors_sharing
+
+    weights, state_file = member / POLICY_WEIGHTS, member / "checkpoint/trainer.json"
+    state = json.loads(state_file.read_text())
+    tensors = read_tensors(weights, (state.get(CHECKSUMS) or {}).get(weights.name))  # as trained
+    save_tensors_sharing(tensors, weights.with_suffix(".tmp"), first / POLICY_WEIGHTS)
+    weights.with_suffix(".tmp").replace(weights)
+    if state.get(CHECKSUMS) is not None:
+        state[CHECKSUMS][weights.name] = sha256_file(weights)
+    state_file.write_text(json.dumps(state, indent=1) + "\n")
 
 
 def _check_gaze_fits(run: Path, gaze_run: Path) -> None:

@@ -11,6 +11,9 @@ A run folder holds `config.json` (the `DaaConfig` that made it), the normaliser
   (`load_checkpoint`, `load_models`), so a damaged file is a CheckpointError naming it rather
   than weights that load and are silently wrong. A checkpoint written before has none and
   loads unchecked.
+A tensor file may store only what differs from another one (`save_tensors_sharing`): an
+ensemble's members share their frozen backbone, so a shipped member keeps its trained
+tensors and names the file (and its SHA-256) the others come from.
 Nothing is ever unpickled: reading back uses `safetensors` and `json` only. A checkpoint is
 written into `checkpoint.tmp/` and swapped in whole, so the last good one survives a crash
 (or a non-finite loss) at any point.
@@ -19,12 +22,13 @@ written into `checkpoint.tmp/` and swapped in whole, so the last good one surviv
 from __future__ import annotations
 
 import json
+import os
 import shutil
 from pathlib import Path
 from typing import Any
 
 import torch
-from safetensors import SafetensorError
+from safetensors import SafetensorError, safe_open
 from safetensors.torch import load_file, save_file
 from torch import nn
 from torch.distributed.checkpoint.state_dict import (
@@ -45,6 +49,9 @@ FULL = StateDictOptions(full_state_dict=True, cpu_offload=True)
 SEP = "::"
 CHECKSUMS = "sha256"
 """Key of trainer.json that maps each tensor file's name to its SHA-256."""
+SHARED = "daa.shared"
+"""safetensors metadata key of a file that leaves out tensors equal to another file's:
+JSON {"base": path relative to the file's folder, "sha256": the base's digest, "names": [...]}."""
 
 
 def save_tensors(tensors: dict[str, torch.Tensor], path: Path) -> None:
@@ -52,27 +59,78 @@ def save_tensors(tensors: dict[str, torch.Tensor], path: Path) -> None:
     save_file({k: v.detach().cpu().contiguous().clone() for k, v in tensors.items()}, str(path))
 
 
+def save_tensors_sharing(tensors: dict[str, torch.Tensor], path: Path, base: Path) -> list[str]:
+    """Write `tensors` to `path` leaving out those bitwise equal to the same-named tensors
+    of the safetensors file `base` (named, with its SHA-256, in the metadata; `read_tensors`
+    takes them back from it). Returns the names left out."""
+    if base.resolve() == path.resolve():
+        raise CheckpointError(f"{path}: a tensor file cannot share tensors with itself")
+    theirs = read_tensors(base)
+    if _shared_of(base) is not None:
+        raise CheckpointError(f"{base}: shares tensors with another file itself; share with that one")
+    shared = sorted(k for k, v in tensors.items() if k in theirs and theirs[k].dtype == v.dtype
+                    and theirs[k].shape == v.shape and torch.equal(theirs[k], v.detach().cpu()))
+    own = {k: v.detach().cpu().contiguous().clone() for k, v in tensors.items() if k not in shared}
+    link = {"base": os.path.relpath(base, path.parent), "sha256": sha256_file(base), "names": shared}
+    save_file(own, str(path), metadata={SHARED: json.dumps(link)})
+    return shared
+
+
+def _shared_of(path: Path) -> dict | None:
+    """The SHARED metadata of a safetensors file, or None."""
+    with safe_open(str(path), framework="pt") as f:
+        text = (f.metadata() or {}).get(SHARED)
+    if text is None:
+        return None
+    try:
+        link = json.loads(text)
+        ok = (isinstance(link, dict) and isinstance(link.get("base"), str) and is_sha256(link.get("sha256"))
+              and isinstance(link.get("names"), list) and all(isinstance(n, str) for n in link["names"]))
+    except json.JSONDecodeError:
+        ok = False
+    if not ok:
+        raise CheckpointError(f"{path}: malformed {SHARED} metadata (want base, sha256, names)")
+    return link
+
+
 def read_tensors(path: Path, digest: str | None = None) -> dict[str, torch.Tensor]:
-    """The tensors of a safetensors file; with `digest`, only if the file's SHA-256 is it."""
+    """The tensors of a safetensors file; with `digest`, only if the file's SHA-256 is it.
+    Tensors the file shares with another (`save_tensors_sharing`) come from that one,
+    whose SHA-256 must be the one recorded with the link."""
     if not path.is_file():
         raise CheckpointError(f"{path}: missing")
     if digest is not None:
         verify_file(path, digest)
     try:
-        return load_file(str(path))
+        tensors = load_file(str(path))
+        link = _shared_of(path)
     except (SafetensorError, OSError, ValueError) as e:
         raise CheckpointError(f"{path}: cannot read ({e})") from e
+    if link is None:
+        return tensors
+    base = path.parent / link["base"]
+    if not base.is_file():
+        raise CheckpointError(f"{path}: shares tensors with {base}, which is missing")
+    verify_file(base, link["sha256"], f"{path}'s {SHARED} metadata")
+    try:
+        theirs = load_file(str(base))
+    except (SafetensorError, OSError, ValueError) as e:
+        raise CheckpointError(f"{path}: shares tensors with {base}, which cannot be read ({e})") from e
+    missing = [n for n in link["names"] if n not in theirs]
+    if missing:
+        raise CheckpointError(f"{path}: shares {missing[0]!r} with {base}, which has no such tensor")
+    return tensors | {n: theirs[n] for n in link["names"]}
 
 
-def verify_file(path: Path, digest: str) -> None:
-    """CheckpointError naming `path` when its SHA-256 is not `digest` (from trainer.json)."""
+def verify_file(path: Path, digest: str, recorded_in: str = "trainer.json") -> None:
+    """CheckpointError naming `path` when its SHA-256 is not `digest` (from `recorded_in`)."""
     try:
         got = sha256_file(path)
     except OSError as e:
         raise CheckpointError(f"{path}: cannot read ({e.strerror or e})") from e
     if got != digest:
         raise CheckpointError(f"{path}: SHA-256 {short(got)}... differs from the "
-                              f"{short(digest)}... recorded in trainer.json when it was saved: "
+                              f"{short(digest)}... recorded in {recorded_in} when it was saved: "
                               "the file is damaged")
 
 
