@@ -1,8 +1,8 @@
 """`daa reference`: train the shipped reference policy, reproducibly, and record how.
 
-Two library calls (`daa.sim.generate.generate`, `daa.train.apart.train_apart`: the gaze
-predictor and the policy as two processes at once) with the measured best recipe of
-docs/training.md §7 as defaults (row 30: 48 demonstrations per task with 1 cm command
+Two library calls (`daa.sim.generate.generate`, `daa.train.apart.train_parallel`: the gaze
+predictor, the policy and the ensemble's further members, two processes at once) with the
+measured best recipe of docs/training.md §7 as defaults (row 30: 48 demonstrations per task with 1 cm command
 noise, the policy 10 epochs with a chunk of 10 local steps and the velocity input, the
 gaze predictor 6 on views shifted by up to 15%), then `ship`: the files evaluation needs (config, normaliser, gaze and
 policy weights; no optimiser state) copied into `models/reference/` with
@@ -36,7 +36,7 @@ SHIPPED_FILES = ("config.json", "normalizer.json", "normalizer.safetensors", "ru
 gaze predictor's weights come from the gaze run, the rest from the policy run."""
 GAZE_WEIGHTS = "checkpoint/gaze.safetensors"
 POLICY_WEIGHTS = "checkpoint/policy.safetensors"
-FACTS = ("steps", "epochs", "train_loss", "val_loss", "samples_per_s")
+FACTS = ("steps", "epochs", "train_loss", "val_loss", "samples_per_s", "wall_time_s")
 """What the provenance records of each training (from its `RunResult`)."""
 MEMBER_FILES = tuple(f for f in SHIPPED_FILES if f != GAZE_WEIGHTS)
 """What an ensemble member ships: its policy (it looks with the reference's gaze)."""
@@ -66,11 +66,10 @@ class ReferenceConfig:
     """Model preset."""
     epochs: int = 10
     """Policy training epochs (row 24: 10, 17,730 steps on 48 per task)."""
-    members: int = 3
+    members: int = 4
     """Policies trained alike, with `train.seed` 0, 1, ..., and shipped as one ensemble
-    whose plans are averaged (docs/training.md §7 row 52: three draws of row 51 as one,
-    71/120, where they reach 59-67 alone). The first trains beside the gaze predictor, the
-    others after the pair, on both cores."""
+    whose plans are averaged (docs/training.md §7 rows 52-53: three draws of row 51 as
+    one reach 71/120 and four 76/120, where single draws reach 59-67)."""
     gaze_epochs: int = 6
     """Gaze predictor training epochs, in a second process beside the policy's
     (`daa.train.apart`; row 30: 6 on shifted views, whose validation loss still falls at
@@ -81,8 +80,11 @@ class ReferenceConfig:
     """Data generation seed (evaluation seeds start at 2^31 and never meet it)."""
     workers: int = 2
     """Simulator worker processes."""
+    processes: int = 2
+    """Trainings at once, one process each (`daa.train.apart.train_parallel`): the first
+    policy and the gaze predictor start, each member as soon as one of them ends."""
     threads: int = 1
-    """Torch CPU threads of each of the two training processes."""
+    """Torch CPU threads of each training process."""
     device: str = "cpu"
     """Torch device."""
     overrides: list[str] = field(default_factory=lambda: list(RECIPE_OVERRIDES))
@@ -90,7 +92,8 @@ class ReferenceConfig:
 
     def __post_init__(self):
         self.out = Path(self.out)
-        for name in ("train_episodes", "height", "width", "epochs", "members", "gaze_epochs", "workers"):
+        for name in ("train_episodes", "height", "width", "epochs", "members", "gaze_epochs", "workers",
+                     "processes"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"reference {name} must be >= 1, got {getattr(self, name)}")
         if self.noise < 0:
@@ -211,7 +214,7 @@ def run_reference(cfg: ReferenceConfig, argv: list[str] | None = None, progress:
     from daa.eval.experiments import training_facts
     from daa.sim import BASE_TASKS
     from daa.sim.generate import generate
-    from daa.train.apart import train_apart, train_run
+    from daa.train.apart import Training, train_parallel
 
     commit = git_commit()  # what runs is the code of the start, not of the end
     command = " ".join(["daa", "reference", *(argv if argv is not None else sys.argv[2:])])
@@ -229,18 +232,16 @@ def run_reference(cfg: ReferenceConfig, argv: list[str] | None = None, progress:
     print(summary.table())
     t_gen = time.perf_counter() - t0
     t1 = time.perf_counter()
-    trained = train_apart(model_cfg, data, {"gaze": gaze_run, "policy": run},
-                          {"gaze": cfg.gaze_epochs, "policy": cfg.epochs}, device=cfg.device,
-                          threads=cfg.threads, progress=progress)
+    trainings = {"policy": Training(model_cfg, run, "policy", cfg.epochs),
+                 "gaze": Training(model_cfg, gaze_run, "gaze", cfg.gaze_epochs)}
+    for s in seeds:
+        trainings[f"seed{s}"] = Training(model_cfg.override([f"train.seed={s}"]), members[f"seed{s}"],
+                                         "policy", cfg.epochs)
+    trained = train_parallel(trainings, data, cfg.processes, device=cfg.device, threads=cfg.threads,
+                             progress=progress)
     result = trained["policy"]
     t_train = time.perf_counter() - t1
-    member_facts = {}
-    for s in seeds:
-        member_cfg = model_cfg.override([f"train.seed={s}"])
-        r = train_run(member_cfg.to_dict(), str(data), str(members[f"seed{s}"]), "policy",
-                      cfg.epochs, None, cfg.device, 2 * cfg.threads, progress)
-        member_facts[f"seed{s}"] = {"seed": s, **{k: r.get(k) for k in FACTS}}
-    t_members = time.perf_counter() - t1 - t_train
+    member_facts = {f"seed{s}": {"seed": s, **{k: trained[f"seed{s}"].get(k) for k in FACTS}} for s in seeds}
     provenance = {
         "commit": commit,
         "command": command,
@@ -253,8 +254,7 @@ def run_reference(cfg: ReferenceConfig, argv: list[str] | None = None, progress:
         "members": member_facts,
         "resumed": found,
         "torch_version": torch.__version__,
-        "wall_time_s": {"generate": round(t_gen, 1), "train": round(t_train, 1),
-                        "train_members": round(t_members, 1)},
+        "wall_time_s": {"generate": round(t_gen, 1), "train": round(t_train, 1)},
         "machine": machine(),
     }
     if cfg.ship is not None:
@@ -282,6 +282,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help=f"policies trained with seeds 0..N-1 and shipped as one ensemble (default {d.members})")
     p.add_argument("--gaze-epochs", type=int, default=d.gaze_epochs,
                    help=f"gaze predictor training epochs (default {d.gaze_epochs})")
+    p.add_argument("--processes", type=int, default=d.processes,
+                   help=f"trainings at once, one process each (default {d.processes}: one per core here)")
     p.set_defaults(func=run)
 
 
@@ -290,7 +292,7 @@ def run(args: argparse.Namespace) -> int:
         out=args.out, ship=None if args.no_ship else args.ship, tasks=tuple(args.tasks or ()),
         train_episodes=args.train_episodes, height=args.height, width=args.width, preset=args.preset,
         epochs=args.epochs, members=args.members, gaze_epochs=args.gaze_epochs, noise=args.noise, seed=args.seed,
-        workers=args.workers, threads=args.threads, device=args.device,
+        workers=args.workers, processes=args.processes, threads=args.threads, device=args.device,
         overrides=[*RECIPE_OVERRIDES, *args.set],
     )
     run_reference(cfg, progress=not args.no_progress)

@@ -6,12 +6,17 @@ steps/s beside the gaze predictor's 5.3, where one run training both makes 4.3-4
 (docs/training.md §7, rows 20-22), and each network gets its own number of epochs (the
 gaze predictor overfits after about four, the policy still gains after twenty). The two
 runs are evaluated together with `daa eval --run POLICY_RUN --gaze-run GAZE_RUN`.
+`train_parallel` is the same for any list of trainings (an ensemble's members too), as
+many at once as there are cores: a second torch thread speeds one policy training by
+almost nothing on this machine (row 51's member: 29.5 min at one thread, 30 at two).
 """
 
 from __future__ import annotations
 
 import multiprocessing
+import time
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 
 from daa.config import DaaConfig
@@ -30,8 +35,54 @@ def train_run(cfg: dict, data: str, run: str, part: str, epochs: int | None,
     if threads:
         torch.set_num_threads(threads)
     resume = (Path(run) / "config.json").is_file()
-    return train(DaaConfig.from_dict(cfg), data, run, part, resume=resume, epochs=epochs,
-                 max_steps=max_steps, device=device, progress=progress).to_dict()
+    finished = (Path(run) / "run.json").is_file()
+    t = time.perf_counter()
+    result = train(DaaConfig.from_dict(cfg), data, run, part, resume=resume, epochs=epochs,
+                   max_steps=max_steps, device=device, progress=progress).to_dict()
+    return result | {"wall_time_s": None if finished else round(time.perf_counter() - t, 1)}
+
+
+@dataclass(frozen=True)
+class Training:
+    """One network of one run to train (or resume)."""
+
+    cfg: DaaConfig
+    run: Path
+    part: str
+    """"gaze" or "policy"."""
+    epochs: int | None = None
+    """None: the config's."""
+
+
+def train_parallel(trainings: dict[str, Training], data: str | Path, processes: int = 2,
+                   max_steps: int | None = None, device: str = "cpu", threads: int = 1,
+                   progress: bool = True) -> dict[str, dict]:
+    """Train every one of `trainings` (name -> Training) on `data`, `processes` at a time in
+    order, each in its own process with `threads` torch threads; returns each one's
+    `RunResult.to_dict()` with its `wall_time_s` (None: found finished). They must cut the same training views,
+    which are built once, before any starts. One progress bar: the first policy's."""
+    from daa.data.reader import DaaDataset
+    from daa.data.views import build_views
+    from daa.errors import ConfigError
+    from daa.train.trainer import view_settings
+
+    if not trainings:
+        return {}
+    if processes < 1:
+        raise ConfigError(f"trainings at once must be >= 1, got {processes}")
+    first = next(iter(trainings.values())).cfg
+    for name, t in trainings.items():
+        if view_settings(t.cfg) != view_settings(first):
+            raise ConfigError(f"training {name!r} cuts other training views than the first (input "
+                              "sizes, fovea side and size, margin): train it on its own")
+    build_views(DaaDataset(data), view_settings(first), progress=progress, workers=first.train.num_workers)
+    barred = next((n for n, t in trainings.items() if t.part == "policy"), None)
+    ctx = multiprocessing.get_context("spawn")  # no fork of a process holding torch threads
+    with ProcessPoolExecutor(min(processes, len(trainings)), mp_context=ctx) as pool:
+        futures = {name: pool.submit(train_run, t.cfg.to_dict(), str(data), str(t.run), t.part, t.epochs,
+                                     max_steps, device, threads, progress and name == barred)
+                   for name, t in trainings.items()}
+        return {name: f.result() for name, f in futures.items()}  # a failed one raises here
 
 
 def train_apart(cfg: DaaConfig, data: str | Path, runs: dict[str, Path],
@@ -44,8 +95,6 @@ def train_apart(cfg: DaaConfig, data: str | Path, runs: dict[str, Path],
     (its batch, `train.vision_cache`), with the same training views. A run left unfinished
     resumes exactly. The views are built once, before the two start. Returns each run's
     `RunResult.to_dict()`; a run that fails raises its error here."""
-    from daa.data.reader import DaaDataset
-    from daa.data.views import build_views
     from daa.errors import ConfigError
     from daa.train.trainer import view_settings
 
@@ -53,11 +102,7 @@ def train_apart(cfg: DaaConfig, data: str | Path, runs: dict[str, Path],
     if view_settings(cfgs["policy"]) != view_settings(cfg):
         raise ConfigError("the policy's config must cut the same training views as the gaze "
                           "predictor's (input sizes, fovea side and size, margin)")
-    build_views(DaaDataset(data), view_settings(cfg), progress=progress, workers=cfg.train.num_workers)
-    ctx = multiprocessing.get_context("spawn")  # no fork of a process holding torch threads
-    with ProcessPoolExecutor(len(PARTS), mp_context=ctx) as pool:
-        futures = {part: pool.submit(train_run, cfgs[part].to_dict(), str(data), str(runs[part]), part,
-                                     epochs.get(part), max_steps, device, threads,
-                                     progress and part == "policy")  # one bar: the policy's
-                   for part in PARTS}
-        return {part: f.result() for part, f in futures.items()}
+    trainings = {part: Training(cfgs[part], Path(runs[part]), part, epochs.get(part))
+                 for part in ("policy", "gaze")}  # the policy first: its bar is the one shown
+    trained = train_parallel(trainings, data, len(PARTS), max_steps, device, threads, progress)
+    return {part: trained[part] for part in PARTS}
