@@ -138,3 +138,29 @@ def test_ensemble_members_trained_on_another_fovea_are_refused(runs):
     other = DaaPolicy.from_run(runs["no-gaze"], gaze_run=runs["gaze"])
     with pytest.raises(CheckpointError, match="must share"):
         EnsemblePolicy([one, other])
+
+
+def test_members_with_one_frozen_backbone_run_it_once_a_step_and_plan_as_apart(runs):
+    """The shipped reference's members share the frozen ImageNet backbone bit for bit: the
+    ensemble runs it once per step, and every plan is exactly what the members give apart."""
+    from daa.eval.policies import SharedBackbone
+
+    gaze = str(runs["gaze"])
+    one, two = (DaaPolicy.from_run(runs[r], gaze_run=gaze) for r in ("policy", "policy-s1"))
+    assert EnsemblePolicy([one, two]).shared_backbones == 1  # trained backbones differ: not shared
+    one, two = (DaaPolicy.from_run(runs[r], gaze_run=gaze) for r in ("policy", "policy-s1"))
+    two.policy_model.backbone.load_state_dict(one.policy_model.backbone.state_dict())
+    obs, g = _obs(np.random.default_rng(3)), np.array([0.4, 0.5, 0.35, 0.5])
+    apart = average_plans([p.plan(obs, g, p.encode("grasp the red nut")) for p in (one, two)])
+    ens = EnsemblePolicy([one, two])
+    assert ens.shared_backbones == 2
+    assert isinstance(one.policy_model.backbone, SharedBackbone)
+    assert two.policy_model.backbone is one.policy_model.backbone
+    calls = []
+    one.policy_model.backbone.inner.register_forward_hook(lambda *_: calls.append(1))
+    together = ens.plan(obs, g, ens.encode("grasp the red nut"))
+    assert len(calls) == 1
+    assert np.array_equal(together.local_delta, apart.local_delta)
+    assert np.array_equal(together.trajectory, apart.trajectory)
+    ens.plan(_obs(np.random.default_rng(4)), g, ens.encode("grasp the red nut"))
+    assert len(calls) == 2  # another view, another pass

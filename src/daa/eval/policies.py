@@ -216,6 +216,7 @@ class EnsemblePolicy:
                 raise CheckpointError("ensemble members must share the fovea, the vergence hold "
                                       "and the vision input of their training")
         self.members = members
+        self.shared_backbones = share_backbones([m.policy_model for m in members])
 
     def __getattr__(self, name: str) -> Any:  # side_frac, looks, last_prob, ...: the first's
         if name == "members":
@@ -231,6 +232,53 @@ class EnsemblePolicy:
     def plan(self, obs: dict[str, np.ndarray], gaze: np.ndarray, lang: Any) -> Plan:
         plans = [m.plan(obs, gaze, code) for m, code in zip(self.members, lang, strict=True)]
         return average_plans(plans)
+
+
+class SharedBackbone(torch.nn.Module):
+    """One vision backbone for policies whose backbones are bitwise equal (an ensemble of
+    one recipe with the frozen ImageNet backbone): each step every member passes it the same
+    crops and language, so it runs once and the others get its maps (8 of a member's 12 ms
+    a step on this CPU)."""
+
+    def __init__(self, backbone: torch.nn.Module):
+        super().__init__()
+        self.inner = backbone
+        self._last: tuple | None = None
+
+    def forward(self, images: torch.Tensor, cond: torch.Tensor | None = None) -> list[torch.Tensor]:
+        last = self._last
+        if last is not None and _same(last[0], images) and _same(last[1], cond):
+            return last[2]
+        maps = self.inner(images, cond)
+        self._last = (images, cond, maps)
+        return maps
+
+
+def _same(a: torch.Tensor | None, b: torch.Tensor | None) -> bool:
+    return a is b or (a is not None and b is not None and a.shape == b.shape and torch.equal(a, b))
+
+
+def share_backbones(models: list[torch.nn.Module]) -> int:
+    """Give every model whose `backbone` holds the same tensors as the first's that one
+    backbone, run once per input (`SharedBackbone`); returns how many share it. Exact: equal
+    weights on equal inputs give equal maps, so the plans do not change."""
+    first = getattr(models[0], "backbone", None)
+    if first is None:
+        return 0
+    shared = first if isinstance(first, SharedBackbone) else SharedBackbone(first)
+    reference = shared.inner.state_dict()
+    count = 0
+    for model in models:
+        theirs = getattr(model, "backbone", None)
+        if theirs is None:
+            continue
+        mine = (theirs.inner if isinstance(theirs, SharedBackbone) else theirs).state_dict()
+        if mine.keys() == reference.keys() and all(
+                mine[k].dtype == v.dtype and mine[k].shape == v.shape and torch.equal(mine[k], v)
+                for k, v in reference.items()):
+            model.backbone = shared
+            count += 1
+    return count
 
 
 def average_plans(plans: list[Plan]) -> Plan:
