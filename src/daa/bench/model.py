@@ -6,6 +6,9 @@
   one is fed here.
 - Training step (batch 8): forward, losses, backward and an AdamW step, for the gaze
   predictor and the policy predictor, on random inputs of the right shapes.
+- Ensemble plan (`--ensemble RUN`, a run folder with an `ensemble.json`, e.g.
+  models/reference): one plan of its members on one observation, each with its own
+  backbone pass against their bitwise-equal backbones run once (`SharedBackbone`).
 - FLOPs (torch.utils.flop_counter on the meta device, so nothing is allocated or run):
   the policy's FiLM EfficientNetV2 on a fovea crop against the same network on the whole
   frame (the paper: 256x256 instead of 1280x720).
@@ -44,6 +47,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--threads", type=int, default=0, help="torch CPU threads (0 = default)")
     parser.add_argument("--device", default="cpu", help="torch device")
     parser.add_argument("--flops-backbone", default="efficientnetv2_s", help="backbone for FLOPs")
+    parser.add_argument("--ensemble", type=Path, default=None, metavar="RUN",
+                        help="also time the plan of RUN's ensemble, members apart against their shared backbone")
     parser.add_argument("--json", type=Path, default=None, help="also write the results here")
 
 
@@ -88,7 +93,7 @@ def control_step_seconds(cfg: DaaConfig, height: int, width: int, repeats: int, 
     @torch.inference_mode()
     def step():
         small = resize_global(left, cfg.gaze.image_height, cfg.gaze.image_width)
-        _, left_xy = gaze.predict(small, lang, sample=False)
+        _, left_xy = gaze.predict(small, lang, sample=False, state=state)
         right_xy = right_gaze_from_left(
             left_xy, torch.full((1,), float("nan"), device=device), fx, baseline, width, fallback_depth=0.6
         )
@@ -129,7 +134,7 @@ def train_step_seconds(cfg: DaaConfig, batch: int, repeats: int, device) -> dict
 
     def gaze_step():
         opt_g.zero_grad(set_to_none=True)
-        gaze.loss(gaze(image, lang), gaze_xy, valid).backward()
+        gaze.loss(gaze(image, lang, state), gaze_xy, valid).backward()
         opt_g.step()
 
     def policy_step():
@@ -141,6 +146,30 @@ def train_step_seconds(cfg: DaaConfig, batch: int, repeats: int, device) -> dict
         "gaze_train_step_s": _median_time(gaze_step, repeats, device),
         "policy_train_step_s": _median_time(policy_step, repeats, device),
     }
+
+
+def ensemble_plan_seconds(run: Path, height: int, width: int, repeats: int, device) -> dict:
+    """Median seconds of one plan of `run`'s ensemble: its members one after the other, each
+    with its own backbone pass (as loaded), then as `EnsemblePolicy` (equal backbones run once)."""
+    import numpy as np
+
+    from daa.data.schema import IMAGE_LEFT, IMAGE_RIGHT, STATE
+    from daa.eval.policies import DaaPolicy, EnsemblePolicy, ensemble_members
+
+    members = [DaaPolicy.from_run(run, str(device)),
+               *(DaaPolicy.policy_of(r, str(device)) for r in ensemble_members(run))]
+    rng = np.random.default_rng(0)
+    obs = {IMAGE_LEFT: rng.integers(0, 255, (height, width, 3), dtype=np.uint8),
+           IMAGE_RIGHT: rng.integers(0, 255, (height, width, 3), dtype=np.uint8),
+           STATE: np.r_[0.4, 0.2, 0.3, 1, 0, 0, 0, 1, 0, 1.0, 0.4, -0.2, 0.3, 1, 0, 0, 0, 1, 0, 1.0]}
+    gaze = np.array([0.4, 0.5, 0.35, 0.5])
+    langs = [m.encode("pick up the red block with the left gripper") for m in members]
+    apart = _median_time(lambda: [m.plan(obs, gaze, code) for m, code in zip(members, langs, strict=True)],
+                         repeats, device)
+    ensemble = EnsemblePolicy(members)
+    shared = _median_time(lambda: ensemble.plan(obs, gaze, langs), repeats, device)
+    return {"members": len(members), "sharing_backbone": ensemble.shared_backbones,
+            "apart_s": apart, "shared_s": shared}
 
 
 def vision_flops(backbone: str, film_dim: int, fovea: int, height: int, width: int) -> dict[str, float]:
@@ -193,6 +222,12 @@ def run(args: argparse.Namespace) -> int:
     print(f"\nFiLM {args.flops_backbone} per eye: fovea {paper.fovea.size}x{paper.fovea.size} "
           f"{flops['fovea']:.2f} GFLOPs vs whole 720x1280 {flops['whole']:.2f} GFLOPs "
           f"({flops['whole'] / flops['fovea']:.1f}x)")
+    doc = {"presets": results, "vision_gflops": flops}
+    if args.ensemble is not None:
+        e = doc["ensemble"] = ensemble_plan_seconds(args.ensemble, height, width, args.repeats, device)
+        print(f"\nensemble {args.ensemble} ({e['members']} members, {e['sharing_backbone']} sharing one "
+              f"backbone): plan {e['apart_s'] * 1e3:.1f} ms apart, {e['shared_s'] * 1e3:.1f} ms shared "
+              f"({e['apart_s'] / e['shared_s']:.2f}x)")
     if args.json:
-        args.json.write_text(json.dumps({"presets": results, "vision_gflops": flops}, indent=2) + "\n")
+        args.json.write_text(json.dumps(doc, indent=2) + "\n")
     return 0
