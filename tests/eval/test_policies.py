@@ -154,10 +154,11 @@ def test_members_with_one_frozen_backbone_run_it_once_a_step_and_plan_as_apart(r
     apart = average_plans([p.plan(obs, g, p.encode("grasp the red nut")) for p in (one, two)])
     ens = EnsemblePolicy([one, two])
     assert ens.shared_backbones == 2
-    assert isinstance(one.policy_model.backbone, SharedBackbone)
+    assert isinstance(one.policy_model.backbone.forward, SharedBackbone)
     assert two.policy_model.backbone is one.policy_model.backbone
+    assert list(two.policy_model.state_dict()) == list(one.policy_model.state_dict())  # names kept
     calls = []
-    one.policy_model.backbone.inner.register_forward_hook(lambda *_: calls.append(1))
+    one.policy_model.backbone.conv_stem.register_forward_hook(lambda *_: calls.append(1))
     together = ens.plan(obs, g, ens.encode("grasp the red nut"))
     assert len(calls) == 1
     assert np.array_equal(together.local_delta, apart.local_delta)

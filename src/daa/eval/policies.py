@@ -234,22 +234,22 @@ class EnsemblePolicy:
         return average_plans(plans)
 
 
-class SharedBackbone(torch.nn.Module):
-    """One vision backbone for policies whose backbones are bitwise equal (an ensemble of
-    one recipe with the frozen ImageNet backbone): each step every member passes it the same
-    crops and language, so it runs once and the others get its maps (8 of a member's 12 ms
-    a step on this CPU)."""
+class SharedBackbone:
+    """The forward of one vision backbone that policies with bitwise-equal backbones (an
+    ensemble of one recipe with the frozen ImageNet backbone) all hold: each step every
+    member passes it the same crops and language, so it runs once and the others get its
+    maps (8 of a member's 12 ms a step on this CPU). It replaces the module's `forward` on
+    the instance only, so the members' weights keep their names (`state_dict`, exports)."""
 
     def __init__(self, backbone: torch.nn.Module):
-        super().__init__()
-        self.inner = backbone
+        self.compute = type(backbone).forward.__get__(backbone)
         self._last: tuple | None = None
 
-    def forward(self, images: torch.Tensor, cond: torch.Tensor | None = None) -> list[torch.Tensor]:
+    def __call__(self, images: torch.Tensor, cond: torch.Tensor | None = None) -> list[torch.Tensor]:
         last = self._last
         if last is not None and _same(last[0], images) and _same(last[1], cond):
             return last[2]
-        maps = self.inner(images, cond)
+        maps = self.compute(images, cond)
         self._last = (images, cond, maps)
         return maps
 
@@ -260,25 +260,26 @@ def _same(a: torch.Tensor | None, b: torch.Tensor | None) -> bool:
 
 def share_backbones(models: list[torch.nn.Module]) -> int:
     """Give every model whose `backbone` holds the same tensors as the first's that one
-    backbone, run once per input (`SharedBackbone`); returns how many share it. Exact: equal
-    weights on equal inputs give equal maps, so the plans do not change."""
+    module, its forward run once per input (`SharedBackbone`); returns how many hold it
+    (1: none shares). Exact: equal weights on equal inputs give equal maps."""
     first = getattr(models[0], "backbone", None)
     if first is None:
         return 0
-    shared = first if isinstance(first, SharedBackbone) else SharedBackbone(first)
-    reference = shared.inner.state_dict()
-    count = 0
-    for model in models:
-        theirs = getattr(model, "backbone", None)
-        if theirs is None:
-            continue
-        mine = (theirs.inner if isinstance(theirs, SharedBackbone) else theirs).state_dict()
-        if mine.keys() == reference.keys() and all(
-                mine[k].dtype == v.dtype and mine[k].shape == v.shape and torch.equal(mine[k], v)
-                for k, v in reference.items()):
-            model.backbone = shared
-            count += 1
-    return count
+    reference = first.state_dict()
+
+    def equal(backbone) -> bool:
+        mine = backbone.state_dict()
+        return mine.keys() == reference.keys() and all(
+            mine[k].dtype == v.dtype and mine[k].shape == v.shape and torch.equal(mine[k], v)
+            for k, v in reference.items())
+
+    same = [m for m in models[1:] if getattr(m, "backbone", None) is not None
+            and (m.backbone is first or equal(m.backbone))]
+    if same and not isinstance(first.__dict__.get("forward"), SharedBackbone):
+        first.forward = SharedBackbone(first)
+    for m in same:
+        m.backbone = first
+    return 1 + len(same)
 
 
 def average_plans(plans: list[Plan]) -> Plan:
