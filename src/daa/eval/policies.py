@@ -255,13 +255,17 @@ class SharedBackbone:
 
 
 def _same(a: torch.Tensor | None, b: torch.Tensor | None) -> bool:
-    return a is b or (a is not None and b is not None and a.shape == b.shape and torch.equal(a, b))
+    from daa.train.checkpoint import same_tensor
+
+    return a is b or (a is not None and b is not None and same_tensor(a, b))
 
 
 def share_backbones(models: list[torch.nn.Module]) -> int:
     """Give every model whose `backbone` holds the same tensors as the first's that one
     module, its forward run once per input (`SharedBackbone`); returns how many hold it
     (1: none shares). Exact: equal weights on equal inputs give equal maps."""
+    from daa.train.checkpoint import same_tensor
+
     first = getattr(models[0], "backbone", None)
     if first is None:
         return 0
@@ -269,9 +273,7 @@ def share_backbones(models: list[torch.nn.Module]) -> int:
 
     def equal(backbone) -> bool:
         mine = backbone.state_dict()
-        return mine.keys() == reference.keys() and all(
-            mine[k].dtype == v.dtype and mine[k].shape == v.shape and torch.equal(mine[k], v)
-            for k, v in reference.items())
+        return mine.keys() == reference.keys() and all(same_tensor(mine[k], v) for k, v in reference.items())
 
     same = [m for m in models[1:] if getattr(m, "backbone", None) is not None
             and (m.backbone is first or equal(m.backbone))]

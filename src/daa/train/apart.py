@@ -95,13 +95,7 @@ def train_apart(cfg: DaaConfig, data: str | Path, runs: dict[str, Path],
     (its batch, `train.vision_cache`), with the same training views. A run left unfinished
     resumes exactly. The views are built once, before the two start. Returns each run's
     `RunResult.to_dict()`; a run that fails raises its error here."""
-    from daa.errors import ConfigError
-    from daa.train.trainer import view_settings
-
     cfgs = {"gaze": cfg, "policy": policy_cfg or cfg}
-    if view_settings(cfgs["policy"]) != view_settings(cfg):
-        raise ConfigError("the policy's config must cut the same training views as the gaze "
-                          "predictor's (input sizes, fovea side and size, margin)")
     trainings = {part: Training(cfgs[part], Path(runs[part]), part, epochs.get(part))
                  for part in ("policy", "gaze")}  # the policy first: its bar is the one shown
     trained = train_parallel(trainings, data, len(PARTS), max_steps, device, threads, progress)

@@ -59,6 +59,11 @@ def save_tensors(tensors: dict[str, torch.Tensor], path: Path) -> None:
     save_file({k: v.detach().cpu().contiguous().clone() for k, v in tensors.items()}, str(path))
 
 
+def same_tensor(a: torch.Tensor, b: torch.Tensor) -> bool:
+    """Bitwise equal: same dtype, shape and values."""
+    return a.dtype == b.dtype and a.shape == b.shape and torch.equal(a, b)
+
+
 def save_tensors_sharing(tensors: dict[str, torch.Tensor], path: Path, base: Path) -> list[str]:
     """Write `tensors` to `path` leaving out those bitwise equal to the same-named tensors
     of the safetensors file `base` (named, with its SHA-256, in the metadata; `read_tensors`
@@ -68,8 +73,7 @@ def save_tensors_sharing(tensors: dict[str, torch.Tensor], path: Path, base: Pat
     theirs = read_tensors(base)
     if _shared_of(base) is not None:
         raise CheckpointError(f"{base}: shares tensors with another file itself; share with that one")
-    shared = sorted(k for k, v in tensors.items() if k in theirs and theirs[k].dtype == v.dtype
-                    and theirs[k].shape == v.shape and torch.equal(theirs[k], v.detach().cpu()))
+    shared = sorted(k for k, v in tensors.items() if k in theirs and same_tensor(theirs[k], v.detach().cpu()))
     own = {k: v.detach().cpu().contiguous().clone() for k, v in tensors.items() if k not in shared}
     link = {"base": os.path.relpath(base, path.parent), "sha256": sha256_file(base), "names": shared}
     save_file(own, str(path), metadata={SHARED: json.dumps(link)})
