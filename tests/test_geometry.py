@@ -175,3 +175,14 @@ def test_gaze_cell_and_centre(module):
     np.testing.assert_allclose(
         np.asarray(centre), [[0.5 / 32, 0.5 / 18], [31.5 / 32, 17.5 / 18], [16.5 / 32, 4.5 / 18]]
     )
+
+
+def test_rotvec_of_a_quarter_turn_about_z_and_of_zero():
+    from daa.geometry import matrix_from_rotvec
+
+    R = matrix_from_rotvec(np.array([0.0, 0.0, np.pi / 2]))
+    np.testing.assert_allclose(R @ np.array([1.0, 0.0, 0.0]), [0.0, 1.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(matrix_from_rotvec(np.zeros(3)), np.eye(3), atol=1e-12)
+    batch = matrix_from_rotvec(np.array([[0.3, -0.2, 0.1], [1.0, 2.0, -0.5]]))
+    np.testing.assert_allclose(batch @ np.swapaxes(batch, -1, -2), np.broadcast_to(np.eye(3), (2, 3, 3)),
+                               atol=1e-12)

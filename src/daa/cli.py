@@ -22,6 +22,7 @@ from daa.errors import DaaError
 COMMAND_MODULES = (
     "daa.data.cli",  # daa dataset info|validate|show
     "daa.sim.cli",  # daa generate
+    "daa.teleop.cli",  # daa teleop
     "daa.models.cli",  # daa model summary
     "daa.train.cli",  # daa train gaze|policy|all
     "daa.annotate.cli",  # daa annotate

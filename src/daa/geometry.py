@@ -311,3 +311,17 @@ def cell_center(index: Array, rows: int = 18, cols: int = 32) -> Array:
     index = np.asarray(index)
     row, col = index // cols, index % cols
     return np.stack([(col + 0.5) / cols, (row + 0.5) / rows], axis=-1)
+
+
+def matrix_from_rotvec(v: Array) -> Array:
+    """Rotation matrices [..., 3, 3] of rotation vectors [..., 3] (axis times angle, rad),
+    by Rodrigues' formula: R = I + sin(a) K + (1 - cos(a)) K^2 with K the axis' cross matrix."""
+    v = np.asarray(v, np.float64)
+    angle = np.linalg.norm(v, axis=-1)[..., None, None]
+    axis = v / np.maximum(angle[..., 0], _EPS)
+    x, y, z = axis[..., 0], axis[..., 1], axis[..., 2]
+    zero = np.zeros_like(x)
+    K = np.stack([np.stack([zero, -z, y], -1), np.stack([z, zero, -x], -1),
+                  np.stack([-y, x, zero], -1)], -2)
+    eye = np.broadcast_to(np.eye(3), K.shape)
+    return eye + np.sin(angle) * K + (1.0 - np.cos(angle)) * (K @ K)

@@ -32,12 +32,12 @@ def test_a_resume_writes_depth_in_the_datasets_own_form(tmp_path):
     """New datasets store LeRobot's depth image; one holding the older arrays keeps them."""
     from daa.data.schema import Schema
     from daa.data.synthetic import write_sample_dataset
-    from daa.sim.generate import _dataset_schema
+    from daa.sim.generate import dataset_schema
 
-    assert _dataset_schema(tmp_path / "new", None, None, None, None).depth_storage == "image"
+    assert dataset_schema(tmp_path / "new", None, None, None, None).depth_storage == "image"
     old = Schema(image_height=16, image_width=24, depth=True, depth_storage="array")
     write_sample_dataset(tmp_path / "old", episodes=1, length=3, schema=old)
-    resumed = _dataset_schema(tmp_path / "old", None, None, None, None)
+    resumed = dataset_schema(tmp_path / "old", None, None, None, None)
     assert resumed == old
 
 

@@ -321,7 +321,9 @@ CLUTTERS = ("none", "some")
 """Distractor objects on the table: none, or some (`daa.sim.clutter`)."""
 TABLE_HEIGHTS = ("standard", "low", "high")
 """The table top's height against the robots and the head camera (`daa.sim.variations.TABLE_HEIGHT`)."""
-SOURCES = ("sim", "real")
+SOURCES = ("sim", "human", "real")
+"""Who drove the arms: the simulator's scripted expert (`sim`), a person teleoperating the
+simulator (`human`, `daa teleop`) or a real robot's recording (`real`)."""
 
 
 @dataclass(frozen=True)
@@ -343,7 +345,8 @@ class EpisodeMeta:
     success: bool = True
     """Whether the demonstration (or rollout) succeeded."""
     source: str = "sim"
-    """`sim` for the simulator, `real` for a real-robot recording."""
+    """`sim`: the simulator's scripted expert; `human`: a person at `daa teleop` in the
+    simulator; `real`: a real-robot recording."""
     seed: int | None = None
     """The seed that regenerates this episode in the simulator, if any."""
     extra: dict = field(default_factory=dict)

@@ -87,7 +87,8 @@ LEGACY_CONTROLLER_KP = 700.0
 
 
 def recorded_controller_kp(meta) -> float | None:
-    """The arm stiffness a dataset episode (`EpisodeMeta`) was simulated with; None if real."""
-    if meta.source != "sim":
+    """The arm stiffness a dataset episode (`EpisodeMeta`) was simulated with (by the
+    scripted expert or a person at `daa teleop`); None if real."""
+    if meta.source == "real":
         return None
     return float((meta.extra or {}).get("controller_kp", LEGACY_CONTROLLER_KP))

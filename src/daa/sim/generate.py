@@ -155,7 +155,7 @@ def _simulate(task: str, seed: int, variation: dict, sim_options: dict, noise):
 # --- parent side ---------------------------------------------------------------------------
 
 
-def _dataset_schema(out: Path, height, width, depth, image_kind) -> Schema:
+def dataset_schema(out: Path, height, width, depth, image_kind) -> Schema:
     """The schema to write with: what is given, the rest from a resumed dataset's info.json
     (else the defaults), so `generate --out EXISTING` needs no repeated size."""
     from daa.data import layout
@@ -170,7 +170,7 @@ def _dataset_schema(out: Path, height, width, depth, image_kind) -> Schema:
     return Schema(**{k: base[k] if v is None else v for k, v in given.items()})
 
 
-def _dataset_kp(metas, requested: float | None, out) -> float:
+def dataset_kp(metas, requested: float | None, out) -> float:
     """The arm stiffness to record with: the existing episodes' (which must agree with
     `requested`), else `requested`, else the simulator's default."""
     recorded = {recorded_controller_kp(m) for m in metas} - {None}
@@ -230,7 +230,7 @@ def generate(
         raise ConfigError(f"episodes must be >= 0 and workers >= 1, got {episodes} and {workers}")
     allowed = parse_variations(variations)
     command_noise = CommandNoise(noise, local_sigma=local_noise)
-    schema = _dataset_schema(Path(out), height, width, depth, image_kind)
+    schema = dataset_schema(Path(out), height, width, depth, image_kind)
     height, width, depth = schema.image_height, schema.image_width, schema.depth
     calib = calibration(StereoRig(), width, height)
     summary = GenerateSummary(tasks={t: TaskStats() for t in tasks})
@@ -241,7 +241,7 @@ def generate(
             name = meta.extra.get("task", meta.task_group) if meta.extra else meta.task_group
             if name in done and meta.seed is not None:
                 done[name].add(int(meta.seed))
-        kp = _dataset_kp(writer.episode_metas(), controller_kp, out)
+        kp = dataset_kp(writer.episode_metas(), controller_kp, out)
         sim_options = {"height": height, "width": width, "depth": depth, "controller_kp": kp}
         for t in tasks:
             summary.tasks[t].existing = len(done[t])
