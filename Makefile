@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
-.PHONY: setup demo test lint bench clean lerobot-check
+.PHONY: setup browser demo test lint bench clean lerobot-check
 
 setup: $(STAMP)
 
@@ -18,6 +18,14 @@ $(STAMP): pyproject.toml constraints.txt
 	$(PY) -m pip install --quiet -c constraints.txt -e '.[dev]'
 	touch $(STAMP)
 
+# Debian's chromium, which the teleop browser test drives (tests/teleop/test_browser.py):
+# installed once, as root or through sudo, when it is not on the PATH.
+browser:
+	@command -v chromium >/dev/null 2>&1 || { \
+	  sudo=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
+	  echo "installing Debian's chromium for the browser test"; \
+	  $$sudo apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$sudo apt-get install -y -qq chromium >/dev/null; }
+
 demo: $(STAMP)
 	$(VENV)/bin/daa demo
 
@@ -25,7 +33,7 @@ demo: $(STAMP)
 # its module fixtures are built once): 2 halves the suite on the 2-core CI machine.
 TEST_WORKERS ?= 2
 test: export OMP_NUM_THREADS ?= 1
-test: $(STAMP)
+test: $(STAMP) browser
 	$(VENV)/bin/ruff check src tests
 	$(VENV)/bin/pytest -n $(TEST_WORKERS) --dist loadfile
 

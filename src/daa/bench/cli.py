@@ -16,6 +16,7 @@ BENCHMARKS = {
     "model": "model latency, training-step time and foveation FLOPs",
     "train": "input pipeline and training throughput",
     "annotate": "annotator throughput",
+    "teleop": "teleoperation latency and frame rate in a headless browser on localhost",
 }
 
 

@@ -169,12 +169,17 @@ class StereoRenderer:
         metres = self._near / (1.0 - z_buffer * (1.0 - self._near / self._far))
         return rgb, metres.astype(np.float32)
 
-    def render(self, data: mujoco.MjData, depth: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-        """(left rgb, right rgb, left depth in metres or None), uint8 HxWx3 and float32 HxW."""
+    def render(self, data: mujoco.MjData, depth: bool, on_left=None) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """(left rgb, right rgb, left depth in metres or None), uint8 HxWx3 and float32 HxW.
+
+        `on_left(left_rgb)`, when given, is called as soon as the left eye is rendered,
+        before the right one: a live view shows it one eye's render sooner."""
         if self._model is None:
             raise RuntimeError("StereoRenderer.set_model must be called before render")
         self._gl.make_current()
         left, left_depth = self._render(data, 0, depth)
+        if on_left is not None:
+            on_left(left)
         right, _ = self._render(data, 1, False)
         return left, right, left_depth
 

@@ -67,6 +67,9 @@ class DaaEnv(gym.Env):
         self._steps = 0
         self._depth_m: np.ndarray | None = None
         self._last_obs: dict | None = None
+        self.on_left_image = None
+        """Optional callable given each step's left image as soon as it is rendered, before
+        the right eye and the state are read (a live teleoperation view: `daa.teleop`)."""
 
     # --- gymnasium API ---------------------------------------------------------------------
 
@@ -146,7 +149,7 @@ class DaaEnv(gym.Env):
         return s
 
     def _observe(self) -> dict:
-        left, right, depth = self._renderer.render(self._scene.mj_data, self.config.depth)
+        left, right, depth = self._renderer.render(self._scene.mj_data, self.config.depth, self.on_left_image)
         obs = {IMAGE_LEFT: left, IMAGE_RIGHT: right}
         self._depth_m = depth
         if self.config.depth:

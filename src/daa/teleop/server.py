@@ -3,7 +3,8 @@
 One thread owns the simulator (its OpenGL context is bound to the thread that made it),
 so every station call runs on a one-thread executor; the event loop only moves messages.
 While recording, a control loop steps the station at the dataset's rate (10 Hz) against
-a deadline clock, and every step sends each page one binary frame message:
+a deadline clock (`control_loop`), and every step sends each page one binary frame
+message, the left view as soon as it is rendered (`preview`):
 
     [4 bytes: header length, big-endian][header: JSON status][JPEG of the left image]
 
@@ -84,6 +85,7 @@ class TeleopServer:
         self.axes = OperatorInput()
         self.toggles: list[str] = []
         self.wake = asyncio.Event()
+        self.kick = asyncio.Event()
         self.url = ""
 
     async def call(self, fn, *args):
@@ -126,8 +128,11 @@ class TeleopServer:
                 raise InputError(f"a message must be a JSON object, got {text[:60]!r}")
             kind = message.get("type")
             if kind == "input":
-                self.axes = parse_input(message)
+                before, self.axes = self.axes, parse_input(message)
                 self.toggles += list(self.axes.toggle)
+                if self.axes.arms != before.arms and any(
+                        any(a.move) or any(a.rotate) for a in self.axes.arms.values()):
+                    self.kick.set()  # a new motion: the next step need not wait for the clock
             elif kind == "gaze":
                 self.station.gaze.update(message)
             elif kind == "view":
@@ -172,9 +177,29 @@ class TeleopServer:
             with contextlib.suppress(ConnectionError, RuntimeError):  # a page that just left
                 await c.send_bytes(frame_message({**status, "both": both}, images[both]))
 
+    def preview(self, status: dict, left: np.ndarray) -> None:
+        """The station's mid-step hook (simulator thread): the left view to the pages that
+        show only it, before the right eye is rendered."""
+        message = frame_message({**status, "t": time.time(), "both": False},
+                                encode_jpeg(left, self.config.jpeg_quality))
+        asyncio.run_coroutine_threadsafe(self._send_preview(message), self.loop)
+
+    async def _send_preview(self, message: bytes) -> None:
+        for c in [c for c, both in self.clients.items() if not both]:
+            with contextlib.suppress(ConnectionError, RuntimeError):
+                await c.send_bytes(message)
+
     async def control_loop(self) -> None:
-        """Step while recording, at the dataset's rate on a deadline clock; wait otherwise."""
+        """Step while recording, at the dataset's rate on a deadline clock; wait otherwise.
+
+        A new motion (a key or stick leaving rest, or changing) starts the next step as soon
+        as the simulator is free and the clock re-phases from it: the operator's command
+        waits for the simulator, not for the clock. Each step still advances the simulation
+        by one control period, so the recording is the same 10 Hz data; only the wall time
+        between two steps shortens, once per new motion."""
         loop = asyncio.get_running_loop()
+        self.loop = loop
+        self.station.on_preview = self.preview
         period = 1.0 / self.station.schema.fps
         deadline = loop.time()
         while True:
@@ -183,17 +208,26 @@ class TeleopServer:
                 await self.wake.wait()
                 deadline = loop.time()
                 continue
+            before = (self.station.seed, self.station.phase)
+            self.kick.clear()
             try:
                 await self.call(self.station.step, self._take_input())
             except DaaError as e:  # e.g. an impossible pose: the operator decides what next
                 self.station.message = f"error: {e}"
                 await self.call(self.station.end)
-            await self.send_frame()
+            if (self.station.seed, self.station.phase) != before:
+                await self.send_frame()  # a new episode, or the end of this one
+            else:  # the left view went out mid-step (`preview`); both eyes need the right
+                await self.send_frame([c for c, both in self.clients.items() if both])
             deadline += period
             delay = deadline - loop.time()
             if delay < -period:  # fell behind (a slow step): catch up without a burst
                 deadline, delay = loop.time(), 0.0
-            await asyncio.sleep(max(0.0, delay))
+            if delay > 0:
+                with contextlib.suppress(TimeoutError):
+                    await asyncio.wait_for(self.kick.wait(), delay)
+            if self.kick.is_set():  # a new motion since the step began: step now, re-phased
+                deadline = loop.time()
 
     # --- running --------------------------------------------------------------------------
 

@@ -133,6 +133,10 @@ class TeleopStation:
         self.phase = "ready"
         self.message = ""
         self.last_step_s = 0.0
+        self.on_preview = None
+        """Optional `on_preview(status, left_image)`, called mid-step as soon as the step's
+        left image is rendered (the page shows it before the right eye is rendered)."""
+        self._stepping = False
         self.next_episode()
 
     # --- episodes ---------------------------------------------------------------------------
@@ -141,9 +145,15 @@ class TeleopStation:
         if task not in self._envs:
             from daa.sim import make
 
-            self._envs[task] = make(task, height=self.schema.image_height, width=self.schema.image_width,
-                                    depth=self.schema.depth, controller_kp=self.kp, max_steps=10**6)
+            env = make(task, height=self.schema.image_height, width=self.schema.image_width,
+                       depth=self.schema.depth, controller_kp=self.kp, max_steps=10**6)
+            env.unwrapped.on_left_image = self._left_rendered
+            self._envs[task] = env
         return self._envs[task]
+
+    def _left_rendered(self, left: np.ndarray) -> None:
+        if self._stepping and self.on_preview is not None:
+            self.on_preview(self.status(), left)
 
     def _next_task(self) -> str:
         counts = dict.fromkeys(self.config.tasks, 0)
@@ -269,7 +279,11 @@ class TeleopStation:
         self.rows.setdefault(GAZE, []).append(gaze)
         self.rows.setdefault(DUAL_ACTION, []).append(np.array([label], np.int64))
         self.gaze_now, self.mode, self.input_seq = gaze, int(label), operator.seq
-        self.obs, _, success, _, _ = self.env.step(action)
+        self._stepping = True
+        try:
+            self.obs, _, success, _, _ = self.env.step(action)
+        finally:
+            self._stepping = False
         self.last_step_s = time.perf_counter() - t0
         if success:
             self.success = True
@@ -292,14 +306,13 @@ class TeleopStation:
 
     def status(self) -> dict:
         """The episode's state for the page (JSON)."""
-        metas = self.writer.episode_metas()
         return {
             "phase": self.phase, "task": self.task, "seed": self.seed,
             "instruction": self.env.unwrapped.instruction, "variation": self.variation,
             "step": self.steps, "max_steps": self.config.max_steps,
             "mode": "local" if self.mode else "global",
             "gaze": [None if not np.isfinite(v) else round(float(v), 4) for v in self.gaze_now],
-            "episodes": len(metas), "kept": self.tally.kept, "successes": self.tally.successes,
+            "episodes": self.writer.num_episodes, "kept": self.tally.kept, "successes": self.tally.successes,
             "discarded": self.tally.discarded, "assist": self.config.assist,
             "gaze_source": EXPERT if self.config.assist == "gaze" else self.gaze.name,
             "message": self.message, "step_ms": round(self.last_step_s * 1000, 1),

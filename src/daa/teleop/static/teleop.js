@@ -10,7 +10,7 @@ const ctx = canvas.getContext("2d");
 const $ = (id) => document.getElementById(id);
 const SCALE = 2;  // canvas pixels per image pixel
 
-const stats = window.daaStats = { frames: [], frameToScreen: [], keyToMotion: [], errors: [] };
+const stats = window.daaStats = { frames: [], frameToScreen: [], keyToMotion: [], stepMs: [], errors: [] };
 let ws = null;
 let status = null;        // the last frame's header
 let bitmap = null;        // the last frame's image
@@ -62,6 +62,7 @@ function show(header, bmp) {
   if (header.phase === "recording" || header.step > 0) {
     stats.frames.push(now);
     stats.frameToScreen.push(now - header.t * 1000);
+    stats.stepMs.push(header.step_ms);
   }
   while (pendingKeys.length && header.input_seq >= pendingKeys[0].seq && header.step > 0) {
     stats.keyToMotion.push(performance.now() - pendingKeys.shift().t);
