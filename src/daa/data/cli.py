@@ -1,4 +1,4 @@
-"""`daa dataset info|validate|show`: thin wrappers over daa.data."""
+"""`daa dataset info|validate|show|gaze|sample`: thin wrappers over daa.data."""
 
 from __future__ import annotations
 
@@ -38,6 +38,16 @@ def _show(args) -> int:
     with DaaDataset(args.path) as ds:
         out = render_episode(ds, args.episode, args.out, max_frames=args.frames)
     print(f"wrote {out}")
+    return 0
+
+
+def _gaze(args) -> int:
+    from daa.data.gaze_stats import format_gaze_table, gaze_behaviour
+    from daa.data.reader import DaaDataset
+
+    with DaaDataset(args.path) as ds:
+        episodes = None if args.episodes is None else list(range(min(args.episodes, ds.num_episodes)))
+        print(format_gaze_table(gaze_behaviour(ds, episodes), ds.schema.fps))
     return 0
 
 
@@ -89,6 +99,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, help="output file, .png or .mp4")
     p.add_argument("--frames", type=int, default=24, help="frames in a contact sheet")
     p.set_defaults(func=_show)
+
+    p = sub.add_parser(
+        "gaze", help="fixation lengths and how far the gaze leads the hand, per source and task group",
+        description="How the recorded gaze behaves (daa.data.gaze_stats), e.g. a person's at "
+        "daa teleop against the scripted expert's: daa dataset gaze data/human",
+    )
+    p.add_argument("path")
+    p.add_argument("--episodes", type=_at_least_one, default=None,
+                   help="only the first N episodes (default all)")
+    p.set_defaults(func=_gaze)
 
     p = sub.add_parser("sample", help="write a synthetic sample dataset (moving shapes)")
     p.add_argument("path")
