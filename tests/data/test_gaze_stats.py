@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from daa.data.gaze_stats import fixations, gaze_lead
+from daa.data.gaze_stats import fixations, hand_arrivals
 
 
 def test_fixations_split_at_saccades_and_at_a_lost_gaze():
@@ -14,12 +14,11 @@ def test_fixations_split_at_saccades_and_at_a_lost_gaze():
     assert fixations(np.full((3, 2), np.nan), np.array([0.05, 0.05])) == []
 
 
-def test_the_lead_is_the_shift_that_brings_the_hand_under_the_gaze():
-    t = np.arange(40, dtype=float)
-    gaze = np.stack([10 * t, 5 * t], axis=1)
-    hand = np.stack([gaze[np.clip(t.astype(int) - 4, 0, None)],  # the acting hand: 4 steps behind
-                     np.full((40, 2), 1e4)], axis=1)             # the other hand: far away
-    k, d = gaze_lead(gaze, hand, max_lag=10)
-    assert k == 4 and d == 0.0
-    k, d = gaze_lead(gaze, hand, max_lag=2)  # beyond the search: the nearest shift it has
-    assert k == 2 and d > 0
+def test_the_lead_is_how_long_the_eyes_were_there_before_the_hand():
+    T = 10
+    inside = np.zeros((3, T), bool)
+    inside[0, 6:] = True   # fixation 0 starts at 2, the hand arrives at 6: 4 frames of lead
+    inside[1, 3:7] = True  # fixation 1 starts at 5, the hand was there from 3: it led by 2
+    # fixation 2 (from 8) is never reached: it counts nowhere
+    assert hand_arrivals([(2, 3), (5, 3), (8, 2)], inside, max_lag=5) == [4, -2]
+    assert hand_arrivals([(2, 3)], inside[:1], max_lag=3) == []  # beyond the window

@@ -44,8 +44,11 @@ def recorded(tmp_path_factory):
         station = StationProcess(root, "--tasks", "grasp", "--assist", "expert")
         page = open_station_page(b, station.url, POINTER)
         page.keyboard.press("Enter")
-        episodes_shown(page, 1)  # the success test ended and kept it
         shot = os.environ.get("DAA_TELEOP_SCREENSHOT")
+        if shot:  # mid-reach, for docs/teleop.md
+            page.wait_for_function("parseInt(document.getElementById('step').textContent) >= 18")
+            page.screenshot(path=shot)
+        episodes_shown(page, 1)  # the success test ended and kept it
         stop(station)
 
         station = StationProcess(root, "--tasks", "grasp")  # a second session appends
@@ -61,8 +64,6 @@ def recorded(tmp_path_factory):
         page.keyboard.up("f")
         page.keyboard.press("Escape")
         page.wait_for_function("document.getElementById('phase').textContent === 'review'")
-        if shot:
-            page.screenshot(path=shot)
         page.keyboard.press("k")
         episodes_shown(page, 2)
         stats = page.evaluate("({keys: daaStats.keyToMotion, frames: daaStats.frames.length, "

@@ -6,10 +6,11 @@ lead. These measures tell a recorded person's gaze from the script's, per source
 
 - a *fixation* is a run of frames whose left gaze stays within `radius` of the fovea side
   of the run's first point (the controller's fixation-hold rule); a lost gaze ends one;
-- the *lead* is the shift k (control steps) that brings the gaze at t closest to the acting
-  hand's image position at t + k (median distance over the episode): how far ahead the
-  eyes are. A hand that never comes near the gaze gives a meaningless lead; the distance
-  at the best shift says how near it came.
+- the *lead* of a fixation is the time from its start until the acting hand's end
+  effector enters the fovea around it (the window of the dual-action rule): how long the
+  eyes were on the spot before the hand got there, negative when the hand was there
+  first. Fixations the hand never reaches (looking at a goal, a glance) count nowhere;
+  the share it does reach is reported beside the lead.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import numpy as np
 
 from daa.data.schema import ARMS, GAZE, STATE
 from daa.fovea import SIDE_FRAC, end_effector_xy
+from daa.geometry import inside_fovea
 
 
 def fixations(left_xy: np.ndarray, radius: np.ndarray) -> list[tuple[int, int]]:
@@ -42,19 +44,23 @@ def fixations(left_xy: np.ndarray, radius: np.ndarray) -> list[tuple[int, int]]:
     return out
 
 
-def gaze_lead(gaze_px: np.ndarray, hand_px: np.ndarray, max_lag: int) -> tuple[int, float]:
-    """(k, distance): the shift k in 0..max_lag minimising the median distance (pixels)
-    between the gaze [T, 2] at t and the hand [T, H, 2] (H hands: the nearer counts) at
-    t + k, and that median distance. (0, nan) when no frame pairs up."""
-    gaze_px, hand_px = np.asarray(gaze_px, np.float64), np.asarray(hand_px, np.float64)
-    best = (0, float("nan"))
-    for k in range(min(max_lag, len(gaze_px) - 1) + 1):
-        g, h = gaze_px[: len(gaze_px) - k], hand_px[k:]
-        d = np.min(np.linalg.norm(h - g[:, None, :], axis=-1), axis=1)
-        d = d[np.isfinite(d)]
-        if d.size and not np.median(d) >= best[1]:  # NaN compares False: the first wins
-            best = (k, float(np.median(d)))
-    return best
+def hand_arrivals(fixes: list[tuple[int, int]], inside: np.ndarray, max_lag: int) -> list[int]:
+    """For each fixation (first frame s) the hand reaches, the frames from s until a hand
+    first enters the fovea around it (negative: the hand was there first, by that many
+    frames). `inside` [F, T]: whether a hand is inside each fixation's fovea at each
+    frame; a fixation the hand does not reach within `max_lag` frames counts nowhere."""
+    out = []
+    for (s, _), row in zip(fixes, inside, strict=True):
+        if row[s]:
+            e = s
+            while e > 0 and row[e - 1]:
+                e -= 1
+            out.append(e - s)
+            continue
+        later = np.flatnonzero(row[s + 1 : s + 1 + max_lag])
+        if later.size:
+            out.append(int(later[0]) + 1)
+    return out
 
 
 @dataclass
@@ -67,10 +73,9 @@ class GazeBehaviour:
     """Frames whose gaze is lost (NaN)."""
     fixation_frames: list[int] = field(default_factory=list)
     """The length (frames) of every fixation."""
+    fixations_in_episodes: int = 0
     leads: list[float] = field(default_factory=list)
-    """Each episode's gaze lead (s)."""
-    distances: list[float] = field(default_factory=list)
-    """Each episode's median gaze-hand distance (px) at its lead."""
+    """For each fixation a hand reached, how long (s) the eyes were there first."""
 
 
 def source_of(meta) -> str:
@@ -97,25 +102,28 @@ def gaze_behaviour(ds, episodes: list[int] | None = None, radius_frac: float = 0
         b.episodes += 1
         b.frames += len(left)
         b.lost += int(np.sum(~np.all(np.isfinite(left), axis=1)))
-        b.fixation_frames += [n for _, n in fixations(left, radius_frac * side)]
-        k, d = gaze_lead(left * (W, H), hands * (W, H), int(round(max_lead_s * fps)))
-        if np.isfinite(d):
-            b.leads.append(k / fps)
-            b.distances.append(d)
+        fixes = fixations(left, radius_frac * side)
+        b.fixation_frames += [n for _, n in fixes]
+        b.fixations_in_episodes += len(fixes)
+        if fixes:
+            anchors = np.stack([left[f] for f, _ in fixes])  # [F, 2]
+            inside = inside_fovea(hands[None], anchors[:, None, None, :], SIDE_FRAC, W / H)  # [F, T, H]
+            arrivals = hand_arrivals(fixes, inside.any(-1), int(round(max_lead_s * fps)))
+            b.leads += [a / fps for a in arrivals]
     return dict(out)
 
 
 def format_gaze_table(stats: dict[tuple[str, str], GazeBehaviour], fps: int) -> str:
     """A markdown table of `gaze_behaviour`'s result."""
-    head = ("| source | task group | episodes | fixation (s), median | fixations / s | gaze lead (s), "
-            "median | gaze-hand distance at the lead (px), median | gaze lost |")
+    head = ("| source | task group | episodes | fixation (s), median | fixations / s | gaze leads "
+            "the hand (s), median [quartiles] | fixations the hand reaches | gaze lost |")
     lines = [head, "|---|---|---|---|---|---|---|---|"]
     for (source, group), b in sorted(stats.items()):
         fix = np.median(b.fixation_frames) / fps if b.fixation_frames else float("nan")
         rate = len(b.fixation_frames) / (b.frames / fps) if b.frames else float("nan")
-        lead = np.median(b.leads) if b.leads else float("nan")
-        dist = np.median(b.distances) if b.distances else float("nan")
+        q = np.percentile(b.leads, [25, 50, 75]) if b.leads else np.full(3, np.nan)
+        reached = len(b.leads) / b.fixations_in_episodes if b.fixations_in_episodes else float("nan")
         lost = b.lost / b.frames if b.frames else float("nan")
-        lines.append(f"| {source} | {group} | {b.episodes} | {fix:.1f} | {rate:.2f} | {lead:.1f} | "
-                     f"{dist:.0f} | {lost:.0%} |")
+        lines.append(f"| {source} | {group} | {b.episodes} | {fix:.1f} | {rate:.2f} | {q[1]:.1f} "
+                     f"[{q[0]:.1f}, {q[2]:.1f}] | {reached:.0%} | {lost:.0%} |")
     return "\n".join(lines)

@@ -22,7 +22,7 @@ from daa.errors import ConfigError, DaaError
 Pose = tuple[np.ndarray, np.ndarray, float]
 """Position (3,) in world metres, rotation (3, 3), gripper opening in [0, 1]."""
 
-DEVICES = ("keyboard", "gamepad", "spacemouse", "none")
+DEVICES = ("keyboard", "gamepad", "none")
 """Input devices a page may report (`none`: nobody at the keys, as with `--assist expert`)."""
 
 

@@ -79,12 +79,15 @@ function draw() {
   const side = status.fovea * imgW * SCALE;  // the fovea square, in canvas pixels
   const leftW = imgW * SCALE, leftH = imgH * SCALE;
   const local = status.mode === "local";
-  if (pointer) {
+  const g = status.gaze;
+  // The fovea around the gaze being recorded: the pointer's (drawn where it is now), or
+  // the assisting expert's (the last step's).
+  const centre = status.gaze_source === "pointer" ? pointer : (g && g[0] !== null ? g : null);
+  if (centre) {
     ctx.strokeStyle = local ? "#f0c674" : "#5fd7ff";
     ctx.lineWidth = 2;
-    ctx.strokeRect(pointer[0] * leftW - side / 2, pointer[1] * leftH - side / 2, side, side);
+    ctx.strokeRect(centre[0] * leftW - side / 2, centre[1] * leftH - side / 2, side, side);
   }
-  const g = status.gaze;
   if (g && g[0] !== null) {  // the gaze recorded with the last step
     ctx.fillStyle = "#ff5f5f";
     ctx.beginPath(); ctx.arc(g[0] * leftW, g[1] * leftH, 4, 0, 2 * Math.PI); ctx.fill();
@@ -103,6 +106,7 @@ function showStatus(s) {
   $("gaze").textContent = s.gaze[0] === null ? "—" : `${s.gaze[0].toFixed(3)}, ${s.gaze[1].toFixed(3)} (${s.gaze_source})`;
   $("episodes").textContent = `${s.episodes} in the dataset; this session ${s.kept} kept (${s.successes} successes), ${s.discarded} discarded`;
   $("assist").textContent = s.assist;
+  if (s.assist === "expert") $("device").textContent = "scripted expert (you gaze)";
   if (s.message) $("message").textContent = s.message;
 }
 
@@ -166,7 +170,7 @@ window.addEventListener("keydown", (e) => {
   if (moving && sendInput("keyboard", keyboardArms()) && (MOVE[key] || ROTATE[key])) {
     pendingKeys.push({ seq, t: performance.now() });
   }
-  $("device").textContent = "keyboard";
+  if (!status || status.assist !== "expert") $("device").textContent = "keyboard";
 });
 
 window.addEventListener("keyup", (e) => {
@@ -209,7 +213,7 @@ function tick() {
     const axes = JSON.stringify(p.arms);
     if (axes !== pad.axes || toggle.length) {
       sendInput("gamepad", p.arms, toggle);
-      $("device").textContent = "gamepad";
+      if (!status || status.assist !== "expert") $("device").textContent = "gamepad";
     }
     pad = { axes, buttons: p.pressed };
   }
