@@ -8,7 +8,10 @@ Playwright, holds motion keys at random moments; the page itself measures
 - key-to-motion: from a key going down to the page drawing the first frame whose step
   applied it. It holds, on average, half a control period (50 ms at 10 Hz: the key waits
   for the next step), the step itself (physics and both eyes' render) and frame-to-screen.
-There is no other library to time against: the step's own cost (`step`) is the floor.
+There is no other library to time against; the reference is the station's own fixed
+clock (a step every 100 ms of wall time, as a robot's control loop runs), timed in the same
+run with the same key timings against the default, where a new motion starts the next step
+as soon as the simulator is free. The step's own cost (`step`) is the floor of either.
 """
 
 from __future__ import annotations
@@ -37,15 +40,17 @@ def _summary(values) -> dict:
             "max": float(v.max())}
 
 
-def run(args: argparse.Namespace) -> int:
+def measure(args: argparse.Namespace, fixed_clock: bool) -> dict:
+    """One recording session in the browser; the page's measures, summarised."""
     from playwright.sync_api import sync_playwright
 
     from daa.teleop.browser import StationProcess, launch_chromium, open_station_page
 
-    rng = random.Random(args.seed)
+    rng = random.Random(args.seed)  # the same key timings for either clock
     with tempfile.TemporaryDirectory(prefix="daa-bench-teleop-") as tmp, sync_playwright() as pw:
         station = StationProcess(f"{tmp}/data", "--tasks", args.task, "--height", str(args.height),
-                                 "--width", str(args.width), "--max-steps", "100000")
+                                 "--width", str(args.width), "--max-steps", "100000",
+                                 *(["--fixed-clock"] if fixed_clock else []))
         browser = launch_chromium(pw)
         try:
             page = open_station_page(browser, station.url, (0.5, 0.5))
@@ -67,20 +72,29 @@ def run(args: argparse.Namespace) -> int:
             browser.close()
             station.stop()
     frames = np.asarray(stats["frames"][1:], np.float64)  # the first waited for the start
-    result = {
+    return {
         "task": args.task, "size": f"{args.width}x{args.height}",
+        "clock": "fixed" if fixed_clock else "re-phased",
         "frames_per_s": float((len(frames) - 1) / ((frames[-1] - frames[0]) / 1000)) if len(frames) > 1 else 0.0,
         "frame_to_screen_ms": _summary(stats["frameToScreen"][1:]),
         "key_to_motion_ms": _summary(stats["keyToMotion"]),
         "step_ms": _summary(stats["stepMs"][1:]),
         "errors": stats["errors"],
     }
-    print(f"| measure ({result['task']}, {result['size']}) | median | p95 | max | n |")
+
+
+def run(args: argparse.Namespace) -> int:
+    results = [measure(args, fixed_clock=True), measure(args, fixed_clock=False)]
+    print(f"| {args.task}, {args.width}x{args.height} | clock | median ms | p95 ms | n |")
     print("|---|---|---|---|---|")
     for name in ("key_to_motion_ms", "frame_to_screen_ms", "step_ms"):
-        s = result[name]
-        if s["n"]:
-            print(f"| {name} | {s['median']:.1f} | {s['p95']:.1f} | {s['max']:.1f} | {s['n']} |")
-    print(f"frames per second while recording: {result['frames_per_s']:.2f}")
-    print(json.dumps(result))
+        for r in results:
+            s = r[name]
+            if s["n"]:
+                print(f"| {name} | {r['clock']} | {s['median']:.1f} | {s['p95']:.1f} | {s['n']} |")
+    for r in results:
+        print(f"frames per second while recording ({r['clock']} clock): {r['frames_per_s']:.2f}")
+    fixed, rephased = (r["key_to_motion_ms"].get("median", float("nan")) for r in results)
+    print(f"key-to-motion, fixed clock / re-phased: {fixed / rephased:.2f}x")
+    print(json.dumps(results))
     return 0

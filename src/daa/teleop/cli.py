@@ -43,6 +43,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="interface to serve on (default 127.0.0.1; another opens the station to a "
                    "network, for anyone who has the URL)")
     p.add_argument("--port", type=int, default=8765, help="TCP port (default 8765; 0: any free one)")
+    p.add_argument("--fixed-clock", action="store_true",
+                   help="step strictly every 100 ms of wall time, as a robot's control loop does "
+                   "(default: a new key or stick motion starts the next step as soon as the "
+                   "simulator is free; the recording is the same 10 Hz data either way)")
     p.set_defaults(func=run)
 
 
@@ -76,5 +80,5 @@ def run(args: argparse.Namespace) -> int:
         print("daa teleop: Ctrl-C stops (the episode in progress is not kept)", file=sys.stderr, flush=True)
 
     serve(lambda: TeleopStation(args.out, config, command=command),
-          ServerConfig(host=args.host, port=args.port), announce)
+          ServerConfig(host=args.host, port=args.port, rephase=not args.fixed_clock), announce)
     return 0

@@ -58,6 +58,10 @@ class ServerConfig:
     """Quality of the frames sent to the page (the dataset stores its own video)."""
     token: str = ""
     """The secret every request must carry (empty: a new random one per run)."""
+    rephase: bool = True
+    """A new motion starts the next step as soon as the simulator is free, and the clock
+    re-phases from it (False: a step strictly every control period of wall time, as a
+    robot's control loop runs)."""
 
 
 def encode_jpeg(image: np.ndarray, quality: int) -> bytes:
@@ -130,7 +134,7 @@ class TeleopServer:
             if kind == "input":
                 before, self.axes = self.axes, parse_input(message)
                 self.toggles += list(self.axes.toggle)
-                if self.axes.arms != before.arms and any(
+                if self.config.rephase and self.axes.arms != before.arms and any(
                         any(a.move) or any(a.rotate) for a in self.axes.arms.values()):
                     self.kick.set()  # a new motion: the next step need not wait for the clock
             elif kind == "gaze":
