@@ -39,11 +39,15 @@ def summarize(ds: DaaDataset) -> tuple[GroupRow, list[GroupRow]]:
 def format_summary(ds: DaaDataset) -> str:
     total, rows = summarize(ds)
     s = ds.schema
+    sources = defaultdict(int)
+    for ep in range(ds.num_episodes):
+        sources[ds.episode_meta(ep).source] += 1
     lines = [
         f"dataset   {ds.root}",
         f"robot     {ds.robot_type}   fps {ds.fps}   cameras {s.image_width}x{s.image_height} "
         f"({s.image_kind})   depth {'yes' if s.depth else 'no'}",
-        f"episodes  {total.episodes}",
+        f"episodes  {total.episodes}"
+        + (f"   ({', '.join(f'{n} {k}' for k, n in sorted(sources.items()))})" if sources else ""),
         f"frames    {ds.num_frames}",
         f"hours     {total.hours:.4f}",
         f"instructions (distinct) {total.instructions}",
