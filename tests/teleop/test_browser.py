@@ -19,6 +19,14 @@ SMALL = ["language.encoder=hash", "language.dim=32", "language.max_tokens=8", "g
          "train.batch_size=4", "train.num_workers=0", "train.val_frac=0.25"]
 
 
+FAKE_GAMEPAD = """
+window.fakePad = {axes: [0, 0, 0, 0], buttons: new Array(17).fill(0)};
+navigator.getGamepads = () => [{id: "fake", mapping: "standard", axes: window.fakePad.axes,
+    buttons: window.fakePad.buttons.map((v) => ({pressed: v > 0.5, value: v}))}];
+"""
+"""A standard-mapping gamepad the test moves (headless chromium has none)."""
+
+
 def episodes_shown(page, n: int, timeout_ms: int = 60_000) -> None:
     page.wait_for_function(f"document.getElementById('episodes').textContent.startsWith('{n} ')",
                            timeout=timeout_ms)
@@ -52,7 +60,7 @@ def recorded(tmp_path_factory):
         stop(station)
 
         station = StationProcess(root, "--tasks", "grasp")  # a second session appends
-        page = open_station_page(b, station.url, POINTER)
+        page = open_station_page(b, station.url, POINTER, FAKE_GAMEPAD)
         page.keyboard.press("Enter")
         page.wait_for_function("document.getElementById('phase').textContent === 'recording'")
         page.keyboard.down("w")
@@ -62,6 +70,16 @@ def recorded(tmp_path_factory):
         page.keyboard.down("f")
         page.wait_for_timeout(400)
         page.keyboard.up("f")
+        page.keyboard.press("p")  # pause: the simulation stops
+        page.wait_for_function("document.getElementById('phase').textContent === 'paused'")
+        paused_at = page.evaluate("parseInt(document.getElementById('step').textContent)")
+        page.wait_for_timeout(400)
+        assert page.evaluate("parseInt(document.getElementById('step').textContent)") == paused_at
+        page.keyboard.press("p")
+        page.evaluate("window.fakePad.axes[3] = -1")  # right stick forward: the right arm
+        page.wait_for_timeout(500)
+        page.evaluate("window.fakePad.axes[3] = 0")
+        page.wait_for_timeout(200)
         page.keyboard.press("Escape")
         page.wait_for_function("document.getElementById('phase').textContent === 'review'")
         page.keyboard.press("k")
@@ -82,14 +100,18 @@ def test_the_page_recorded_two_episodes_with_pointer_gaze_and_key_motion(recorde
     ds = DaaDataset(root)
     metas = [ds.episode_meta(e) for e in range(ds.num_episodes)]
     assert [(m.source, m.success, m.extra["input_device"], m.extra["gaze_source"]) for m in metas] == [
-        ("human", True, "scripted expert", "pointer"), ("human", False, "keyboard", "pointer")]
+        ("human", True, "scripted expert", "pointer"), ("human", False, "gamepad,keyboard", "pointer")]
     for ep in range(2):
         gaze = ds.numeric(ep)[GAZE]
         np.testing.assert_allclose(gaze[:, :2], np.broadcast_to(POINTER, gaze[:, :2].shape), atol=0.01)
-    left = ds.numeric(1)[ACTION][:, ARM_OFFSET["left"] : ARM_OFFSET["left"] + 3]
+    action = ds.numeric(1)[ACTION]
+    left = action[:, ARM_OFFSET["left"] : ARM_OFFSET["left"] + 3]
     assert left[-1, 0] - left[0, 0] > 0.03  # W moved the left target away from the camera
     assert left[-1, 2] < left[0, 2] - 0.01  # F lowered it
     assert left[-1, 1] == pytest.approx(left[0, 1], abs=1e-6)
+    right = action[:, ARM_OFFSET["right"] : ARM_OFFSET["right"] + 3]
+    assert right[-1, 0] - right[0, 0] > 0.03  # the gamepad's right stick, the right arm
+    np.testing.assert_allclose(right[-1, 1:], right[0, 1:], atol=1e-6)
 
 
 def test_the_recording_validates_trains_and_replays_to_its_outcomes(recorded, tmp_path, capsys):

@@ -56,10 +56,14 @@ class StationProcess:
         return self.proc.stderr.read() if self.proc.poll() is not None else ""
 
 
-def open_station_page(browser, url: str, pointer: tuple[float, float] | None = None):
+def open_station_page(browser, url: str, pointer: tuple[float, float] | None = None,
+                      init_script: str | None = None):
     """A page on the station, once it shows the first episode; the pointer (the gaze) is
-    moved to `pointer` (normalised on the left image) when given."""
+    moved to `pointer` (normalised on the left image) when given; `init_script` runs in
+    the page before its own scripts (a test's fake gamepad)."""
     page = browser.new_page(viewport={"width": 1300, "height": 820})
+    if init_script:
+        page.add_init_script(init_script)
     page.goto(url)
     page.wait_for_function("document.getElementById('phase').textContent === 'ready'", timeout=60_000)
     if pointer is not None:
