@@ -2,8 +2,8 @@
 
 `evaluate(agents, specs, config, out_dir)` runs each agent (the trained DAA policy, the
 scripted expert, the oracle replaying recorded targets, later baselines) on the same
-episodes through the same
-`DualActionController`, in `workers` processes (spawned, each loading the policy once and
+episodes through the same `DualActionController.drive` loop that drives a real robot, the
+simulator behind `RobotInterface` (`daa.sim.robot.SimRobot`), in `workers` processes (spawned, each loading the policy once and
 keeping one environment per task), with a progress bar; it returns the
 `EpisodeResult`s, writes `results.json` and optionally the rollout videos. An episode
 that crashes counts as a failure, with the error kept in its result (never dropped).
@@ -102,48 +102,55 @@ def run_episode(
     `build_agent(agent)` built: it gives its policy after the reset (the scripted expert
     plans from the scene it finds)."""
     from daa.eval.draw import draw_overlay, write_video
+    from daa.sim.robot import SimRobot
 
-    obs, _ = env.reset(seed=spec.seed, options=spec.sim_options())
+    robot = SimRobot(env)
+    robot.reset(spec.seed, spec.sim_options())
     u = env.unwrapped
     policy = actor.policy_for(u, spec)
     ctrl_cfg = config.controller.trained_with(policy)
     if actor.recorded_gaze and ctrl_cfg.fixation_frac:  # a recorded gaze is never held
         ctrl_cfg = ControllerConfig(**{**asdict(ctrl_cfg), "fixation_frac": 0.0})
-    ctrl = DualActionController(policy, u.calibration, ctrl_cfg, mode_source)
-    ctrl.reset(u.instruction)
+    ctrl = DualActionController(policy, robot.calibration, ctrl_cfg, mode_source)
     max_steps = spec.max_steps or config.max_steps
     result = EpisodeResult(
         agent=agent.name, task=spec.task, task_group=u.task_group.name, seed=spec.seed,
         success=False, steps=0, variation=spec.variation, experiment=spec.experiment,
-        instruction=u.instruction,
+        instruction=robot.instruction,
     )
     result.extra["max_steps"] = max_steps
     frames, modes, held = [], [], False
+
+    def record(obs: dict[str, np.ndarray], info) -> bool:
+        """What the results keep of a step, after its target was sent; True ends the episode."""
+        nonlocal held
+        t = result.steps
+        if t == 0 and np.all(np.isfinite(info.gaze[:2])):  # (none from an agent that does not look)
+            result.extra["gaze0"] = [float(v) for v in info.gaze[:2]]
+        if info.mode and "local_at" not in result.extra:
+            result.extra["local_at"] = t
+            result.extra["eef_at_local"] = _eef_positions(obs[STATE])
+        modes.append(info.mode)
+        result.steps += 1
+        result.local_steps += info.mode
+        result.replans += int(info.replanned)
+        result.latency_s += info.latency_s
+        if video_path is not None:
+            frames.append(draw_overlay(
+                obs[IMAGE_LEFT], info.gaze, info.mode, ctrl_cfg.side_frac, t, info.replanned,
+                end_effector_xy(obs[STATE], robot.calibration)[0], scale=config.video_scale,
+                inset=0.4 if getattr(policy, "sees_fovea", True) else 0.0,
+            ))
+        if robot.error is None:
+            held = held or robot.holding()
+        return robot.done
+
     try:
-        for t in range(max_steps):
-            info = ctrl.step(obs)
-            if t == 0 and np.all(np.isfinite(info.gaze[:2])):  # (none from an agent that does not look)
-                result.extra["gaze0"] = [float(v) for v in info.gaze[:2]]
-            if info.mode and "local_at" not in result.extra:
-                result.extra["local_at"] = t
-                result.extra["eef_at_local"] = _eef_positions(obs[STATE])
-            modes.append(info.mode)
-            result.steps += 1
-            result.local_steps += info.mode
-            result.replans += int(info.replanned)
-            result.latency_s += info.latency_s
-            if video_path is not None:
-                frames.append(draw_overlay(
-                    obs[IMAGE_LEFT], info.gaze, info.mode, ctrl_cfg.side_frac, t, info.replanned,
-                    end_effector_xy(obs[STATE], u.calibration)[0], scale=config.video_scale,
-                    inset=0.4 if getattr(policy, "sees_fovea", True) else 0.0,
-                ))
-            obs, _, terminated, truncated, _ = env.step(info.target)
-            held = held or u.holding()
-            if terminated or truncated:
-                break
-        result.success = bool(u.success())
-    except DaaError as e:  # e.g. the policy drove the arm to an impossible pose
+        ctrl.drive(robot, robot.instruction, max_steps, on_step=record)
+        if robot.error is not None:  # e.g. the policy drove the arm to an impossible pose
+            raise robot.error
+        result.success = bool(robot.success())
+    except DaaError as e:
         result.extra["error"] = f"{type(e).__name__}: {e}"
     result.extra["modes"] = "".join(str(m) for m in modes)
     result.extra["held"] = held
@@ -151,11 +158,12 @@ def run_episode(
     if labels is not None:
         n = min(len(modes), len(labels))
         result.extra["label_mismatches"] = int(np.sum(np.asarray(modes[:n]) != labels[:n]))
-        result.extra["gaze_mismatch_px"] = _gaze_mismatch_px(policy, u.calibration)
+        result.extra["gaze_mismatch_px"] = _gaze_mismatch_px(policy, robot.calibration)
     if video_path is not None and frames:
+        obs = robot.observe()
         last = draw_overlay(obs[IMAGE_LEFT], np.full(4, np.nan), ctrl.mode or 0, ctrl_cfg.side_frac,
-                            result.steps, False, end_effector_xy(obs[STATE], u.calibration)[0], result.success,
-                            config.video_scale)
+                            result.steps, False, end_effector_xy(obs[STATE], robot.calibration)[0],
+                            result.success, config.video_scale)
         frames += [last] * 5  # hold the final frame half a second
         write_video(video_path, frames)
     return result
