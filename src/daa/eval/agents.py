@@ -2,8 +2,10 @@
 
 An agent is built once per worker process (loading weights, opening a dataset) and gives a
 controller `Policy` for each episode after the environment's reset (the scripted expert
-plans from the scene it finds). A new baseline is its own module with a class of this
-shape and one line in `AGENT_KINDS`:
+plans from the scene it finds); an agent whose controller runs elsewhere (a policy server,
+`daa.deploy.agent.RemoteAgent`) gives `controller_for(calibration, controller_config,
+episode)` instead. A new baseline is its own module with a class of this shape and one
+line in `AGENT_KINDS`:
 
     class MyAgent:
         recorded_gaze = False            # True: gaze comes from a recording, never held
@@ -26,10 +28,11 @@ AGENT_KINDS: dict[str, str] = {
     "expert": "daa.eval.agents:ExpertAgent",
     "oracle": "daa.eval.agents:OracleAgent",
     "expert-gaze": "daa.eval.agents:ExpertGazeAgent",
+    "remote": "daa.deploy.agent:RemoteAgent",
 }
 """Agent kind -> "module:Class", imported only where an agent of that kind is built."""
 
-NEEDS = {"daa": "run_dir", "oracle": "data_dir", "expert-gaze": "run_dir"}
+NEEDS = {"daa": "run_dir", "oracle": "data_dir", "expert-gaze": "run_dir", "remote": "server"}
 """What an `AgentSpec` of a kind must name (a training run, a dataset)."""
 
 
@@ -41,8 +44,9 @@ class AgentSpec:
     """Row label in the results (`daa`, `expert`, `daa-no-dual`, ...)."""
     kind: str = "daa"
     """A key of `AGENT_KINDS`: `daa` (a trained run), `expert` (the scripted expert),
-    `oracle` (replays the recorded episode of each spec's `episode` from `data_dir`) or
-    `expert-gaze` (a trained run's policy, looking where the scripted expert looks)."""
+    `oracle` (replays the recorded episode of each spec's `episode` from `data_dir`),
+    `expert-gaze` (a trained run's policy, looking where the scripted expert looks) or
+    `remote` (the policy and controller `daa serve` serves at `server`)."""
     run_dir: str = ""
     """Training run folder (kind `daa`)."""
     data_dir: str = ""
@@ -60,6 +64,9 @@ class AgentSpec:
     (kinds `daa`, `expert-gaze`; `daa.eval.policies.EnsemblePolicy`); empty = those the run's
     `ensemble.json` lists, if any (the shipped reference's)."""
 
+    server: str = ""
+    """A policy server's URL with its token (kind `remote`)."""
+
     def __post_init__(self):
         if self.kind not in AGENT_KINDS:
             raise ConfigError(f"unknown agent kind {self.kind!r}; valid: {', '.join(AGENT_KINDS)}")
@@ -68,6 +75,9 @@ class AgentSpec:
             raise ConfigError(f"agent {self.name!r} needs a training run folder")
         if need == "data_dir" and not self.data_dir:
             raise ConfigError(f"agent {self.name!r} needs the dataset it replays")
+        if need == "server" and not self.server.startswith(("ws://", "wss://")):
+            raise ConfigError(f"agent {self.name!r} needs a policy server URL ws://HOST:PORT/?token=..., "
+                              f"got {self.server!r}")
         if self.ensemble and NEEDS.get(self.kind) != "run_dir":
             raise ConfigError(f"agent {self.name!r}: only trained runs can form an ensemble")
         if self.local_chunk < 1:

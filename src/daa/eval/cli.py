@@ -70,6 +70,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--gaze-run", type=Path, default=None, metavar="RUN",
                    help="look with the gaze predictor of this run (for runs trained with `daa "
                    "train policy` alone, or several policies under one gaze predictor)")
+    p.add_argument("--server", default=None, metavar="URL",
+                   help="evaluate the policy `daa serve` serves at URL (ws://HOST:PORT/?token=...) "
+                   "as agent daa, its controller remote: the same seeds give the in-process outcomes")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run_eval)
 
@@ -109,9 +112,15 @@ def run_eval(args: argparse.Namespace) -> int:
     named = [parse_agent(a) for a in args.agent]
     if args.oracle and named:
         raise ConfigError("--oracle replays --data DATA; it takes no --agent")
-    if args.run is None and not (args.expert_only or args.oracle or named):
-        raise ConfigError("--run RUN is required (or --agent NAME=RUN, --expert-only, or "
-                          "--oracle --data DATA)")
+    if args.server is not None and (args.run is not None or args.oracle or args.expert_only
+                                    or args.annotator is not None or args.gaze_run is not None
+                                    or args.expert_gaze):
+        raise ConfigError("--server evaluates the served policy as agent daa; it takes --agent and "
+                          "--data, not --run, --oracle, --expert-only, --annotator, --gaze-run or "
+                          "--expert-gaze")
+    if args.run is None and not (args.expert_only or args.oracle or named or args.server):
+        raise ConfigError("--run RUN is required (or --agent NAME=RUN, --server URL, --expert-only, "
+                          "or --oracle --data DATA)")
     if args.gaze_run is not None and (args.oracle or args.expert_only):
         raise ConfigError("--gaze-run gives trained runs a gaze predictor; it takes --run or "
                           "--agent, not --oracle or --expert-only")
@@ -135,6 +144,8 @@ def run_eval(args: argparse.Namespace) -> int:
     elif not args.expert_only:
         if args.run is not None:
             agents.append(AgentSpec("daa", "daa", str(args.run), annotator=str(args.annotator or "")))
+        if args.server is not None:
+            agents.append(AgentSpec("daa", "remote", server=args.server))
         agents += [replace(a, annotator=str(args.annotator or "")) for a in named]
         if args.gaze_run is not None:  # the agent's own @GAZE_RUN wins
             agents = [a if a.gaze_run else replace(a, gaze_run=str(args.gaze_run)) for a in agents]
@@ -143,7 +154,8 @@ def run_eval(args: argparse.Namespace) -> int:
     if not args.no_expert:
         agents.append(AgentSpec("expert", "expert"))
     size, kp = (360, 640), None
-    meta: dict = {"run": str(args.run) if args.run else ", ".join(a.run_dir for a in named),
+    served = [args.server.split("?")[0]] if args.server else []  # never the token
+    meta: dict = {"run": str(args.run) if args.run else ", ".join([a.run_dir for a in named] + served),
                   "mode source":
                   str(args.annotator) if args.annotator else "fovea rule"}
     if args.gaze_run is not None:

@@ -390,15 +390,28 @@ class DualActionController:
         max_steps: int,
         on_step: Callable[[dict[str, np.ndarray], StepInfo], bool] | None = None,
     ) -> list[StepInfo]:
-        """Run one episode on `robot`: observe, step, act, until `max_steps` or `on_step`
-        returns True (e.g. the task succeeded). Returns every step's info."""
-        self.reset(instruction)
-        infos = []
-        for _ in range(max_steps):
-            obs = robot.observe()
-            info = self.step(obs)
-            infos.append(info)
-            robot.act(info.target)
-            if on_step is not None and on_step(obs, info):
-                break
-        return infos
+        """Run one episode on `robot` (`drive`)."""
+        return drive(self, robot, instruction, max_steps, on_step)
+
+
+def drive(
+    controller,
+    robot: RobotInterface,
+    instruction: str,
+    max_steps: int,
+    on_step: Callable[[dict[str, np.ndarray], StepInfo], bool] | None = None,
+) -> list[StepInfo]:
+    """Run one episode on `robot`: observe, step, act, until `max_steps` or `on_step`
+    returns True (e.g. the task succeeded). Returns every step's info. `controller` has
+    `reset(instruction)` and `step(obs) -> StepInfo`: the in-process controller, or a
+    remote one (`daa.deploy.client.RemoteController`)."""
+    controller.reset(instruction)
+    infos = []
+    for _ in range(max_steps):
+        obs = robot.observe()
+        info = controller.step(obs)
+        infos.append(info)
+        robot.act(info.target)
+        if on_step is not None and on_step(obs, info):
+            break
+    return infos

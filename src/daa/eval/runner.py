@@ -107,11 +107,17 @@ def run_episode(
     robot = SimRobot(env)
     robot.reset(spec.seed, spec.sim_options())
     u = env.unwrapped
-    policy = actor.policy_for(u, spec)
-    ctrl_cfg = config.controller.trained_with(policy)
-    if actor.recorded_gaze and ctrl_cfg.fixation_frac:  # a recorded gaze is never held
-        ctrl_cfg = ControllerConfig(**{**asdict(ctrl_cfg), "fixation_frac": 0.0})
-    ctrl = DualActionController(policy, robot.calibration, ctrl_cfg, mode_source)
+    remote = getattr(actor, "controller_for", None)
+    if remote is not None:  # the controller runs where the policy is served
+        if mode_source is not None:
+            raise ConfigError("a served policy's controller takes its mode from the fovea rule: no annotator")
+        ctrl = policy = remote(robot.calibration, config.controller, spec)
+    else:
+        policy = actor.policy_for(u, spec)
+        ctrl_cfg = config.controller.trained_with(policy)
+        if actor.recorded_gaze and ctrl_cfg.fixation_frac:  # a recorded gaze is never held
+            ctrl_cfg = ControllerConfig(**{**asdict(ctrl_cfg), "fixation_frac": 0.0})
+        ctrl = DualActionController(policy, robot.calibration, ctrl_cfg, mode_source)
     max_steps = spec.max_steps or config.max_steps
     result = EpisodeResult(
         agent=agent.name, task=spec.task, task_group=u.task_group.name, seed=spec.seed,
@@ -137,7 +143,7 @@ def run_episode(
         result.latency_s += info.latency_s
         if video_path is not None:
             frames.append(draw_overlay(
-                obs[IMAGE_LEFT], info.gaze, info.mode, ctrl_cfg.side_frac, t, info.replanned,
+                obs[IMAGE_LEFT], info.gaze, info.mode, ctrl.config.side_frac, t, info.replanned,
                 end_effector_xy(obs[STATE], robot.calibration)[0], scale=config.video_scale,
                 inset=0.4 if getattr(policy, "sees_fovea", True) else 0.0,
             ))
@@ -161,7 +167,7 @@ def run_episode(
         result.extra["gaze_mismatch_px"] = _gaze_mismatch_px(policy, robot.calibration)
     if video_path is not None and frames:
         obs = robot.observe()
-        last = draw_overlay(obs[IMAGE_LEFT], np.full(4, np.nan), ctrl.mode or 0, ctrl_cfg.side_frac,
+        last = draw_overlay(obs[IMAGE_LEFT], np.full(4, np.nan), ctrl.mode or 0, ctrl.config.side_frac,
                             result.steps, False, end_effector_xy(obs[STATE], robot.calibration)[0],
                             result.success, config.video_scale)
         frames += [last] * 5  # hold the final frame half a second
@@ -294,6 +300,11 @@ def keep_videos(results: list[EpisodeResult], out_dir: Path, per_task: int) -> N
                 r.video = ""
 
 
+def _where(agent: AgentSpec) -> str:
+    """What an agent acts from, for the results' header (a server's URL without its token)."""
+    return agent.run_dir or agent.data_dir or agent.server.split("?")[0]
+
+
 def _horizons(specs: list[EpisodeSpec], default: int) -> dict[str, int] | int:
     """Each task's episode horizon (one number when every task has the default)."""
     per_task = {}
@@ -363,7 +374,7 @@ def evaluate(
     order = {n: i for i, n in enumerate(names)}
     results.sort(key=lambda r: (order[r.agent], r.experiment, r.task, r.variation, r.seed))
     full_meta = {
-        "agents": ", ".join(f"{a.name} ({a.kind}{': ' + (a.run_dir or a.data_dir) if a.run_dir or a.data_dir else ''})"
+        "agents": ", ".join(f"{a.name} ({a.kind}{': ' + where if (where := _where(a)) else ''})"
                             for a in agents),
         "episodes": len(specs),
         "seeds": f"{min(s.seed for s in specs)}..{max(s.seed for s in specs)}" if specs else "",
