@@ -1,9 +1,6 @@
 """The served policy acts as the in-process one; the server admits only its token and
 answers a malformed message with an error while it goes on serving everyone."""
 
-import asyncio
-import contextlib
-import threading
 from contextlib import contextmanager
 
 import numpy as np
@@ -30,31 +27,13 @@ def observation(seed=0):
 
 
 @contextmanager
-def served(run, token=""):
+def served(run):
     """`daa serve`'s server for `run`, in a thread of this process."""
-    from daa.deploy.server import PolicyServer, ServeConfig
+    from daa.deploy.server import serving_in_thread
     from daa.eval.agents import AgentSpec, build_agent
 
-    policy = build_agent(AgentSpec("tiny", "daa", str(run)), "cpu").policy
-    server = PolicyServer("tiny", policy, ServeConfig(port=0, token=token))
-    ready, state = threading.Event(), {}
-
-    async def main():
-        state["loop"], state["stop"] = asyncio.get_running_loop(), asyncio.Event()
-        task = asyncio.create_task(server.run(lambda url: ready.set()))
-        await state["stop"].wait()
-        task.cancel()
-        with contextlib.suppress(asyncio.CancelledError):
-            await task
-
-    thread = threading.Thread(target=asyncio.run, args=(main(),), daemon=True)
-    thread.start()
-    assert ready.wait(60), "the server did not start"
-    try:
+    with serving_in_thread("tiny", build_agent(AgentSpec("tiny", "daa", str(run)), "cpu").policy) as server:
         yield server
-    finally:
-        state["loop"].call_soon_threadsafe(state["stop"].set)
-        thread.join(10)
 
 
 def test_the_token_is_required(run):

@@ -17,6 +17,7 @@ BENCHMARKS = {
     "train": "input pipeline and training throughput",
     "annotate": "annotator throughput",
     "teleop": "teleoperation latency and frame rate in a headless browser on localhost",
+    "serve": "a served policy's per-step overhead on localhost against the same policy in process",
 }
 
 

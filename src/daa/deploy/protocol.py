@@ -68,7 +68,7 @@ def _decode_object(obj: dict) -> Any:
         from PIL import Image
 
         try:
-            return np.asarray(Image.open(io.BytesIO(obj["__jpeg__"])).convert("RGB"))
+            return np.array(Image.open(io.BytesIO(obj["__jpeg__"])).convert("RGB"))
         except Exception as e:  # PIL raises several kinds on bad bytes
             raise ProtocolError(f"malformed JPEG image: {e}") from e
     return obj

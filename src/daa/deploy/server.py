@@ -150,3 +150,36 @@ def serve(agent_name: str, policy, config: ServeConfig, announce) -> None:
 
     with contextlib.suppress(KeyboardInterrupt, asyncio.CancelledError):
         asyncio.run(main())
+
+
+@contextlib.contextmanager
+def serving_in_thread(agent_name: str, policy, config: ServeConfig | None = None):
+    """A `PolicyServer` for `policy` on a thread of this process (tests, benchmarks); yields
+    the server, whose `url` is set."""
+    import threading
+
+    server = PolicyServer(agent_name, policy, config or ServeConfig(port=0))
+    ready, state = threading.Event(), {}
+
+    async def main():
+        state["loop"], state["stop"] = asyncio.get_running_loop(), asyncio.Event()
+        task = asyncio.create_task(server.run(lambda url: ready.set()))
+        stop = asyncio.create_task(state["stop"].wait())
+        await asyncio.wait([task, stop], return_when=asyncio.FIRST_COMPLETED)
+        task.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            state["error"] = task.exception() if task.done() and not task.cancelled() else None
+            await task
+        stop.cancel()
+
+    thread = threading.Thread(target=asyncio.run, args=(main(),), daemon=True)
+    thread.start()
+    while not ready.wait(0.1):
+        if not thread.is_alive():
+            raise ConfigError(f"the policy server did not start: {state.get('error')}")
+    try:
+        yield server
+    finally:
+        state["loop"].call_soon_threadsafe(state["stop"].set)
+        thread.join(10)
+
