@@ -186,3 +186,11 @@ def test_rotvec_of_a_quarter_turn_about_z_and_of_zero():
     batch = matrix_from_rotvec(np.array([[0.3, -0.2, 0.1], [1.0, 2.0, -0.5]]))
     np.testing.assert_allclose(batch @ np.swapaxes(batch, -1, -2), np.broadcast_to(np.eye(3), (2, 3, 3)),
                                atol=1e-12)
+
+
+def test_rotvec_from_matrix_inverts_matrix_from_rotvec():
+    from daa.geometry import matrix_from_rotvec, rotvec_from_matrix
+
+    v = np.array([[0.3, -0.2, 0.1], [0.0, 0.0, 3.0], [0.0, 0.0, 0.0], [1e-9, 0.0, 0.0]])
+    np.testing.assert_allclose(rotvec_from_matrix(matrix_from_rotvec(v)), v, atol=1e-9)
+    np.testing.assert_allclose(rotvec_from_matrix(np.diag([1.0, -1.0, -1.0])), [np.pi, 0, 0], atol=1e-9)

@@ -27,7 +27,7 @@ COMMAND_MODULES = (
     "daa.train.cli",  # daa train gaze|policy|all
     "daa.annotate.cli",  # daa annotate
     "daa.eval.cli",  # daa eval, daa report
-    "daa.deploy.cli",  # daa serve
+    "daa.deploy.cli",  # daa serve, daa robot
     "daa.demo",  # daa demo
     "daa.reference",  # daa reference
     "daa.experiment",  # daa experiment ablation|multitask|novel|lighting|background|threading

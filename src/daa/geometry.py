@@ -325,3 +325,13 @@ def matrix_from_rotvec(v: Array) -> Array:
                   np.stack([-y, x, zero], -1)], -2)
     eye = np.broadcast_to(np.eye(3), K.shape)
     return eye + np.sin(angle) * K + (1.0 - np.cos(angle)) * (K @ K)
+
+
+def rotvec_from_matrix(R: Array) -> Array:
+    """Rotation vectors [..., 3] (axis times angle in [0, pi], rad) of rotation matrices
+    [..., 3, 3]: the inverse of `matrix_from_rotvec` (robots such as the UR take poses so)."""
+    q = np.asarray(quat_from_matrix(np.asarray(R, np.float64)))
+    q = np.where(q[..., :1] < 0, -q, q)  # w >= 0: the angle is in [0, pi]
+    s = np.linalg.norm(q[..., 1:], axis=-1, keepdims=True)
+    angle = 2.0 * np.arctan2(s, q[..., :1])
+    return q[..., 1:] * np.where(s > _EPS, angle / np.maximum(s, _EPS), 2.0)

@@ -1,4 +1,5 @@
-"""`daa serve`: parse, validate, serve a trained run's policy (`daa.deploy.server`)."""
+"""`daa serve` (a trained run's policy, `daa.deploy.server`) and `daa robot` (a dual UR5e rig
+that a served policy drives, `daa.deploy.ur5e`): parse, validate, call."""
 
 from __future__ import annotations
 
@@ -8,6 +9,11 @@ import sys
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    register_serve(subparsers)
+    register_robot(subparsers)
+
+
+def register_serve(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "serve", help="serve a trained policy and its controller to robots over a websocket",
         description="Load a trained run (gaze predictor, policy, the controller's per-episode "
@@ -54,4 +60,47 @@ def run(args: argparse.Namespace) -> int:
 
     token = os.environ.get("DAA_SERVE_TOKEN", "")
     serve(spec.name, policy, ServeConfig(host=args.host, port=args.port, token=token), announce)
+    return 0
+
+
+def register_robot(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "robot", help="run a served policy on a dual UR5e rig (or a dry run of it)",
+        description="Drive a dual UR5e + Robotiq rig with the policy daa serve serves at --server, "
+        "at 10 Hz, every command limited (workspace, speed, acceleration) and a watchdog that "
+        "stops the arms when commands go stale. --dry-run logs the commands instead of sending "
+        "them. Not yet run on robot hardware (docs/deploy.md). Example: daa robot --config "
+        "rig.json --server ws://gpu:8000/?token=... --instruction 'grasp the red nut' --dry-run",
+    )
+    p.add_argument("--config", required=True, help="the rig's JSON file (docs/deploy.md)")
+    p.add_argument("--server", required=True, metavar="URL", help="the policy server (daa serve)")
+    p.add_argument("--instruction", required=True, help="the episode's language instruction")
+    p.add_argument("--max-steps", type=int, default=300, help="episode horizon in 10 Hz steps (default 300)")
+    p.add_argument("--camera", default=None, help="a /dev/video* device or a video file (default: the rig file's)")
+    p.add_argument("--dry-run", action="store_true", help="log the commands (JSON lines) instead of sending them")
+    p.add_argument("--log", default="-", help="where a dry run logs its commands (default: standard output)")
+    p.set_defaults(func=run_robot)
+
+
+def run_robot(args: argparse.Namespace) -> int:
+    from daa.deploy.client import RemoteController
+    from daa.deploy.ur5e import load_rig
+    from daa.errors import ConfigError
+
+    if args.max_steps < 1:
+        raise ConfigError(f"--max-steps must be >= 1, got {args.max_steps}")
+    log = sys.stdout if args.log == "-" else open(args.log, "a")  # noqa: SIM115 (closed below)
+    try:
+        robot = load_rig(args.config, args.dry_run, args.camera, log)
+        controller = RemoteController(args.server, robot.calibration)
+        robot.start_watchdog()
+        try:
+            infos = controller.drive(robot, args.instruction, args.max_steps)
+        finally:
+            robot.close()
+            controller.close()
+    finally:
+        if log is not sys.stdout:
+            log.close()
+    print(f"daa robot: {len(infos)} steps, {controller.held} held", file=sys.stderr)
     return 0
