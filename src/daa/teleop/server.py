@@ -216,8 +216,8 @@ class TeleopServer:
             self.kick.clear()
             try:
                 await self.call(self.station.step, self._take_input())
-            except DaaError as e:  # e.g. an impossible pose: the operator decides what next
-                self.station.message = f"error: {e}"
+            except Exception as e:  # noqa: BLE001 - e.g. an impossible pose: the operator decides
+                self.station.message = f"error: {type(e).__name__}: {e}"
                 await self.call(self.station.end)
             if (self.station.seed, self.station.phase) != before:
                 await self.send_frame()  # a new episode, or the end of this one

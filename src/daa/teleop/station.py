@@ -152,8 +152,8 @@ class TeleopStation:
         return self._envs[task]
 
     def _left_rendered(self, left: np.ndarray) -> None:
-        if self._stepping and self.on_preview is not None:
-            self.on_preview(self.status(), left)
+        if self._stepping and self.on_preview is not None:  # the step being taken counts
+            self.on_preview({**self.status(), "step": self.steps + 1}, left)
 
     def _next_task(self) -> str:
         counts = dict.fromkeys(self.config.tasks, 0)
@@ -273,17 +273,19 @@ class TeleopStation:
             depth = u.depth_at(left) if np.all(np.isfinite(left)) else np.nan
             gaze = stereo_gaze(left, float(depth), u.calibration)
         label = dual_action_mode(obs[STATE], gaze[:2], u.calibration, u.config.fovea_frac)
+        self.gaze_now, self.mode, self.input_seq = gaze, int(label), operator.seq
+        self._stepping = True
+        try:
+            next_obs, _, success, _, _ = self.env.step(action)
+        finally:
+            self._stepping = False
+        # recorded only once executed: a refused target leaves the recording as it was
         for k, v in obs.items():
             self.rows.setdefault(k, []).append(v)
         self.rows.setdefault(ACTION, []).append(action)
         self.rows.setdefault(GAZE, []).append(gaze)
         self.rows.setdefault(DUAL_ACTION, []).append(np.array([label], np.int64))
-        self.gaze_now, self.mode, self.input_seq = gaze, int(label), operator.seq
-        self._stepping = True
-        try:
-            self.obs, _, success, _, _ = self.env.step(action)
-        finally:
-            self._stepping = False
+        self.obs = next_obs
         self.last_step_s = time.perf_counter() - t0
         if success:
             self.success = True
