@@ -154,3 +154,4 @@ def test_override_reaches_nested_fields():
 def test_a_frozen_backbone_without_pretrained_weights_is_refused():
     with pytest.raises(ConfigError, match="backbone.frozen.*pretrained_path"):
         preset("tiny").override(["policy.backbone.frozen=true"])
+

@@ -12,14 +12,24 @@ width / height with the origin at the top-left corner.
 
 from __future__ import annotations
 
+import sys
 from typing import Any
 
 import numpy as np
 
-try:  # torch is optional for the numpy paths
-    import torch
-except ImportError:  # pragma: no cover
-    torch = None
+
+class _LazyTorch:
+    """torch, imported when a tensor first reaches a function here (its owner has imported
+    it already), so the numpy paths, and the commands that use only them, never pay
+    torch's second-long import."""
+
+    def __getattr__(self, name: str):
+        import torch as real
+
+        return getattr(real, name)
+
+
+torch = _LazyTorch()
 
 Array = Any  # np.ndarray | torch.Tensor
 
@@ -27,7 +37,8 @@ _EPS = 1e-8
 
 
 def _is_torch(x: Array) -> bool:
-    return torch is not None and isinstance(x, torch.Tensor)
+    real = sys.modules.get("torch")
+    return real is not None and isinstance(x, real.Tensor)
 
 
 def _stack(xs: list[Array], axis: int) -> Array:

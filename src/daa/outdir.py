@@ -29,3 +29,17 @@ def prepare_out_dir(path: str | Path, flag: str = "--out") -> Path:
     except OSError as e:
         raise ConfigError(f"{where}: cannot write there ({e.strerror or e})") from e
     return out
+
+
+def created_mode() -> int:
+    """The mode a plain `open(path, "w")` gives a new file: 0666 less the process umask."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+def as_created(path: str | Path) -> Path:
+    """Give `path` the mode a plain open() would have (`created_mode`): safetensors and
+    `tempfile.mkstemp` write 0600, which hides results and weights from a lab's group."""
+    os.chmod(path, created_mode())
+    return Path(path)

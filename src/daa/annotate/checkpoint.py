@@ -19,6 +19,7 @@ from safetensors.torch import load_file, save_file
 from daa.config import AnnotatorConfig
 from daa.errors import CheckpointError, ConfigError
 from daa.models.annotator import Annotator
+from daa.outdir import as_created
 
 KIND = "daa-annotator"
 WEIGHTS = "annotator.safetensors"
@@ -39,7 +40,7 @@ def save_json(path: Path, data: dict) -> None:
 
 def save_tensors(path: Path, tensors: dict[str, torch.Tensor]) -> None:
     tensors = {k: v.detach().cpu().contiguous() for k, v in tensors.items()}
-    _atomic(path, lambda p: save_file(tensors, str(p)))
+    _atomic(path, lambda p: (save_file(tensors, str(p)), as_created(p)))
 
 
 def read_json(path: Path) -> dict:

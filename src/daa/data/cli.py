@@ -54,6 +54,9 @@ def _gaze(args) -> int:
 def _sample(args) -> int:
     from daa.data.schema import Schema
     from daa.data.synthetic import write_sample_dataset
+    from daa.outdir import prepare_out_dir
+
+    prepare_out_dir(args.path, "dataset sample")
 
     schema = Schema(image_height=args.height, image_width=args.width, image_kind=args.image_kind)
     write_sample_dataset(

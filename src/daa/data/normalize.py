@@ -22,6 +22,7 @@ from safetensors.numpy import load_file, save_file
 
 from daa.data.schema import STATE, STATE_DIM
 from daa.errors import CheckpointError, DatasetError
+from daa.outdir import as_created
 
 MIN_STD = 1e-2
 """Default std floor, in the state's units (metres, 6D entries, gripper fraction)."""
@@ -153,6 +154,7 @@ class Normalizer:
         d.mkdir(parents=True, exist_ok=True)
         fields = _FIELDS + (_CHUNK_FIELDS if self.chunk_std is not None else ())
         save_file({k: getattr(self, k) for k in fields}, str(d / "normalizer.safetensors"))
+        as_created(d / "normalizer.safetensors")
         info = {"format": 1, "fields": list(fields), "state": STATE, "dim": STATE_DIM}
         (d / "normalizer.json").write_text(json.dumps(info, indent=2) + "\n")
 

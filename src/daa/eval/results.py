@@ -14,6 +14,7 @@ from pathlib import Path
 
 from daa.errors import DatasetError
 from daa.eval.metrics import EpisodeResult, summarize
+from daa.outdir import as_created
 
 RESULTS_FILE = "results.json"
 FORMAT = 1
@@ -32,6 +33,7 @@ def save_results(out_dir: str | Path, episodes: list[EpisodeResult], meta: dict,
         "episodes": [e.to_dict() for e in episodes],
     }
     fd, tmp = tempfile.mkstemp(prefix=".results-", suffix=".json", dir=out)
+    as_created(tmp)
     with os.fdopen(fd, "w") as f:
         json.dump(doc, f, indent=1, allow_nan=False, default=_jsonable)
         f.write("\n")

@@ -19,6 +19,7 @@ from pathlib import Path
 import torch
 
 from daa.errors import CheckpointError, ConfigError
+from daa.outdir import as_created
 
 LITE0_TIMM_NAME = "efficientnet_lite0"
 """The timm architecture the shipped Lite0 weights fit (same 296 tensors, same shapes)."""
@@ -78,6 +79,7 @@ def lite0_timm_weights(out: str | Path, source: str | Path | None = None) -> Pat
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_suffix(out.suffix + ".tmp")
     save_file(kept, str(tmp), metadata={"source": source.name, "architecture": LITE0_TIMM_NAME})
+    as_created(tmp)
     tmp.replace(out)
     return out
 

@@ -43,6 +43,7 @@ from daa.checksum import is_sha256, sha256_file, short
 from daa.config import DaaConfig
 from daa.data.normalize import Normalizer
 from daa.errors import CheckpointError
+from daa.outdir import as_created
 
 PARTS = ("gaze", "policy")
 FULL = StateDictOptions(full_state_dict=True, cpu_offload=True)
@@ -57,6 +58,7 @@ JSON {"base": path relative to the file's folder, "sha256": the base's digest, "
 def save_tensors(tensors: dict[str, torch.Tensor], path: Path) -> None:
     """safetensors file of detached, contiguous CPU copies (shared storage is fine)."""
     save_file({k: v.detach().cpu().contiguous().clone() for k, v in tensors.items()}, str(path))
+    as_created(path)
 
 
 def same_tensor(a: torch.Tensor, b: torch.Tensor) -> bool:
@@ -77,6 +79,7 @@ def save_tensors_sharing(tensors: dict[str, torch.Tensor], path: Path, base: Pat
     own = {k: v.detach().cpu().contiguous().clone() for k, v in tensors.items() if k not in shared}
     link = {"base": os.path.relpath(base, path.parent), "sha256": sha256_file(base), "names": shared}
     save_file(own, str(path), metadata={SHARED: json.dumps(link)})
+    as_created(path)
     return shared
 
 
