@@ -31,6 +31,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--local-noise", type=float, default=0.0, metavar="METRES",
                    help="the same noise's std in local (precise-interaction) frames, where it "
                    "otherwise decays; default 0")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--kp", type=float, default=None, metavar="KP",
                    help="stiffness of the arms' operational-space controller (default: the "
                    "simulator's, or the resumed dataset's); recorded in each episode")
@@ -46,6 +47,7 @@ def run(args: argparse.Namespace) -> int:
         args.out, args.tasks, args.episodes, workers=args.workers, variations=args.variations,
         seed=args.seed, height=args.height, width=args.width, depth=args.depth,
         image_kind=args.image_kind, noise=args.noise, local_noise=args.local_noise, controller_kp=args.kp,
+        progress=not args.no_progress,
         command=" ".join(["daa", *sys.argv[1:]]),
     )
     print(summary.table())

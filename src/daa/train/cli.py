@@ -56,6 +56,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     v.add_argument("--data", required=True, type=Path, help="dataset folder")
     v.add_argument("--views-dir", type=Path, default=None, help="store here instead of ~/.cache/daa/views ($DAA_VIEWS_CACHE)")
     v.add_argument("--workers", type=int, default=0, help="decoding processes (0 = this one)")
+    v.add_argument("--no-progress", action="store_true", help="no progress bar")
     v.set_defaults(func=run_views)
 
 
@@ -134,7 +135,7 @@ def run_views(args: argparse.Namespace) -> int:
 
     check_workers(args.workers)
     cfg = preset_or_file(args.config).override(overrides(args))
-    path = build_views(DaaDataset(args.data), view_settings(cfg), args.views_dir, progress=True,
+    path = build_views(DaaDataset(args.data), view_settings(cfg), args.views_dir, progress=not args.no_progress,
                        workers=args.workers)
     store = ViewStore(path)
     print(json.dumps({"views": str(path), "frames": store.num_frames, "episodes": store.num_episodes}))
