@@ -16,6 +16,7 @@ import traceback
 
 from daa import __version__
 from daa.errors import DaaError
+from daa.logs import plain_progress_off_a_terminal
 
 # Modules that add subcommands, in the order of the data flow. A module that does not
 # exist yet (a part still being built) is skipped.
@@ -53,6 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    plain_progress_off_a_terminal()
     parser = build_parser()
     args = parser.parse_args(argv)
     if not hasattr(args, "func"):

@@ -292,7 +292,7 @@ def train_runs(jobs: dict[str, tuple[Path, dict]], data: Path, device: str, work
             for n, f in futures.items():
                 f.result()  # a failed run raises its own error here
                 bar.update(1)
-                bar.set_postfix_str(n)
+                bar.set_postfix_str(n, refresh=False)
     bar.close()
     return {n: json.loads((run / "run.json").read_text()) for n, (run, _doc) in jobs.items()}
 

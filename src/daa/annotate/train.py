@@ -126,7 +126,7 @@ def train_annotator(
         t0 = time.perf_counter()
         history.append(record)
         log.write(record)
-        bar.set_postfix(loss=f"{losses['total']:.3f}", acc=f"{losses['acc_offline']:.3f}")
+        bar.set_postfix(loss=f"{losses['total']:.3f}", acc=f"{losses['acc_offline']:.3f}", refresh=False)
         bar.update(1)
         if (step + 1) % tcfg.checkpoint_every == 0 or step + 1 == tcfg.steps:
             _save(out, model, opt, step + 1, meta, history)

@@ -353,7 +353,7 @@ def evaluate(
         results.append(r)
         bar.update(1)
         bar.set_postfix({a: f"{rate_of(x for x in results if x.agent == a).successes}/"
-                            f"{sum(1 for x in results if x.agent == a)}" for a in names})
+                            f"{sum(1 for x in results if x.agent == a)}" for a in names}, refresh=False)
 
     try:
         if workers == 1:

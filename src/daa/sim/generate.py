@@ -292,7 +292,7 @@ def generate(
                 done[t].add(s)
                 bar.update(1)
             bar.set_postfix(failed=sum(x.failed for x in summary.tasks.values()),
-                            errors=sum(x.errors for x in summary.tasks.values()))
+                            errors=sum(x.errors for x in summary.tasks.values()), refresh=False)
 
         if workers == 1:
             queue: list = []

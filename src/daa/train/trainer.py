@@ -462,7 +462,7 @@ def _train(cfg, ds, out, parts, ckpt, env, max_steps, views_dir, num_workers, pr
                 rate = global_batch / dt if rate == 0 else 0.9 * rate + 0.1 * global_batch / dt
                 ts.log.write({"kind": "train", "step": ts.step, "epoch": epoch, "lr": lr,
                               "samples_per_s": global_batch / dt, "loss": last_loss})
-                bar.set_postfix(loss=f"{last_loss['total']:.4g}", lr=f"{lr:.2e}", sps=f"{rate:.1f}")
+                bar.set_postfix(loss=f"{last_loss['total']:.4g}", lr=f"{lr:.2e}", sps=f"{rate:.1f}", refresh=False)
                 bar.update(1)
                 if tc.checkpoint_every and ts.step % tc.checkpoint_every == 0 and in_epoch < per_epoch:
                     ts.save(epoch, in_epoch)
