@@ -17,3 +17,16 @@ def add_ablation_argument(parser: argparse.ArgumentParser) -> None:
 def overrides(args: argparse.Namespace) -> list[str]:
     """The ablation's overrides, then `--set`'s (which win)."""
     return [*ABLATIONS.get(args.ablation or "", ()), *args.set]
+
+
+def is_loopback(host: str) -> bool:
+    """Whether `--host` serves this machine only (a server on any other interface says so)."""
+    import ipaddress
+
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+

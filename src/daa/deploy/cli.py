@@ -35,6 +35,7 @@ def register_serve(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from daa.cliargs import is_loopback
     from daa.deploy.server import ServeConfig, serve
     from daa.errors import ConfigError
     from daa.eval.agents import build_agent, parse_agent
@@ -51,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
 
         torch.set_num_threads(args.threads)
     policy = build_agent(spec, args.device).policy
-    if args.host not in ("127.0.0.1", "localhost", "::1"):
+    if not is_loopback(args.host):
         print(f"daa serve: serving on {args.host}: anyone on that network with the URL (its token) "
               "can drive the policy", file=sys.stderr)
 

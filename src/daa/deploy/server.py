@@ -166,11 +166,13 @@ def serving_in_thread(agent_name: str, policy, config: ServeConfig | None = None
         task = asyncio.create_task(server.run(lambda url: ready.set()))
         stop = asyncio.create_task(state["stop"].wait())
         await asyncio.wait([task, stop], return_when=asyncio.FIRST_COMPLETED)
+        stop.cancel()
+        if task.done():  # it could not start (the port, say)
+            state["error"] = task.exception()
+            return
         task.cancel()
         with contextlib.suppress(asyncio.CancelledError):
-            state["error"] = task.exception() if task.done() and not task.cancelled() else None
             await task
-        stop.cancel()
 
     thread = threading.Thread(target=asyncio.run, args=(main(),), daemon=True)
     thread.start()

@@ -222,14 +222,17 @@ class DualUR5e:
         left, right = self.camera.read()
         state = np.zeros(STATE_DIM, np.float32)
         for arm in ARMS:
-            p, R = world_pose(self.config.world_from_base[arm], self.arms[arm].tcp_pose())
+            p, R, g = self._pose(arm)
             o = ARM_OFFSET[arm]
             state[o : o + 3] = p
             state[o + 3 : o + 9] = geometry.rot6d_from_matrix(R)
-            state[o + GRIPPER] = self.arms[arm].gripper()
-            if arm not in self._last:  # the first command steps from where the arm is
-                self._last[arm] = (p, R, float(state[o + GRIPPER]))
+            state[o + GRIPPER] = g
         return {IMAGE_LEFT: left, IMAGE_RIGHT: right, STATE: state}
+
+    def _pose(self, arm: str) -> tuple[np.ndarray, np.ndarray, float]:
+        """The arm's tool pose in the world and its gripper opening, as measured now."""
+        p, R = world_pose(self.config.world_from_base[arm], self.arms[arm].tcp_pose())
+        return p, R, float(self.arms[arm].gripper())
 
     def act(self, target_state: np.ndarray) -> None:
         """Send both arms one limited command, then wait for the next control period."""
@@ -238,8 +241,8 @@ class DualUR5e:
         for arm in ARMS:
             o = ARM_OFFSET[arm]
             wanted = (target[o : o + 3], geometry.matrix_from_rot6d(target[o + 3 : o + 9]), target[o + GRIPPER])
-            if arm not in self._last:
-                self.observe()
+            if arm not in self._last:  # the first command steps from where the arm is
+                self._last[arm] = self._pose(arm)
             command, self._velocity[arm] = limit_target(wanted, self._last[arm], self._velocity[arm], period,
                                                         self.config.limits[arm])
             self._last[arm] = command

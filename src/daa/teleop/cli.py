@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import ipaddress
 import sys
 
+from daa.cliargs import is_loopback
 from daa.errors import ConfigError
 
 
@@ -50,15 +50,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _loopback(host: str) -> bool:
-    if host == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
-
-
 def run(args: argparse.Namespace) -> int:
     from daa.outdir import prepare_out_dir
     from daa.teleop.server import ServerConfig, serve
@@ -71,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
                           height=args.height, width=args.width, depth=args.depth,
                           controller_kp=args.kp, max_steps=args.max_steps, assist=args.assist)
     command = " ".join(["daa", *sys.argv[1:]])
-    if not _loopback(args.host):
+    if not is_loopback(args.host):
         print(f"daa teleop: serving on {args.host}, not only this machine: anyone on that network "
               "who has the URL (its token) can drive the station", file=sys.stderr)
 

@@ -184,6 +184,8 @@ class TeleopServer:
     def preview(self, status: dict, left: np.ndarray) -> None:
         """The station's mid-step hook (simulator thread): the left view to the pages that
         show only it, before the right eye is rendered."""
+        if all(self.clients.values()):  # no page to show it to: no JPEG to encode
+            return
         message = frame_message({**status, "t": time.time(), "both": False},
                                 encode_jpeg(left, self.config.jpeg_quality))
         asyncio.run_coroutine_threadsafe(self._send_preview(message), self.loop)
