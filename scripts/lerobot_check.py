@@ -5,18 +5,19 @@
 1. daa writes synthetic datasets (mp4 cameras; mp4 cameras + depth, the form `daa
    generate` writes by default; PNG cameras + depth); LeRobotDataset(repo_id, root=path)
    loads them and every frame's state, action, gaze, dual-action label, task, images and
-   depth (LeRobot's depth camera, in mm) are compared.
-2. `lerobot-train` trains ACT for a few steps on the mp4 + depth dataset, and
-   `lerobot-doctor check` (when installed) reports no failure on it.
-3. LeRobot writes a dataset with the same features; DaaDataset reads it and compares;
-   DatasetWriter appends an episode to it and LeRobot loads the result.
+   depth (`depth.left`, uint16 mm, not a camera to LeRobot) are compared.
+2. The plain `lerobot-train --policy.type=act --dataset.root=DATA` a LeRobot user types
+   (no feature list) trains a few steps on the mp4 + depth dataset, and `lerobot-doctor
+   check` (when installed) reports no failure on it.
+3. LeRobot writes a dataset with the same features, and one with its own depth camera
+   (the older daa form); DaaDataset reads both and compares; DatasetWriter appends an
+   episode to it and LeRobot loads the result.
 Prints one line per check and exits 1 on any mismatch.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import shutil
 import subprocess
 import sys
@@ -26,7 +27,16 @@ from pathlib import Path
 import numpy as np
 
 from daa.data.reader import DaaDataset
-from daa.data.schema import ACTION, CAMERA_KEYS, DEPTH_LEFT, DUAL_ACTION, GAZE, STATE, Schema
+from daa.data.schema import (
+    ACTION,
+    CAMERA_KEYS,
+    DEPTH_LEFT,
+    DUAL_ACTION,
+    GAZE,
+    LEGACY_DEPTH_LEFT,
+    STATE,
+    Schema,
+)
 from daa.data.synthetic import make_episode, write_sample_dataset
 
 NUMERIC = (STATE, ACTION, GAZE)
@@ -47,8 +57,8 @@ def lerobot_reads(root: Path, label: str) -> list[str]:
     depth = ours.schema.depth
     theirs = LeRobotDataset("daa/check", root=root, video_backend="pyav")
     problems = []
-    if depth and theirs.meta.depth_keys != [DEPTH_LEFT]:
-        problems.append(f"lerobot's depth cameras {theirs.meta.depth_keys}, expected [{DEPTH_LEFT!r}]")
+    if depth and DEPTH_LEFT in theirs.meta.camera_keys:
+        problems.append(f"lerobot takes {DEPTH_LEFT!r} for a camera, so every policy would take it")
     if len(theirs) != ours.num_frames or theirs.num_episodes != ours.num_episodes:
         problems.append(
             f"sizes: lerobot {len(theirs)} frames/{theirs.num_episodes} eps, daa {ours.num_frames}/{ours.num_episodes}"
@@ -60,7 +70,7 @@ def lerobot_reads(root: Path, label: str) -> list[str]:
             if not np.array_equal(a[key], b[key].numpy(), equal_nan=True):
                 problems.append(f"frame {i} {key} differs")
         if depth and not np.array_equal(a[DEPTH_LEFT], b[DEPTH_LEFT].numpy().reshape(a[DEPTH_LEFT].shape)):
-            problems.append(f"frame {i} depth differs")  # LeRobot: float32 (1, H, W) millimetres
+            problems.append(f"frame {i} depth differs")  # LeRobot: uint16 (H, W) millimetres
         if int(a[DUAL_ACTION][0]) != int(b[DUAL_ACTION]):
             problems.append(f"frame {i} dual_action differs")
         if b["task"] != ours.episode_task(int(a["episode_index"])):
@@ -80,19 +90,15 @@ def lerobot_reads(root: Path, label: str) -> list[str]:
 
 
 def lerobot_trains_on_ours(root: Path) -> list[str]:
-    """`lerobot-train` ACT for 2 steps on a dataset of ours. ACT builds one 3-channel ResNet
-    for every camera, so it is given the RGB cameras and the state as its inputs: LeRobot's
-    own choice for a depth camera it cannot take (its conv1 refuses one channel)."""
+    """The command a LeRobot user types, `lerobot-train --policy.type=act --dataset.root=DATA`,
+    with no feature list: LeRobot picks the inputs from the dataset (the RGB cameras and the
+    state; `depth.left`, `gaze` and `dual_action` are outside them) and trains 2 steps."""
     bin_dir = Path(sys.executable).parent
-    schema = DaaDataset(root).schema
-    features = {k: {"type": "VISUAL", "shape": [3, schema.image_height, schema.image_width]} for k in CAMERA_KEYS}
-    features[STATE] = {"type": "STATE", "shape": list(schema.features[STATE].shape)}
     cmd = [str(bin_dir / "lerobot-train"), "--dataset.repo_id=daa/check", f"--dataset.root={root}",
            "--dataset.video_backend=pyav", "--policy.type=act", "--policy.device=cpu",
            "--policy.push_to_hub=false", "--policy.pretrained_backbone_weights=null",
-           "--policy.chunk_size=8", "--policy.n_action_steps=8",
-           f"--policy.input_features={json.dumps(features)}", "--steps=2", "--batch_size=2",
-           "--num_workers=0", f"--output_dir={root.parent / 'act-run'}", "--save_checkpoint=false",
+           "--policy.chunk_size=8", "--policy.n_action_steps=8", "--steps=2", "--batch_size=2",
+           "--num_workers=0", f"--output_dir={root.parent / f'act-{root.name}'}", "--save_freq=2",
            "--wandb.enable=false", "--log_freq=1"]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
     log = proc.stdout + proc.stderr
@@ -101,9 +107,61 @@ def lerobot_trains_on_ours(root: Path) -> list[str]:
     return [] if trained else [f"lerobot-train act failed (rc {proc.returncode}): {log[-1500:]}"]
 
 
+def policy_sees_what_it_trained_on(root: Path) -> list[str]:
+    """Agent kind `lerobot` (`daa.eval.lerobot_agent`) on the ACT `lerobot_trains_on_ours`
+    saved: the batch it builds from a daa frame is the one LeRobot's dataset gives in
+    training (state bit for bit, cameras as both decode them), and both give one action."""
+    import torch
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from daa.eval.lerobot_agent import LeRobotPolicy
+
+    agent = LeRobotPolicy(root.parent / f"act-{root.name}", "cpu")
+    ours, theirs = DaaDataset(root), LeRobotDataset("daa/check", root=root, video_backend="pyav")
+    problems, worst, gap = [], 0.0, 0.0
+    for i in (0, ours.num_frames - 1):
+        a = ours.frame(i)
+        mine = agent.batch(a, ours.episode_task(int(a["episode_index"])))
+        item = theirs[i]
+        if not torch.equal(mine[STATE][0], item[STATE]):
+            problems.append(f"frame {i}: the agent's state differs from LeRobot's")
+        for key in CAMERA_KEYS:
+            worst = max(worst, float((mine[key][0] - item[key]).abs().max()))
+        batch = {k: (v[None] if isinstance(v, torch.Tensor) else [v]) for k, v in item.items()
+                 if k in mine}
+        acts = []
+        for b in (mine, batch):
+            agent.reset()
+            with torch.inference_mode():
+                acts.append(agent.post(agent.policy.select_action(agent.pre(b))))
+        gap = max(gap, float((acts[0] - acts[1]).abs().max()))
+    if worst > 1e-6 or gap > 1e-5:
+        problems.append(f"the agent's cameras differ from LeRobot's by {worst:.2g}, its actions by {gap:.2g}")
+    print(f"[agent kind lerobot on that ACT] state bit-exact: {not problems}; camera max |diff| "
+          f"{worst:.2g}; action max |diff| {gap:.2g}")
+    return problems
+
+
+def daa_eval_runs_it(root: Path) -> list[str]:
+    """`daa eval --agent lerobot:act=FOLDER` in this env: one episode through our runner."""
+    out = root.parent / f"eval-{root.name}"
+    cmd = [str(Path(sys.executable).parent / "daa"), "eval", "--agent",
+           f"lerobot:act={root.parent / f'act-{root.name}'}", "--data", str(root), "--tasks", "grasp",
+           "--episodes", "1", "--max-steps", "3", "--workers", "1", "--no-expert", "--videos", "0",
+           "--no-progress", "--out", str(out)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+    ok = proc.returncode == 0 and (out / "results.json").is_file() and '"act": "' in proc.stdout
+    print(f"[daa eval --agent lerobot:act=...] {'ok: ' + proc.stdout.strip() if ok else 'FAILED'}")
+    return [] if ok else [f"daa eval of the LeRobot policy failed (rc {proc.returncode}): {proc.stderr[-1500:]}"]
+
+
 FORMAT_CHECKS = "metadata,temporal,videos,consistency,portability"
 """lerobot-doctor's checks of the format; the others judge the content (constant state
 dimensions, lost gaze samples), which a synthetic dataset has by design."""
+GENERATED_CHECKS = "metadata,temporal,actions,videos,statistics,episodes,consistency,training,portability,per_episode"
+"""Every lerobot-doctor 0.2 check but `anomalies`, which crashes (`only length-1 arrays can
+be converted`) on any feature of more than one axis, such as `depth.left` (H, W): it does
+so on the datasets LeRobot itself writes with that feature (`ours_reads_lerobot`)."""
 
 
 def doctor_checks_ours(root: Path, checks: str | None = None) -> list[str]:
@@ -125,8 +183,12 @@ def doctor_checks_ours(root: Path, checks: str | None = None) -> list[str]:
 def ours_reads_lerobot(root: Path, image_kind: str = "video") -> list[str]:
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    depth = image_kind == "image"  # LeRobot's own depth camera: a TIFF per frame in the parquet
-    schema = Schema(image_height=64, image_width=96, image_kind=image_kind, depth=depth)
+    # mp4 cameras with `depth.left` arrays (daa's form); PNG cameras with LeRobot's own depth
+    # camera (a TIFF per frame, the older daa form)
+    camera = image_kind == "image"
+    schema = Schema(image_height=64, image_width=96, image_kind=image_kind, depth=True,
+                    depth_storage="image" if camera else "array")
+    depth_key = schema.depth_key
     features = {k: {**f.lerobot_info()} for k, f in schema.features.items()}
     for f in features.values():
         f["shape"] = tuple(f["shape"])
@@ -145,8 +207,8 @@ def ours_reads_lerobot(root: Path, image_kind: str = "video") -> list[str]:
         task = f"lerobot task {ep}"
         for t in range(len(frames[STATE])):
             frame = {k: v[t] for k, v in frames.items()}
-            if depth:
-                frame[DEPTH_LEFT] = frame[DEPTH_LEFT][..., None]  # LeRobot's (H, W, 1)
+            if camera:
+                frame[LEGACY_DEPTH_LEFT] = frame.pop(DEPTH_LEFT)[..., None]  # LeRobot's (H, W, 1)
             ds.add_frame({**frame, "task": task})
         ds.save_episode()
         written.append((frames, task))
@@ -160,7 +222,9 @@ def ours_reads_lerobot(root: Path, image_kind: str = "video") -> list[str]:
         got = ours.episode(ep)
         if ours.episode_task(ep) != task:
             problems.append(f"episode {ep} task {ours.episode_task(ep)!r} != {task!r}")
-        for key in (*NUMERIC, DUAL_ACTION, *([DEPTH_LEFT] if depth else [])):
+        if not np.array_equal(got[depth_key], frames[DEPTH_LEFT]):
+            problems.append(f"episode {ep} depth differs")
+        for key in (*NUMERIC, DUAL_ACTION):
             if not np.array_equal(got[key], frames[key], equal_nan=True):
                 problems.append(f"episode {ep} {key} differs")
         for key in CAMERA_KEYS:
@@ -169,7 +233,7 @@ def ours_reads_lerobot(root: Path, image_kind: str = "video") -> list[str]:
             if err > (IMAGE_TOL if image_kind == "video" else 0.0):
                 problems.append(f"episode {ep} {key}: mean |diff| {err:.2f} > {IMAGE_TOL}")
     print(
-        f"[lerobot -> daa, {image_kind}{' + depth' if depth else ''}] {ours.num_episodes} episodes, {ours.num_frames} frames, tasks {ours.tasks}; "
+        f"[lerobot -> daa, {image_kind} + {'its depth camera' if camera else DEPTH_LEFT}] {ours.num_episodes} episodes, {ours.num_frames} frames, tasks {ours.tasks}; "
         f"numeric bit-exact: {not any('differs' in p for p in problems)}; "
         f"image mean|diff| vs source ({'AV1, lossy' if image_kind == 'video' else 'PNG'}): {worst:.2f}"
     )
@@ -194,7 +258,7 @@ def ours_reads_lerobot(root: Path, image_kind: str = "video") -> list[str]:
     for ep, (frames, _) in enumerate(written):
         if not np.array_equal(again.episode(ep, cameras=())[STATE], frames[STATE]):
             problems.append(f"episode {ep} changed by the append")
-    if depth and not np.array_equal(last[DEPTH_LEFT].numpy().reshape(extra[DEPTH_LEFT][-1].shape),
+    if not np.array_equal(last[depth_key].numpy().reshape(extra[DEPTH_LEFT][-1].shape),
                                     extra[DEPTH_LEFT][-1]):
         problems.append("appended episode's depth differs in lerobot")
     print(
@@ -218,13 +282,15 @@ def main() -> int:
     problems += lerobot_reads_ours(work / "ours-video-depth", "video", depth=True)
     problems += lerobot_reads_ours(work / "ours-image", "image", depth=True)
     problems += lerobot_trains_on_ours(work / "ours-video-depth")
+    problems += policy_sees_what_it_trained_on(work / "ours-video-depth")
     problems += doctor_checks_ours(work / "ours-video-depth", FORMAT_CHECKS)
     if args.generated:
         generated = work / "generated"
         shutil.copytree(args.generated, generated)  # lerobot-train writes nothing into it, but keep it safe
         problems += lerobot_reads(generated, "daa generate")
         problems += lerobot_trains_on_ours(generated)
-        problems += doctor_checks_ours(generated)
+        problems += daa_eval_runs_it(generated)
+        problems += doctor_checks_ours(generated, GENERATED_CHECKS)
     problems += ours_reads_lerobot(work / "theirs")
     problems += ours_reads_lerobot(work / "theirs-image", "image")
     for p in problems[:20]:

@@ -40,7 +40,7 @@ def main() -> None:
     for ep in range(0, ds.num_episodes, args.every):
         gaze = np.asarray(ds.numeric(ep)[GAZE], np.float64).reshape(-1, 4)
         ok = np.isfinite(gaze).all(1)
-        depth = ds.episode(ep, cameras=[DEPTH_LEFT])[DEPTH_LEFT]
+        depth = ds.episode(ep, cameras=[ds.schema.depth_key])[ds.schema.depth_key]
         recorded = triangulate_gaze(gaze[ok], camera, world_from_left)
         group = ds.episode_meta(ep).task_group
         for hold in args.holds:

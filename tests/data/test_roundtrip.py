@@ -13,6 +13,7 @@ from daa.data.reader import DaaDataset
 from daa.data.schema import (
     CAMERA_KEYS,
     DEPTH_LEFT,
+    LEGACY_DEPTH_LEFT,
     EpisodeMeta,
     Schema,
 )
@@ -86,25 +87,31 @@ def test_image_kind_and_depth_round_trip_bit_exact(tmp_path):
     assert not (tmp_path / "ds" / "videos").exists()
 
 
-def test_depth_is_stored_as_lerobots_depth_image(tmp_path):
-    """LeRobot reads a `dtype: image` feature with `is_depth_map` as a depth camera; the
-    plain uint16 (H, W) column it typed as state and `lerobot-train` crashed on."""
+def test_depth_is_stored_outside_lerobots_policy_inputs(tmp_path):
+    """`depth.left` as a uint16 (H, W) array: LeRobot loads it, and since it is neither an
+    image nor an `observation.*` key, `lerobot-train` of any policy leaves it out."""
     schema = Schema(image_height=16, image_width=24, depth=True)
     frames = make_episode(schema, 5, np.random.default_rng(1))
     with DatasetWriter(tmp_path / "ds", schema) as w:
         w.write_episode(frames, "t", EpisodeMeta(task_group="grasp"))
     info = json.loads((tmp_path / "ds" / "meta" / "info.json").read_text())
     assert info["features"][DEPTH_LEFT] == {
-        "dtype": "image", "shape": [16, 24, 1], "names": ["height", "width", "channels"],
-        "info": {"is_depth_map": True, "depth_unit": "mm"}}
+        "dtype": "uint16", "shape": [16, 24], "names": ["height", "width"],
+        "info": {"depth_unit": "mm"}}
+    assert not any(k.startswith("observation.") and v["dtype"] not in ("video", "image")
+                   and k != "observation.state" for k, v in info["features"].items())
     table = pq.read_table(next((tmp_path / "ds" / "data").rglob("*.parquet")), columns=[DEPTH_LEFT])
-    assert pa.types.is_struct(table.schema.field(DEPTH_LEFT).type)  # {bytes: 16-bit PNG, path}
+    assert pa.types.is_fixed_size_list(table.schema.field(DEPTH_LEFT).type)
     np.testing.assert_array_equal(DaaDataset(tmp_path / "ds").episode(0)[DEPTH_LEFT], frames[DEPTH_LEFT])
 
 
-def test_a_dataset_with_depth_as_arrays_reads_and_resumes_in_its_own_form(tmp_path):
-    """Datasets written before 2026-12-18 hold depth as nested lists and say nothing of it."""
-    old = Schema(image_height=16, image_width=24, depth=True, depth_storage="array")
+@pytest.mark.parametrize("storage", ["image", "legacy-array"])
+def test_an_older_depth_form_reads_and_resumes_in_its_own_form(tmp_path, storage):
+    """Older datasets keep depth under `observation.depth.left`, as LeRobot's 16-bit PNG
+    depth camera or (the oldest, whose daa block says nothing of it) as nested lists; the
+    simulator hands depth under `depth.left`, and a resume writes it in the dataset's form."""
+    old = Schema(image_height=16, image_width=24, depth=True, depth_storage=storage)
+    assert old.depth_key == LEGACY_DEPTH_LEFT
     rng = np.random.default_rng(2)
     first = make_episode(old, 4, rng)
     with DatasetWriter(tmp_path / "ds", old) as w:
@@ -112,16 +119,15 @@ def test_a_dataset_with_depth_as_arrays_reads_and_resumes_in_its_own_form(tmp_pa
     info_file = tmp_path / "ds" / "meta" / "info.json"
     info = json.loads(info_file.read_text())
     del info["daa"]["schema"]["depth_storage"]
-    assert info["features"][DEPTH_LEFT]["dtype"] == "uint16"
     info_file.write_text(json.dumps(info))
     ds = DaaDataset(tmp_path / "ds")
-    assert ds.schema.depth_storage == "array"
+    assert ds.schema == old
     second = make_episode(old, 3, rng)
     with DatasetWriter(tmp_path / "ds", ds.schema) as w:
         w.write_episode(second, "t", EpisodeMeta(task_group="grasp"))
     ds = DaaDataset(tmp_path / "ds")
     for ep, frames in enumerate((first, second)):
-        np.testing.assert_array_equal(ds.episode(ep)[DEPTH_LEFT], frames[DEPTH_LEFT])
+        np.testing.assert_array_equal(ds.episode(ep)[LEGACY_DEPTH_LEFT], frames[DEPTH_LEFT])
     assert validate_dataset(tmp_path / "ds") == []
 
 

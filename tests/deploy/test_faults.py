@@ -14,6 +14,7 @@ import time
 
 import numpy as np
 
+from daa.data.schema import DEPTH_LEFT
 from daa.deploy.client import PolicyClient, RemoteController
 from daa.deploy.protocol import VERSION, pack, unpack
 
@@ -47,7 +48,7 @@ def _observation(seed=0):
     state = np.r_[-0.3, 0.36, 1.06, 0, 1, 0, 1, 0, 0, 1.0, -0.3, -0.36, 1.06, 0, 1, 0, 1, 0, 0, 1.0]
     return {"observation.images.left": rng.integers(0, 255, (36, 64, 3), dtype=np.uint8),
             "observation.images.right": rng.integers(0, 255, (36, 64, 3), dtype=np.uint8),
-            "observation.depth.left": np.full((36, 64), 900, np.uint16),
+            DEPTH_LEFT: np.full((36, 64), 900, np.uint16),
             "observation.state": state.astype(np.float32)}
 
 

@@ -4,13 +4,14 @@ import msgpack
 import numpy as np
 import pytest
 
+from daa.data.schema import DEPTH_LEFT
 from daa.deploy.protocol import ProtocolError, pack, unpack
 
 
 def test_arrays_and_scalars_round_trip_exactly():
     rng = np.random.default_rng(0)
     obs = {"observation.images.left": rng.integers(0, 255, (36, 64, 3), dtype=np.uint8),
-           "observation.depth.left": rng.integers(0, 4000, (36, 64), dtype=np.uint16),
+           DEPTH_LEFT: rng.integers(0, 4000, (36, 64), dtype=np.uint16),
            "observation.state": rng.normal(size=20).astype(np.float32)}
     back = unpack(pack({"type": "step", "id": 3, "obs": obs, "x": np.float64(0.1)}))
     assert back["id"] == 3 and back["x"] == 0.1

@@ -6,6 +6,7 @@ from contextlib import contextmanager
 import numpy as np
 import pytest
 
+from daa.data.schema import DEPTH_LEFT
 from daa.deploy.client import PolicyClient, RemoteController, ServerError
 from daa.deploy.protocol import pack, unpack
 
@@ -23,7 +24,7 @@ def observation(seed=0):
     rng = np.random.default_rng(seed)
     return {"observation.images.left": rng.integers(0, 255, (36, 64, 3), dtype=np.uint8),
             "observation.images.right": rng.integers(0, 255, (36, 64, 3), dtype=np.uint8),
-            "observation.depth.left": np.full((36, 64), 900, np.uint16), "observation.state": STATE}
+            DEPTH_LEFT: np.full((36, 64), 900, np.uint16), "observation.state": STATE}
 
 
 @contextmanager

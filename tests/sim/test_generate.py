@@ -29,13 +29,13 @@ def test_seeds_and_variations_are_stable():
 
 
 def test_a_resume_writes_depth_in_the_datasets_own_form(tmp_path):
-    """New datasets store LeRobot's depth image; one holding the older arrays keeps them."""
+    """New datasets store `depth.left` arrays; one holding an older form keeps it."""
     from daa.data.schema import Schema
     from daa.data.synthetic import write_sample_dataset
     from daa.sim.generate import dataset_schema
 
-    assert dataset_schema(tmp_path / "new", None, None, None, None).depth_storage == "image"
-    old = Schema(image_height=16, image_width=24, depth=True, depth_storage="array")
+    assert dataset_schema(tmp_path / "new", None, None, None, None).depth_storage == "array"
+    old = Schema(image_height=16, image_width=24, depth=True, depth_storage="image")
     write_sample_dataset(tmp_path / "old", episodes=1, length=3, schema=old)
     resumed = dataset_schema(tmp_path / "old", None, None, None, None)
     assert resumed == old

@@ -20,6 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
+from daa.data.schema import DEPTH_LEFT
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--steps", type=int, default=200, help="timed control steps per way (default 200)")
@@ -50,7 +52,7 @@ def _observations(n: int, height: int, width: int) -> list[dict]:
     state = np.r_[-0.3, 0.36, 1.06, 0, 1, 0, 1, 0, 0, 1.0, -0.3, -0.36, 1.06, 0, 1, 0, 1, 0, 0, 1.0]
     frames = [rng.integers(0, 255, (height, width, 3), dtype=np.uint8) for _ in range(4)]
     return [{"observation.images.left": frames[k % 4], "observation.images.right": frames[(k + 1) % 4],
-             "observation.depth.left": np.full((height, width), 900, np.uint16),
+             DEPTH_LEFT: np.full((height, width), 900, np.uint16),
              "observation.state": (state + 0.001 * k).astype(np.float32)} for k in range(n)]
 
 

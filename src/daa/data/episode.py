@@ -7,7 +7,7 @@ import json
 
 import numpy as np
 
-from daa.data.schema import BOOKKEEPING, DUAL_ACTION, EpisodeMeta, Schema
+from daa.data.schema import BOOKKEEPING, DEPTH_LEFT, DUAL_ACTION, EpisodeMeta, Schema
 from daa.errors import SchemaError
 
 META_COLUMNS = (
@@ -41,8 +41,12 @@ def meta_from_row(row: dict) -> EpisodeMeta:
 def validate_frames(
     schema: Schema, frames: dict[str, np.ndarray], where: str = ""
 ) -> dict[str, np.ndarray]:
-    """Check stacked frames (T, ...) against the schema; return them in the stored dtypes."""
+    """Check stacked frames (T, ...) against the schema; return them in the stored dtypes.
+    Depth may come under `DEPTH_LEFT` (the simulator's and robot's key) for a dataset that
+    keeps it elsewhere (`Schema.depth_key`)."""
     feats = schema.features
+    if schema.depth and DEPTH_LEFT in frames and schema.depth_key not in frames:
+        frames = {k: v for k, v in frames.items() if k != DEPTH_LEFT} | {schema.depth_key: frames[DEPTH_LEFT]}
     missing = [k for k in feats if k not in frames]
     if missing:
         raise SchemaError(where or None, f"episode lacks {', '.join(missing)}")

@@ -226,16 +226,14 @@ def _json_kind(value) -> str:
 
 def schema_from_info(info: dict, path: Path) -> Schema:
     """Our Schema from info.json: the `daa` block if present, else inferred from LeRobot features."""
-    from daa.data.schema import DEPTH_LEFT, IMAGE_LEFT
+    from daa.data.schema import IMAGE_LEFT
 
     daa = info.get(DAA_KEY) or {}
     feats = info.get("features") or {}
-    depth_feature = feats.get(DEPTH_LEFT)
-    # datasets before 2026-12-18 say nothing of it and hold nested lists
-    storage = "array" if isinstance(depth_feature, dict) and depth_feature.get("dtype") != "image" else "image"
+    depth, storage = _depth_form(feats)
     if "schema" in daa:
-        try:
-            return Schema(**{"depth_storage": storage, **daa["schema"]})
+        try:  # the features decide the depth form: a resumed older dataset keeps its own
+            return Schema(**{**daa["schema"], "depth": depth, "depth_storage": storage})
         except (TypeError, ConfigError) as e:
             raise SchemaError(path, f"bad daa.schema ({e})") from e
     if IMAGE_LEFT not in feats:
@@ -246,13 +244,25 @@ def schema_from_info(info: dict, path: Path) -> Schema:
         return Schema(
             image_height=int(h),
             image_width=int(w),
-            depth=DEPTH_LEFT in feats,
+            depth=depth,
             depth_storage=storage,
             image_kind="video" if cam["dtype"] == "video" else "image",
             fps=int(info["fps"]),
         )
     except (KeyError, TypeError, ValueError, ConfigError) as e:
         raise SchemaError(path, f"feature {IMAGE_LEFT!r}: bad shape or dtype ({e})") from e
+
+
+def _depth_form(feats: dict) -> tuple[bool, str]:
+    """Whether the features hold depth, and in which `Schema.depth_storage` form."""
+    from daa.data.schema import DEPTH_LEFT, LEGACY_DEPTH_LEFT
+
+    if DEPTH_LEFT in feats:
+        return True, "array"
+    legacy = feats.get(LEGACY_DEPTH_LEFT)
+    if not isinstance(legacy, dict):
+        return False, "array"
+    return True, "image" if legacy.get("dtype") == "image" else "legacy-array"
 
 
 def calibration_from_info(info: dict, path: Path) -> StereoCalibration | None:

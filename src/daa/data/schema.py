@@ -39,11 +39,16 @@ ROT6D = slice(3, 9)
 GRIPPER = 9
 ARM_OFFSET = {"left": 0, "right": ARM_STATE_DIM}
 
-# Feature keys. `gaze` and `dual_action` stay outside `observation.*` on purpose:
-# LeRobot treats every `observation.*` key as a normalised policy input.
+# Feature keys. `gaze`, `dual_action` and `depth.left` stay outside `observation.*` on
+# purpose: LeRobot takes every `observation.*` key, and every image, as a policy input, and
+# no LeRobot policy takes a one-channel millimetre map (ACT's ResNet refuses it).
 IMAGE_LEFT = "observation.images.left"
 IMAGE_RIGHT = "observation.images.right"
-DEPTH_LEFT = "observation.depth.left"
+DEPTH_LEFT = "depth.left"
+LEGACY_DEPTH_LEFT = "observation.depth.left"
+"""Where older datasets keep depth (`Schema.depth_storage` `image` or `legacy-array`)."""
+DepthStorage = Literal["array", "image", "legacy-array"]
+DEPTH_STORAGES = ("array", "image", "legacy-array")
 STATE = "observation.state"
 ACTION = "action"
 GAZE = "gaze"
@@ -84,8 +89,8 @@ class Feature:
     names: tuple[str, ...] | None = None
     """Names of the vector entries (numeric features) or of the axes (images)."""
     array: bool = False
-    """Depth only: stored as nested uint16 lists (`Schema.depth_storage = "array"`, datasets
-    written before 2026-12-18) instead of one 16-bit PNG per frame."""
+    """Depth only: stored as a uint16 (H, W) array per frame (nested fixed-size lists)
+    instead of one 16-bit PNG per frame."""
 
     def lerobot_info(self) -> dict:
         """The entry of this feature in LeRobot's `meta/info.json` `features`."""
@@ -102,7 +107,8 @@ class Feature:
                 "names": ["height", "width", "channels"],
             }
         if self.kind == "depth" and self.array:
-            return {"dtype": self.dtype, "shape": list(self.shape), "names": ["height", "width"]}
+            return {"dtype": self.dtype, "shape": list(self.shape), "names": ["height", "width"],
+                    "info": {"depth_unit": "mm"}}
         if self.kind == "depth":  # LeRobot's depth image: a camera of one channel, in mm
             return {
                 "dtype": "image",
@@ -136,13 +142,15 @@ class Schema:
     image_width: int = 640
     """Width of each global-vision frame in pixels (sim default 640, real 1280)."""
     depth: bool = False
-    """Whether the dataset stores `observation.depth.left` (uint16 millimetres)."""
-    depth_storage: Literal["image", "array"] = "image"
-    """How depth is stored: `image` (LeRobot's depth image: a lossless 16-bit PNG per frame,
-    `dtype: image`, shape (H, W, 1), `info.is_depth_map`, `depth_unit: mm`, which
-    LeRobot's reader and `lerobot-doctor` take as a depth camera) or `array` (nested uint16
-    lists, what datasets before 2026-12-18 hold: LeRobot typed it as state and
-    `lerobot-train` crashed on it). Read back bit for bit either way."""
+    """Whether the dataset stores the left depth (uint16 millimetres, key `depth_key`)."""
+    depth_storage: DepthStorage = "array"
+    """How depth is stored: `array` (`depth.left`, a uint16 (H, W) array per frame outside
+    `observation.*`, so LeRobot loads it and `lerobot-train` of any policy leaves it out of
+    the inputs; zstd keeps it as small as a 16-bit PNG), or the forms of older datasets,
+    under `observation.depth.left`: `image` (LeRobot's depth camera, a 16-bit PNG per frame,
+    on which `lerobot-train --policy.type=act` fails: ACT's ResNet takes three channels) and
+    `legacy-array` (nested lists, typed by LeRobot as state). Read back bit for bit in all
+    three; a resumed dataset keeps its form."""
     image_kind: Literal["video", "image"] = "video"
     """How camera frames are stored: `video` (mp4, lossy) or `image` (PNG in parquet, lossless)."""
     fps: int = DEFAULT_FPS
@@ -159,10 +167,15 @@ class Schema:
             )
         if self.image_kind not in ("video", "image"):
             raise UnknownNameError("image kind", self.image_kind, ["video", "image"])
-        if self.depth_storage not in ("image", "array"):
-            raise UnknownNameError("depth storage", self.depth_storage, ["image", "array"])
+        if self.depth_storage not in DEPTH_STORAGES:
+            raise UnknownNameError("depth storage", self.depth_storage, list(DEPTH_STORAGES))
         if self.fps <= 0:
             raise ConfigError(f"fps must be positive, got {self.fps}")
+
+    @property
+    def depth_key(self) -> str:
+        """The key of the depth feature in this dataset's frames and files."""
+        return DEPTH_LEFT if self.depth_storage == "array" else LEGACY_DEPTH_LEFT
 
     @property
     def features(self) -> dict[str, Feature]:
@@ -175,12 +188,12 @@ class Schema:
         if self.depth:
             feats.append(
                 Feature(
-                    DEPTH_LEFT,
+                    self.depth_key,
                     "depth",
                     "uint16",
                     hw3[:2],
                     "millimetres along the optical axis, 0 = no depth",
-                    array=self.depth_storage == "array",
+                    array=self.depth_storage != "image",
                 )
             )
         feats += [

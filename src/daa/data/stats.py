@@ -75,23 +75,29 @@ def _image_stats(frames: np.ndarray) -> dict[str, np.ndarray]:
     return out
 
 
-def feature_stats(values: np.ndarray, is_image: bool = False, whole: bool = False) -> dict[str, np.ndarray]:
+def feature_stats(values: np.ndarray, is_image: bool = False, form: str = "each") -> dict[str, np.ndarray]:
     """Statistics of one feature over an episode: values (T, ...) as stored.
 
     Images (T, H, W, 3) uint8 are sub-sampled in time and space, scaled to [0, 1] and reduced
     per channel to shape (3, 1, 1); vectors (T, D) reduce to (D,); scalars (T,) to (1,).
-    `whole` reduces every value of every frame to (1,): depth maps, whose per-pixel
-    statistics would be ten numbers per pixel and episode (23 MB of Python floats for one
-    180x320 episode, held by the writer for every episode it has written).
+    Other features reduce per entry (`form="each"`), or to (1,) over every value of every
+    frame (`"whole"`: depth maps, whose per-pixel statistics would be ten numbers per pixel
+    and episode, 23 MB of Python floats for one 180x320 episode held by the writer for every
+    episode it has written), or over all but the last axis (`"columns"`: what LeRobot writes
+    for an (H, W) feature, (W,)).
     """
+    if form not in ("each", "whole", "columns"):
+        raise ValueError(f"unknown statistics form {form!r}")
     t = len(values)
     if is_image:
         frames = values[sample_indices(t)]
         h, w = frames.shape[1:3]
         step = max(1, max(h, w) // 150)  # about LeRobot's 150 px working size
         out = {k: v.reshape(3, 1, 1) for k, v in _image_stats(frames[:, ::step, ::step]).items()}
-    elif whole:
+    elif form == "whole":
         out = _reduce(values.reshape(-1, 1), axis=0)
+    elif form == "columns":
+        out = _reduce(values.reshape(-1, values.shape[-1]), axis=0)
     else:
         x = values.reshape(t, -1)
         out = _reduce(x, axis=0)

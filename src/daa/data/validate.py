@@ -124,8 +124,10 @@ def _check_episode_stats(ds: DaaDataset) -> list[str]:
                    and c.count("/") == key.count("/") + 2}
             shape = (3, 1, 1) if feat.kind in ("video", "image") else (int(np.prod(feat.shape)),)
             if feat.kind == "depth" and np.size(raw.get("mean", 0)) != shape[0]:
-                # over the whole map (per pixel before 2026-12-17); LeRobot's own: (1, 1, 1)
-                shape = (1, 1, 1) if np.ndim(raw.get("mean", 0)) == 3 else (1,)
+                # daa's: over the whole map (per pixel in older datasets); LeRobot's own:
+                # (1, 1, 1) for a depth camera, per column (W,) for an (H, W) array
+                ndim, size = np.ndim(raw.get("mean", 0)), np.size(raw.get("mean", 0))
+                shape = (1, 1, 1) if ndim == 3 else (feat.shape[-1],) if size == feat.shape[-1] else (1,)
             problems += [f"{where}: episode {row[EPISODE_INDEX]}: stats/{key}: {p}"
                          for p in stats_problems(raw, shape, int(row["length"]))]
     return problems

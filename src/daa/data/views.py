@@ -36,7 +36,6 @@ from tqdm import tqdm
 from daa.cache import views_cache
 from daa.data.schema import (
     ACTION,
-    DEPTH_LEFT,
     DUAL_ACTION,
     GAZE,
     IMAGE_LEFT,
@@ -159,7 +158,8 @@ def policy_gaze(ds, ep: int, gaze: np.ndarray, settings: ViewSettings) -> np.nda
     filled = fill_gaze(gaze)
     if not ds.schema.depth or ds.calibration is None:
         return filled
-    depth = ds.episode(ep, cameras=[DEPTH_LEFT])[DEPTH_LEFT]
+    key = ds.schema.depth_key
+    depth = ds.episode(ep, cameras=[key])[key]
     derived = stereo_gaze_track(filled[:, :2], depth, ds.calibration, settings.side_frac,
                                 settings.vergence_hold, FALLBACK_DEPTH)
     return derived.astype(np.float32)

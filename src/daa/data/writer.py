@@ -123,9 +123,10 @@ class DatasetWriter:
         for row in self._rows:
             self._merge_stats(row_stats(row))
         # Depth statistics over the whole map, unless a resumed dataset holds them per pixel
-        # (written before 2026-12-17): one dataset keeps one form so they still merge.
-        self._whole_stats = {k for k, f in self.schema.features.items() if f.kind == "depth"
-                             and np.size(self._ep_stats.get(k, {}).get("mean", 0)) <= 1}
+        # (older daa datasets) or per column (LeRobot's form for an (H, W) feature): one
+        # dataset keeps one form so they still merge.
+        self._stats_form = {k: _depth_stats_form(f, self._ep_stats.get(k))
+                            for k, f in self.schema.features.items() if f.kind == "depth"}
         self._columns = list(dict.fromkeys(k for r in self._rows for k in r))  # LeRobot's lack ours
         self._file_no = self._next_file()
         self._meta_cache: dict[int, pa.Table] = {}
@@ -317,7 +318,7 @@ class DatasetWriter:
         row[TASK_INDEX] = task_index
         ep_stats = {
             k: stats.feature_stats(frames[k], is_image=feats[k].kind in ("video", "image"),
-                                   whole=k in self._whole_stats)
+                                   form=self._stats_form.get(k, "each"))
             for k in feats
         }
         ep_stats[TIMESTAMP] = stats.feature_stats(frame_index / self.schema.fps)
@@ -422,6 +423,14 @@ def remove_dataset(root: str | Path) -> None:
         except BlockingIOError as e:
             raise WriterLockedError(root, "another writer has this dataset open") from e
         shutil.rmtree(root)
+
+
+def _depth_stats_form(feat, existing: dict[str, np.ndarray] | None) -> str:
+    """`feature_stats`'s form for a depth map: the one the dataset's episodes hold, else whole."""
+    size = np.size((existing or {}).get("mean", 0))
+    if size <= 1:
+        return "whole"
+    return "columns" if size == feat.shape[-1] else "each"
 
 
 def _shaped_like(new: dict[str, np.ndarray], existing: dict[str, np.ndarray] | None) -> dict[str, np.ndarray]:

@@ -29,10 +29,12 @@ AGENT_KINDS: dict[str, str] = {
     "oracle": "daa.eval.agents:OracleAgent",
     "expert-gaze": "daa.eval.agents:ExpertGazeAgent",
     "remote": "daa.deploy.agent:RemoteAgent",
+    "lerobot": "daa.eval.lerobot_agent:LeRobotAgent",
 }
 """Agent kind -> "module:Class", imported only where an agent of that kind is built."""
 
-NEEDS = {"daa": "run_dir", "oracle": "data_dir", "expert-gaze": "run_dir", "remote": "server"}
+NEEDS = {"daa": "run_dir", "oracle": "data_dir", "expert-gaze": "run_dir", "remote": "server",
+         "lerobot": "policy_dir"}
 """What an `AgentSpec` of a kind must name (a training run, a dataset)."""
 
 
@@ -45,10 +47,11 @@ class AgentSpec:
     kind: str = "daa"
     """A key of `AGENT_KINDS`: `daa` (a trained run), `expert` (the scripted expert),
     `oracle` (replays the recorded episode of each spec's `episode` from `data_dir`),
-    `expert-gaze` (a trained run's policy, looking where the scripted expert looks) or
-    `remote` (the policy and controller `daa serve` serves at `server`)."""
+    `expert-gaze` (a trained run's policy, looking where the scripted expert looks),
+    `remote` (the policy and controller `daa serve` serves at `server`) or `lerobot` (a
+    policy `lerobot-train` wrote, in `run_dir`; `daa.eval.lerobot_agent`)."""
     run_dir: str = ""
-    """Training run folder (kind `daa`)."""
+    """Training run folder (kind `daa`), or a LeRobot policy folder (kind `lerobot`)."""
     data_dir: str = ""
     """Dataset whose episodes the oracle replays (kind `oracle`)."""
     annotator: str = ""
@@ -73,6 +76,8 @@ class AgentSpec:
         need = NEEDS.get(self.kind)
         if need == "run_dir" and not self.run_dir:
             raise ConfigError(f"agent {self.name!r} needs a training run folder")
+        if need == "policy_dir" and not self.run_dir:
+            raise ConfigError(f"agent {self.name!r} needs a LeRobot policy folder")
         if need == "data_dir" and not self.data_dir:
             raise ConfigError(f"agent {self.name!r} needs the dataset it replays")
         if need == "server" and not self.server.startswith(("ws://", "wss://")):
@@ -93,13 +98,23 @@ def build_agent(spec: AgentSpec, device: str = "cpu"):
 def parse_agent(text: str) -> AgentSpec:
     """`NAME=RUN` or `NAME=RUN@GAZE_RUN` (a trained run, kind `daa`, looking with its own
     gaze predictor or with GAZE_RUN's) from the command line, as an AgentSpec;
-    `NAME=RUN+RUN2+...` averages the policies of several runs (an ensemble)."""
-    name, sep, runs = text.partition("=")
+    `NAME=RUN+RUN2+...` averages the policies of several runs (an ensemble);
+    `lerobot:NAME=FOLDER` a policy `lerobot-train` wrote (kind `lerobot`)."""
+    head, sep, runs = text.partition("=")
+    kind, colon, name = head.rpartition(":")
+    if colon and kind == "lerobot":
+        if not sep or not name or not runs:
+            raise ConfigError(f"--agent {text!r}: expected lerobot:NAME=FOLDER, e.g. "
+                              "--agent lerobot:act=outputs/act/checkpoints/last/pretrained_model")
+        return AgentSpec(name, "lerobot", run_dir=runs)
+    if colon and kind != "daa":
+        raise ConfigError(f"--agent {text!r}: unknown agent kind {kind!r}; --agent takes daa:NAME=RUN "
+                          "(or NAME=RUN) and lerobot:NAME=FOLDER")
     run, at, gaze_run = runs.partition("@")
     run, *more = run.split("+")
     if not sep or not name or not run or (at and not gaze_run) or not all(more):
-        raise ConfigError(f"--agent {text!r}: expected NAME=RUN, NAME=RUN@GAZE_RUN or "
-                          "NAME=RUN+RUN2@GAZE_RUN, e.g. --agent small=runs/small")
+        raise ConfigError(f"--agent {text!r}: expected NAME=RUN, NAME=RUN@GAZE_RUN, "
+                          "NAME=RUN+RUN2@GAZE_RUN or lerobot:NAME=FOLDER, e.g. --agent small=runs/small")
     if name in ("expert", "oracle"):
         raise ConfigError(f"--agent {text!r}: {name!r} names the scripted agent; pick another name")
     return AgentSpec(name, "daa", run_dir=run, gaze_run=gaze_run, ensemble=tuple(more))

@@ -24,7 +24,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--agent", action="append", default=[], metavar="NAME=RUN[+RUN2...][@GAZE_RUN]",
                    help="another trained run, evaluated as agent NAME on the same seeds, "
                    "looking with GAZE_RUN's gaze predictor when given; RUN+RUN2 averages the "
-                   "policies of runs trained alike (repeatable; with --run its agent is named daa)")
+                   "policies of runs trained alike; lerobot:NAME=FOLDER a policy lerobot-train "
+                   "wrote (ACT, Diffusion Policy; run in .venv-lerobot) (repeatable; with --run "
+                   "its agent is named daa)")
     p.add_argument("--tasks", nargs="+", default=None, metavar="TASK",
                    help="simulator tasks (default: the six base groups, daa.sim.BASE_TASKS)")
     p.add_argument("--episodes", type=int, default=10, help="episodes per task and variation (default 10)")
@@ -126,8 +128,13 @@ def run_eval(args: argparse.Namespace) -> int:
                           "--agent, not --oracle or --expert-only")
     gaze_run = [args.gaze_run] if args.gaze_run is not None else []
     own_gaze = [Path(a.gaze_run) for a in named if a.gaze_run]
-    for run in ([args.run] if args.run is not None else []) + [Path(a.run_dir) for a in named] \
-            + gaze_run + own_gaze:
+    for a in named:
+        if a.kind == "lerobot":
+            from daa.eval.lerobot_agent import policy_folder
+
+            policy_folder(a.run_dir)  # names the folder that is not one, before anything runs
+    daa_runs = [Path(a.run_dir) for a in named if a.kind == "daa"]
+    for run in ([args.run] if args.run is not None else []) + daa_runs + gaze_run + own_gaze:
         if not (run / "config.json").is_file():
             raise ConfigError(f"{run}: not a training run folder (no config.json)")
     if args.max_steps is not None and args.max_steps < 1:
@@ -148,9 +155,11 @@ def run_eval(args: argparse.Namespace) -> int:
             agents.append(AgentSpec("daa", "remote", server=args.server))
         agents += [replace(a, annotator=str(args.annotator or "")) for a in named]
         if args.gaze_run is not None:  # the agent's own @GAZE_RUN wins
-            agents = [a if a.gaze_run else replace(a, gaze_run=str(args.gaze_run)) for a in agents]
+            agents = [a if a.gaze_run or a.kind != "daa" else replace(a, gaze_run=str(args.gaze_run))
+                      for a in agents]
         if args.expert_gaze:
-            agents += [replace(a, name=f"{a.name}-expert-gaze", kind="expert-gaze") for a in list(agents)]
+            agents += [replace(a, name=f"{a.name}-expert-gaze", kind="expert-gaze") for a in list(agents)
+                       if a.kind == "daa"]
     if not args.no_expert:
         agents.append(AgentSpec("expert", "expert"))
     size, kp = (360, 640), None

@@ -119,7 +119,7 @@ class RobotInterface(Protocol):
     """The stereo head camera's calibration (for triangulation and the fovea rule)."""
 
     def observe(self) -> dict[str, np.ndarray]:
-        """The current frame: both images, the 20-D state, optionally `observation.depth.left`."""
+        """The current frame: both images, the 20-D state, optionally `depth.left`."""
         ...
 
     def act(self, target_state: np.ndarray) -> None:

@@ -9,7 +9,7 @@
 inference state (the global trajectory being executed, the mode, the fixation, the
 temporal ensemble) lives there and the networks stay pure functions of one observation.
 The observation is the dataset's frame: `observation.images.left` / `.right` (H x W x 3
-uint8), `observation.state` (20-D) and, where the robot has one, `observation.depth.left`
+uint8), `observation.state` (20-D) and, where the robot has one, `depth.left`
 (uint16 mm); the calibration is the stereo head's (`env.unwrapped.calibration` in the
 simulator, the robot's otherwise).
 
@@ -170,7 +170,7 @@ policy on the foveated crops around the gaze ({n(policy.policy_model) / 1e6:.2f}
 
 - **Input** (one frame, the daa / LeRobot dataset's keys): `observation.images.left`,
   `observation.images.right` (H x W x 3 uint8), `observation.state` (20-D: per arm position
-  (3), 6D rotation (6), gripper opening (1)), optionally `observation.depth.left` (uint16
+  (3), 6D rotation (6), gripper opening (1)), optionally `depth.left` (uint16
   mm); the instruction once per episode; the stereo calibration of the head cameras.
 - **Output**: the 20-D target state of both arms for this step.
 

@@ -320,6 +320,11 @@ def _check_runs(agents: list[AgentSpec]) -> None:
     from daa.train.checkpoint import load_config
 
     for a in agents:
+        if a.kind == "lerobot":  # LeRobot's folder, not a daa run
+            from daa.eval.lerobot_agent import policy_folder
+
+            policy_folder(a.run_dir)
+            continue
         members = a.ensemble or (ensemble_members(a.run_dir) if a.run_dir else ())
         for run in (a.run_dir, a.gaze_run, *members):
             if run:

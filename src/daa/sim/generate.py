@@ -161,9 +161,9 @@ def dataset_schema(out: Path, height, width, depth, image_kind) -> Schema:
     from daa.data import layout
 
     given = {"image_height": height, "image_width": width, "depth": depth, "image_kind": image_kind,
-             "depth_storage": None}  # never asked for: the dataset's own, else LeRobot's depth image
+             "depth_storage": None}  # never asked for: the dataset's own, else the default form
     base = {"image_height": 360, "image_width": 640, "depth": True, "image_kind": "video",
-            "depth_storage": "image"}
+            "depth_storage": "array"}
     if (out / layout.INFO_PATH).is_file():
         stored = layout.schema_from_info(layout.load_info(out), out / layout.INFO_PATH)
         base = {k: getattr(stored, k) for k in base}
