@@ -7,7 +7,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ENV=.venv-lerobot
-IMPORTS="import lerobot.datasets.lerobot_dataset, accelerate, lerobot_doctor, daa.sim, daa.models, robosuite"
+IMPORTS="import lerobot.datasets.lerobot_dataset, accelerate, diffusers, lerobot_doctor, daa.sim, daa.models, robosuite"
 if [ -x "$ENV/bin/python" ] && "$ENV/bin/python" -c "$IMPORTS" 2>/dev/null; then
   echo "$ENV ready: lerobot $("$ENV/bin/python" -c 'import importlib.metadata as m; print(m.version("lerobot"))')"
   exit 0
@@ -23,5 +23,5 @@ is312 "$PY312" || { echo "lerobot_env.sh: need Python 3.12 (none found; set PY31
 test -x "$ENV/bin/python" || "$PY312" -m venv "$ENV"
 "$ENV/bin/python" -m pip install --quiet --upgrade pip
 # One resolve, so pip picks versions both accept (robosuite 1.5.1 with a numpy-2 mink).
-"$ENV/bin/python" -m pip install "lerobot[dataset,training]==0.6.*" "lerobot-doctor==0.2.*" -e '.[dev]'
+"$ENV/bin/python" -m pip install "lerobot[dataset,training,diffusion]==0.6.*" "lerobot-doctor==0.2.*" -e '.[dev]'
 "$ENV/bin/python" -c "$IMPORTS; print('lerobot side env ready: lerobot and daa in one environment')"

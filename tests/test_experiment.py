@@ -36,6 +36,27 @@ def test_each_experiment_names_the_runs_and_agents_of_the_papers_comparison():
         experiment("threading", ("grasp",))
     with pytest.raises(UnknownNameError):
         experiment("no-such", ("grasp",))
+    peers = experiment("peers", ("grasp",))
+    assert [(r.name, r.trainer) for r in peers.runs] == [("daa", "daa"), ("act", "act"),
+                                                         ("diffusion", "diffusion")]
+    assert next(r for r in peers.runs if r.name == "daa") == next(r for r in ablation.runs if r.name == "daa")
+
+
+def test_the_peers_need_lerobot_and_say_so_before_any_work(tmp_path, monkeypatch):
+    import daa.peers
+
+    monkeypatch.setattr(daa.peers.sys, "executable", str(tmp_path / "bin" / "python"))
+    with pytest.raises(ConfigError, match="lerobot-train is not installed.*lerobot_env.sh"):
+        daa.peers.lerobot_bin("lerobot-train")
+
+
+def test_peer_recipes_fit_our_images():
+    from daa.peers import policy_args
+
+    assert "--policy.pretrained_backbone_weights=null" in policy_args("act", 180, 320)
+    assert "--policy.pretrained_backbone_weights=null" in policy_args("diffusion", 180, 320)
+    with pytest.raises(ConfigError, match="unknown peer"):
+        policy_args("pi0", 180, 320)
 
 
 def test_a_run_config_carries_the_ablation_the_epochs_and_the_groups(tmp_path):

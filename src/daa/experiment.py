@@ -73,16 +73,19 @@ class Budget:
     """DART-style command noise (m) while the expert records."""
     overrides: tuple[str, ...] = REFERENCE_RECIPE
     """Config overrides applied to the preset before each run's own."""
+    peer_save_every: int = 100
+    """Steps between the checkpoints of a LeRobot peer's training (`daa.peers`): at the
+    wall-clock deadline the last one is the policy."""
 
 
 BUDGETS: dict[str, Budget] = {
     "smoke": Budget(train_episodes=2, eval_episodes=1, height=72, width=128, preset="tiny",
                     epochs=1, gaze_epochs=1, tasks=("grasp", "thread"), train_steps=2, max_steps=6,
-                    overrides=(*REFERENCE_RECIPE, "train.batch_size=4")),
+                    overrides=(*REFERENCE_RECIPE, "train.batch_size=4"), peer_save_every=1),
     "cpu": Budget(train_episodes=48, eval_episodes=20, height=180, width=320, preset="tiny",
                   epochs=10, gaze_epochs=6, tasks=("grasp", "bottle")),
     "gpu": Budget(train_episodes=96, eval_episodes=30, height=180, width=320, preset="small",
-                  epochs=20, gaze_epochs=6),
+                  epochs=20, gaze_epochs=6, peer_save_every=1000),
 }
 """`smoke`: every stage in a few minutes (what the tests run; its numbers mean nothing).
 `cpu`: the shipped reference's recipe (48 demonstrations per task, `tiny`, the policy 10
@@ -104,6 +107,9 @@ class RunPlan:
     """Task groups it learns from (empty = every one)."""
     init_from: str = ""
     """Name of the run whose weights it starts from (fine-tuning; trained first)."""
+    trainer: str = "daa"
+    """`daa` (`daa train`), or a LeRobot policy type (`act`, `diffusion`) that LeRobot's
+    `lerobot-train` trains for as long as the DAA side took (`daa.peers`)."""
 
 
 @dataclass(frozen=True)
@@ -130,7 +136,7 @@ class Experiment:
 
 VARIATION_EXPERIMENTS = {"novel": "objects", "lighting": "lighting", "background": "background"}
 """Experiment name -> the evaluation variation (`daa.eval.experiments.EXPERIMENTS`) it runs."""
-EXPERIMENT_NAMES = ("ablation", "multitask", *VARIATION_EXPERIMENTS, "threading")
+EXPERIMENT_NAMES = ("ablation", "multitask", *VARIATION_EXPERIMENTS, "threading", "peers")
 
 
 def _every(name: str) -> AgentPlan:
@@ -161,6 +167,9 @@ def experiment(name: str, tasks: tuple[str, ...]) -> Experiment:
                 RunPlan("fine-tuned", task_groups=("thread",), init_from="pretrained"),
                 RunPlan("scratch", task_groups=("thread",)))
         return Experiment(runs, (_every("fine-tuned"), _every("scratch")), tasks=("thread",))
+    if name == "peers":
+        runs = (RunPlan("daa"), RunPlan("act", trainer="act"), RunPlan("diffusion", trainer="diffusion"))
+        return Experiment(runs, tuple(_every(r.name) for r in runs))
     raise UnknownNameError("experiment", name, EXPERIMENT_NAMES)
 
 
@@ -341,9 +350,17 @@ def run_experiment(cfg: ExperimentConfig, progress: bool = True) -> dict:
     jobs = {"gaze": (runs_dir / "gaze", _plan_doc(run_config(budget, None, runs_dir), "gaze",
                                                   data_facts, budget.train_steps))}
     for plan in exp.runs:
-        jobs[plan.name] = (runs_dir / plan.name, _plan_doc(run_config(budget, plan, runs_dir), "policy",
-                                                           data_facts, budget.train_steps))
+        if plan.trainer == "daa":
+            jobs[plan.name] = (runs_dir / plan.name, _plan_doc(run_config(budget, plan, runs_dir), "policy",
+                                                               data_facts, budget.train_steps))
+    peers = {p.name: (runs_dir / p.name, p.trainer) for p in exp.runs if p.trainer != "daa"}
+    if peers:
+        from daa.peers import lerobot_bin
+
+        lerobot_bin("lerobot-train")  # before any training: the peers need the side env
     trained = train_runs(jobs, data, cfg.device, cfg.workers, progress)
+    if peers:
+        trained |= _train_peers(peers, trained, budget, data, runs_dir, cfg.device)
 
     print("[3/4] evaluating every agent on the same held-out seeds", flush=True)
     horizons = (task_horizons(facts.lengths) if budget.max_steps is None
@@ -361,7 +378,13 @@ def run_experiment(cfg: ExperimentConfig, progress: bool = True) -> dict:
         for task, run in agent.runs:
             chosen = [s for s in specs if task in ("*", s.task)]
             folder = eval_dir / agent.name / ("" if task == "*" else task)
-            parts.append((folder, AgentSpec(agent.name, "daa", str(runs_dir / run), gaze_run=gaze_run), chosen))
+            if run in peers:
+                from daa.peers import policy_dir
+
+                spec = AgentSpec(agent.name, "lerobot", str(policy_dir(runs_dir / run)))
+            else:
+                spec = AgentSpec(agent.name, "daa", str(runs_dir / run), gaze_run=gaze_run)
+            parts.append((folder, spec, chosen))
     if cfg.expert:
         parts.append((eval_dir / "expert", AgentSpec("expert", "expert"), specs))
     results = [r for folder, agent, chosen in parts
@@ -371,6 +394,24 @@ def run_experiment(cfg: ExperimentConfig, progress: bool = True) -> dict:
     doc = write_outputs(out / cfg.name, results, exp, cfg, budget, trained)
     print((out / cfg.name / "table.md").read_text())
     return doc
+
+
+def _train_peers(peers: dict[str, tuple[Path, str]], trained: dict[str, dict], budget: Budget,
+                 data: Path, runs_dir: Path, device: str) -> dict[str, dict]:
+    """LeRobot's policies, each for the seconds the DAA side (its gaze predictor and policy)
+    trained, measured as steps x batch / samples per second (the smoke budget: its steps)."""
+    from daa.peers import train_peers
+
+    batch = run_config(budget, RunPlan("daa"), runs_dir).train.batch_size
+    budget_s = None
+    if budget.train_steps is None:
+        budget_s = sum(t["steps"] * DaaConfig.from_dict(json.loads((runs_dir / n / "config.json")
+                                                                   .read_text())).train.batch_size
+                       / t["samples_per_s"] for n, t in trained.items() if n in ("gaze", "daa"))
+    limit = f"{budget_s / 60:.0f} min of training each, DAA's" if budget_s else f"{budget.train_steps} steps"
+    print(f"      LeRobot's {', '.join(k for _, k in peers.values())} with lerobot-train: {limit}", flush=True)
+    return train_peers(peers, data, budget_s, budget.train_steps or 10**7, batch, budget.peer_save_every,
+                       budget.height, budget.width, device)
 
 
 def _evaluate_part(report: Path, folder: Path, agent, specs: list, runner, progress: bool) -> list:

@@ -1,0 +1,142 @@
+"""The field's policies, ACT and Diffusion Policy, trained by LeRobot 0.6's own `lerobot-train`
+on a daa dataset, for `daa experiment peers`.
+
+Each trains in its own process with one torch thread, as each DAA run does, until it has
+taken as many seconds of training as the DAA side (`budget_s`) or reached `steps`,
+whichever comes first. LeRobot saves a checkpoint every `save_freq` steps; at the deadline
+the process is stopped and the last checkpoint is the policy (the steps after it are the
+cost of the wall clock). The seconds spent are kept in `RUN/budget.json`, so a run stopped
+by the session resumes from its last checkpoint with what is left. `RUN/run.json` is
+written when it is done, as for a daa run.
+
+Recipe: LeRobot's defaults, except what our data and machine need: no pretrained backbone
+(nothing downloads), so Diffusion Policy's ResNet takes group norm as its paper does when
+trained from scratch; ACT's chunk of 20 steps (DAA's global horizon at our 10 Hz;
+LeRobot's default, 100, is ten seconds, longer than most of our episodes); Diffusion
+Policy sampling with DDIM in 10 steps (LeRobot's default, DDPM's 100, is ten times the
+cost of every action chunk on a CPU).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from daa.errors import ConfigError
+
+PEERS = ("act", "diffusion")
+"""LeRobot policy types `daa experiment peers` trains."""
+
+
+def lerobot_bin(name: str) -> Path:
+    """A LeRobot command of this environment, or ConfigError saying how to get one."""
+    path = Path(sys.executable).parent / name
+    if not path.exists():
+        raise ConfigError(f"{name} is not installed in this environment: the peers need LeRobot 0.6; "
+                          "build the side env (scripts/lerobot_env.sh) and run .venv-lerobot/bin/daa")
+    return path
+
+
+def policy_args(policy_type: str, height: int, width: int) -> list[str]:
+    """The recipe's `--policy.*` arguments for one peer (see the module docstring)."""
+    if policy_type == "act":
+        return ["--policy.pretrained_backbone_weights=null", "--policy.chunk_size=20",
+                "--policy.n_action_steps=20"]
+    if policy_type == "diffusion":
+        return ["--policy.pretrained_backbone_weights=null", "--policy.use_group_norm=true",
+                "--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10"]
+    raise ConfigError(f"unknown peer {policy_type!r}; valid: {', '.join(PEERS)}")
+
+
+def train_command(policy_type: str, data: Path, out: Path, steps: int, batch_size: int,
+                  save_freq: int, height: int, width: int, device: str, seed: int) -> list[str]:
+    return [str(lerobot_bin("lerobot-train")), f"--policy.type={policy_type}",
+            "--dataset.repo_id=daa/local", f"--dataset.root={data}", "--dataset.video_backend=pyav",
+            *policy_args(policy_type, height, width), f"--policy.device={device}",
+            "--policy.push_to_hub=false", f"--output_dir={out}", f"--steps={steps}",
+            f"--batch_size={batch_size}", "--num_workers=0", f"--save_freq={save_freq}",
+            f"--log_freq={save_freq}", f"--seed={seed}", "--wandb.enable=false"]
+
+
+def last_checkpoint_step(out: Path) -> int:
+    """Training step of LeRobot's last checkpoint under `out` (0 = none yet)."""
+    state = out / "checkpoints" / "last" / "training_state" / "training_step.json"
+    if not state.is_file():
+        return 0
+    return int(json.loads(state.read_text())["step"])
+
+
+def policy_dir(run: Path) -> Path:
+    """The policy folder agent kind `lerobot` loads for a peer run."""
+    return run / "lerobot" / "checkpoints" / "last" / "pretrained_model"
+
+
+def start(run: Path, policy_type: str, data: Path, steps: int, batch_size: int, save_freq: int,
+          height: int, width: int, device: str, seed: int = 0) -> subprocess.Popen | None:
+    """Start (or resume) one peer's training; None when it is already done."""
+    if (run / "run.json").is_file():
+        return None
+    out = run / "lerobot"
+    run.mkdir(parents=True, exist_ok=True)
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "TQDM_DISABLE": "1"}
+    if last_checkpoint_step(out):
+        config = out / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
+        cmd = [str(lerobot_bin("lerobot-train")), f"--config_path={config}", "--resume=true"]
+    else:
+        if out.exists():  # started but stopped before its first checkpoint: nothing to keep
+            import shutil
+
+            shutil.rmtree(out)
+        cmd = train_command(policy_type, data, out, steps, batch_size, save_freq, height, width,
+                            device, seed)
+    with open(run / "train.log", "a") as log:  # the child holds its own copy of the file
+        return subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env)
+
+
+def spent(run: Path) -> float:
+    """Seconds of training a peer run has taken so far, over every session."""
+    f = run / "budget.json"
+    return float(json.loads(f.read_text())["seconds"]) if f.is_file() else 0.0
+
+
+def train_peers(jobs: dict[str, tuple[Path, str]], data: Path, budget_s: float | None, steps: int,
+                batch_size: int, save_freq: int, height: int, width: int, device: str) -> dict[str, dict]:
+    """Train the peers (name -> (run folder, LeRobot policy type)) side by side, each until
+    `budget_s` seconds of training (None: no limit) or `steps`; returns each one's run.json."""
+    procs = {n: (start(run, kind, data, steps, batch_size, save_freq, height, width, device),
+                 time.time() - spent(run)) for n, (run, kind) in jobs.items()}
+    while any(p is not None for p, _ in procs.values()):
+        time.sleep(2.0)
+        for name, (proc, began) in list(procs.items()):
+            if proc is None:
+                continue
+            run = jobs[name][0]
+            used = time.time() - began  # `began` is set back by what earlier sessions spent
+            over = budget_s is not None and used >= budget_s
+            if over and proc.poll() is None:
+                proc.terminate()
+                proc.wait(60)
+            (run / "budget.json").write_text(json.dumps({"seconds": used, "budget_s": budget_s}) + "\n")
+            if proc.poll() is None:
+                continue
+            done_steps = last_checkpoint_step(run / "lerobot")
+            if proc.returncode != 0 and not over:
+                lines = [x for x in (run / "train.log").read_text().splitlines() if x.strip()]
+                raise ConfigError(f"lerobot-train of {name} failed (exit {proc.returncode}): "
+                                  f"{lines[-1] if lines else 'no output'} (the whole log: {run / 'train.log'})")
+            if done_steps == 0:
+                raise ConfigError(f"{name}: the budget of {budget_s:.0f} s ended before its first "
+                                  f"checkpoint (every {save_freq} steps)")
+            losses = re.findall(r"step:\S+ .*? loss:([0-9.e+-]+)", (run / "train.log").read_text())
+            (run / "run.json").write_text(json.dumps({
+                "trainer": f"lerobot-train {jobs[name][1]}", "steps": done_steps, "seconds": used,
+                "budget_s": budget_s, "stopped": "budget" if over else "steps",
+                "train_loss": {"total": float(losses[-1])} if losses else {},
+                "samples_per_s": done_steps * batch_size / used if used else None}, indent=1) + "\n")
+            procs[name] = (None, began)
+    return {n: json.loads((run / "run.json").read_text()) for n, (run, _k) in jobs.items()}
