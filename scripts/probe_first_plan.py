@@ -19,11 +19,11 @@ import argparse
 import numpy as np
 import torch
 
+from daa.data.facts import recorded_controller_kp
 from daa.data.reader import DaaDataset
 from daa.eval.controller import DualActionController
 from daa.eval.policies import DaaPolicy
 from daa.sim import SimConfig, make
-from daa.sim.config import recorded_controller_kp
 
 
 def _mm(x) -> str:

@@ -27,12 +27,12 @@ from dataclasses import replace
 import numpy as np
 import torch
 
+from daa.data.facts import recorded_controller_kp
 from daa.data.reader import DaaDataset
 from daa.data.schema import STATE
 from daa.eval.controller import PREVIOUS_STATE, DualActionController
 from daa.eval.policies import DaaPolicy
 from daa.sim import SimConfig, make
-from daa.sim.config import recorded_controller_kp
 
 
 class Probed:

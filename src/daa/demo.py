@@ -25,8 +25,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from daa.config import REFERENCE_RECIPE
+from daa.data.facts import LEGACY_CONTROLLER_KP
 from daa.errors import ConfigError
-from daa.sim.config import LEGACY_CONTROLLER_KP
 
 REFERENCE_DIR = Path(__file__).resolve().parents[2] / "models" / "reference"
 """The shipped reference policy (a training run's checkpoint, `daa reference` writes it)."""
@@ -121,7 +121,8 @@ def _stage(n: int, title: str) -> float:
 def run_demo(cfg: DemoConfig, progress: bool = True) -> dict:
     """Run the four stages; returns (and writes to `out/demo.json`) what each reached and took."""
     from daa.config import preset
-    from daa.eval.experiments import check_disjoint, episode_specs, task_horizons, training_facts
+    from daa.data.facts import training_facts
+    from daa.eval.experiments import check_disjoint, episode_specs, task_horizons
     from daa.eval.metrics import rate_of
     from daa.eval.report import headline, render_report
     from daa.eval.runner import AgentSpec, RunnerConfig, evaluate

@@ -311,6 +311,7 @@ def train_runs(jobs: dict[str, tuple[Path, dict]], data: Path, device: str, work
 
 def run_experiment(cfg: ExperimentConfig, progress: bool = True) -> dict:
     """The four stages; returns (and writes to `out/NAME/experiment.json`) what they gave."""
+    from daa.data.facts import training_facts
     from daa.eval.agents import AgentSpec
     from daa.eval.controller import ControllerConfig
     from daa.eval.experiments import (
@@ -318,7 +319,6 @@ def run_experiment(cfg: ExperimentConfig, progress: bool = True) -> dict:
         check_disjoint,
         episode_specs,
         task_horizons,
-        training_facts,
     )
     from daa.eval.runner import RunnerConfig
     from daa.sim import BASE_TASKS, TASKS

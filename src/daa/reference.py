@@ -211,7 +211,7 @@ def run_reference(cfg: ReferenceConfig, argv: list[str] | None = None, progress:
     import torch
 
     from daa.config import preset
-    from daa.eval.experiments import training_facts
+    from daa.data.facts import training_facts
     from daa.sim import BASE_TASKS
     from daa.sim.generate import generate
     from daa.train.apart import Training, train_parallel

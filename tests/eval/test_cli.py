@@ -77,3 +77,23 @@ def test_eval_gaze_run_must_be_a_run_and_feed_a_trained_policy(tmp_path, capsys)
                  "--out", str(tmp_path / "e2")]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "not a training run folder" in err[0]
+
+
+def test_eval_refuses_data_of_another_size_than_the_run_learned_from(tmp_path, capsys):
+    import json
+    import shutil
+    from pathlib import Path
+
+    from daa.data.schema import Schema
+    from daa.data.synthetic import write_sample_dataset
+
+    run = tmp_path / "run"
+    shutil.copytree(Path(__file__).resolve().parents[2] / "models" / "reference", run,
+                    ignore=shutil.ignore_patterns("checkpoint", "members"))
+    (run / "run.json").write_text(json.dumps({"steps": 1, "data": {"size": [180, 320]}}))
+    write_sample_dataset(tmp_path / "d", episodes=1, length=3, schema=Schema(image_height=72, image_width=128))
+    out = tmp_path / "e"
+    assert main(["eval", "--run", str(run), "--data", str(tmp_path / "d"), "--tasks", "grasp",
+                 "--out", str(out)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "128x72" in err[0] and "320x180" in err[0], err

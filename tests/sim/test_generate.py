@@ -1,10 +1,10 @@
 import pytest
 
+from daa.data.facts import LEGACY_CONTROLLER_KP, recorded_controller_kp, training_facts
 from daa.data.schema import EpisodeMeta
 from daa.data.writer import DatasetWriter
 from daa.errors import ConfigError, UnknownNameError
-from daa.eval.experiments import training_facts
-from daa.sim.config import LEGACY_CONTROLLER_KP, SimConfig, recorded_controller_kp
+from daa.sim.config import SimConfig
 from daa.sim.generate import candidate_seed, episode_variation, generate, parse_variations
 
 

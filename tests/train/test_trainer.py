@@ -35,6 +35,9 @@ def test_tiny_overfits_a_few_episodes(make_config, dataset, tmp_path):
     for name in ("config.json", "normalizer.safetensors", "metrics.jsonl", "curves.png", "run.json"):
         assert (run / name).is_file(), name
     assert json.loads((run / "run.json").read_text())["steps"] == result.steps
+    from daa.data.facts import run_facts, training_facts
+
+    assert run_facts(run) == training_facts(dataset)  # evaluation needs no --data for its size
 
 
 def test_resumed_run_logs_the_same_losses_as_an_uninterrupted_one(make_config, dataset, tmp_path):

@@ -85,6 +85,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run_eval(args: argparse.Namespace) -> int:
+    from daa.data.facts import training_facts
     from daa.eval.agents import AgentSpec, parse_agent
     from daa.eval.controller import ControllerConfig
     from daa.eval.experiments import (
@@ -92,7 +93,6 @@ def run_eval(args: argparse.Namespace) -> int:
         episode_specs,
         replay_specs,
         task_horizons,
-        training_facts,
     )
     from daa.eval.report import render_report
     from daa.eval.runner import RunnerConfig, evaluate
@@ -170,11 +170,13 @@ def run_eval(args: argparse.Namespace) -> int:
     if args.gaze_run is not None:
         meta["gaze predictor"] = str(args.gaze_run)
     horizons: dict[str, int] = {}
-    if args.data is not None:
-        facts = training_facts(args.data)
+    facts = training_facts(args.data) if args.data is not None else None
+    if facts is not None:
+        meta["training data"] = str(args.data)
+    facts = _facts_to_evaluate_with(agents, facts, args)
+    if facts is not None:
         size, kp = facts.size, facts.controller_kp
         horizons = task_horizons(facts.lengths)
-        meta["training data"] = str(args.data)
     if args.max_steps is not None:
         horizons = dict.fromkeys(tasks, args.max_steps)
     if args.oracle:
@@ -183,7 +185,7 @@ def run_eval(args: argparse.Namespace) -> int:
         specs = replay_specs(DaaDataset(args.data), tasks, args.episodes)
     else:
         specs = episode_specs(tasks, args.episodes, args.variations, args.seed_base, horizons)
-        if args.data is not None:
+        if facts is not None:
             check_disjoint(specs, facts.seeds)
     height, width = args.height or size[0], args.width or size[1]
     kp = args.kp if args.kp is not None else (kp if kp is not None else RunnerConfig.controller_kp)
@@ -213,3 +215,47 @@ def run_report(args: argparse.Namespace) -> int:
 
     print(render_report(args.dir, args.videos))
     return 0
+
+
+def _facts_to_evaluate_with(agents, data_facts, args):
+    """The facts of what the agents learned from: their runs' own (`run.json`'s `data`, a
+    LeRobot policy's image size), checked against `--data`'s; None when nothing records
+    them (then a warning: the default size may not be the policy's)."""
+    import sys
+
+    from daa.data.facts import TrainingFacts, run_facts
+
+    learned = {}
+    for a in agents:
+        if a.kind in ("daa", "expert-gaze"):
+            f = run_facts(a.run_dir)
+        elif a.kind == "lerobot":
+            from daa.eval.lerobot_agent import trained_size
+
+            size = trained_size(a.run_dir)
+            f = TrainingFacts(size, frozenset(), {}) if size else None
+        else:
+            continue
+        if f is not None:
+            learned[a.run_dir] = f
+    explicit = args.height is not None or args.width is not None
+    sizes = {f.size for f in learned.values()}
+    if len(sizes) > 1 and not explicit:
+        listed = ", ".join(f"{run} {f.size[1]}x{f.size[0]}" for run, f in learned.items())
+        raise ConfigError(f"the agents were trained at different image sizes ({listed}): evaluate "
+                          "them apart, or render one size for all with --height and --width")
+    if data_facts is not None:
+        for run, f in learned.items():
+            if f.size != data_facts.size and not explicit:
+                raise ConfigError(f"--data {args.data} holds {data_facts.size[1]}x{data_facts.size[0]} images, "
+                                  f"but {run} was trained at {f.size[1]}x{f.size[0]}: give the data it "
+                                  "learned from, or --height and --width to render another size")
+        return data_facts
+    if learned:
+        return next(iter(learned.values()))
+    needs_size = any(a.kind in ("daa", "expert-gaze", "remote") for a in agents)
+    if needs_size and not explicit:
+        print("warning: no run here records the image size it was trained at (runs trained before "
+              "run.json kept it): rendering 640x360; give --data or --height and --width",
+              file=sys.stderr)
+    return None

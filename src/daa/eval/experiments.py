@@ -133,36 +133,3 @@ def check_disjoint(specs: list[EpisodeSpec], training_seeds: set[int]) -> None:
         )
 
 
-@dataclass(frozen=True)
-class TrainingFacts:
-    """What an evaluation takes from the training dataset."""
-
-    size: tuple[int, int]
-    """(height, width) of its images: evaluation renders at the same size."""
-    seeds: frozenset[int]
-    """Its episodes' seeds, which evaluation must not reuse."""
-    lengths: dict[str, list[int]]
-    """Task group -> its expert episodes' lengths (for `task_horizons`)."""
-    controller_kp: float | None = None
-    """Stiffness of the simulated arms that recorded it (None: not simulated by daa)."""
-
-
-def training_facts(root) -> TrainingFacts:
-    """The `TrainingFacts` of the dataset at `root` (metadata only, no frames read)."""
-    from daa.data.reader import DaaDataset
-    from daa.sim.config import recorded_controller_kp
-
-    ds = DaaDataset(root)
-    seeds, lengths, kps = set(), {}, set()
-    for ep in range(ds.num_episodes):
-        m = ds.episode_meta(ep)
-        if m.seed is not None:
-            seeds.add(int(m.seed))
-        lengths.setdefault(m.task_group, []).append(ds.episode_length(ep))
-        kps.add(recorded_controller_kp(m))
-    kps.discard(None)
-    if len(kps) > 1:
-        raise ConfigError(f"{ds.root}: episodes recorded with different arm stiffness {sorted(kps)}; "
-                          "a policy cannot match both")
-    return TrainingFacts((ds.schema.image_height, ds.schema.image_width), frozenset(seeds), lengths,
-                         kps.pop() if kps else None)

@@ -37,6 +37,19 @@ def policy_folder(path: str | Path) -> Path:
                       "here, in pretrained_model/ or in checkpoints/last/pretrained_model/)")
 
 
+def trained_size(folder: str | Path) -> tuple[int, int] | None:
+    """(height, width) of the camera images a LeRobot policy was trained on (its
+    `config.json`, read without LeRobot), None when it names no camera of ours."""
+    import json
+
+    config = json.loads((policy_folder(folder) / "config.json").read_text())
+    for key in CAMERA_KEYS:
+        shape = (config.get("input_features") or {}).get(key, {}).get("shape")
+        if shape and len(shape) == 3:
+            return int(shape[1]), int(shape[2])
+    return None
+
+
 class LeRobotPolicy:
     """A LeRobot policy as a controller `Policy`: `gaze` is NaN, `plan` one absolute target."""
 

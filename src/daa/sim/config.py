@@ -80,15 +80,3 @@ class SimConfig:
 
     def to_dict(self) -> dict:
         return asdict(self)
-
-
-LEGACY_CONTROLLER_KP = 700.0
-"""The arms' stiffness of simulated datasets written before episodes recorded it."""
-
-
-def recorded_controller_kp(meta) -> float | None:
-    """The arm stiffness a dataset episode (`EpisodeMeta`) was simulated with (by the
-    scripted expert or a person at `daa teleop`); None if real."""
-    if meta.source == "real":
-        return None
-    return float((meta.extra or {}).get("controller_kp", LEGACY_CONTROLLER_KP))

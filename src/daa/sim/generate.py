@@ -24,10 +24,11 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from daa.data.facts import recorded_controller_kp
 from daa.data.schema import LIGHTINGS, Schema
 from daa.errors import ConfigError, RenderError, UnknownNameError
 from daa.sim.camera import StereoRig, calibration
-from daa.sim.config import SimConfig, recorded_controller_kp
+from daa.sim.config import SimConfig
 from daa.sim.tasks import GROUPS
 from daa.sim.variations import TRAIN_BACKGROUNDS, Variation
 

@@ -27,6 +27,7 @@ import torch
 from tqdm import tqdm
 
 from daa.config import DaaConfig
+from daa.data.facts import training_facts
 from daa.data.loader import (
     SampleSettings,
     StepBatches,
@@ -80,6 +81,9 @@ class RunResult:
     resume of a finished run reports, and keeps, the `run.json` it finds)."""
     stopped: str
     """`done` (all epochs), `max_steps`."""
+    data: dict | None = None
+    """The facts of the dataset it learned from (`daa.data.facts.TrainingFacts.to_dict`):
+    evaluation renders at its image size, with its arm stiffness, off its seeds."""
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
@@ -482,6 +486,7 @@ def _train(cfg, ds, out, parts, ckpt, env, max_steps, views_dir, num_workers, pr
     result = RunResult(
         run_dir=out, parts=parts, steps=ts.step, epochs=ts.step / per_epoch, train_loss=last_loss,
         val_loss=ts.last_val, samples_per_s=n_samples / elapsed if n_samples else 0.0, stopped=stopped,
+        data=training_facts(ds.root).to_dict(),
     )
     if env.main:
         plot_curves(out)
