@@ -10,3 +10,69 @@ def test_the_command_line_builds_without_importing_torch():
     code = "import sys, daa.cli; daa.cli.build_parser(); print(sorted({'torch', 'robosuite'} & set(sys.modules)))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+def _leaf_parsers(parser, path=()):
+    """(command path, parser) of every subcommand that runs something."""
+    import argparse
+
+    subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    if not subs:
+        yield " ".join(path), parser
+    for sub in subs:
+        for name, child in sub.choices.items():
+            yield from _leaf_parsers(child, (*path, name))
+
+
+def test_every_option_of_every_command_says_what_it_is():
+    import argparse
+
+    from daa.cli import build_parser
+
+    silent = [f"daa {cmd} {a.option_strings[0]}" for cmd, p in _leaf_parsers(build_parser())
+              for a in p._actions if a.option_strings and not a.help and not isinstance(a, argparse._HelpAction)]
+    assert silent == []
+
+
+def test_every_command_shows_examples():
+    from daa.cli import build_parser
+
+    missing = [cmd for cmd, p in _leaf_parsers(build_parser()) if "examples:" not in (p.epilog or "")]
+    assert missing == []
+
+
+import pytest  # noqa: E402
+
+
+@pytest.mark.parametrize("argv, new", [
+    (["eval", "--expert-only", "--out", "x", "--max-steps", "5"], "--horizon"),
+    (["eval", "--expert-only", "--out", "x", "--variations", "lighting"], "--experiments"),
+    (["train", "all", "--data", "d", "--out", "r", "--max-steps", "5"], "--train-steps"),
+    (["train", "all", "--data", "d", "--out", "r", "--task-groups", "grasp"], "--tasks"),
+    (["demo", "--preset", "small"], "--config"),
+    (["robot", "--config", "rig.json", "--server", "ws://x", "--instruction", "i"], "--rig"),
+])
+def test_an_old_spelling_is_one_line_naming_the_new_one(argv, new, capsys, tmp_path, monkeypatch):
+    from daa.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"is now {new}" in err[0], err
+    assert not any(tmp_path.iterdir())  # nothing ran
+
+
+def test_every_example_parses():
+    import shlex
+
+    from daa.cli import EXAMPLES, build_parser
+
+    parser = build_parser()
+    for lines in EXAMPLES.values():
+        for line in lines:
+            words = shlex.split(line)
+            argv = words[words.index("daa.cli") + 1:] if "daa.cli" in words else words[1:]
+            try:
+                parser.parse_args(argv)
+            except SystemExit:
+                raise AssertionError(f"the example does not parse: {line}") from None

@@ -36,6 +36,60 @@ COMMAND_MODULES = (
 )
 
 
+EXAMPLES: dict[str, tuple[str, ...]] = {
+    "dataset info": ("daa dataset info data/sim",),
+    "dataset validate": ("daa dataset validate data/sim --deep",),
+    "dataset show": ("daa dataset show data/sim --episode 3 --out ep3.mp4",),
+    "dataset gaze": ("daa dataset gaze data/human",),
+    "dataset sample": ("daa dataset sample /tmp/sample --episodes 4",),
+    "generate": ("daa generate --out data/sim --tasks grasp thread --episodes 48 --height 180 --width 320",
+                 "daa generate --out data/sim --variations lighting=easy,medium background=green"),
+    "teleop": ("daa teleop --tasks grasp place --out data/human",),
+    "model summary": ("daa model summary --config models/reference/config.json",),
+    "train": ("daa train all --config tiny --data data/sim --out runs/tiny",
+              "daa train policy --config tiny --ablation no-dual --data data/sim --out runs/no-dual --tasks grasp",
+              "torchrun --nproc-per-node 8 -m daa.cli train all --config paper --data data/sim --out runs/paper"),
+    "views": ("daa views --config tiny --data data/sim --workers 2",),
+    "annotate-train": ("daa annotate-train --data data/sim --out runs/annotator --label-frac 0.03",),
+    "annotate": ("daa annotate --model runs/annotator --data data/unlabelled --out data/labelled",),
+    "annotate-eval": ("daa annotate-eval --model runs/annotator --data data/sim",),
+    "eval": ("daa eval --run models/reference --tasks grasp thread --episodes 20 --out eval/ref",
+             "daa eval --agent ref=models/reference --agent tiny=runs/tiny --data data/sim --out eval/both",
+             ".venv-lerobot/bin/daa eval --agent lerobot:act=outputs/act --data data/sim --out eval/act",
+             "daa eval --run models/reference --experiments lighting background --out eval/scenes"),
+    "report": ("daa report eval/ref",),
+    "serve": ("daa serve --agent ref=models/reference --port 8000",),
+    "robot": ("daa robot --rig rig.json --server 'ws://gpu:8000/?token=...' --instruction 'grasp the red nut' --dry-run",),
+    "demo": ("daa demo", "daa demo --tasks grasp --train-episodes 8 --out /tmp/demo"),
+    "reference": ("daa reference --out runs/reference --ship models/reference",),
+    "experiment": ("daa experiment ablation --budget cpu --out experiment",
+                   ".venv-lerobot/bin/daa experiment peers --budget cpu --out experiment"),
+    "bench": ("daa bench sim --tasks grasp fold", "daa bench model --configs tiny small",
+              "daa bench serve --steps 200"),
+}
+"""A few command lines for each command's `--help` (`examples:` under its options)."""
+
+
+class _HelpFormatter(argparse.HelpFormatter):
+    """argparse's, with the examples block kept line for line."""
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        if text.startswith("examples:"):
+            return "".join(indent + line for line in text.splitlines(keepends=True))
+        return super()._fill_text(text, width, indent)
+
+
+def _add_examples(parser: argparse.ArgumentParser, path: tuple[str, ...] = ()) -> None:
+    subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    for sub in subs:
+        for name, child in sub.choices.items():
+            _add_examples(child, (*path, name))
+    lines = EXAMPLES.get(" ".join(path))
+    if lines and not subs:
+        parser.epilog = "examples:\n" + "".join(f"  {line}\n" for line in lines)
+        parser.formatter_class = _HelpFormatter
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="daa", description="Gaze-attended dual-arm fine manipulation (DAA)."
@@ -50,13 +104,18 @@ def build_parser() -> argparse.ArgumentParser:
                 continue  # that part of the package is not there
             raise
         module.register(subparsers)
+    _add_examples(parser)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     plain_progress_off_a_terminal()
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except DaaError as e:  # an old spelling of an option (`daa.cliargs.renamed`)
+        print(f"daa: error: {e}", file=sys.stderr)
+        return 2
     if not hasattr(args, "func"):
         parser.print_help()
         return 2

@@ -30,3 +30,29 @@ def is_loopback(host: str) -> bool:
     except ValueError:
         return False
 
+
+
+class _Renamed(argparse.Action):
+    """An old spelling of an option: using it is one error line naming the new one."""
+
+    def __init__(self, option_strings, dest, new: str = "", meaning: str = "", **kwargs):
+        kwargs.update(nargs="*", help=argparse.SUPPRESS, default=argparse.SUPPRESS)
+        super().__init__(option_strings, dest, **kwargs)
+        self.new, self.meaning = new, meaning
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from daa.errors import ConfigError
+
+        raise ConfigError(f"{parser.prog}: {option_string} is now {self.new} ({self.meaning})")
+
+
+def renamed(parser: argparse.ArgumentParser, old: str, new: str, meaning: str) -> None:
+    """Answer `old` (a spelling this command took before) with a line naming `new`."""
+    parser.add_argument(old, action=_Renamed, new=new, meaning=meaning, dest=f"_renamed_{old.strip('-')}")
+
+
+def add_horizon_argument(parser: argparse.ArgumentParser, default: int | None, default_text: str) -> None:
+    """`--horizon`: control steps before an episode ends, the same word in every command."""
+    parser.add_argument("--horizon", type=int, default=default, metavar="STEPS",
+                        help=f"control steps (10 Hz) before an episode ends (default {default_text})")
+    renamed(parser, "--max-steps", "--horizon", "control steps per episode; training steps are --train-steps")

@@ -24,6 +24,7 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from daa.cliargs import add_horizon_argument, renamed
 from daa.config import REFERENCE_RECIPE
 from daa.data.facts import LEGACY_CONTROLLER_KP
 from daa.errors import ConfigError
@@ -234,7 +235,8 @@ def add_recipe_arguments(p: argparse.ArgumentParser, d) -> None:
     p.add_argument("--tasks", nargs="+", default=None, help="simulator tasks (default: the six base groups)")
     p.add_argument("--train-episodes", type=int, default=d.train_episodes,
                    help=f"demonstrations per task (default {d.train_episodes})")
-    p.add_argument("--preset", default=d.preset, help=f"model preset (default {d.preset})")
+    p.add_argument("--config", default=d.preset, help=f"model preset (default {d.preset})")
+    renamed(p, "--preset", "--config", "the model preset, named as daa train names it")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
                    help="override a config field of the preset (repeatable)")
     p.add_argument("--height", type=int, default=d.height, help=f"image height (default {d.height})")
@@ -264,8 +266,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--gaze-epochs", type=int, default=d.gaze_epochs,
                    help=f"gaze predictor training epochs (default {d.gaze_epochs})")
     p.add_argument("--train-steps", type=int, default=None, help="stop training after N steps")
-    p.add_argument("--max-steps", type=int, default=None,
-                   help="steps per evaluation episode (default 1.5 x the task's longest demonstration)")
+    add_horizon_argument(p, None, "1.5 x the task's longest demonstration")
     p.add_argument("--videos", type=int, default=d.videos, help="videos per agent and task")
     p.add_argument("--reference", type=Path, default=d.reference,
                    help="a trained run to evaluate beside the fresh one (default: the shipped reference)")
@@ -276,8 +277,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     cfg = DemoConfig(
         out=args.out, tasks=tuple(args.tasks or ()), train_episodes=args.train_episodes,
-        eval_episodes=args.eval_episodes, height=args.height, width=args.width, preset=args.preset,
-        epochs=args.epochs, gaze_epochs=args.gaze_epochs, train_steps=args.train_steps, max_steps=args.max_steps,
+        eval_episodes=args.eval_episodes, height=args.height, width=args.width, preset=args.config,
+        epochs=args.epochs, gaze_epochs=args.gaze_epochs, train_steps=args.train_steps, max_steps=args.horizon,
         workers=args.workers, videos=args.videos, seed=args.seed, noise=args.noise, device=args.device,
         threads=args.threads,
         overrides=[*DEMO_OVERRIDES, *args.set], reference=None if args.no_reference else args.reference,

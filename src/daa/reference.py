@@ -290,7 +290,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     cfg = ReferenceConfig(
         out=args.out, ship=None if args.no_ship else args.ship, tasks=tuple(args.tasks or ()),
-        train_episodes=args.train_episodes, height=args.height, width=args.width, preset=args.preset,
+        train_episodes=args.train_episodes, height=args.height, width=args.width, preset=args.config,
         epochs=args.epochs, members=args.members, gaze_epochs=args.gaze_epochs, noise=args.noise, seed=args.seed,
         workers=args.workers, processes=args.processes, threads=args.threads, device=args.device,
         overrides=[*RECIPE_OVERRIDES, *args.set],

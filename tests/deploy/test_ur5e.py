@@ -132,8 +132,8 @@ def test_a_dry_run_of_the_rig_drives_a_served_policy_and_logs_every_command(run,
     (tmp_path / "rig.json").write_text(json.dumps(rig))
     log = tmp_path / "commands.jsonl"
     with serving_in_thread("tiny", build_agent(AgentSpec("tiny", "daa", str(run)), "cpu").policy) as server:
-        assert main(["robot", "--config", str(tmp_path / "rig.json"), "--server", server.url,
-                     "--instruction", "grasp the cube", "--max-steps", "5", "--dry-run", "--log", str(log)]) == 0
+        assert main(["robot", "--rig", str(tmp_path / "rig.json"), "--server", server.url,
+                     "--instruction", "grasp the cube", "--horizon", "5", "--dry-run", "--log", str(log)]) == 0
     lines = [json.loads(x) for x in log.read_text().splitlines()]
     servo = [x for x in lines if x["command"] == "servoL"]
     assert len(servo) == 10 and lines[-1]["command"] == "servoStop"  # 5 steps x 2 arms, then stop
@@ -141,5 +141,5 @@ def test_a_dry_run_of_the_rig_drives_a_served_policy_and_logs_every_command(run,
     assert all(np.linalg.norm(b - a) <= 0.1 * 0.1 + 1e-9 for a, b in zip(left, left[1:], strict=False))
     assert "5 steps, 0 held" in capsys.readouterr().err
     (tmp_path / "bad.json").write_text("{}")
-    assert main(["robot", "--config", str(tmp_path / "bad.json"), "--server", server.url,
+    assert main(["robot", "--rig", str(tmp_path / "bad.json"), "--server", server.url,
                  "--instruction", "x", "--dry-run"]) == 1

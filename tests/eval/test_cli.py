@@ -37,8 +37,8 @@ def test_eval_oracle_needs_the_dataset_it_replays(tmp_path, capsys):
     assert main(["eval", "--oracle", "--out", str(tmp_path / "e"), "--tasks", "grasp"]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--oracle replays --data" in err[0]
-    assert main(["eval", "--expert-only", "--max-steps", "0", "--out", str(tmp_path / "e")]) == 1
-    assert "--max-steps" in capsys.readouterr().err
+    assert main(["eval", "--expert-only", "--horizon", "0", "--out", str(tmp_path / "e")]) == 1
+    assert "--horizon" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("flag, value", [("--workers", "0"), ("--workers", "-1"),

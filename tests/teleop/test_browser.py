@@ -120,7 +120,7 @@ def test_the_recording_validates_trains_and_replays_to_its_outcomes(recorded, tm
     root, _ = recorded
     assert main(["dataset", "validate", str(root), "--deep"]) == 0
     args = ["train", "all", "--config", "tiny", "--data", str(root), "--out", str(tmp_path / "run"),
-            "--views-dir", str(tmp_path / "views"), "--max-steps", "1", "--no-progress"]
+            "--views-dir", str(tmp_path / "views"), "--train-steps", "1", "--no-progress"]
     for item in SMALL:
         args += ["--set", item]
     assert main(args) == 0

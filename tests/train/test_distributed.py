@@ -26,7 +26,7 @@ def test_two_gloo_processes_match_one_process_accumulating_two_micro_batches(
                 tmp_path / "one", "all", max_steps=3, progress=False, tensorboard=False)
     args = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2",
             "-m", "daa.cli", "train", "all", "--data", str(dataset), "--out", str(tmp_path / "two"),
-            "--device", "cpu", "--no-progress", "--max-steps", "3"]
+            "--device", "cpu", "--no-progress", "--train-steps", "3"]
     for item in small_overrides + ["train.val_frac=0.0", "train.batch_size=2"]:
         args += ["--set", item]
     env = dict(os.environ, OMP_NUM_THREADS="1")

@@ -124,9 +124,9 @@ def test_cli_trains_and_resumes(dataset, tmp_path, capsys):
             "--no-progress"]
     for item in ("language.encoder=hash", "language.dim=32", "fovea.size=32", "train.batch_size=4"):
         args += ["--set", item]
-    assert main(args + ["--max-steps", "1"]) == 0
+    assert main(args + ["--train-steps", "1"]) == 0
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["steps"] == 1
-    assert main(args + ["--max-steps", "2", "--resume"]) == 0
+    assert main(args + ["--train-steps", "2", "--resume"]) == 0
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["steps"] == 2
     shutil.rmtree(run)
 

@@ -14,12 +14,15 @@ from pathlib import Path
 
 import torch
 
+from daa.cliargs import renamed
 from daa.config import ANNOTATOR_PRESETS, annotator_preset
 from daa.models.annotator import Annotator, AnnotatorStream
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--preset", default="small", choices=ANNOTATOR_PRESETS)
+    parser.add_argument("--config", default="small", choices=ANNOTATOR_PRESETS,
+                        help="annotator preset (default small)")
+    renamed(parser, "--preset", "--config", "the annotator preset")
     parser.add_argument("--frames", type=int, default=64, help="episode length for offline mode")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--device", default="auto")
@@ -46,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
     dev = pick_device(args.device)
     if args.threads > 0:
         torch.set_num_threads(args.threads)
-    cfg = annotator_preset(args.preset)
+    cfg = annotator_preset(args.config)
     model = Annotator(cfg).to(dev).eval()
 
     def sync():
@@ -69,11 +72,11 @@ def run(args: argparse.Namespace) -> int:
 
     n_steps = min(t, cfg.window + 8)
     streaming = _best(steps, args.repeats, sync) / n_steps
-    result = {"preset": args.preset, "device": str(dev), "inputs": cfg.inputs,
+    result = {"preset": args.config, "device": str(dev), "inputs": cfg.inputs,
               "parameters": sum(p.numel() for p in model.parameters()),
               "offline_frames_per_s": t / offline, "stream_ms_per_step": 1000 * streaming,
               "torch_threads": torch.get_num_threads()}
-    print(f"annotator {args.preset} ({cfg.inputs}, {result['parameters']:,} parameters) on {dev}:")
+    print(f"annotator {args.config} ({cfg.inputs}, {result['parameters']:,} parameters) on {dev}:")
     print(f"  offline   {result['offline_frames_per_s']:8.1f} frames/s ({t}-frame episode)")
     print(f"  streaming {result['stream_ms_per_step']:8.2f} ms/step")
     if args.json:

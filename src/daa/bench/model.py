@@ -25,6 +25,7 @@ from pathlib import Path
 import torch
 from tqdm import tqdm
 
+from daa.cliargs import renamed
 from daa.config import ABLATIONS, DaaConfig, preset, preset_or_file
 from daa.fovea import crop_fovea_pair, resize_global
 from daa.geometry import right_gaze_from_left
@@ -37,8 +38,10 @@ from daa.sim.camera import calibration as sim_calibration
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--presets", nargs="+", default=["tiny", "small"],
-                        help="presets (or config JSON files, e.g. models/reference/config.json) to time")
+    parser.add_argument("--configs", nargs="+", default=["tiny", "small"],
+                        help="presets (or config JSON files, e.g. models/reference/config.json) to time "
+                        "(default tiny small)")
+    renamed(parser, "--presets", "--configs", "presets or config files, as --config names one")
     parser.add_argument("--ablations", action="store_true",
                         help="also time each one's ablations and RT-1 baselines (daa.config.ABLATIONS)")
     parser.add_argument("--image", default="360x640", help="full frame HxW for the control step")
@@ -199,7 +202,7 @@ def run(args: argparse.Namespace) -> int:
     device = torch.device(args.device)
     results: dict[str, dict] = {}
     configs = {}
-    for name in args.presets:
+    for name in args.configs:
         base = preset_or_file(name)
         configs[name] = base
         if args.ablations:

@@ -49,7 +49,7 @@ def measure(args: argparse.Namespace, fixed_clock: bool) -> dict:
     rng = random.Random(args.seed)  # the same key timings for either clock
     with tempfile.TemporaryDirectory(prefix="daa-bench-teleop-") as tmp, sync_playwright() as pw:
         station = StationProcess(f"{tmp}/data", "--tasks", args.task, "--height", str(args.height),
-                                 "--width", str(args.width), "--max-steps", "100000",
+                                 "--width", str(args.width), "--horizon", "100000",
                                  *(["--fixed-clock"] if fixed_clock else []))
         browser = launch_chromium(pw)
         try:

@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from daa.cliargs import renamed
 from daa.config import preset
 from daa.data.loader import SampleSettings, StepBatches, TrainingSamples, make_loader
 from daa.data.reader import DaaDataset
@@ -54,7 +55,9 @@ print(json.dumps({"samples_per_s": len(idx) / (time.perf_counter() - t)}))
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--presets", nargs="+", default=["tiny", "small"], help="presets to measure")
+    parser.add_argument("--configs", nargs="+", default=["tiny", "small"],
+                        help="presets to measure (default tiny small)")
+    renamed(parser, "--presets", "--configs", "presets, as --config names one")
     parser.add_argument("--episodes", type=int, default=4, help="episodes in the bench dataset")
     parser.add_argument("--length", type=int, default=40, help="frames per episode")
     parser.add_argument("--height", type=int, default=360)
@@ -182,7 +185,7 @@ def run(args: argparse.Namespace) -> int:
                "frames": ds.num_frames, "presets": {}}
     lerobot = None if args.no_lerobot else _lerobot_rate(root, min(args.samples, 32), ds.num_frames)
     results["lerobot_getitem_samples_per_s"] = lerobot
-    for name in args.presets:
+    for name in args.configs:
         from daa.train.trainer import fit_normalizer, view_settings
 
         cfg = preset(name)

@@ -98,7 +98,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "show", help="an episode as a PNG contact sheet or mp4, gaze and label drawn"
     )
     p.add_argument("path")
-    p.add_argument("--episode", type=int, default=0)
+    p.add_argument("--episode", type=int, default=0, help="episode index (default 0)")
     p.add_argument("--out", required=True, help="output file, .png or .mp4")
     p.add_argument("--frames", type=int, default=24, help="frames in a contact sheet")
     p.set_defaults(func=_show)
@@ -115,9 +115,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("sample", help="write a synthetic sample dataset (moving shapes)")
     p.add_argument("path")
-    p.add_argument("--episodes", type=_at_least_one, default=4)
-    p.add_argument("--length", type=_at_least_one, default=20)
-    p.add_argument("--height", type=int, default=90)
-    p.add_argument("--width", type=int, default=160)
-    p.add_argument("--image-kind", choices=("video", "image"), default="video")
+    p.add_argument("--episodes", type=_at_least_one, default=4, help="episodes (default 4)")
+    p.add_argument("--length", type=_at_least_one, default=20, help="frames per episode (default 20)")
+    p.add_argument("--height", type=int, default=90, help="image height (default 90)")
+    p.add_argument("--width", type=int, default=160, help="image width (default 160)")
+    p.add_argument("--image-kind", choices=("video", "image"), default="video",
+                   help="mp4 video or PNG images (default video)")
     p.set_defaults(func=_sample)

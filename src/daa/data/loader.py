@@ -42,7 +42,8 @@ def select_episodes(
     for g in task_groups:
         if g not in groups:
             raise DatasetError(store.info.get("dataset"), f"no episode of task group {g!r}; "
-                               f"groups present: {', '.join(groups)}")
+                               f"groups present: {', '.join(groups)} (instructions are chosen by "
+                               "daa train --instructions)")
     for t in tasks:
         if not any(fnmatch.fnmatchcase(e["task"], t) for e in eps):
             raise DatasetError(store.info.get("dataset"), f"no episode with task {t!r}; tasks "

@@ -7,6 +7,8 @@ import argparse
 import os
 import sys
 
+from daa.cliargs import add_horizon_argument, renamed
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     register_serve(subparsers)
@@ -70,13 +72,14 @@ def register_robot(subparsers: argparse._SubParsersAction) -> None:
         description="Drive a dual UR5e + Robotiq rig with the policy daa serve serves at --server, "
         "at 10 Hz, every command limited (workspace, speed, acceleration) and a watchdog that "
         "stops the arms when commands go stale. --dry-run logs the commands instead of sending "
-        "them. Not yet run on robot hardware (docs/deploy.md). Example: daa robot --config "
+        "them. Not yet run on robot hardware (docs/deploy.md). Example: daa robot --rig "
         "rig.json --server ws://gpu:8000/?token=... --instruction 'grasp the red nut' --dry-run",
     )
-    p.add_argument("--config", required=True, help="the rig's JSON file (docs/deploy.md)")
+    p.add_argument("--rig", required=True, help="the rig's JSON file (docs/deploy.md)")
+    renamed(p, "--config", "--rig", "the rig's JSON file; --config names a model config elsewhere")
     p.add_argument("--server", required=True, metavar="URL", help="the policy server (daa serve)")
     p.add_argument("--instruction", required=True, help="the episode's language instruction")
-    p.add_argument("--max-steps", type=int, default=300, help="episode horizon in 10 Hz steps (default 300)")
+    add_horizon_argument(p, 300, "300")
     p.add_argument("--camera", default=None, help="a /dev/video* device or a video file (default: the rig file's)")
     p.add_argument("--dry-run", action="store_true", help="log the commands (JSON lines) instead of sending them")
     p.add_argument("--log", default="-", help="where a dry run logs its commands (default: standard output)")
@@ -88,15 +91,15 @@ def run_robot(args: argparse.Namespace) -> int:
     from daa.deploy.ur5e import load_rig
     from daa.errors import ConfigError
 
-    if args.max_steps < 1:
-        raise ConfigError(f"--max-steps must be >= 1, got {args.max_steps}")
+    if args.horizon < 1:
+        raise ConfigError(f"--horizon must be >= 1, got {args.horizon}")
     log = sys.stdout if args.log == "-" else open(args.log, "a")  # noqa: SIM115 (closed below)
     try:
-        robot = load_rig(args.config, args.dry_run, args.camera, log)
+        robot = load_rig(args.rig, args.dry_run, args.camera, log)
         controller = RemoteController(args.server, robot.calibration)
         robot.start_watchdog()
         try:
-            infos = controller.drive(robot, args.instruction, args.max_steps)
+            infos = controller.drive(robot, args.instruction, args.horizon)
         finally:
             robot.close()
             controller.close()

@@ -7,6 +7,7 @@ import json
 from dataclasses import replace
 from pathlib import Path
 
+from daa.cliargs import add_horizon_argument, renamed
 from daa.errors import ConfigError, UnknownNameError
 from daa.eval.experiments import EVAL_SEED_BASE, EXPERIMENTS
 
@@ -30,9 +31,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--tasks", nargs="+", default=None, metavar="TASK",
                    help="simulator tasks (default: the six base groups, daa.sim.BASE_TASKS)")
     p.add_argument("--episodes", type=int, default=10, help="episodes per task and variation (default 10)")
-    p.add_argument("--variations", nargs="+", default=["default"], metavar="EXPERIMENT",
-                   help=f"named experiments: {', '.join(EXPERIMENTS)} (default: default)")
+    p.add_argument("--experiments", nargs="+", default=["default"], metavar="EXPERIMENT",
+                   help=f"named evaluation experiments: {', '.join(EXPERIMENTS)} (default: default)")
+    renamed(p, "--variations", "--experiments", "the named evaluation experiments; --variations "
+            "KEY=V1,V2 chooses what daa generate draws")
     p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    p.add_argument("--threads", type=int, default=0,
+                   help="torch CPU threads per worker (default 0: the cores shared among workers)")
     p.add_argument("--out", type=Path, required=True, help="results folder (created)")
     p.add_argument("--data", type=Path, default=None,
                    help="the training dataset: its image size is used and its seeds are excluded")
@@ -40,9 +45,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--width", type=int, default=None, help="rendered image width (default 640 or --data's)")
     p.add_argument("--kp", type=float, default=None, metavar="KP",
                    help="stiffness of the simulated arms (default: --data's, else the simulator's)")
-    p.add_argument("--max-steps", type=int, default=None,
-                   help="steps before an episode fails (default: 1.5 x the task's longest episode "
-                   "in --data, else 80)")
+    add_horizon_argument(p, None, "1.5 x the task's longest training episode, else 80")
     p.add_argument("--seed-base", type=int, default=EVAL_SEED_BASE,
                    help=f"first evaluation seed (default {EVAL_SEED_BASE})")
     p.add_argument("--videos", type=int, default=2,
@@ -137,8 +140,8 @@ def run_eval(args: argparse.Namespace) -> int:
     for run in ([args.run] if args.run is not None else []) + daa_runs + gaze_run + own_gaze:
         if not (run / "config.json").is_file():
             raise ConfigError(f"{run}: not a training run folder (no config.json)")
-    if args.max_steps is not None and args.max_steps < 1:
-        raise ConfigError(f"--max-steps must be >= 1, got {args.max_steps}")
+    if args.horizon is not None and args.horizon < 1:
+        raise ConfigError(f"--horizon must be >= 1, got {args.horizon}")
     if args.workers < 1:
         raise ConfigError(f"--workers must be >= 1, got {args.workers}")
     if args.max_horizon < 0:
@@ -177,14 +180,14 @@ def run_eval(args: argparse.Namespace) -> int:
     if facts is not None:
         size, kp = facts.size, facts.controller_kp
         horizons = task_horizons(facts.lengths)
-    if args.max_steps is not None:
-        horizons = dict.fromkeys(tasks, args.max_steps)
+    if args.horizon is not None:
+        horizons = dict.fromkeys(tasks, args.horizon)
     if args.oracle:
         from daa.data.reader import DaaDataset
 
         specs = replay_specs(DaaDataset(args.data), tasks, args.episodes)
     else:
-        specs = episode_specs(tasks, args.episodes, args.variations, args.seed_base, horizons)
+        specs = episode_specs(tasks, args.episodes, args.experiments, args.seed_base, horizons)
         if facts is not None:
             check_disjoint(specs, facts.seeds)
     height, width = args.height or size[0], args.width or size[1]
@@ -192,7 +195,10 @@ def run_eval(args: argparse.Namespace) -> int:
     if kp <= 0:
         raise ConfigError(f"--kp must be positive, got {kp}")
     meta["arm stiffness (kp)"] = kp
+    if args.threads < 0:
+        raise ConfigError(f"--threads must be >= 0, got {args.threads}")
     config = RunnerConfig(height=height, width=width, controller_kp=kp, workers=args.workers,
+                          torch_threads=args.threads,
                           videos_per_task=args.videos, device=args.device,
                           controller=ControllerConfig(fixation_frac=args.fixation,
                                                       max_horizon=args.max_horizon))

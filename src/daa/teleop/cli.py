@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from daa.cliargs import is_loopback
+from daa.cliargs import add_horizon_argument, is_loopback
 from daa.errors import ConfigError
 
 
@@ -29,8 +29,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--assist", choices=ASSISTS, default="none",
                    help="expert: the scripted expert drives the arms and you only gaze; gaze: you "
                    "drive and the expert's gaze is recorded (default none)")
-    p.add_argument("--max-steps", type=int, default=900,
-                   help="episode horizon in 10 Hz steps before it ends for review (default 900)")
+    add_horizon_argument(p, 900, "900; then the episode ends for review")
     p.add_argument("--height", type=int, default=None,
                    help="image height of a new dataset (default 180; a resumed one keeps its own)")
     p.add_argument("--width", type=int, default=None,
@@ -60,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     prepare_out_dir(args.out, "--out")
     config = TeleopConfig(tasks=tuple(args.tasks), variations=args.variations, seed=args.seed,
                           height=args.height, width=args.width, depth=args.depth,
-                          controller_kp=args.kp, max_steps=args.max_steps, assist=args.assist)
+                          controller_kp=args.kp, max_steps=args.horizon, assist=args.assist)
     command = " ".join(["daa", *sys.argv[1:]])
     if not is_loopback(args.host):
         print(f"daa teleop: serving on {args.host}, not only this machine: anyone on that network "

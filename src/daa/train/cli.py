@@ -7,7 +7,7 @@ import json
 import os
 from pathlib import Path
 
-from daa.cliargs import add_ablation_argument, overrides
+from daa.cliargs import add_ablation_argument, overrides, renamed
 from daa.config import PRESETS, DaaConfig, preset_or_file
 from daa.errors import ConfigError
 
@@ -26,16 +26,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--data", required=True, type=Path, help="dataset folder")
     p.add_argument("--out", required=True, type=Path, help="run folder (created)")
     p.add_argument("--tasks", nargs="+", default=None, metavar="TASK",
-                   help="only these instructions (exact, or shell patterns like '*red nut*')")
-    p.add_argument("--task-groups", nargs="+", default=None, metavar="GROUP",
-                   help="only these task groups (task-specific models)")
+                   help="only these task groups, as daa generate names them (task-specific models; "
+                   "default: every group)")
+    p.add_argument("--instructions", nargs="+", default=None, metavar="PATTERN",
+                   help="only these instructions (exact, or shell patterns like '*red nut*'; "
+                   "default: every one)")
+    renamed(p, "--task-groups", "--tasks", "task groups, as in every command")
     p.add_argument("--resume", action="store_true", help="continue the run in --out exactly")
     p.add_argument("--init-from", type=Path, default=None, metavar="RUN",
                    help="start from this run's weights (fine-tuning; same architecture): "
                    "sets train.init_from")
     p.add_argument("--epochs", type=int, default=None, help="override train.epochs")
-    p.add_argument("--max-steps", type=int, default=None,
-                   help="stop (with a checkpoint) after this many steps in total")
+    p.add_argument("--train-steps", type=int, default=None, metavar="STEPS",
+                   help="stop (with a checkpoint) after this many optimiser steps in total "
+                   "(default: all epochs)")
+    renamed(p, "--max-steps", "--train-steps", "optimiser steps; an episode's length is --horizon")
     p.add_argument("--device", default=None, help="cpu, cuda or cuda:N (default: cuda if present)")
     p.add_argument("--views-dir", type=Path, default=None,
                    help="keep training views here instead of ~/.cache/daa/views ($DAA_VIEWS_CACHE)")
@@ -51,7 +56,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "`daa train` with the same config reuses.",
     )
     v.add_argument("--config", default="tiny", help="preset or config JSON file (default tiny)")
-    v.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE")
+    v.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                   help="override one config field, as daa train takes it (repeatable)")
     add_ablation_argument(v)
     v.add_argument("--data", required=True, type=Path, help="dataset folder")
     v.add_argument("--views-dir", type=Path, default=None, help="store here instead of ~/.cache/daa/views ($DAA_VIEWS_CACHE)")
@@ -91,8 +97,8 @@ def run(args: argparse.Namespace) -> int:
     # Flags first, before the config, the dataset or the output folder are touched.
     if args.threads < 0:
         raise ConfigError(f"--threads must be >= 0, got {args.threads}")
-    if args.max_steps is not None and args.max_steps <= 0:
-        raise ConfigError(f"--max-steps must be positive, got {args.max_steps}")
+    if args.train_steps is not None and args.train_steps <= 0:
+        raise ConfigError(f"--train-steps must be positive, got {args.train_steps}")
     check_workers(args.workers)
     check_device(args.device, "--device")
     if args.init_from is not None and not (args.init_from / "config.json").is_file():
@@ -111,8 +117,8 @@ def run(args: argparse.Namespace) -> int:
         prepare_out_dir(args.out, "--out")
     try:
         result = train(
-            cfg, args.data, args.out, args.part, tasks=args.tasks, task_groups=args.task_groups,
-            resume=args.resume, epochs=args.epochs, max_steps=args.max_steps, device=args.device,
+            cfg, args.data, args.out, args.part, tasks=args.instructions, task_groups=args.tasks,
+            resume=args.resume, epochs=args.epochs, max_steps=args.train_steps, device=args.device,
             views_dir=args.views_dir, num_workers=args.workers, progress=not args.no_progress,
         )
     except BaseException:
