@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
-.PHONY: setup browser demo test lint bench clean lerobot-check
+.PHONY: setup browser demo test lint bench clean lerobot-check lock
 
 setup: $(STAMP)
 
@@ -45,6 +45,11 @@ lint: $(STAMP)
 lerobot-check:
 	scripts/lerobot_env.sh
 	.venv-lerobot/bin/python scripts/lerobot_check.py
+
+# Pin what the environment holds now (after a dependency change and a green `make test`).
+lock: $(STAMP)
+	{ sed -n '/^#/p' constraints.txt; $(PY) -m pip freeze --exclude-editable | grep -v '^daa'; } > constraints.txt.new
+	mv constraints.txt.new constraints.txt
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache

@@ -87,7 +87,11 @@ class Rt1Policy(nn.Module):
         super().__init__()
         with warnings.catch_warnings():  # its type hints use typing.Callable, which beartype flags
             warnings.filterwarnings("ignore", module="beartype")
-            from robotic_transformer_pytorch import RT1, MaxViT
+            try:
+                from robotic_transformer_pytorch import RT1, MaxViT
+            except ImportError as e:
+                raise ConfigError(f"the RT-1 baseline needs its library ({e}): pip install "
+                                  "'daa[baselines]' (make setup installs it)") from e
 
         r = cfg.rt1
         if image_size % r.image_multiple:
