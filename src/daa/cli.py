@@ -58,6 +58,7 @@ EXAMPLES: dict[str, tuple[str, ...]] = {
              ".venv-lerobot/bin/daa eval --agent lerobot:act=outputs/act --data data/sim --out eval/act",
              "daa eval --run models/reference --experiments lighting background --out eval/scenes"),
     "report": ("daa report eval/ref",),
+    "card": ("daa card models/reference --eval 'fresh seeds=eval/fresh'",),
     "serve": ("daa serve --agent ref=models/reference --port 8000",),
     "robot": ("daa robot --rig rig.json --server 'ws://gpu:8000/?token=...' --instruction 'grasp the red nut' --dry-run",),
     "demo": ("daa demo", "daa demo --tasks grasp --train-episodes 8 --out /tmp/demo"),

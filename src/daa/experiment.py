@@ -359,6 +359,11 @@ def run_experiment(cfg: ExperimentConfig, progress: bool = True) -> dict:
 
         lerobot_bin("lerobot-train")  # before any training: the peers need the side env
     trained = train_runs(jobs, data, cfg.device, cfg.workers, progress)
+    from daa.train.checkpoint import link_gaze_run
+
+    for name, (run, doc) in jobs.items():
+        if doc["part"] == "policy":
+            link_gaze_run(run, runs_dir / "gaze")
     if peers:
         trained |= _train_peers(peers, trained, budget, data, runs_dir, cfg.device)
 

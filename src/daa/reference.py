@@ -259,6 +259,9 @@ def run_reference(cfg: ReferenceConfig, argv: list[str] | None = None, progress:
     }
     if cfg.ship is not None:
         dest = ship(run, cfg.ship, provenance, gaze_run, members)
+        from daa.eval.card import write_card
+
+        write_card(dest)  # `daa card DEST --eval ...` adds its evaluations
         size = sum(f.stat().st_size for f in dest.rglob("*") if f.is_file())
         print(f"reference policy: {dest} ({size / 2**20:.1f} MiB)")
     else:

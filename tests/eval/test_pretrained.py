@@ -116,3 +116,21 @@ def test_a_run_folder_naming_ensemble_members_acts_as_their_mean_and_exports_who
     (folder / ENSEMBLE_FILE).write_text(json.dumps({"members": "members/seed1"}))
     with pytest.raises(CheckpointError, match="'members' must be a list"):
         PretrainedPolicy.from_pretrained(folder)
+
+
+def test_a_policy_run_trained_apart_loads_with_its_linked_or_given_gaze_run(trained, tmp_path):
+    """`daa demo` and the experiments train the policy apart from the gaze predictor."""
+    from daa.errors import CheckpointError
+    from daa.train.checkpoint import link_gaze_run
+
+    run, calibration = trained
+    member = run.parent / "member"  # a policy-only run
+    with pytest.raises(CheckpointError, match="no trained gaze model"):
+        PretrainedPolicy.from_pretrained(member)
+    given = _episode(PretrainedPolicy.from_pretrained(member, gaze_run=run), calibration)
+    link_gaze_run(member, run)
+    try:
+        linked = _episode(PretrainedPolicy.from_pretrained(member), calibration)
+    finally:
+        (member / "gaze_run.json").unlink()
+    np.testing.assert_array_equal(linked, given)

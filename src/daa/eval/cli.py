@@ -86,6 +86,29 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     r.add_argument("--videos", type=int, default=3, help="videos shown per agent and outcome (default 3)")
     r.set_defaults(func=run_report)
 
+    c = subparsers.add_parser("card", help="write a shipped policy folder's model card (README.md)",
+                              description="A YAML header, what the model takes and gives, its "
+                              "provenance.json and its evaluations, pooled per label.")
+    c.add_argument("folder", type=Path, help="a shipped run folder or an export")
+    c.add_argument("--eval", action="append", default=[], metavar="LABEL=DIR[,DIR...]",
+                   help="evaluation folders whose episodes one row of the table pools (repeatable)")
+    c.set_defaults(func=run_card)
+
+
+def run_card(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from daa.eval.card import write_card
+
+    evaluations = {}
+    for item in args.eval:
+        label, sep, dirs = item.partition("=")
+        if not sep or not label or not dirs:
+            raise ConfigError(f"--eval {item!r}: expected LABEL=DIR[,DIR...]")
+        evaluations[label] = [Path(d) for d in dirs.split(",")]
+    print(write_card(args.folder, evaluations))
+    return 0
+
 
 def run_eval(args: argparse.Namespace) -> int:
     from daa.data.facts import training_facts

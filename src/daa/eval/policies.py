@@ -58,14 +58,18 @@ class DaaPolicy:
 
     @staticmethod
     def from_run(run_dir: str | Path, device: str = "cpu", gaze_run: str | Path | None = None) -> DaaPolicy:
-        """The run's networks; with `gaze_run`, the gaze predictor of that run instead (the
-        two networks never share weights, so each may be trained by its own `daa train`)."""
+        """The run's networks; with `gaze_run` (or, for a run without a gaze predictor, the
+        run it links to, `daa.train.checkpoint.link_gaze_run`), the gaze predictor of that
+        run instead (the two networks never share weights, so each may be trained by its
+        own `daa train`)."""
         from dataclasses import replace
 
-        from daa.train.checkpoint import load_models
+        from daa.train.checkpoint import linked_gaze_run, load_models
 
         cfg, gaze, policy, normalizer, language = load_models(run_dir, device)
         gaze_normalizer = normalizer
+        if not gaze_run and gaze is None:
+            gaze_run = linked_gaze_run(run_dir)
         if gaze_run:
             gcfg, gaze, _policy, gaze_normalizer, _lang = load_models(gaze_run, device, parts=("gaze",))
             if gaze is None:

@@ -51,13 +51,19 @@ class PretrainedPolicy:
 
     @classmethod
     def from_pretrained(cls, path: str | Path, device: str = "cpu",
-                        controller: ControllerConfig | None = None) -> PretrainedPolicy:
-        """An export written by `save_pretrained`, or a training run folder (one that
-        trained both networks, like `models/reference`)."""
+                        controller: ControllerConfig | None = None,
+                        gaze_run: str | Path | None = None) -> PretrainedPolicy:
+        """An export written by `save_pretrained`, or a training run folder: one that
+        trained both networks (like `models/reference`), one that links to its gaze run
+        (`daa demo`'s, an experiment's), or any policy run with `gaze_run` given."""
         path = Path(path)
         if not path.is_dir():
             raise CheckpointError(f"{path}: not a folder (an export or a training run)")
-        policy = _load_export(path, device) if (path / MODEL_FILE).is_file() else load_policy(path, device)
+        if (path / MODEL_FILE).is_file():
+            policy = _load_export(path, device)
+        else:
+            policy = load_policy(path, device, gaze_run)
+            policy.require_gaze(path)
         return cls(policy, controller)
 
     def save_pretrained(self, path: str | Path, card: str = "") -> Path:
@@ -159,7 +165,10 @@ def model_card(policy: DaaPolicy | EnsemblePolicy, extra: str = "") -> str:
     k = len(policy.members) if isinstance(policy, EnsemblePolicy) else 1
     ensemble = f" (the mean of {k} such policies, trained alike with other seeds)" if k > 1 else ""
     n = lambda m: sum(p.numel() for p in m.parameters())  # noqa: E731
-    return f"""# DAA policy (daa)
+    from daa.eval.card import HEADER
+
+    return HEADER + f"""
+# DAA policy (daa)
 
 Dual-Action and Attention policy (Kim, Ohmura, Kuniyoshi, "Multi-task real-robot data with
 gaze attention for dual-arm fine manipulation"): a gaze predictor on the low-resolution
@@ -183,6 +192,6 @@ target = agent.select_action(observation)
 ```
 
 `daa eval --run THIS_FOLDER ...` evaluates it in the simulator (a training-run folder;
-an export loads in Python as above). Files: `config.json`, `model.safetensors`, the
-normaliser, `checksums.json` (verified on load). Nothing is pickled.
+an export loads in Python as above). Files: `config.json`, the weights and the normaliser
+as safetensors, their SHA-256 (verified on load). Nothing is pickled.
 {extra}"""

@@ -93,10 +93,14 @@ def train_apart(cfg: DaaConfig, data: str | Path, runs: dict[str, Path],
     each in its own process with `threads` torch threads and `epochs[part]` epochs (None:
     the config's); `policy_cfg` (None: `cfg`) is the policy's where its training differs
     (its batch, `train.vision_cache`), with the same training views. A run left unfinished
-    resumes exactly. The views are built once, before the two start. Returns each run's
+    resumes exactly. The views are built once, before the two start. The policy run links
+    to the gaze run (`link_gaze_run`), so it loads as one policy. Returns each run's
     `RunResult.to_dict()`; a run that fails raises its error here."""
+    from daa.train.checkpoint import link_gaze_run
+
     cfgs = {"gaze": cfg, "policy": policy_cfg or cfg}
     trainings = {part: Training(cfgs[part], Path(runs[part]), part, epochs.get(part))
                  for part in ("policy", "gaze")}  # the policy first: its bar is the one shown
     trained = train_parallel(trainings, data, len(PARTS), max_steps, device, threads, progress)
+    link_gaze_run(runs["policy"], runs["gaze"])
     return {part: trained[part] for part in PARTS}

@@ -386,6 +386,28 @@ def bare_backbones(cfg: DaaConfig) -> DaaConfig:
     return replace(cfg, gaze=bare(cfg.gaze), policy=bare(cfg.policy))
 
 
+GAZE_LINK = "gaze_run.json"
+"""In a policy run trained apart from its gaze predictor: where that predictor's run is."""
+
+
+def link_gaze_run(run_dir: str | Path, gaze_run: str | Path) -> None:
+    """Record in `run_dir` the run whose gaze predictor its policy looks with, relative to
+    it, so the pair moves as one folder tree and loads without naming the gaze run."""
+    rel = os.path.relpath(Path(gaze_run).resolve(), Path(run_dir).resolve())
+    (Path(run_dir) / GAZE_LINK).write_text(json.dumps({"gaze_run": rel}) + "\n")
+
+
+def linked_gaze_run(run_dir: str | Path) -> Path | None:
+    """The gaze run `link_gaze_run` recorded in `run_dir`, or None."""
+    link = Path(run_dir) / GAZE_LINK
+    if not link.is_file():
+        return None
+    try:
+        return Path(run_dir) / json.loads(link.read_text())["gaze_run"]
+    except (OSError, json.JSONDecodeError, KeyError, TypeError) as e:
+        raise CheckpointError(f"{link}: unreadable ({e})") from e
+
+
 def load_models(run_dir: str | Path, device: str | torch.device = "cpu",
                 parts: tuple[str, ...] = PARTS):
     """(cfg, gaze_model | None, policy_model | None, normalizer, language) of a run.
