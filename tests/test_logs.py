@@ -25,3 +25,11 @@ def test_a_generate_log_has_no_carriage_return(tmp_path):
                           capture_output=True, text=True, env={**os.environ, "MUJOCO_GL": "egl"}, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "\r" not in proc.stderr and "episodes: 100%" in proc.stderr
+
+
+def test_a_long_commands_closing_line_says_what_it_wrote_its_figures_and_its_time():
+    from daa.logs import Done
+
+    done = Done("data/sim", Done.successes({"daa": {"successes": 3, "trials": 6}, "expert": {"successes": 6, "trials": 6}}))
+    assert done.line("eval", 42.0) == "daa eval: done in 42.0 s; wrote data/sim; daa 3/6, expert 6/6"
+    assert done.line("demo", 1500.0).startswith("daa demo: done in 25.0 min;")

@@ -12,11 +12,12 @@ import importlib
 import os
 import signal
 import sys
+import time
 import traceback
 
 from daa import __version__
 from daa.errors import DaaError
-from daa.logs import plain_progress_off_a_terminal
+from daa.logs import Done, plain_progress_off_a_terminal
 
 # Modules that add subcommands, in the order of the data flow. A module that does not
 # exist yet (a part still being built) is skipped.
@@ -121,7 +122,12 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        code = int(args.func(args) or 0)
+        start = time.perf_counter()
+        result = args.func(args)
+        if isinstance(result, Done):  # a long command's closing line, for a log reader
+            print(result.line(_command_name(args, argv), time.perf_counter() - start))
+            result = 0
+        code = int(result or 0)
         sys.stdout.flush()  # a reader gone away shows here, not in the interpreter's exit
         return code
     except BrokenPipeError:
@@ -141,6 +147,16 @@ def main(argv: list[str] | None = None) -> int:
                 file=sys.stderr,
             )
         return 3
+
+
+def _command_name(args: argparse.Namespace, argv: list[str] | None) -> str:
+    """`generate`, `train all`, `experiment peers`: the words before the first option."""
+    words = []
+    for w in (sys.argv[1:] if argv is None else argv):
+        if w.startswith("-") or len(words) == 2:
+            break
+        words.append(w)
+    return " ".join(words[:2] if args.command in ("train", "experiment", "dataset", "bench") else words[:1])
 
 
 def _stdout_closed() -> int:

@@ -283,5 +283,7 @@ def run(args: argparse.Namespace) -> int:
         threads=args.threads,
         overrides=[*DEMO_OVERRIDES, *args.set], reference=None if args.no_reference else args.reference,
     )
-    run_demo(cfg, progress=not args.no_progress)
-    return 0
+    from daa.logs import Done
+
+    doc = run_demo(cfg, progress=not args.no_progress)
+    return Done(str(cfg.out), Done.successes(doc["success"]))

@@ -361,7 +361,7 @@ def run_experiment(cfg: ExperimentConfig, progress: bool = True) -> dict:
     trained = train_runs(jobs, data, cfg.device, cfg.workers, progress)
     from daa.train.checkpoint import link_gaze_run
 
-    for name, (run, doc) in jobs.items():
+    for run, doc in jobs.values():
         if doc["part"] == "policy":
             link_gaze_run(run, runs_dir / "gaze")
     if peers:
@@ -530,8 +530,10 @@ def run(args: argparse.Namespace) -> int:
                            eval_episodes=args.eval_episodes, seed_base=args.seed_base, seed=args.seed,
                            workers=args.workers, expert=not args.no_expert, videos=args.videos,
                            device=args.device)
-    run_experiment(cfg, progress=not args.no_progress)
-    return 0
+    from daa.logs import Done
+
+    doc = run_experiment(cfg, progress=not args.no_progress)
+    return Done(str(cfg.out / cfg.name), Done.successes(doc["success"]))
 
 
 __all__ = ["BUDGETS", "EXPERIMENT_NAMES", "Budget", "ExperimentConfig", "RunPlan", "experiment", "run_experiment"]

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import sys
+from dataclasses import dataclass
 
 OFF_TERMINAL_INTERVAL_S = 10
 """Seconds between two progress updates in a log."""
@@ -39,3 +40,23 @@ def plain_progress_off_a_terminal() -> None:
         return
     os.environ.setdefault("TQDM_MININTERVAL", str(OFF_TERMINAL_INTERVAL_S))
     sys.stderr = LineStream(sys.stderr)
+
+
+@dataclass(frozen=True)
+class Done:
+    """What a long command returns for its closing line (`daa.cli.main` prints it with the
+    time it took): `daa NAME: done in 4.2 min; wrote WRITTEN; FIGURES`."""
+
+    written: str
+    """The folder or file it wrote."""
+    figures: str = ""
+    """Its headline figures, e.g. `96 episodes kept, expert 100%` or `daa 12/20, expert 20/20`."""
+
+    @staticmethod
+    def successes(success: dict[str, dict]) -> str:
+        """`daa 12/20, expert 20/20` from {agent: Rate.to_dict()}."""
+        return ", ".join(f"{a} {r['successes']}/{r['trials']}" for a, r in success.items())
+
+    def line(self, command: str, seconds: float) -> str:
+        took = f"{seconds:.1f} s" if seconds < 90 else f"{seconds / 60:.1f} min"
+        return f"daa {command}: done in {took}; wrote {self.written}" + (f"; {self.figures}" if self.figures else "")

@@ -298,5 +298,10 @@ def run(args: argparse.Namespace) -> int:
         workers=args.workers, processes=args.processes, threads=args.threads, device=args.device,
         overrides=[*RECIPE_OVERRIDES, *args.set],
     )
-    run_reference(cfg, progress=not args.no_progress)
-    return 0
+    from daa.logs import Done
+
+    prov = run_reference(cfg, progress=not args.no_progress)
+    members = 1 + len(prov.get("members") or {})
+    return Done(str(cfg.ship or cfg.out), f"{members} polic{'ies' if members > 1 else 'y'} of "
+                f"{prov['training'].get('steps')} steps on {prov['data']['episodes_per_task']} "
+                "demonstrations per task")

@@ -127,7 +127,7 @@ def test_the_recording_validates_trains_and_replays_to_its_outcomes(recorded, tm
     capsys.readouterr()
     assert main(["eval", "--oracle", "--data", str(root), "--tasks", "grasp", "--episodes", "2",
                  "--out", str(tmp_path / "oracle"), "--no-expert", "--videos", "0", "--no-progress"]) == 0
-    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    summary = json.loads([x for x in capsys.readouterr().out.splitlines() if x.startswith("{")][-1])
     assert summary["oracle"] == "1/2" and summary["label_mismatches"] == 0
     results = json.loads((tmp_path / "oracle" / "results.json").read_text())
     outcomes = {r["seed"]: r["success"] for r in results["episodes"]}

@@ -125,16 +125,18 @@ def test_cli_trains_and_resumes(dataset, tmp_path, capsys):
     for item in ("language.encoder=hash", "language.dim=32", "fovea.size=32", "train.batch_size=4"):
         args += ["--set", item]
     assert main(args + ["--train-steps", "1"]) == 0
-    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["steps"] == 1
+    assert json.loads([x for x in capsys.readouterr().out.splitlines() if x.startswith("{")][-1])["steps"] == 1
     assert main(args + ["--train-steps", "2", "--resume"]) == 0
-    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["steps"] == 2
+    assert json.loads([x for x in capsys.readouterr().out.splitlines() if x.startswith("{")][-1])["steps"] == 2
     shutil.rmtree(run)
 
 
 def test_cli_views_builds_the_store_train_then_reuses(dataset, tmp_path, capsys):
     args = ["views", "--data", str(dataset), "--views-dir", str(tmp_path / "v"), "--set", "fovea.size=32"]
     assert main(args) == 0
-    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    lines = capsys.readouterr().out.splitlines()
+    out = json.loads([x for x in lines if x.startswith("{")][-1])
+    assert lines[-1].startswith("daa views: done in ") and "4 episodes" in lines[-1]  # a log's closing line
     assert out["episodes"] == 4 and (tmp_path / "v").is_dir()
     assert out["views"].startswith(str(tmp_path / "v"))
 

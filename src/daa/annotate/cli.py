@@ -15,6 +15,7 @@ from pathlib import Path
 from daa.cliargs import renamed
 from daa.config import ANNOTATOR_INPUTS, ANNOTATOR_PRESETS, annotator_preset
 from daa.errors import ConfigError
+from daa.logs import Done
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -108,9 +109,8 @@ def run_train(args: argparse.Namespace) -> int:
                           resume=not args.no_resume, tensorboard=args.tensorboard,
                           progress=not args.no_progress)
     meta = json.loads((Path(out) / "annotator.json").read_text())
-    print(f"annotator checkpoint {out} (step {meta['step']}, trained on "
-          f"{len(meta['labelled_episodes'])} episode(s): {meta['labelled_episodes'][:10]})")
-    return 0
+    return Done(str(out), f"annotator at step {meta['step']}, trained on "
+                f"{len(meta['labelled_episodes'])} episode(s): {meta['labelled_episodes'][:10]}")
 
 
 def run_annotate(args: argparse.Namespace) -> int:
@@ -118,9 +118,8 @@ def run_annotate(args: argparse.Namespace) -> int:
 
     s = annotate_dataset(args.model, args.data, args.out, args.device, args.threshold, args.min_run,
                          progress=not args.no_progress)
-    print(f"wrote {args.out}: {s['human']} episode(s) with human labels, {s['predicted']} predicted "
-          f"({s['skipped']} already there), {s['changed_frames']} of {s['frames']} frames relabelled")
-    return 0
+    return Done(str(args.out), f"{s['human']} episode(s) with human labels, {s['predicted']} predicted "
+                f"({s['skipped']} already there), {s['changed_frames']} of {s['frames']} frames relabelled")
 
 
 def run_eval(args: argparse.Namespace) -> int:

@@ -236,7 +236,10 @@ def run_eval(args: argparse.Namespace) -> int:
     if args.oracle:
         summary["label_mismatches"] = sum(r.extra.get("label_mismatches", 0) for r in results)
     print(json.dumps({"results": str(args.out / "results.json"), "report": str(report), **summary}))
-    return 0
+    from daa.logs import Done
+
+    return Done(f"{args.out / 'results.json'} and {report}",
+                ", ".join(f"{k} {v}" for k, v in summary.items()))
 
 
 def run_report(args: argparse.Namespace) -> int:

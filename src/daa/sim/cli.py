@@ -59,4 +59,8 @@ def run(args: argparse.Namespace) -> int:
     if short:
         print(f"incomplete: {', '.join(short)} (expert failures or errors; re-run to retry)")
         return 1
-    return 0
+    from daa.logs import Done
+
+    stats = summary.tasks.values()
+    kept, tried, before = (sum(getattr(s, k) for s in stats) for k in ("kept", "attempted", "existing"))
+    return Done(str(args.out), f"{kept} episodes kept of {tried} simulated ({before} there before)")

@@ -131,7 +131,11 @@ def run(args: argparse.Namespace) -> int:
                       "train_loss": result.train_loss.get("total"),
                       "val_loss": (result.val_loss or {}).get("total"),
                       "samples_per_s": round(result.samples_per_s, 2)}))
-    return 0
+    from daa.logs import Done
+
+    val = (result.val_loss or {}).get("total")
+    return Done(str(result.run_dir), f"{result.steps} steps ({result.stopped}), validation loss "
+                f"{'-' if val is None else f'{val:.4g}'}, {result.samples_per_s:.1f} samples/s")
 
 
 def run_views(args: argparse.Namespace) -> int:
@@ -145,4 +149,6 @@ def run_views(args: argparse.Namespace) -> int:
                        workers=args.workers)
     store = ViewStore(path)
     print(json.dumps({"views": str(path), "frames": store.num_frames, "episodes": store.num_episodes}))
-    return 0
+    from daa.logs import Done
+
+    return Done(str(path), f"{store.num_episodes} episodes, {store.num_frames} frames")
