@@ -74,8 +74,8 @@ class Budget:
     overrides: tuple[str, ...] = REFERENCE_RECIPE
     """Config overrides applied to the preset before each run's own."""
     peer_save_every: int = 100
-    """Steps between the checkpoints of a LeRobot peer's training (`daa.peers`): at the
-    wall-clock deadline the last one is the policy."""
+    """Steps between the checkpoints of a LeRobot peer trained for `train_steps` (the smoke
+    budget); a peer trained for DAA's seconds checkpoints every tenth of its steps."""
 
 
 BUDGETS: dict[str, Budget] = {
@@ -85,7 +85,7 @@ BUDGETS: dict[str, Budget] = {
     "cpu": Budget(train_episodes=48, eval_episodes=20, height=180, width=320, preset="tiny",
                   epochs=10, gaze_epochs=6, tasks=("grasp", "bottle")),
     "gpu": Budget(train_episodes=96, eval_episodes=30, height=180, width=320, preset="small",
-                  epochs=20, gaze_epochs=6, peer_save_every=1000),
+                  epochs=20, gaze_epochs=6),
 }
 """`smoke`: every stage in a few minutes (what the tests run; its numbers mean nothing).
 `cpu`: the shipped reference's recipe (48 demonstrations per task, `tiny`, the policy 10

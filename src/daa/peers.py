@@ -1,13 +1,14 @@
 """The field's policies, ACT and Diffusion Policy, trained by LeRobot 0.6's own `lerobot-train`
 on a daa dataset, for `daa experiment peers`.
 
-Each trains in its own process with one torch thread, as each DAA run does, until it has
-taken as many seconds of training as the DAA side (`budget_s`) or reached `steps`,
-whichever comes first. LeRobot saves a checkpoint every `save_freq` steps; at the deadline
-the process is stopped and the last checkpoint is the policy (the steps after it are the
-cost of the wall clock). The seconds spent are kept in `RUN/budget.json`, so a run stopped
-by the session resumes from its last checkpoint with what is left. `RUN/run.json` is
-written when it is done, as for a daa run.
+Each trains in its own process with one torch thread, as each DAA run does, for as many
+seconds as the DAA side trained (`budget_s`): a short calibration run of LeRobot's own
+measures its seconds per step on this machine (`RUN/calibration.json`), and the training
+then runs that many steps (at most `steps`), with a checkpoint every tenth of them. A
+training still running at 1.25 x the budget (the machine slowed) is stopped and its last
+checkpoint is the policy. The seconds spent are kept in `RUN/budget.json`, so a run the
+session stopped resumes from its last checkpoint. `RUN/run.json` is written when it is
+done, as for a daa run.
 
 Recipe: LeRobot's defaults, except what our data and machine need: no pretrained backbone
 (nothing downloads), so Diffusion Policy's ResNet takes group norm as its paper does when
@@ -104,12 +105,54 @@ def spent(run: Path) -> float:
     return float(json.loads(f.read_text())["seconds"]) if f.is_file() else 0.0
 
 
+STEP_LOG = re.compile(r"step:(\S+) .*? loss:([0-9.e+-]+).*? updt_s:([0-9.e+-]+) data_s:([0-9.e+-]+)")
+"""One of lerobot-train's log lines: step, loss, seconds of update and of data per step."""
+
+
+def measure_step_s(run: Path, policy_type: str, data: Path, batch_size: int, height: int, width: int,
+                   device: str) -> float:
+    """Seconds per training step of this peer on this machine: a 4-step lerobot-train run,
+    its last step's update and data time (the first steps pay for warm-up). Kept in
+    `RUN/calibration.json` and read from there again."""
+    kept = run / "calibration.json"
+    if kept.is_file():
+        return float(json.loads(kept.read_text())["step_s"])
+    out = run / "calibration"
+    if out.exists():
+        import shutil
+
+        shutil.rmtree(out)
+    cmd = train_command(policy_type, data, out, 4, batch_size, 1, height, width, device, 0)
+    cmd = [c for c in cmd if not c.startswith("--save_freq")] + ["--save_checkpoint=false"]
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "TQDM_DISABLE": "1"}
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=3600)
+    found = STEP_LOG.findall(proc.stdout + proc.stderr)
+    if proc.returncode != 0 or not found:
+        lines = [x for x in (proc.stdout + proc.stderr).splitlines() if x.strip()]
+        raise ConfigError(f"the calibration run of {policy_type} failed (exit {proc.returncode}): "
+                          f"{lines[-1] if lines else 'no output'}")
+    step_s = float(found[-1][2]) + float(found[-1][3])
+    kept.write_text(json.dumps({"step_s": step_s, "batch_size": batch_size}) + "\n")
+    return step_s
+
+
 def train_peers(jobs: dict[str, tuple[Path, str]], data: Path, budget_s: float | None, steps: int,
                 batch_size: int, save_freq: int, height: int, width: int, device: str) -> dict[str, dict]:
-    """Train the peers (name -> (run folder, LeRobot policy type)) side by side, each until
-    `budget_s` seconds of training (None: no limit) or `steps`; returns each one's run.json."""
-    procs = {n: (start(run, kind, data, steps, batch_size, save_freq, height, width, device),
+    """Train the peers (name -> (run folder, LeRobot policy type)) side by side, each for
+    `budget_s` seconds' worth of steps (None: `steps`, a checkpoint every `save_freq`);
+    returns each one's run.json."""
+    plans = {}
+    for name, (run, kind) in jobs.items():
+        n, every = steps, save_freq
+        if budget_s is not None and not (run / "run.json").is_file():
+            run.mkdir(parents=True, exist_ok=True)
+            step_s = measure_step_s(run, kind, data, batch_size, height, width, device)
+            n = max(1, min(steps, int(budget_s / step_s)))
+            every = max(1, n // 10)
+        plans[name] = (n, every)
+    procs = {n: (start(run, kind, data, plans[n][0], batch_size, plans[n][1], height, width, device),
                  time.time() - spent(run)) for n, (run, kind) in jobs.items()}
+    deadline = None if budget_s is None else 1.25 * budget_s
     while any(p is not None for p, _ in procs.values()):
         time.sleep(2.0)
         for name, (proc, began) in list(procs.items()):
@@ -117,7 +160,7 @@ def train_peers(jobs: dict[str, tuple[Path, str]], data: Path, budget_s: float |
                 continue
             run = jobs[name][0]
             used = time.time() - began  # `began` is set back by what earlier sessions spent
-            over = budget_s is not None and used >= budget_s
+            over = deadline is not None and used >= deadline
             if over and proc.poll() is None:
                 proc.terminate()
                 proc.wait(60)
@@ -130,13 +173,14 @@ def train_peers(jobs: dict[str, tuple[Path, str]], data: Path, budget_s: float |
                 raise ConfigError(f"lerobot-train of {name} failed (exit {proc.returncode}): "
                                   f"{lines[-1] if lines else 'no output'} (the whole log: {run / 'train.log'})")
             if done_steps == 0:
-                raise ConfigError(f"{name}: the budget of {budget_s:.0f} s ended before its first "
-                                  f"checkpoint (every {save_freq} steps)")
-            losses = re.findall(r"step:\S+ .*? loss:([0-9.e+-]+)", (run / "train.log").read_text())
+                raise ConfigError(f"{name}: stopped at {used:.0f} s before its first checkpoint "
+                                  f"(every {plans[name][1]} steps)")
+            losses = [float(m[1]) for m in STEP_LOG.findall((run / "train.log").read_text())]
             (run / "run.json").write_text(json.dumps({
-                "trainer": f"lerobot-train {jobs[name][1]}", "steps": done_steps, "seconds": used,
-                "budget_s": budget_s, "stopped": "budget" if over else "steps",
-                "train_loss": {"total": float(losses[-1])} if losses else {},
+                "trainer": f"lerobot-train {jobs[name][1]}", "steps": done_steps,
+                "planned_steps": plans[name][0], "seconds": used, "budget_s": budget_s,
+                "stopped": "deadline" if over else "steps",
+                "train_loss": {"total": losses[-1]} if losses else {},
                 "samples_per_s": done_steps * batch_size / used if used else None}, indent=1) + "\n")
             procs[name] = (None, began)
     return {n: json.loads((run / "run.json").read_text()) for n, (run, _k) in jobs.items()}
