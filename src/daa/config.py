@@ -163,7 +163,7 @@ class GazeConfig:
     beside the language tokens. The paper's predictor sees only the frame and the
     instruction; where one low-resolution frame shows a task's progress weakly (place:
     whether the object has left the table, which moves the demonstrator's gaze to the
-    plate), the arm heights and gripper openings say it (docs/training.md section 7, row 45)."""
+    plate), the arm heights and gripper openings say it (measured in docs/training.md §7)."""
 
     def __post_init__(self):
         _positive(
@@ -326,9 +326,8 @@ class PolicyConfig:
     normalised position units). In a two-arm task where one hand must go is often fixed
     against the other (thread: the rod's target is the ring hand plus a constant to 2 mm,
     where the gaze anchor is 14 cm off), a difference of two states that separate arm
-    tokens must otherwise compute by attention. On the 120 held-out seeds 67 and 65 of 120
-    in two trainings against 57, 57 and 59 without it, thread unchanged (docs/training.md
-    §7 row 50); in the reference's recipe (`OTHER_ARM`) since row 51."""
+    tokens must otherwise compute by attention. Part of the reference's recipe
+    (`OTHER_ARM`; its measurement in docs/training.md §7)."""
     global_step_norm: bool = False
     """Measure each global step's error in the spread of its own offset a(t+k) - s(t)
     (over the training frames' valid global steps) instead of the state's spread. The
@@ -716,11 +715,11 @@ def _from_dict(cls: type, d: Any, prefix: str) -> Any:
 
 PRESETS = ("tiny", "small", "paper")
 
-ROW30_RECIPE = ("policy.local_chunk=10", "policy.velocity=true", "data.gaze_shift=0.15")
-"""Row 30's reference recipe (docs/training.md §7 rows 24 and 30): a chunk of 10 local
-steps with temporal ensembling, the velocity input, the gaze predictor on views shifted by
-up to 15%. The comparisons of docs/evaluation.md before 2026-12-18 were measured with it;
-`REFERENCE_RECIPE` adds `PRETRAINED_VISION` and `GAZE_STATE`."""
+CHUNKED_LOCAL = ("policy.local_chunk=10", "policy.velocity=true", "data.gaze_shift=0.15")
+"""A chunk of 10 local steps executed with temporal ensembling, the arms' velocity as an
+input, and the gaze predictor trained on views shifted by up to 15% (so it learns to find
+the target from a fovea that is off it, as the controller's will be). The base of
+`REFERENCE_RECIPE`, and the whole of an earlier reference's (docs/results/reference-row30)."""
 
 PRETRAINED_VISION = (
     "policy.backbone.name=efficientnet_lite0", "policy.backbone.channels=1.0",
@@ -729,35 +728,29 @@ PRETRAINED_VISION = (
 )
 """The policy's vision from ImageNet, frozen: EfficientNet-Lite0 (the weights an installed
 PyPI package ships, `daa.models.weights`) read at stride 16, plus the vision-only goal
-loss. Trained from random init on a few hundred scenes, the policy remembered what only
-its images show (a card's yaw) instead of seeing it; with this, pick went 5 -> 12 of 20
-and the whole 49 -> 58 of 120 held-out seeds (docs/training.md §7 row 37), and the demo's
-policy from scratch 0 -> 5, 7 and 9 of 36 in three runs (row 41)."""
+loss. Trained from random init on a few hundred scenes, the policy remembers what only
+its images show (a card's yaw) instead of seeing it; features learnt on ImageNet see it.
+Measured in docs/training.md §7."""
 
 GAZE_STATE = ("gaze.state_input=true",)
 """The gaze predictor reads both arms' states beside the frame and the instruction
 (`GazeConfig.state_input`). The demonstrator's gaze leaves a held object for the plate
 when the lift ends, a few pixels of the 144x256 frame; without the states the predicted
-gaze stayed on the object, the controller stayed local and place failed (docs/training.md
-§7 row 45: held-out carry frames within the fixation hold 64% -> 93%, place 3 -> 11 of 20
-held-out seeds with the same policy)."""
+gaze stays on the object, the controller stays local and place fails (measured in
+docs/training.md §7)."""
 
 OTHER_ARM = ("policy.other_arm=true",)
 """Each arm token reads the other hand's position relative to its own
-(`PolicyConfig.other_arm`): 67 and 65 of 120 held-out seeds in two trainings against 57,
-57 and 59 without it on the same data, every one of the six pairings the same way
-(docs/training.md §7 row 50)."""
+(`PolicyConfig.other_arm`), for the tasks where one hand's target is fixed against the
+other's (measured in docs/training.md §7)."""
 
-REFERENCE_RECIPE = (*ROW30_RECIPE, *PRETRAINED_VISION, *GAZE_STATE, *OTHER_ARM)
-"""The shipped reference's recipe (docs/training.md §7), which `daa demo`, `daa reference`
-and every run of `daa experiment` start from: the gaze predictor trained on views shifted
-by up to 15% (row 30: with 48 demonstrations per task its validation loss fell through 6
-epochs, 1.99 -> 0.84, where unshifted it rose after 3-4) and reading the arm states (row
-45: place 3 -> 11 of 20); the policy with a chunk of 10 local steps and the velocity input
-(row 24) and its vision from a frozen ImageNet Lite0 (row 37; the demo's policy 0 -> 5, 7
-and 9 of 36 in three runs with it, row 41), and each arm token reading the other hand's
-position (row 50: 132 of 240 against 173 of 360 without). The RT-1 baselines (`ABLATIONS`) take the
-gaze predictor's part and replace the policy network, whose backbone fields they ignore."""
+REFERENCE_RECIPE = (*CHUNKED_LOCAL, *PRETRAINED_VISION, *GAZE_STATE, *OTHER_ARM)
+"""The shipped reference's recipe, which `daa demo`, `daa reference` and every run of
+`daa experiment` start from: the gaze predictor trained on shifted views and reading the
+arm states; the policy with a chunk of 10 local steps, the velocity input, its vision
+from a frozen ImageNet Lite0 and each arm token reading the other hand's position. Each
+part's measured effect is in docs/training.md §7. The RT-1 baselines (`ABLATIONS`) take
+the gaze predictor's part and replace the policy network, whose backbone fields they ignore."""
 
 _RT1 = ("policy.arch=rt1", "policy.dual_action=false", "policy.local_chunk=1", "policy.gaze_anchor=false",
         "policy.velocity=false", "policy.previous_command=false", "policy.other_arm=false", "fovea.size=112",

@@ -39,8 +39,8 @@ DEMO_OVERRIDES = REFERENCE_RECIPE
 DEMO_POLICY_OVERRIDES = ("train.vision_cache=true", "data.fovea_jitter=0.0", "train.batch_size=16")
 """How the demo's policy trains in the time its gaze predictor takes: its frozen vision
 computed once (`train.vision_cache`, which needs the fovea unjittered) and batches of 16,
-20 epochs (9,720 steps) where the recipe before made 6 of 8 (5,832): on the demo's data and
-36 seeds, 8 -> 13 of 36 with the same gaze predictor (docs/training.md §7 row 48)."""
+20 epochs, about twice the steps the same minutes give without the cache (measured in
+docs/training.md §7)."""
 
 
 @dataclass
@@ -67,7 +67,7 @@ class DemoConfig:
     about as long as the gaze predictor takes for its `gaze_epochs`."""
     gaze_epochs: int | None = 4
     """Gaze predictor training epochs (None = the preset's); its validation loss is lowest
-    after about four (docs/training.md §7, row 20)."""
+    after about four."""
     train_steps: int | None = None
     """Stop each training after this many optimiser steps (None = all epochs)."""
     max_steps: int | None = None
@@ -80,9 +80,8 @@ class DemoConfig:
     seed: int = 0
     """Seed of data generation (evaluation seeds are a disjoint range)."""
     noise: float = 0.01
-    """DART-style command noise (m) while the expert records (`daa generate --noise`); 1 cm,
-    as every measured run of docs/training.md §7 since row 3 (it costs no attempts at the
-    simulator's arm stiffness: 144 kept of 144)."""
+    """DART-style command noise (m) while the expert records (`daa generate --noise`): 1 cm,
+    which teaches recoveries and costs the expert no successes at the simulator's stiffness."""
     device: str = "cpu"
     """Torch device for training and evaluation."""
     threads: int = 1

@@ -2,9 +2,9 @@
 
 Two library calls (`daa.sim.generate.generate`, `daa.train.apart.train_parallel`: the gaze
 predictor, the policy and the ensemble's further members, two processes at once) with the
-measured best recipe of docs/training.md §7 as defaults (row 30: 48 demonstrations per task with 1 cm command
-noise, the policy 10 epochs with a chunk of 10 local steps and the velocity input, the
-gaze predictor 6 on views shifted by up to 15%), then `ship`: the files evaluation needs (config, normaliser, gaze and
+best recipe measured in docs/training.md §7 as defaults (48 demonstrations per task with 1 cm
+command noise, the policy 10 epochs with a chunk of 10 local steps and the velocity input,
+the gaze predictor 6 on views shifted by up to 15%), then `ship`: the files evaluation needs (config, normaliser, gaze and
 policy weights; no optimiser state) copied into `models/reference/` with
 `provenance.json` beside them (commit, command, data seeds, wall time, machine). With
 `members` > 1 the policy is trained again with other seeds and the runs ship as one
@@ -57,7 +57,7 @@ class ReferenceConfig:
     tasks: tuple[str, ...] = ()
     """Simulator tasks (empty = the six base groups, `daa.sim.BASE_TASKS`)."""
     train_episodes: int = 48
-    """Demonstrations per task (docs/training.md §7 row 24: 48)."""
+    """Demonstrations per task."""
     height: int = 180
     """Image height the policy is trained (and must be evaluated) at."""
     width: int = 320
@@ -65,15 +65,14 @@ class ReferenceConfig:
     preset: str = "tiny"
     """Model preset."""
     epochs: int = 10
-    """Policy training epochs (row 24: 10, 17,730 steps on 48 per task)."""
+    """Policy training epochs."""
     members: int = 4
     """Policies trained alike, with `train.seed` 0, 1, ..., and shipped as one ensemble
-    whose plans are averaged (docs/training.md §7 rows 52-53: three draws of row 51 as
-    one reach 71/120 and four 76/120, where single draws reach 59-67)."""
+    whose plans are averaged: the mean of several draws of one recipe fails less often
+    than any one draw (measured in docs/training.md §7)."""
     gaze_epochs: int = 6
     """Gaze predictor training epochs, in a second process beside the policy's
-    (`daa.train.apart`; row 30: 6 on shifted views, whose validation loss still falls at
-    6 where row 24's unshifted one rose after 3-4)."""
+    (`daa.train.apart`); on shifted views its validation loss still falls at 6."""
     noise: float = 0.01
     """DART-style command noise (m) while the expert reaches."""
     seed: int = 0

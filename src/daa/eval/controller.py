@@ -148,10 +148,8 @@ class ControllerConfig:
     max_horizon: int = 5
     """Execute at most this many steps of a global trajectory before re-planning (0 = all,
     the paper's ballistic reach). Re-planning from where the arm is corrects a plan's error
-    instead of carrying it for 20 steps: on 36 held-out seeds 10 -> 13 of 36 successes
-    with row 24's weights, 12 -> 17 with a better gaze predictor (docs/training.md §7, rows
-    27-30); every plan stays in the training distribution (targets are the next commands
-    from every frame)."""
+    instead of carrying it for 20 steps, and every plan stays in the training distribution
+    (targets are the next commands from every frame). Measured in docs/training.md §7."""
     ensemble_decay: float = 0.01
     """ACT's m: a chunked local action blends the predictions made for a step with weights
     exp(-m i), i = 0 for the oldest (0.01, ACT's value, is nearly an even mean)."""
@@ -160,9 +158,8 @@ class ControllerConfig:
     the current fixation keeps the fixation where it is; a farther one is a saccade and
     moves it. 0 follows every prediction (the paper). The demonstrator's gaze stays on
     the object through a manipulation; a predicted gaze that wanders a cell at a time
-    as the gripper covers the object drags the crop, and the hand, after it. 0.25 (a quarter
-    of the fovea): the shipped reference on 108 held-out seeds 40 -> 47 successes, 11
-    episodes gained and 4 lost (sign test p = 0.12; docs/training.md §7, rows 32-34)."""
+    as the gripper covers the object drags the crop, and the hand, after it. 0.25: a
+    quarter of the fovea (measured in docs/training.md §7)."""
 
     def __post_init__(self):
         if not 0 < self.side_frac <= 1:

@@ -1,14 +1,13 @@
 """The gaze predictor and the policy trained as two processes at once, one CPU core each.
 
 The two networks share no weights (the policy trains on the recorded gaze), so on a CPU
-they train fastest apart: on the project's 2-core machine the policy alone makes 8.6
-steps/s beside the gaze predictor's 5.3, where one run training both makes 4.3-4.9
-(docs/training.md §7, rows 20-22), and each network gets its own number of epochs (the
-gaze predictor overfits after about four, the policy still gains after twenty). The two
-runs are evaluated together with `daa eval --run POLICY_RUN --gaze-run GAZE_RUN`.
+they train fastest apart, one core each, about twice the steps of one run training both
+(docs/training.md §7), and each network gets its own number of epochs (the gaze predictor
+overfits after about four, the policy still gains after twenty). The policy run links to
+its gaze run, so `daa eval --run POLICY_RUN` and `from_pretrained` load the pair.
 `train_parallel` is the same for any list of trainings (an ensemble's members too), as
 many at once as there are cores: a second torch thread speeds one policy training by
-almost nothing on this machine (row 51's member: 29.5 min at one thread, 30 at two).
+almost nothing on a small CPU.
 """
 
 from __future__ import annotations

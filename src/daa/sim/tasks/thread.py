@@ -99,9 +99,8 @@ class ThreadExpert(Expert):
     bring it above the ring, lower it through.
 
     One grasp after the other, each looked at, as a demonstrator does: the policy sees only
-    the fovea, and with both grasps at once (the gaze on the ring) the right hand closed on
-    the rod outside it in 48 of 48 demonstrations, so no policy could see where the rod was
-    (docs/training.md §7 row 46)."""
+    the fovea, and with both grasps at once (the gaze on the ring) the right hand closes on
+    the rod outside it, so no policy could see where the rod is."""
 
     def attention_points(self):
         ring = self.view.scene.body_pose("ring")[0]
