@@ -170,7 +170,7 @@ def test_a_gaze_run_that_reads_arm_states_ships_only_with_the_same_state_statist
 def test_the_shipped_reference_loads_whole_and_fits_the_repository(tmp_path):
     """What `daa demo` evaluates on a fresh clone: every member's weights verified against
     their recorded digests, within the 25 MB the issue allows, with its provenance."""
-    from daa.demo import REFERENCE_DIR
+    from daa.config import REFERENCE_DIR
     from daa.eval.pretrained import PretrainedPolicy
 
     size = sum(f.stat().st_size for f in REFERENCE_DIR.rglob("*") if f.is_file())

@@ -56,3 +56,25 @@ def add_horizon_argument(parser: argparse.ArgumentParser, default: int | None, d
     parser.add_argument("--horizon", type=int, default=default, metavar="STEPS",
                         help=f"control steps (10 Hz) before an episode ends (default {default_text})")
     renamed(parser, "--max-steps", "--horizon", "control steps per episode; training steps are --train-steps")
+
+
+def add_recipe_arguments(p: argparse.ArgumentParser, d) -> None:
+    """The data-and-training flags `daa demo` and `daa reference` share; `d` is the
+    command's config with its defaults (a DemoConfig or a ReferenceConfig)."""
+    p.add_argument("--tasks", nargs="+", default=None, help="simulator tasks (default: the six base groups)")
+    p.add_argument("--train-episodes", type=int, default=d.train_episodes,
+                   help=f"demonstrations per task (default {d.train_episodes})")
+    p.add_argument("--config", default=d.preset, help=f"model preset (default {d.preset})")
+    renamed(p, "--preset", "--config", "the model preset, named as daa train names it")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                   help="override a config field of the preset (repeatable)")
+    p.add_argument("--height", type=int, default=d.height, help=f"image height (default {d.height})")
+    p.add_argument("--width", type=int, default=d.width, help=f"image width (default {d.width})")
+    p.add_argument("--workers", type=int, default=d.workers, help=f"worker processes (default {d.workers})")
+    p.add_argument("--seed", type=int, default=d.seed, help=f"data generation seed (default {d.seed})")
+    p.add_argument("--noise", type=float, default=d.noise, metavar="METRES",
+                   help=f"DART-style command noise while the expert records (default {d.noise})")
+    p.add_argument("--device", default=d.device, help="torch device (default cpu)")
+    p.add_argument("--threads", type=int, default=d.threads,
+                   help=f"torch CPU threads for training (default {d.threads}; 0 = torch's)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")

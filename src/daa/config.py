@@ -744,6 +744,9 @@ OTHER_ARM = ("policy.other_arm=true",)
 (`PolicyConfig.other_arm`), for the tasks where one hand's target is fixed against the
 other's (measured in docs/training.md §7)."""
 
+REFERENCE_DIR = Path(__file__).resolve().parents[2] / "models" / "reference"
+"""The shipped reference policy (a training run's checkpoint, `daa reference` writes it)."""
+
 REFERENCE_RECIPE = (*CHUNKED_LOCAL, *PRETRAINED_VISION, *GAZE_STATE, *OTHER_ARM)
 """The shipped reference's recipe, which `daa demo`, `daa reference` and every run of
 `daa experiment` start from: the gaze predictor trained on shifted views and reading the
@@ -913,3 +916,13 @@ def annotator_preset(name: str) -> AnnotatorConfig:
 def dataclass_from_dict(cls: type, d: Any, where: str = "") -> Any:
     """Build config dataclass `cls` from a dict strictly (unknown keys -> ConfigError)."""
     return _from_dict(cls, d, where)
+
+
+def bare_backbones(cfg: DaaConfig) -> DaaConfig:
+    """`cfg` with its backbones built bare: the checkpoint holds their weights, so the
+    pretrained file they were trained from is neither read nor needed where the run is used."""
+
+    def bare(section):
+        return replace(section, backbone=replace(section.backbone, pretrained_path="", frozen=False))
+
+    return replace(cfg, gaze=bare(cfg.gaze), policy=bare(cfg.policy))

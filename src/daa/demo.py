@@ -24,14 +24,10 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from daa.cliargs import add_horizon_argument, renamed
-from daa.config import REFERENCE_RECIPE
+from daa.cliargs import add_horizon_argument, add_recipe_arguments
+from daa.config import REFERENCE_DIR, REFERENCE_RECIPE
 from daa.data.facts import LEGACY_CONTROLLER_KP
 from daa.errors import ConfigError
-
-REFERENCE_DIR = Path(__file__).resolve().parents[2] / "models" / "reference"
-"""The shipped reference policy (a training run's checkpoint, `daa reference` writes it)."""
-
 
 DEMO_OVERRIDES = REFERENCE_RECIPE
 """What the demo trains: the shipped reference's recipe (`daa.config.REFERENCE_RECIPE`)."""
@@ -228,26 +224,6 @@ def usable_reference(path: Path | None, height: int, width: int,
     return Path(path)
 
 
-def add_recipe_arguments(p: argparse.ArgumentParser, d) -> None:
-    """The data-and-training flags `daa demo` and `daa reference` share; `d` is the
-    command's config with its defaults (a DemoConfig or a ReferenceConfig)."""
-    p.add_argument("--tasks", nargs="+", default=None, help="simulator tasks (default: the six base groups)")
-    p.add_argument("--train-episodes", type=int, default=d.train_episodes,
-                   help=f"demonstrations per task (default {d.train_episodes})")
-    p.add_argument("--config", default=d.preset, help=f"model preset (default {d.preset})")
-    renamed(p, "--preset", "--config", "the model preset, named as daa train names it")
-    p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
-                   help="override a config field of the preset (repeatable)")
-    p.add_argument("--height", type=int, default=d.height, help=f"image height (default {d.height})")
-    p.add_argument("--width", type=int, default=d.width, help=f"image width (default {d.width})")
-    p.add_argument("--workers", type=int, default=d.workers, help=f"worker processes (default {d.workers})")
-    p.add_argument("--seed", type=int, default=d.seed, help=f"data generation seed (default {d.seed})")
-    p.add_argument("--noise", type=float, default=d.noise, metavar="METRES",
-                   help=f"DART-style command noise while the expert records (default {d.noise})")
-    p.add_argument("--device", default=d.device, help="torch device (default cpu)")
-    p.add_argument("--threads", type=int, default=d.threads,
-                   help=f"torch CPU threads for training (default {d.threads}; 0 = torch's)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bars")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -29,8 +29,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from daa.data.schema import ARM_OFFSET, ARMS, StereoCalibration
 from daa.geometry import inside_fovea, invert_transform, normalize_pixels, project_points
+from daa.rig import ARM_OFFSET, ARMS, StereoCalibration
 
 if TYPE_CHECKING:
     import torch

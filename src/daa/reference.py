@@ -27,7 +27,8 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from daa.demo import DEMO_OVERRIDES, REFERENCE_DIR, add_recipe_arguments
+from daa.cliargs import add_recipe_arguments
+from daa.config import REFERENCE_DIR, REFERENCE_RECIPE
 from daa.errors import ConfigError
 
 SHIPPED_FILES = ("config.json", "normalizer.json", "normalizer.safetensors", "run.json",
@@ -42,7 +43,7 @@ MEMBER_FILES = tuple(f for f in SHIPPED_FILES if f != GAZE_WEIGHTS)
 """What an ensemble member ships: its policy (it looks with the reference's gaze)."""
 
 
-RECIPE_OVERRIDES = DEMO_OVERRIDES
+RECIPE_OVERRIDES = REFERENCE_RECIPE
 """The reference's recipe, the demo's too: `daa.config.REFERENCE_RECIPE` (docs/training.md §7)."""
 
 

@@ -22,8 +22,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from daa.data.schema import StereoCalibration
 from daa.geometry import right_gaze_from_left
+from daa.rig import StereoCalibration
 
 FALLBACK_DEPTH = 0.8
 """Depth (m) assumed where none can be measured at the left gaze (the table's distance)."""

@@ -123,9 +123,9 @@ class PretrainedPolicy:
 
 def _load_export(path: Path, device: str) -> DaaPolicy | EnsemblePolicy:
     """The networks of an export, each tensor file checked against checksums.json."""
+    from daa.config import bare_backbones
     from daa.data.normalize import Normalizer
     from daa.train.checkpoint import (
-        bare_backbones,
         load_config,
         load_weights,
         read_json_object,

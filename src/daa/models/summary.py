@@ -27,7 +27,7 @@ def _count(*modules: nn.Module | nn.Parameter | None) -> int:
 def parameter_counts(cfg: DaaConfig) -> dict[str, int]:
     """{"part": parameters} for the language encoder, the gaze predictor and the policy's
     parts, plus "total". Nothing is allocated (meta device)."""
-    from daa.train.checkpoint import bare_backbones  # counting reads no weights file
+    from daa.config import bare_backbones  # counting reads no weights file
 
     cfg = bare_backbones(cfg)
     with torch.device("meta"):

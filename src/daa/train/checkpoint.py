@@ -40,7 +40,7 @@ from torch.distributed.checkpoint.state_dict import (
 )
 
 from daa.checksum import is_sha256, sha256_file, short
-from daa.config import DaaConfig
+from daa.config import DaaConfig, bare_backbones
 from daa.data.normalize import Normalizer
 from daa.errors import CheckpointError
 from daa.outdir import as_created
@@ -373,17 +373,6 @@ def load_config(run_dir: str | Path) -> DaaConfig:
     if not path.is_file():
         raise CheckpointError(f"{path}: missing (not a training run folder?)")
     return DaaConfig.from_json(path)
-
-
-def bare_backbones(cfg: DaaConfig) -> DaaConfig:
-    """`cfg` with its backbones built bare: the checkpoint holds their weights, so the
-    pretrained file they were trained from is neither read nor needed where the run is used."""
-    from dataclasses import replace
-
-    def bare(section):
-        return replace(section, backbone=replace(section.backbone, pretrained_path="", frozen=False))
-
-    return replace(cfg, gaze=bare(cfg.gaze), policy=bare(cfg.policy))
 
 
 GAZE_LINK = "gaze_run.json"
