@@ -86,3 +86,16 @@ def test_no_instruction_of_any_task_group_is_truncated_at_the_preset_token_limit
         lengths = [len(ids) for ids in tokenizer(texts)["input_ids"]]
         longest = max(range(len(texts)), key=lengths.__getitem__)
         assert lengths[longest] <= cfg.max_tokens, f"{group}: {texts[longest]!r} has {lengths[longest]} tokens"
+
+
+def test_minilm_weights_other_than_the_published_file_are_refused(tmp_path):
+    import pytest
+
+    from daa.errors import ConfigError
+    from daa.models.language import MINILM_SHA256, check_minilm_weights, minilm_path
+
+    check_minilm_weights(minilm_path() / "model.safetensors")  # the installed package's pass
+    forged = tmp_path / "model.safetensors"
+    forged.write_bytes(b"not the weights")
+    with pytest.raises(ConfigError, match=f"not all-MiniLM-L6-v2's {MINILM_SHA256}"):
+        check_minilm_weights(forged)
