@@ -125,3 +125,44 @@ def test_two_workers_write_the_episodes_of_one_worker_in_the_same_order(tmp_path
     one = order(1)
     assert len(one) == 4 and order(2) == one
 
+
+
+@pytest.mark.slow
+def test_generate_killed_at_any_moment_resumes_to_the_episodes_asked_for(tmp_path):
+    """SIGKILL of `daa generate` before its first episode and after some: what is on disk
+    stays a valid dataset of whole episodes, and a rerun completes it, no seed twice."""
+    import json
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from daa.data.reader import DaaDataset
+    from daa.data.validate import validate_dataset
+
+    out = tmp_path / "d"
+    cmd = [sys.executable, "-m", "daa.cli", "generate", "--out", str(out), "--tasks", "grasp",
+           "--episodes", "3", "--height", "36", "--width", "64", "--workers", "1", "--no-progress"]
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+
+    def episodes() -> int:
+        try:
+            return json.loads((out / "meta" / "info.json").read_text())["total_episodes"]
+        except (OSError, ValueError, KeyError):
+            return 0
+
+    for until in (lambda: True, lambda: episodes() >= 1):  # at once; after one episode
+        proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        deadline = time.time() + 120
+        while not until() and proc.poll() is None and time.time() < deadline:
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        if (out / "meta" / "info.json").is_file():
+            assert validate_dataset(out) == []
+    assert subprocess.run(cmd, env=env, capture_output=True).returncode == 0
+    assert validate_dataset(out, deep=True) == []
+    ds = DaaDataset(out)
+    seeds = [ds.episode_meta(e).seed for e in range(ds.num_episodes)]
+    assert len(seeds) == 3 and len(set(seeds)) == 3
