@@ -11,10 +11,15 @@ export PYOPENGL_PLATFORM ?= egl
 
 setup: $(STAMP)
 
-# Re-install only when the project's dependency list changes.
+# Re-install only when the project's dependency list changes. TORCH_INDEX: a wheel index to
+# take torch and torchvision from first, e.g. https://download.pytorch.org/whl/cpu for the
+# CPU-only build on a machine without a GPU (no CUDA libraries; the pins of constraints.txt
+# still hold, and the CUDA packages it lists are then never asked for).
+TORCH_INDEX ?=
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
+	$(if $(TORCH_INDEX),$(PY) -m pip install --quiet -c constraints.txt --index-url $(TORCH_INDEX) torch torchvision)
 	$(PY) -m pip install --quiet -c constraints.txt -e '.[dev]'
 	touch $(STAMP)
 
