@@ -54,12 +54,24 @@ def test_report_from_synthetic_results_has_tables_charts_and_headline(tmp_path):
 
 def test_report_links_videos_of_successes_and_failures(tmp_path):
     results = _synthetic_results()[:6]
+    (tmp_path / "videos").mkdir()
+    for i, r in enumerate(results):
+        r.video = f"videos/ep{i}.mp4"
+        if i != 1:
+            (tmp_path / r.video).write_bytes(b"mp4")
+    save_results(tmp_path, results, {})
+    text = render_report(tmp_path).read_text()
+    assert "successes" in text and "failures" in text
+    assert "(videos/ep0.mp4)" in text and "(videos/ep1.mp4)" not in text  # only what is there
+
+
+def test_a_report_whose_videos_were_not_kept_links_none_and_says_so(tmp_path):
+    results = _synthetic_results()[:2]
     for i, r in enumerate(results):
         r.video = f"videos/ep{i}.mp4"
     save_results(tmp_path, results, {})
     text = render_report(tmp_path).read_text()
-    assert "successes" in text and "failures" in text
-    assert "(videos/ep0.mp4)" in text
+    assert ".mp4" not in text and "not kept" in text
 
 
 def test_results_round_trip_with_summary(tmp_path):

@@ -145,10 +145,12 @@ def _overall_table(results: list[EpisodeResult], agents: list[str]) -> list[str]
 
 
 def _videos(results: list[EpisodeResult], out: Path, per_kind: int) -> list[str]:
+    """Links to the recorded rollouts that are there (kept results drop their videos)."""
     lines = []
+    kept = [r for r in results if r.video and (out / r.video).is_file()]
     for a in agents_of(results):
         for success in (True, False):
-            chosen = [r for r in results if r.agent == a and r.success == success and r.video][:per_kind]
+            chosen = [r for r in kept if r.agent == a and r.success == success][:per_kind]
             if not chosen:
                 continue
             lines.append(f"**{a}, {'successes' if success else 'failures'}**\n")
@@ -208,6 +210,9 @@ def render_report(out_dir: str | Path, videos_per_kind: int = 3) -> Path:
     vids = _videos(results, out, videos_per_kind)
     if vids:
         md += ["## Rollout videos", "", *vids, ""]
+    elif any(r.video for r in results):
+        md += ["## Rollout videos", "", "Recorded, and not kept beside these results (the tree "
+               "keeps results.json, tables and figures): the evaluation's command records them again.", ""]
     md += [
         "Rates are successes / trials with 95% Wilson score intervals. Evaluation seeds come "
         "from a range never used for training data (see docs/evaluation.md).",
