@@ -2,8 +2,9 @@
 on a daa dataset, for `daa experiment peers`.
 
 Each trains in its own process with one torch thread, as each DAA run does, for as many
-seconds as the DAA side trained (`budget_s`): a short calibration run of LeRobot's own
-measures its seconds per step on this machine (`RUN/calibration.json`), and the training
+seconds as the DAA side trained (`budget_s`): short calibration runs of LeRobot's own,
+side by side as the trainings will be, measure each one's seconds per step on this
+machine (`RUN/calibration.json`), and the training
 then runs that many steps (at most `steps`), with a checkpoint every tenth of them. A
 training still running at 1.25 x the budget (the machine slowed) is stopped and its last
 checkpoint is the policy. The seconds spent are kept in `RUN/budget.json`, so a run the
@@ -109,31 +110,39 @@ STEP_LOG = re.compile(r"step:(\S+) .*? loss:([0-9.e+-]+).*? updt_s:([0-9.e+-]+) 
 """One of lerobot-train's log lines: step, loss, seconds of update and of data per step."""
 
 
-def measure_step_s(run: Path, policy_type: str, data: Path, batch_size: int, height: int, width: int,
-                   device: str) -> float:
-    """Seconds per training step of this peer on this machine: a 4-step lerobot-train run,
-    its last step's update and data time (the first steps pay for warm-up). Kept in
+def measure_step_s(jobs: dict[str, tuple[Path, str]], data: Path, batch_size: int, height: int,
+                   width: int, device: str) -> dict[str, float]:
+    """Seconds per training step of each peer (name -> (run folder, policy type)) on this
+    machine: 4-step lerobot-train runs, side by side as the trainings will run, each its
+    last step's update and data time (the first steps pay for warm-up). Kept in
     `RUN/calibration.json` and read from there again."""
-    kept = run / "calibration.json"
-    if kept.is_file():
-        return float(json.loads(kept.read_text())["step_s"])
-    out = run / "calibration"
-    if out.exists():
-        import shutil
-
-        shutil.rmtree(out)
-    cmd = train_command(policy_type, data, out, 4, batch_size, 1, height, width, device, 0)
-    cmd = [c for c in cmd if not c.startswith("--save_freq")] + ["--save_checkpoint=false"]
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "TQDM_DISABLE": "1"}
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=3600)
-    found = STEP_LOG.findall(proc.stdout + proc.stderr)
-    if proc.returncode != 0 or not found:
-        lines = [x for x in (proc.stdout + proc.stderr).splitlines() if x.strip()]
-        raise ConfigError(f"the calibration run of {policy_type} failed (exit {proc.returncode}): "
-                          f"{lines[-1] if lines else 'no output'}")
-    step_s = float(found[-1][2]) + float(found[-1][3])
-    kept.write_text(json.dumps({"step_s": step_s, "batch_size": batch_size}) + "\n")
-    return step_s
+    procs = {}
+    for name, (run, kind) in jobs.items():
+        if (run / "calibration.json").is_file():
+            continue
+        out = run / "calibration"
+        if out.exists():
+            import shutil
+
+            shutil.rmtree(out)
+        cmd = train_command(kind, data, out, 4, batch_size, 1, height, width, device, 0)
+        cmd = [c for c in cmd if not c.startswith("--save_freq")] + ["--save_checkpoint=false"]
+        run.mkdir(parents=True, exist_ok=True)
+        with open(run / "calibration.log", "w") as log:
+            procs[name] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env)
+    for name, proc in procs.items():
+        run, kind = jobs[name]
+        proc.wait(3600)
+        text = (run / "calibration.log").read_text()
+        found = STEP_LOG.findall(text)
+        if proc.returncode != 0 or not found:
+            lines = [x for x in text.splitlines() if x.strip()]
+            raise ConfigError(f"the calibration run of {kind} failed (exit {proc.returncode}): "
+                              f"{lines[-1] if lines else 'no output'} (its log: {run / 'calibration.log'})")
+        step_s = float(found[-1][2]) + float(found[-1][3])
+        (run / "calibration.json").write_text(json.dumps({"step_s": step_s, "batch_size": batch_size}) + "\n")
+    return {n: float(json.loads((run / "calibration.json").read_text())["step_s"]) for n, (run, _k) in jobs.items()}
 
 
 def train_peers(jobs: dict[str, tuple[Path, str]], data: Path, budget_s: float | None, steps: int,
@@ -141,15 +150,12 @@ def train_peers(jobs: dict[str, tuple[Path, str]], data: Path, budget_s: float |
     """Train the peers (name -> (run folder, LeRobot policy type)) side by side, each for
     `budget_s` seconds' worth of steps (None: `steps`, a checkpoint every `save_freq`);
     returns each one's run.json."""
-    plans = {}
-    for name, (run, kind) in jobs.items():
-        n, every = steps, save_freq
-        if budget_s is not None and not (run / "run.json").is_file():
-            run.mkdir(parents=True, exist_ok=True)
-            step_s = measure_step_s(run, kind, data, batch_size, height, width, device)
+    plans = dict.fromkeys(jobs, (steps, save_freq))
+    todo = {n: j for n, j in jobs.items() if not (j[0] / "run.json").is_file()}
+    if budget_s is not None and todo:
+        for name, step_s in measure_step_s(todo, data, batch_size, height, width, device).items():
             n = max(1, min(steps, int(budget_s / step_s)))
-            every = max(1, n // 10)
-        plans[name] = (n, every)
+            plans[name] = (n, max(1, n // 10))
     procs = {n: (start(run, kind, data, plans[n][0], batch_size, plans[n][1], height, width, device),
                  time.time() - spent(run)) for n, (run, kind) in jobs.items()}
     deadline = None if budget_s is None else 1.25 * budget_s
