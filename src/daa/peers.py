@@ -160,14 +160,14 @@ def train_peers(jobs: dict[str, tuple[Path, str]], data: Path, budget_s: float |
                  time.time() - spent(run)) for n, (run, kind) in jobs.items()}
     deadline = None if budget_s is None else 1.25 * budget_s
     while any(p is not None for p, _ in procs.values()):
-        time.sleep(2.0)
+        time.sleep(0.5)
         for name, (proc, began) in list(procs.items()):
             if proc is None:
                 continue
             run = jobs[name][0]
             used = time.time() - began  # `began` is set back by what earlier sessions spent
-            over = deadline is not None and used >= deadline
-            if over and proc.poll() is None:
+            over = deadline is not None and used >= deadline and proc.poll() is None
+            if over:
                 proc.terminate()
                 proc.wait(60)
             (run / "budget.json").write_text(json.dumps({"seconds": used, "budget_s": budget_s}) + "\n")
