@@ -76,3 +76,16 @@ def test_every_example_parses():
                 parser.parse_args(argv)
             except SystemExit:
                 raise AssertionError(f"the example does not parse: {line}") from None
+
+
+def test_every_option_with_a_default_shows_it():
+    import argparse
+
+    from daa.cli import build_parser
+
+    flags = (argparse._HelpAction, argparse._StoreTrueAction, argparse._StoreFalseAction,
+             argparse._VersionAction, argparse._StoreConstAction)
+    unshown = [f"daa {cmd} {a.option_strings[0]}" for cmd, p in _leaf_parsers(build_parser())
+               for a in p._actions if a.option_strings and not isinstance(a, flags)
+               and a.default not in (None, False, argparse.SUPPRESS, [], ()) and "default" not in (a.help or "")]
+    assert unshown == []

@@ -242,7 +242,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help=f"gaze predictor training epochs (default {d.gaze_epochs})")
     p.add_argument("--train-steps", type=int, default=None, help="stop training after N steps")
     add_horizon_argument(p, None, "1.5 x the task's longest demonstration")
-    p.add_argument("--videos", type=int, default=d.videos, help="videos per agent and task")
+    p.add_argument("--videos", type=int, default=d.videos, help=f"videos per agent and task (default {d.videos})")
     p.add_argument("--reference", type=Path, default=d.reference,
                    help="a trained run to evaluate beside the fresh one (default: the shipped reference)")
     p.add_argument("--no-reference", action="store_true", help="do not evaluate a reference policy")

@@ -100,7 +100,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("path")
     p.add_argument("--episode", type=int, default=0, help="episode index (default 0)")
     p.add_argument("--out", required=True, help="output file, .png or .mp4")
-    p.add_argument("--frames", type=int, default=24, help="frames in a contact sheet")
+    p.add_argument("--frames", type=int, default=24, help="frames in a contact sheet (default 24)")
     p.set_defaults(func=_show)
 
     p = sub.add_parser(

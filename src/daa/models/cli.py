@@ -12,7 +12,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     model = subparsers.add_parser("model", help="inspect the DAA networks")
     commands = model.add_subparsers(dest="model_command", metavar="COMMAND")
     summary = commands.add_parser("summary", help="parameter counts per part (meta device)")
-    summary.add_argument("--config", default="paper", help="preset (tiny, small, paper) or JSON file")
+    summary.add_argument("--config", default="paper", help="preset (tiny, small, paper) or JSON file (default paper)")
     summary.add_argument(
         "--set", action="append", default=[], metavar="SECTION.FIELD=VALUE", help="override a field"
     )

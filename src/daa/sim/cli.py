@@ -9,9 +9,9 @@ import sys
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("generate", help="write simulated expert demonstrations to a dataset")
     p.add_argument("--out", required=True, help="dataset directory (created, or resumed if it exists)")
-    p.add_argument("--tasks", nargs="+", default=["grasp"], help="task names (daa.sim.TASKS)")
-    p.add_argument("--episodes", type=int, default=10, help="successful episodes per task")
-    p.add_argument("--workers", type=int, default=1, help="simulation worker processes")
+    p.add_argument("--tasks", nargs="+", default=["grasp"], help="task groups (daa.sim.TASKS; default grasp)")
+    p.add_argument("--episodes", type=int, default=10, help="successful episodes per task (default 10)")
+    p.add_argument("--workers", type=int, default=1, help="simulation worker processes (default 1)")
     p.add_argument("--variations", nargs="*", default=None, metavar="KEY=V1,V2",
                    help="allowed variations, e.g. lighting=easy,medium background=green object_set=train "
                         "clutter=none,some table_height=low,standard,high (default: every lighting, "
