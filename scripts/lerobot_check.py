@@ -150,8 +150,9 @@ def daa_eval_runs_it(root: Path) -> list[str]:
            "--episodes", "1", "--horizon", "3", "--workers", "1", "--no-expert", "--videos", "0",
            "--no-progress", "--out", str(out)]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
-    ok = proc.returncode == 0 and (out / "results.json").is_file() and '"act": "' in proc.stdout
-    print(f"[daa eval --agent lerobot:act=...] {'ok: ' + proc.stdout.strip() if ok else 'FAILED'}")
+    summary = [x for x in proc.stdout.splitlines() if x.startswith("{")]
+    ok = proc.returncode == 0 and (out / "results.json").is_file() and bool(summary) and '"act": "' in summary[-1]
+    print(f"[daa eval --agent lerobot:act=...] {'ok: ' + summary[-1] if ok else 'FAILED'}")
     return [] if ok else [f"daa eval of the LeRobot policy failed (rc {proc.returncode}): {proc.stderr[-1500:]}"]
 
 
