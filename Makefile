@@ -11,16 +11,25 @@ export PYOPENGL_PLATFORM ?= egl
 
 setup: $(STAMP)
 
-# Re-install only when the project's dependency list changes. TORCH_INDEX: a wheel index to
-# take torch and torchvision from first, e.g. https://download.pytorch.org/whl/cpu for the
-# CPU-only build on a machine without a GPU (no CUDA libraries; the pins of constraints.txt
-# still hold, and the CUDA packages it lists are then never asked for).
+# Install exactly the files requirements.lock names (their SHA-256 checked), then daa itself.
+# TORCH_INDEX: a wheel index to take torch and torchvision from instead, e.g.
+# https://download.pytorch.org/whl/cpu for the CPU-only build on a machine without a GPU
+# (the lock's CUDA packages are then left out; torch keeps the lock's version).
+LOCK := requirements.lock
+GPU_ONLY := ^(torch|torchvision|triton|nvidia-[a-z0-9-]+|cuda-[a-z-]+)==
 TORCH_INDEX ?=
-$(STAMP): pyproject.toml constraints.txt
+$(STAMP): pyproject.toml $(LOCK)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(if $(TORCH_INDEX),$(PY) -m pip install --quiet -c constraints.txt --index-url $(TORCH_INDEX) torch torchvision)
-	$(PY) -m pip install --quiet -c constraints.txt -e '.[dev]'
+ifeq ($(TORCH_INDEX),)
+	$(PY) -m pip install --quiet --require-hashes --no-deps -r $(LOCK)
+else
+	grep -v -E '$(GPU_ONLY)' $(LOCK) > $(VENV)/lock-without-cuda.txt
+	$(PY) -m pip install --quiet --require-hashes --no-deps -r $(VENV)/lock-without-cuda.txt
+	$(PY) -m pip install --quiet --no-deps --index-url $(TORCH_INDEX) \
+	  $$(grep -o -E '^torch(vision)?==[^ ]+' $(LOCK))
+endif
+	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
 	touch $(STAMP)
 
 # Debian's chromium, which the teleop browser test drives (tests/teleop/test_browser.py):
@@ -51,10 +60,11 @@ lerobot-check:
 	scripts/lerobot_env.sh
 	.venv-lerobot/bin/python scripts/lerobot_check.py
 
-# Pin what the environment holds now (after a dependency change and a green `make test`).
+# Lock what the environment holds now (after a dependency change and a green `make test`).
 lock: $(STAMP)
-	{ sed -n '/^#/p' constraints.txt; $(PY) -m pip freeze --exclude-editable | grep -v '^daa'; } > constraints.txt.new
-	mv constraints.txt.new constraints.txt
+	$(PY) -m pip freeze --exclude-editable | grep -v '^daa' > $(VENV)/freeze.txt
+	$(PY) -m pip install --quiet --dry-run --ignore-installed --report $(VENV)/report.json -r $(VENV)/freeze.txt
+	$(PY) scripts/write_lock.py $(VENV)/report.json > $(LOCK)
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache
