@@ -47,6 +47,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     tr.add_argument("--device", default="auto", help="torch device (default auto: cuda if present)")
     tr.add_argument("--tensorboard", action="store_true", help="also log to OUT/tb")
     tr.add_argument("--no-resume", action="store_true", help="start over even if --out has a checkpoint")
+    tr.add_argument("--threads", type=int, default=0,
+                    help="torch CPU threads (default 0: torch's own)")
     tr.add_argument("--no-progress", action="store_true", help="no progress bars")
     tr.set_defaults(func=run_train)
 
@@ -58,6 +60,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     an.add_argument("--threshold", type=float, default=0.5, help="p(local) at or above = local (default 0.5)")
     an.add_argument("--min-run", type=int, default=1, help="drop label runs shorter than this (default 1)")
     an.add_argument("--device", default="auto", help="torch device (default auto: cuda if present)")
+    an.add_argument("--threads", type=int, default=0,
+                    help="torch CPU threads (default 0: torch's own)")
     an.add_argument("--no-progress", action="store_true", help="no progress bar")
     an.set_defaults(func=run_annotate)
 
@@ -71,6 +75,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     ev.add_argument("--min-run", type=int, default=1, help="drop label runs shorter than this (default 1)")
     ev.add_argument("--views-dir", help="where training views are cached (default: ~/.cache/daa/views, $DAA_VIEWS_CACHE)")
     ev.add_argument("--device", default="auto", help="torch device (default auto: cuda if present)")
+    ev.add_argument("--threads", type=int, default=0,
+                    help="torch CPU threads (default 0: torch's own)")
     ev.add_argument("--no-progress", action="store_true", help="no progress bars")
     ev.set_defaults(func=run_eval)
 
@@ -93,7 +99,17 @@ def _override(cfg, assignments: list[str]):
         raise ConfigError(str(e).removeprefix("--set: ")) from e
 
 
+def _set_threads(threads: int) -> None:
+    if threads < 0:
+        raise ConfigError(f"--threads must be >= 0, got {threads}")
+    if threads:
+        import torch
+
+        torch.set_num_threads(threads)
+
+
 def run_train(args: argparse.Namespace) -> int:
+    _set_threads(args.threads)
     from daa.annotate.train import train_annotator
     from daa.config import AnnotatorTrainConfig
 
@@ -114,6 +130,7 @@ def run_train(args: argparse.Namespace) -> int:
 
 
 def run_annotate(args: argparse.Namespace) -> int:
+    _set_threads(args.threads)
     from daa.annotate.predict import annotate_dataset
 
     s = annotate_dataset(args.model, args.data, args.out, args.device, args.threshold, args.min_run,
@@ -123,6 +140,7 @@ def run_annotate(args: argparse.Namespace) -> int:
 
 
 def run_eval(args: argparse.Namespace) -> int:
+    _set_threads(args.threads)
     from daa.annotate.evaluate import evaluate_annotator, plot_episodes, save_result
 
     episodes = None
