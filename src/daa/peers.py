@@ -24,6 +24,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import shutil
 import subprocess
 import sys
 import time
@@ -65,6 +66,11 @@ def train_command(policy_type: str, data: Path, out: Path, steps: int, batch_siz
             f"--log_freq={save_freq}", f"--seed={seed}", "--wandb.enable=false"]
 
 
+def one_thread_env() -> dict[str, str]:
+    """The environment of a peer's training: one torch thread, as each DAA run has."""
+    return {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "TQDM_DISABLE": "1"}
+
+
 def last_checkpoint_step(out: Path) -> int:
     """Training step of LeRobot's last checkpoint under `out` (0 = none yet)."""
     state = out / "checkpoints" / "last" / "training_state" / "training_step.json"
@@ -85,14 +91,12 @@ def start(run: Path, policy_type: str, data: Path, steps: int, batch_size: int, 
         return None
     out = run / "lerobot"
     run.mkdir(parents=True, exist_ok=True)
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "TQDM_DISABLE": "1"}
+    env = one_thread_env()
     if last_checkpoint_step(out):
         config = out / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
         cmd = [str(lerobot_bin("lerobot-train")), f"--config_path={config}", "--resume=true"]
     else:
         if out.exists():  # started but stopped before its first checkpoint: nothing to keep
-            import shutil
-
             shutil.rmtree(out)
         cmd = train_command(policy_type, data, out, steps, batch_size, save_freq, height, width,
                             device, seed)
@@ -116,15 +120,13 @@ def measure_step_s(jobs: dict[str, tuple[Path, str]], data: Path, batch_size: in
     machine: 4-step lerobot-train runs, side by side as the trainings will run, each its
     last step's update and data time (the first steps pay for warm-up). Kept in
     `RUN/calibration.json` and read from there again."""
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "TQDM_DISABLE": "1"}
+    env = one_thread_env()
     procs = {}
     for name, (run, kind) in jobs.items():
         if (run / "calibration.json").is_file():
             continue
         out = run / "calibration"
         if out.exists():
-            import shutil
-
             shutil.rmtree(out)
         cmd = train_command(kind, data, out, 4, batch_size, 1, height, width, device, 0)
         cmd = [c for c in cmd if not c.startswith("--save_freq")] + ["--save_checkpoint=false"]
