@@ -25,11 +25,15 @@ FAKE = textwrap.dedent('''
         time.sleep(step_s)
         print(f"step:{{step}} smpl:{{step * 8}} loss:{{1 / step:.4f}} grdn:1.0 lr:1e-4 updt_s:{{step_s}} data_s:0.0", flush=True)
         if args.get("save_checkpoint", "true") == "true" and (step % every == 0 or step == steps):
-            model = out / "checkpoints" / "last" / "pretrained_model"
-            model.mkdir(parents=True, exist_ok=True)
-            (model / "train_config.json").write_text(json.dumps(args))
-            state.parent.mkdir(parents=True, exist_ok=True)
-            state.write_text(json.dumps({{"step": step}}))
+            folder = out / "checkpoints" / f"{{step:06d}}"
+            (folder / "pretrained_model").mkdir(parents=True, exist_ok=True)
+            (folder / "pretrained_model" / "train_config.json").write_text(json.dumps(args))
+            (folder / "training_state").mkdir(parents=True, exist_ok=True)
+            (folder / "training_state" / "training_step.json").write_text(json.dumps({{"step": step}}))
+            last = out / "checkpoints" / "last"
+            if last.is_symlink():
+                last.unlink()
+            last.symlink_to(folder.name)
 ''')
 
 
@@ -68,6 +72,8 @@ def test_a_peer_slower_than_calibrated_stops_at_the_deadline_with_its_last_check
                              batch_size=8, save_freq=100, height=36, width=64, device="cpu")["dp"]
     assert done["stopped"] == "deadline" and done["planned_steps"] == 100
     assert 10 <= done["steps"] < 100 and done["steps"] % 10 == 0  # a checkpoint every tenth
+    kept = sorted(p.name for p in (run / "lerobot" / "checkpoints").iterdir())
+    assert kept == [f"{done['steps']:06d}", "last"]  # the earlier ones pruned
     assert json.loads((run / "budget.json").read_text())["seconds"] >= 1.25
 
 

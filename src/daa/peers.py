@@ -79,6 +79,19 @@ def last_checkpoint_step(out: Path) -> int:
     return int(json.loads(state.read_text())["step"])
 
 
+def prune_checkpoints(out: Path) -> None:
+    """Keep only the checkpoint `last` points to: LeRobot keeps every one (with its
+    optimiser state, 2.9 GB each for Diffusion Policy), and only the last is ever used."""
+    folder = out / "checkpoints"
+    last = folder / "last"
+    if not last.exists():
+        return
+    kept = last.resolve().name
+    for entry in folder.iterdir():  # only older ones: a newer one may be being written
+        if entry.name.isdigit() and kept.isdigit() and int(entry.name) < int(kept):
+            shutil.rmtree(entry, ignore_errors=True)
+
+
 def policy_dir(run: Path) -> Path:
     """The policy folder agent kind `lerobot` loads for a peer run."""
     return run / "lerobot" / "checkpoints" / "last" / "pretrained_model"
@@ -173,6 +186,7 @@ def train_peers(jobs: dict[str, tuple[Path, str]], data: Path, budget_s: float |
                 proc.terminate()
                 proc.wait(60)
             (run / "budget.json").write_text(json.dumps({"seconds": used, "budget_s": budget_s}) + "\n")
+            prune_checkpoints(run / "lerobot")
             if proc.poll() is None:
                 continue
             done_steps = last_checkpoint_step(run / "lerobot")
