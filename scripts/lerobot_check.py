@@ -147,7 +147,7 @@ def daa_eval_runs_it(root: Path) -> list[str]:
     out = root.parent / f"eval-{root.name}"
     cmd = [str(Path(sys.executable).parent / "daa"), "eval", "--agent",
            f"lerobot:act={root.parent / f'act-{root.name}'}", "--data", str(root), "--tasks", "grasp",
-           "--episodes", "1", "--horizon", "3", "--workers", "1", "--no-expert", "--videos", "0",
+           "--episodes", "1", "--horizon", "3", "--workers", "1", "--videos", "0",
            "--no-progress", "--out", str(out)]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
     summary = [x for x in proc.stdout.splitlines() if x.startswith("{")]

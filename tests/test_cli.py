@@ -45,8 +45,10 @@ import pytest  # noqa: E402
 
 
 @pytest.mark.parametrize("argv, new", [
-    (["eval", "--expert-only", "--out", "x", "--max-steps", "5"], "--horizon"),
-    (["eval", "--expert-only", "--out", "x", "--variations", "lighting"], "--experiments"),
+    (["eval", "--agent", "expert", "--out", "x", "--max-steps", "5"], "--horizon"),
+    (["eval", "--run", "models/reference", "--out", "x"], "--agent daa=RUN"),
+    (["eval", "--agent", "expert", "--out", "x", "--fixation", "0"], "--controller fixation_frac"),
+    (["eval", "--agent", "expert", "--out", "x", "--variations", "lighting"], "--experiments"),
     (["train", "all", "--data", "d", "--out", "r", "--max-steps", "5"], "--train-steps"),
     (["train", "all", "--data", "d", "--out", "r", "--task-groups", "grasp"], "--tasks"),
     (["demo", "--preset", "small"], "--config"),

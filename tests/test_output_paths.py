@@ -13,7 +13,7 @@ from daa.outdir import prepare_out_dir
 def commands(tmp_path, out):
     return {
         "train": ["train", "all", "--data", str(tmp_path / "no-data"), "--out", str(out), "--no-progress"],
-        "eval": ["eval", "--expert-only", "--tasks", "grasp", "--episodes", "1", "--no-progress",
+        "eval": ["eval", "--agent", "expert", "--tasks", "grasp", "--episodes", "1", "--no-progress",
                  "--out", str(out)],
         "generate": ["generate", "--tasks", "grasp", "--episodes", "0", "--out", str(out)],
         "teleop": ["teleop", "--tasks", "grasp", "--out", str(out)],

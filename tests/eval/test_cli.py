@@ -18,38 +18,49 @@ def test_report_command_on_an_empty_folder_is_one_error_line(tmp_path, capsys):
     assert len(err) == 1 and "results.json" in err[0]
 
 
-def test_eval_without_a_run_says_what_is_missing(tmp_path, capsys):
+def test_eval_without_an_agent_says_what_is_missing(tmp_path, capsys):
     assert main(["eval", "--out", str(tmp_path / "e"), "--tasks", "grasp"]) == 1
-    assert "--run" in capsys.readouterr().err
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--agent" in err[0]
 
 
 def test_eval_names_an_unknown_task(tmp_path, capsys):
-    assert main(["eval", "--expert-only", "--out", str(tmp_path / "e"), "--tasks", "juggle"]) == 1
+    assert main(["eval", "--agent", "expert", "--out", str(tmp_path / "e"), "--tasks", "juggle"]) == 1
     assert "juggle" in capsys.readouterr().err
 
 
 def test_eval_rejects_a_folder_that_is_not_a_run(tmp_path, capsys):
-    assert main(["eval", "--run", str(tmp_path), "--out", str(tmp_path / "e"), "--tasks", "grasp"]) == 1
+    assert main(["eval", "--agent", f"daa={tmp_path}", "--out", str(tmp_path / "e"), "--tasks", "grasp"]) == 1
     assert "not a training run" in capsys.readouterr().err
 
 
 def test_eval_oracle_needs_the_dataset_it_replays(tmp_path, capsys):
-    assert main(["eval", "--oracle", "--out", str(tmp_path / "e"), "--tasks", "grasp"]) == 1
+    assert main(["eval", "--agent", "oracle", "--out", str(tmp_path / "e"), "--tasks", "grasp"]) == 1
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "--oracle replays --data" in err[0]
-    assert main(["eval", "--expert-only", "--horizon", "0", "--out", str(tmp_path / "e")]) == 1
+    assert len(err) == 1 and "needs the dataset it replays (daa eval --data DATA)" in err[0]
+    assert main(["eval", "--agent", "expert", "--horizon", "0", "--out", str(tmp_path / "e")]) == 1
     assert "--horizon" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("flag, value", [("--workers", "0"), ("--workers", "-1"),
                                          ("--device", "bogus"), ("--device", "cuda:x"),
-                                         ("--max-horizon", "-1")])
-def test_eval_names_a_bad_workers_or_device_flag_before_any_work(flag, value, tmp_path, capsys):
+                                         ("--controller", "max_horizon=-1"),
+                                         ("--controller", "fixation=0"),
+                                         ("--controller", "fixation_frac=wide"),
+                                         ("--controller", "annotator=no/such/ckpt")])
+def test_eval_names_a_bad_flag_before_any_work(flag, value, tmp_path, capsys):
     out = tmp_path / "e"
-    assert main(["eval", "--expert-only", "--tasks", "grasp", "--out", str(out), flag, value]) == 1
+    assert main(["eval", "--agent", "expert", "--tasks", "grasp", "--out", str(out), flag, value]) == 1
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and flag in err[0] and value in err[0], err
+    assert len(err) == 1 and flag in err[0] and value.split("=")[0] in err[0], err
     assert not out.exists()
+
+
+def test_controller_settings_reach_the_controller():
+    from daa.eval.cli import controller_settings
+
+    config, annotator = controller_settings(["fixation_frac=0", "max_horizon=0", "stereo_matching=false"])
+    assert (config.fixation_frac, config.max_horizon, config.stereo_matching, annotator) == (0.0, 0, False, "")
 
 
 def test_eval_names_a_bad_agent_flag_before_any_work(tmp_path, capsys):
@@ -58,25 +69,28 @@ def test_eval_names_a_bad_agent_flag_before_any_work(tmp_path, capsys):
     assert "--agent 'small': expected NAME=RUN" in capsys.readouterr().err
     assert main(["eval", "--agent", f"small={tmp_path}", "--out", str(out)]) == 1
     assert "not a training run folder" in capsys.readouterr().err
+    assert main(["eval", "--agent", "expert", "--agent", "expert", "--out", str(out)]) == 1
+    assert "two agents are named 'expert'" in capsys.readouterr().err
     assert not out.exists()
 
 
-def test_eval_expert_gaze_needs_a_trained_run_to_feed(tmp_path, capsys):
-    assert main(["eval", "--expert-only", "--expert-gaze", "--out", str(tmp_path / "e")]) == 1
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "--expert-gaze" in err[0]
-
-
-def test_eval_gaze_run_must_be_a_run_and_feed_a_trained_policy(tmp_path, capsys):
-    assert main(["eval", "--expert-only", "--gaze-run", str(tmp_path), "--out", str(tmp_path / "e")]) == 1
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "--gaze-run" in err[0]
+def test_eval_oracle_runs_beside_the_expert_only(tmp_path, capsys):
     (tmp_path / "run").mkdir()
     (tmp_path / "run" / "config.json").write_text("{}")
-    assert main(["eval", "--run", str(tmp_path / "run"), "--gaze-run", str(tmp_path / "none"),
-                 "--out", str(tmp_path / "e2")]) == 1
+    assert main(["eval", "--agent", "oracle", "--agent", f"daa={tmp_path / 'run'}", "--data", str(tmp_path),
+                 "--out", str(tmp_path / "e")]) == 1
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "not a training run folder" in err[0]
+    assert len(err) == 1 and "only the expert" in err[0]
+
+
+def test_eval_gaze_run_must_be_a_run(tmp_path, capsys):
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "config.json").write_text("{}")
+    for kind in ("", "expert-gaze:"):
+        assert main(["eval", "--agent", f"{kind}a={tmp_path / 'run'}@{tmp_path / 'none'}",
+                     "--out", str(tmp_path / "e2")]) == 1
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "not a training run folder" in err[0] and "none" in err[0]
 
 
 def test_eval_refuses_data_of_another_size_than_the_run_learned_from(tmp_path, capsys):
@@ -93,7 +107,7 @@ def test_eval_refuses_data_of_another_size_than_the_run_learned_from(tmp_path, c
     (run / "run.json").write_text(json.dumps({"steps": 1, "data": {"size": [180, 320]}}))
     write_sample_dataset(tmp_path / "d", episodes=1, length=3, schema=Schema(image_height=72, image_width=128))
     out = tmp_path / "e"
-    assert main(["eval", "--run", str(run), "--data", str(tmp_path / "d"), "--tasks", "grasp",
+    assert main(["eval", "--agent", f"daa={run}", "--data", str(tmp_path / "d"), "--tasks", "grasp",
                  "--out", str(out)]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "128x72" in err[0] and "320x180" in err[0], err

@@ -1,4 +1,4 @@
-"""A policy trained alone looks with another run's gaze predictor (`daa eval --gaze-run`);
+"""A policy trained alone looks with another run's gaze predictor (`daa eval --agent NAME=RUN@GAZE_RUN`);
 several runs' policies act as one ensemble."""
 
 import numpy as np
@@ -51,7 +51,7 @@ def _obs(rng):
 def test_a_policy_trained_alone_looks_with_the_gaze_run_and_acts(runs):
     alone = DaaPolicy.from_run(runs["policy"])
     assert alone.gaze_model is None
-    with pytest.raises(CheckpointError, match="--gaze-run"):
+    with pytest.raises(CheckpointError, match="@GAZE_RUN"):
         DaaAgent(AgentSpec("daa", "daa", str(runs["policy"])), "cpu")
 
     p = DaaAgent(AgentSpec("daa", "daa", str(runs["policy"]), gaze_run=str(runs["gaze"])), "cpu").policy

@@ -177,8 +177,13 @@ def test_agents_are_built_by_kind_and_named_on_the_command_line():
                                                                 gaze_run="runs/gaze")
     assert parse_agent("ens=runs/a+runs/b@runs/g") == AgentSpec("ens", "daa", run_dir="runs/a",
                                                                 gaze_run="runs/g", ensemble=("runs/b",))
+    assert parse_agent("expert") == AgentSpec("expert", "expert")
+    assert parse_agent("oracle", "data/sim") == AgentSpec("oracle", "oracle", data_dir="data/sim")
+    assert parse_agent("expert-gaze:eg=runs/a@runs/g") == AgentSpec("eg", "expert-gaze", run_dir="runs/a",
+                                                                    gaze_run="runs/g")
+    assert parse_agent("remote:daa=ws://h:1/?token=t") == AgentSpec("daa", "remote", server="ws://h:1/?token=t")
     for bad in ("small", "=runs/x", "small=", "expert=runs/x", "small=runs/x@", "small=@runs/g",
-                "ens=runs/a+", "ens=+runs/b"):
+                "ens=runs/a+", "ens=+runs/b", "oracle:o=x", "remote:r="):
         with pytest.raises(ConfigError, match="--agent"):
             parse_agent(bad)
     with pytest.raises(ConfigError, match="unknown agent kind 'rt9'"):

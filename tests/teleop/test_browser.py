@@ -125,8 +125,8 @@ def test_the_recording_validates_trains_and_replays_to_its_outcomes(recorded, tm
         args += ["--set", item]
     assert main(args) == 0
     capsys.readouterr()
-    assert main(["eval", "--oracle", "--data", str(root), "--tasks", "grasp", "--episodes", "2",
-                 "--out", str(tmp_path / "oracle"), "--no-expert", "--videos", "0", "--no-progress"]) == 0
+    assert main(["eval", "--agent", "oracle", "--data", str(root), "--tasks", "grasp", "--episodes", "2",
+                 "--out", str(tmp_path / "oracle"), "--videos", "0", "--no-progress"]) == 0
     summary = json.loads([x for x in capsys.readouterr().out.splitlines() if x.startswith("{")][-1])
     assert summary["oracle"] == "1/2" and summary["label_mismatches"] == 0
     results = json.loads((tmp_path / "oracle" / "results.json").read_text())

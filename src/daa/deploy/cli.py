@@ -20,7 +20,7 @@ def register_serve(subparsers: argparse._SubParsersAction) -> None:
         "serve", help="serve a trained policy and its controller to robots over a websocket",
         description="Load a trained run (gaze predictor, policy, the controller's per-episode "
         "state) and serve it: a robot process connects with daa.deploy.client.RemoteController "
-        "(or daa eval --server URL). The URL's token is new each run unless DAA_SERVE_TOKEN sets "
+        "(or daa eval --agent remote:NAME=URL). The URL's token is new each run unless DAA_SERVE_TOKEN sets "
         "it (a restarted server that robots reconnect to). "
         "Example: daa serve --agent ref=models/reference --port 8000",
     )
@@ -49,6 +49,9 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--threads must be >= 0, got {args.threads}")
     check_device(args.device, "--device")
     spec = parse_agent(args.agent)
+    if spec.kind != "daa":
+        raise ConfigError(f"--agent {args.agent!r}: daa serve serves a trained run (NAME=RUN), not "
+                          f"an agent of kind {spec.kind}")
     if args.threads:
         import torch
 

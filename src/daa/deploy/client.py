@@ -9,7 +9,7 @@ loop does not change when the policy moves to another machine. A robot never exe
 stale command: when the reply to an observation comes later than `max_age_s` (two control
 periods by default), or the server cannot be reached, the step answers *hold* (the last
 target sent, or the observed state before any) and the next step reconnects and resets
-the episode on the server. A simulator waits for its policy, so `daa eval --server` runs
+the episode on the server. A simulator waits for its policy, so `daa eval --agent remote:NAME=URL` runs
 with `max_age_s=None`.
 """
 

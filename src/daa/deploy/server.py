@@ -1,6 +1,6 @@
 """`daa serve`: a trained policy and its dual-action controller behind a websocket.
 
-A robot process (or `daa eval --server`) connects, sends `reset` with the episode's
+A robot process (or `daa eval --agent remote:NAME=URL`) connects, sends `reset` with the episode's
 instruction and its camera's calibration, then one `step` per control period with the
 observation; the server answers each with the controller's `StepInfo` (the absolute
 target to send the arms, the gaze, the mode). The controller's per-episode state (the

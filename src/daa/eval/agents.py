@@ -79,7 +79,7 @@ class AgentSpec:
         if need == "policy_dir" and not self.run_dir:
             raise ConfigError(f"agent {self.name!r} needs a LeRobot policy folder")
         if need == "data_dir" and not self.data_dir:
-            raise ConfigError(f"agent {self.name!r} needs the dataset it replays")
+            raise ConfigError(f"agent {self.name!r} needs the dataset it replays (daa eval --data DATA)")
         if need == "server" and not self.server.startswith(("ws://", "wss://")):
             raise ConfigError(f"agent {self.name!r} needs a policy server URL ws://HOST:PORT/?token=..., "
                               f"got {self.server!r}")
@@ -95,29 +95,43 @@ def build_agent(spec: AgentSpec, device: str = "cpu"):
     return getattr(importlib.import_module(module), cls)(spec, device)
 
 
-def parse_agent(text: str) -> AgentSpec:
-    """`NAME=RUN` or `NAME=RUN@GAZE_RUN` (a trained run, kind `daa`, looking with its own
-    gaze predictor or with GAZE_RUN's) from the command line, as an AgentSpec;
-    `NAME=RUN+RUN2+...` averages the policies of several runs (an ensemble);
-    `lerobot:NAME=FOLDER` a policy `lerobot-train` wrote (kind `lerobot`)."""
-    head, sep, runs = text.partition("=")
+AGENT_SYNTAX = ("NAME=RUN[+RUN2...][@GAZE_RUN] (kind daa), expert, oracle, "
+                "expert-gaze:NAME=RUN[@GAZE_RUN], lerobot:NAME=FOLDER, remote:NAME=URL")
+"""What `--agent` takes, for help texts and errors."""
+
+_SCRIPTED = {"expert": "the scripted expert", "oracle": "the recordings' replay"}
+
+
+def parse_agent(text: str, data_dir: str = "") -> AgentSpec:
+    """One `--agent` of the command line as an AgentSpec: `KIND:NAME=WHAT` (`KIND:` left
+    out is `daa:`) or a scripted agent by its kind alone (`expert`; `oracle`, which
+    replays `data_dir`'s recordings).
+
+    - `daa:NAME=RUN` a trained run; `RUN@GAZE_RUN` looking with GAZE_RUN's gaze predictor;
+      `RUN+RUN2+...` the policies of runs trained alike, averaged (an ensemble);
+    - `expert-gaze:NAME=RUN[@GAZE_RUN]` that run's policy looking where the expert looks;
+    - `lerobot:NAME=FOLDER` a policy `lerobot-train` wrote;
+    - `remote:NAME=URL` the policy and controller `daa serve` serves at URL."""
+    if text in _SCRIPTED:
+        return AgentSpec(text, text, data_dir=data_dir if text == "oracle" else "")
+    head, sep, what = text.partition("=")
     kind, colon, name = head.rpartition(":")
-    if colon and kind == "lerobot":
-        if not sep or not name or not runs:
-            raise ConfigError(f"--agent {text!r}: expected lerobot:NAME=FOLDER, e.g. "
-                              "--agent lerobot:act=outputs/act/checkpoints/last/pretrained_model")
-        return AgentSpec(name, "lerobot", run_dir=runs)
-    if colon and kind != "daa":
-        raise ConfigError(f"--agent {text!r}: unknown agent kind {kind!r}; --agent takes daa:NAME=RUN "
-                          "(or NAME=RUN) and lerobot:NAME=FOLDER")
-    run, at, gaze_run = runs.partition("@")
+    kind = kind if colon else "daa"
+    if kind not in ("daa", "expert-gaze", "lerobot", "remote"):
+        raise ConfigError(f"--agent {text!r}: unknown agent kind {kind!r}; --agent takes {AGENT_SYNTAX}")
+    if not sep or not name or not what:
+        raise ConfigError(f"--agent {text!r}: expected {AGENT_SYNTAX}, e.g. --agent small=runs/small")
+    if name in _SCRIPTED:
+        raise ConfigError(f"--agent {text!r}: {name!r} names {_SCRIPTED[name]}; pick another name")
+    if kind == "lerobot":
+        return AgentSpec(name, kind, run_dir=what)
+    if kind == "remote":
+        return AgentSpec(name, kind, server=what)
+    run, at, gaze_run = what.partition("@")
     run, *more = run.split("+")
-    if not sep or not name or not run or (at and not gaze_run) or not all(more):
-        raise ConfigError(f"--agent {text!r}: expected NAME=RUN, NAME=RUN@GAZE_RUN, "
-                          "NAME=RUN+RUN2@GAZE_RUN or lerobot:NAME=FOLDER, e.g. --agent small=runs/small")
-    if name in ("expert", "oracle"):
-        raise ConfigError(f"--agent {text!r}: {name!r} names the scripted agent; pick another name")
-    return AgentSpec(name, "daa", run_dir=run, gaze_run=gaze_run, ensemble=tuple(more))
+    if not run or (at and not gaze_run) or not all(more):
+        raise ConfigError(f"--agent {text!r}: expected {kind}:NAME=RUN, RUN@GAZE_RUN or RUN+RUN2@GAZE_RUN")
+    return AgentSpec(name, kind, run_dir=run, gaze_run=gaze_run, ensemble=tuple(more))
 
 
 class DaaAgent:

@@ -13,21 +13,28 @@ from daa.eval.experiments import EVAL_SEED_BASE, EXPERIMENTS
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    from daa.eval.controller import ControllerConfig
+    from daa.eval.agents import AGENT_SYNTAX
 
     p = subparsers.add_parser(
-        "eval", help="evaluate a trained run (and the scripted expert) in the simulator",
-        description="Roll out a trained policy through the dual-action controller on "
-        "evaluation seeds never used for training data; write results.json and report.md.",
+        "eval", help="evaluate trained runs (and the scripted expert) in the simulator",
+        description="Roll out agents through the dual-action controller on evaluation seeds "
+        "never used for training data, all on the same seeds; write results.json and "
+        "report.md. Each agent renders at the image size and arm stiffness its run learned "
+        "from (run.json).",
     )
-    p.add_argument("--run", type=Path, default=None,
-                   help="training run folder (omit with --expert-only, --oracle or --agent)")
-    p.add_argument("--agent", action="append", default=[], metavar="NAME=RUN[+RUN2...][@GAZE_RUN]",
-                   help="another trained run, evaluated as agent NAME on the same seeds, "
-                   "looking with GAZE_RUN's gaze predictor when given; RUN+RUN2 averages the "
-                   "policies of runs trained alike; lerobot:NAME=FOLDER a policy lerobot-train "
-                   "wrote (ACT, Diffusion Policy; run in .venv-lerobot) (repeatable; with --run "
-                   "its agent is named daa)")
+    p.add_argument("--agent", action="append", default=[], metavar="KIND:NAME=WHAT",
+                   help=f"who acts, repeatable: {AGENT_SYNTAX}. expert is the reference row "
+                   "that failure stages are measured against; oracle replays --data's "
+                   "recordings with their training targets (it must reproduce them)")
+    for old, new in (("--run", "daa=RUN"), ("--expert-only", "expert"), ("--no-expert", "(leave out expert)"),
+                     ("--oracle", "oracle"), ("--expert-gaze", "expert-gaze:NAME=RUN"),
+                     ("--gaze-run", "NAME=RUN@GAZE_RUN"), ("--server", "remote:NAME=URL")):
+        renamed(p, old, f"--agent {new}", "agents are chosen by --agent alone")
+    for old in ("--height", "--width", "--kp"):
+        renamed(p, old, "the run's own", "an agent renders at the size and stiffness its run.json records")
+    for old, key in (("--fixation", "fixation_frac"), ("--max-horizon", "max_horizon"),
+                     ("--annotator", "annotator")):
+        renamed(p, old, f"--controller {key}=...", "the controller's settings")
     p.add_argument("--tasks", nargs="+", default=None, metavar="TASK",
                    help="simulator tasks (default: the six base groups, daa.sim.BASE_TASKS)")
     p.add_argument("--episodes", type=int, default=10, help="episodes per task and variation (default 10)")
@@ -40,44 +47,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="torch CPU threads per worker (default 0: the cores shared among workers)")
     p.add_argument("--out", type=Path, required=True, help="results folder (created)")
     p.add_argument("--data", type=Path, default=None,
-                   help="the training dataset: its image size is used and its seeds are excluded")
-    p.add_argument("--height", type=int, default=None, help="rendered image height (default 360 or --data's)")
-    p.add_argument("--width", type=int, default=None, help="rendered image width (default 640 or --data's)")
-    p.add_argument("--kp", type=float, default=None, metavar="KP",
-                   help="stiffness of the simulated arms (default: --data's, else the simulator's)")
+                   help="the training dataset: its seeds are excluded (and the oracle replays it); "
+                   "its image size and stiffness are used where no run records its own")
     add_horizon_argument(p, None, "1.5 x the task's longest training episode, else 80")
     p.add_argument("--seed-base", type=int, default=EVAL_SEED_BASE,
                    help=f"first evaluation seed (default {EVAL_SEED_BASE})")
     p.add_argument("--videos", type=int, default=2,
                    help="episodes per agent and task recorded as video (0 none, -1 all; default 2)")
-    p.add_argument("--annotator", type=Path, default=None,
-                   help="annotator checkpoint used as the online mode source (default: fovea rule)")
-    p.add_argument("--no-expert", action="store_true", help="skip the scripted expert's reference row")
-    p.add_argument("--expert-only", action="store_true", help="evaluate only the scripted expert")
-    p.add_argument("--oracle", action="store_true",
-                   help="replay --episodes recorded episodes per task of --data (their own seeds "
-                   "and variations) with their ground-truth training targets through the "
-                   "controller, beside the expert: must reproduce the recordings")
-    p.add_argument("--expert-gaze", action="store_true",
-                   help="also evaluate each trained run with the scripted expert's gaze in "
-                   "place of its gaze predictor (agent NAME-expert-gaze): what then fails is "
-                   "the policy's")
-    p.add_argument("--fixation", type=float, default=ControllerConfig.fixation_frac,
-                   metavar="FRAC",
-                   help="hold the learned policy's gaze while predictions stay within FRAC of "
-                   f"the fovea side (default {ControllerConfig.fixation_frac}; 0: follow every "
-                   "prediction, the paper)")
-    p.add_argument("--max-horizon", type=int, default=ControllerConfig.max_horizon, metavar="N",
-                   help="execute at most N steps of a global trajectory before asking the policy "
-                   f"for a new one (default {ControllerConfig.max_horizon}; 0: the whole "
-                   "trajectory, the paper's ballistic reach)")
+    p.add_argument("--controller", nargs="+", default=[], metavar="KEY=VALUE",
+                   help="the controller's settings: " + controller_help())
     p.add_argument("--device", default="cpu", help="torch device of the policy (default cpu)")
-    p.add_argument("--gaze-run", type=Path, default=None, metavar="RUN",
-                   help="look with the gaze predictor of this run (for runs trained with `daa "
-                   "train policy` alone, or several policies under one gaze predictor)")
-    p.add_argument("--server", default=None, metavar="URL",
-                   help="evaluate the policy `daa serve` serves at URL (ws://HOST:PORT/?token=...) "
-                   "as agent daa, its controller remote: the same seeds give the in-process outcomes")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run_eval)
 
@@ -110,18 +89,61 @@ def run_card(args: argparse.Namespace) -> int:
     return 0
 
 
+CONTROLLER_KEYS = ("fixation_frac", "max_horizon", "mode_threshold", "ensemble_decay",
+                   "fallback_depth", "stereo_matching")
+"""The `ControllerConfig` fields `--controller` sets (the fovea side and the vergence hold
+come from the policy's training)."""
+
+
+def controller_help() -> str:
+    from daa.eval.controller import ControllerConfig
+
+    d = ControllerConfig()
+    return ", ".join(f"{k}={json.dumps(getattr(d, k))}" for k in CONTROLLER_KEYS) + (
+        " (fixation_frac=0 follows every gaze prediction and max_horizon=0 executes the whole "
+        "global trajectory, as the paper does); annotator=CKPT takes the mode from that "
+        "dual-action annotator instead of the fovea rule")
+
+
+def controller_settings(items: list[str]):
+    """`--controller KEY=VALUE ...` as a `ControllerConfig` and the annotator checkpoint
+    (empty: the fovea rule); values are JSON, else strings."""
+    from daa.config import dataclass_from_dict
+    from daa.eval.controller import ControllerConfig
+
+    values, annotator = {}, ""
+    for item in items:
+        key, sep, raw = item.partition("=")
+        if not sep or not raw:
+            raise ConfigError(f"--controller {item!r}: expected KEY=VALUE, e.g. fixation_frac=0")
+        if key == "annotator":
+            annotator = raw
+            continue
+        if key not in CONTROLLER_KEYS:
+            raise UnknownNameError("--controller key", key, [*CONTROLLER_KEYS, "annotator"])
+        try:
+            values[key] = json.loads(raw)
+        except json.JSONDecodeError:
+            values[key] = raw
+    try:
+        config = dataclass_from_dict(ControllerConfig, values, "--controller")
+    except ConfigError as e:
+        raise ConfigError(f"--controller: {e}") from None
+    if annotator and not Path(annotator).exists():
+        raise ConfigError(f"--controller annotator={annotator}: no such checkpoint")
+    return config, annotator
+
+
+LEARNED = ("daa", "expert-gaze")
+"""Agent kinds that act from a daa training run (and take a mode source)."""
+
+
 def run_eval(args: argparse.Namespace) -> int:
     from daa.data.facts import training_facts
-    from daa.eval.agents import AgentSpec, parse_agent
-    from daa.eval.controller import ControllerConfig
-    from daa.eval.experiments import (
-        check_disjoint,
-        episode_specs,
-        replay_specs,
-        task_horizons,
-    )
+    from daa.eval.agents import AGENT_SYNTAX, parse_agent
+    from daa.eval.experiments import check_disjoint, episode_specs, replay_specs, task_horizons
     from daa.eval.report import render_report
-    from daa.eval.runner import RunnerConfig, evaluate
+    from daa.eval.runner import RunnerConfig, acts_from, evaluate
     from daa.outdir import prepare_out_dir
     from daa.sim import BASE_TASKS, TASKS
     from daa.train.distributed import check_device
@@ -130,110 +152,72 @@ def run_eval(args: argparse.Namespace) -> int:
     for t in tasks:
         if t not in TASKS:
             raise UnknownNameError("task", t, TASKS)
-    if args.expert_only and args.no_expert:
-        raise ConfigError("--expert-only and --no-expert exclude each other")
-    if args.oracle and (args.data is None or args.run is not None or args.expert_only):
-        raise ConfigError("--oracle replays --data DATA; it takes no --run or --expert-only")
-    if args.expert_gaze and (args.oracle or args.expert_only):
-        raise ConfigError("--expert-gaze runs trained runs with the expert's gaze; it takes --run "
-                          "or --agent, not --oracle or --expert-only")
-    named = [parse_agent(a) for a in args.agent]
-    if args.oracle and named:
-        raise ConfigError("--oracle replays --data DATA; it takes no --agent")
-    if args.server is not None and (args.run is not None or args.oracle or args.expert_only
-                                    or args.annotator is not None or args.gaze_run is not None
-                                    or args.expert_gaze):
-        raise ConfigError("--server evaluates the served policy as agent daa; it takes --agent and "
-                          "--data, not --run, --oracle, --expert-only, --annotator, --gaze-run or "
-                          "--expert-gaze")
-    if args.run is None and not (args.expert_only or args.oracle or named or args.server):
-        raise ConfigError("--run RUN is required (or --agent NAME=RUN, --server URL, --expert-only, "
-                          "or --oracle --data DATA)")
-    if args.gaze_run is not None and (args.oracle or args.expert_only):
-        raise ConfigError("--gaze-run gives trained runs a gaze predictor; it takes --run or "
-                          "--agent, not --oracle or --expert-only")
-    gaze_run = [args.gaze_run] if args.gaze_run is not None else []
-    own_gaze = [Path(a.gaze_run) for a in named if a.gaze_run]
-    for a in named:
+    agents = [parse_agent(a, str(args.data or "")) for a in args.agent]
+    if not agents:
+        raise ConfigError(f"give at least one --agent ({AGENT_SYNTAX}), e.g. --agent "
+                          "daa=models/reference --agent expert")
+    names = [a.name for a in agents]
+    if len(set(names)) < len(names):
+        raise ConfigError(f"--agent: two agents are named {next(n for n in names if names.count(n) > 1)!r}")
+    replaying = any(a.kind == "oracle" for a in agents)
+    if replaying and any(a.kind not in ("oracle", "expert") for a in agents):
+        raise ConfigError("--agent oracle runs on --data's recorded seeds; only the expert "
+                          "can run beside it")
+    controller, annotator = controller_settings(args.controller)
+    if annotator and any(a.kind == "remote" for a in agents):
+        raise ConfigError("--controller annotator: a served policy's controller takes its mode "
+                          "from the fovea rule")
+    agents = [replace(a, annotator=annotator) if a.kind in LEARNED else a for a in agents]
+    for a in agents:
         if a.kind == "lerobot":
             from daa.eval.lerobot_agent import policy_folder
 
             policy_folder(a.run_dir)  # names the folder that is not one, before anything runs
-    daa_runs = [Path(a.run_dir) for a in named if a.kind == "daa"]
-    for run in ([args.run] if args.run is not None else []) + daa_runs + gaze_run + own_gaze:
-        if not (run / "config.json").is_file():
-            raise ConfigError(f"{run}: not a training run folder (no config.json)")
+        if a.kind in LEARNED:
+            for run in (a.run_dir, *a.ensemble, *([a.gaze_run] if a.gaze_run else [])):
+                if not (Path(run) / "config.json").is_file():
+                    raise ConfigError(f"--agent {a.name}: {run}: not a training run folder (no config.json)")
     if args.horizon is not None and args.horizon < 1:
         raise ConfigError(f"--horizon must be >= 1, got {args.horizon}")
     if args.workers < 1:
         raise ConfigError(f"--workers must be >= 1, got {args.workers}")
-    if args.max_horizon < 0:
-        raise ConfigError(f"--max-horizon must be >= 0, got {args.max_horizon}")
+    if args.threads < 0:
+        raise ConfigError(f"--threads must be >= 0, got {args.threads}")
     check_device(args.device, "--device")
+    data_facts = training_facts(args.data) if args.data is not None else None
+    facts = data_facts if replaying else _learned_facts(agents, data_facts, args.data)
     prepare_out_dir(args.out, "--out")
-    agents = []
-    if args.oracle:
-        agents.append(AgentSpec("oracle", "oracle", data_dir=str(args.data)))
-    elif not args.expert_only:
-        if args.run is not None:
-            agents.append(AgentSpec("daa", "daa", str(args.run), annotator=str(args.annotator or "")))
-        if args.server is not None:
-            agents.append(AgentSpec("daa", "remote", server=args.server))
-        agents += [replace(a, annotator=str(args.annotator or "")) for a in named]
-        if args.gaze_run is not None:  # the agent's own @GAZE_RUN wins
-            agents = [a if a.gaze_run or a.kind != "daa" else replace(a, gaze_run=str(args.gaze_run))
-                      for a in agents]
-        if args.expert_gaze:
-            agents += [replace(a, name=f"{a.name}-expert-gaze", kind="expert-gaze") for a in list(agents)
-                       if a.kind == "daa"]
-    if not args.no_expert:
-        agents.append(AgentSpec("expert", "expert"))
-    size, kp = (360, 640), None
-    served = [args.server.split("?")[0]] if args.server else []  # never the token
-    meta: dict = {"run": str(args.run) if args.run else ", ".join([a.run_dir for a in named] + served),
-                  "mode source":
-                  str(args.annotator) if args.annotator else "fovea rule"}
-    if args.gaze_run is not None:
-        meta["gaze predictor"] = str(args.gaze_run)
-    horizons: dict[str, int] = {}
-    facts = training_facts(args.data) if args.data is not None else None
-    if facts is not None:
-        meta["training data"] = str(args.data)
-    facts = _facts_to_evaluate_with(agents, facts, args)
-    if facts is not None:
-        size, kp = facts.size, facts.controller_kp
-        horizons = task_horizons(facts.lengths)
+
+    horizons = task_horizons(facts.lengths) if facts is not None and facts.lengths else {}
     if args.horizon is not None:
         horizons = dict.fromkeys(tasks, args.horizon)
-    if args.oracle:
+    if replaying:
         from daa.data.reader import DaaDataset
 
         specs = replay_specs(DaaDataset(args.data), tasks, args.episodes)
     else:
         specs = episode_specs(tasks, args.episodes, args.experiments, args.seed_base, horizons)
-        if facts is not None:
-            check_disjoint(specs, facts.seeds)
-    height, width = args.height or size[0], args.width or size[1]
-    kp = args.kp if args.kp is not None else (kp if kp is not None else RunnerConfig.controller_kp)
-    if kp <= 0:
-        raise ConfigError(f"--kp must be positive, got {kp}")
-    meta["arm stiffness (kp)"] = kp
-    if args.threads < 0:
-        raise ConfigError(f"--threads must be >= 0, got {args.threads}")
-    config = RunnerConfig(height=height, width=width, controller_kp=kp, workers=args.workers,
-                          torch_threads=args.threads,
-                          videos_per_task=args.videos, device=args.device,
-                          controller=ControllerConfig(fixation_frac=args.fixation,
-                                                      max_horizon=args.max_horizon))
-    meta["fixation hold"] = args.fixation
-    meta["global steps per plan"] = args.max_horizon or "all"
+        for f in (facts, data_facts):
+            if f is not None:
+                check_disjoint(specs, f.seeds)
+    size = facts.size if facts is not None else (RunnerConfig.height, RunnerConfig.width)
+    kp = facts.controller_kp if facts is not None and facts.controller_kp else RunnerConfig.controller_kp
+    config = RunnerConfig(height=size[0], width=size[1], controller_kp=kp, workers=args.workers,
+                          torch_threads=args.threads, videos_per_task=args.videos,
+                          device=args.device, controller=controller)
+    meta: dict = {"run": ", ".join(acts_from(a) for a in agents if a.kind not in ("expert", "oracle")),
+                  "mode source": annotator or "fovea rule", "arm stiffness (kp)": kp,
+                  "fixation hold": controller.fixation_frac,
+                  "global steps per plan": controller.max_horizon or "all"}
+    if args.data is not None:
+        meta["training data"] = str(args.data)
     results = evaluate(agents, specs, config, args.out, meta, progress=not args.no_progress)
     report = render_report(args.out)
     summary = {}
     for a in agents:
         rs = [r for r in results if r.agent == a.name]
         summary[a.name] = f"{sum(r.success for r in rs)}/{len(rs)}"
-    if args.oracle:
+    if replaying:
         summary["label_mismatches"] = sum(r.extra.get("label_mismatches", 0) for r in results)
     print(json.dumps({"results": str(args.out / "results.json"), "report": str(report), **summary}))
     from daa.logs import Done
@@ -249,17 +233,18 @@ def run_report(args: argparse.Namespace) -> int:
     return 0
 
 
-def _facts_to_evaluate_with(agents, data_facts, args):
+def _learned_facts(agents, data_facts, data_dir):
     """The facts of what the agents learned from: their runs' own (`run.json`'s `data`, a
-    LeRobot policy's image size), checked against `--data`'s; None when nothing records
-    them (then a warning: the default size may not be the policy's)."""
+    shipped model's `provenance.json`, a LeRobot policy's image size), one for all of them;
+    `--data`'s where no run records its own (then a warning where neither does: the
+    default size may not be the policy's)."""
     import sys
 
     from daa.data.facts import TrainingFacts, run_facts
 
     learned = {}
     for a in agents:
-        if a.kind in ("daa", "expert-gaze"):
+        if a.kind in LEARNED:
             f = run_facts(a.run_dir)
         elif a.kind == "lerobot":
             from daa.eval.lerobot_agent import trained_size
@@ -270,24 +255,22 @@ def _facts_to_evaluate_with(agents, data_facts, args):
             continue
         if f is not None:
             learned[a.run_dir] = f
-    explicit = args.height is not None or args.width is not None
-    sizes = {f.size for f in learned.values()}
-    if len(sizes) > 1 and not explicit:
+    if len({f.size for f in learned.values()}) > 1:
         listed = ", ".join(f"{run} {f.size[1]}x{f.size[0]}" for run, f in learned.items())
-        raise ConfigError(f"the agents were trained at different image sizes ({listed}): evaluate "
-                          "them apart, or render one size for all with --height and --width")
-    if data_facts is not None:
-        for run, f in learned.items():
-            if f.size != data_facts.size and not explicit:
-                raise ConfigError(f"--data {args.data} holds {data_facts.size[1]}x{data_facts.size[0]} images, "
-                                  f"but {run} was trained at {f.size[1]}x{f.size[0]}: give the data it "
-                                  "learned from, or --height and --width to render another size")
+        raise ConfigError(f"the agents were trained at different image sizes ({listed}): "
+                          "evaluate them apart")
+    if not learned:
+        if data_facts is None and any(a.kind in (*LEARNED, "remote") for a in agents):
+            print("warning: no run here records the image size it was trained at (runs trained "
+                  "before run.json kept it): rendering 640x360; give --data DATA it learned from",
+                  file=sys.stderr)
         return data_facts
-    if learned:
-        return next(iter(learned.values()))
-    needs_size = any(a.kind in ("daa", "expert-gaze", "remote") for a in agents)
-    if needs_size and not explicit:
-        print("warning: no run here records the image size it was trained at (runs trained before "
-              "run.json kept it): rendering 640x360; give --data or --height and --width",
-              file=sys.stderr)
-    return None
+    run, facts = next(iter(learned.items()))
+    if data_facts is not None and data_facts.size != facts.size:
+        raise ConfigError(f"--data {data_dir} holds {data_facts.size[1]}x{data_facts.size[0]} images, "
+                          f"but {run} was trained at {facts.size[1]}x{facts.size[0]}: give the data it "
+                          "learned from")
+    if data_facts is not None and not facts.lengths:  # a shipped model keeps no lengths or seeds
+        facts = replace(facts, seeds=data_facts.seeds, lengths=data_facts.lengths,
+                        controller_kp=facts.controller_kp or data_facts.controller_kp)
+    return facts

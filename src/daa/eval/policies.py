@@ -119,7 +119,7 @@ class DaaPolicy:
         if self.gaze_model is None and self.looks:
             raise CheckpointError(f"{run}: the run has no trained gaze model; train with `daa "
                                   "train all` or `daa train gaze`, or look with another run's "
-                                  "(daa eval --gaze-run RUN)")
+                                  "(daa eval --agent NAME=RUN@GAZE_RUN)")
 
     @torch.no_grad()
     def gaze(self, obs: dict[str, np.ndarray], lang: Any) -> np.ndarray:

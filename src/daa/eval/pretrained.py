@@ -191,7 +191,7 @@ agent.reset(instruction, calibration)
 target = agent.select_action(observation)
 ```
 
-`daa eval --run THIS_FOLDER ...` evaluates it in the simulator (a training-run folder;
+`daa eval --agent ref=THIS_FOLDER ...` evaluates it in the simulator (a training-run folder;
 an export loads in Python as above). Files: `config.json`, the weights and the normaliser
 as safetensors, their SHA-256 (verified on load). Nothing is pickled.
 {extra}"""

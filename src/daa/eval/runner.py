@@ -300,7 +300,7 @@ def keep_videos(results: list[EpisodeResult], out_dir: Path, per_task: int) -> N
                 r.video = ""
 
 
-def _where(agent: AgentSpec) -> str:
+def acts_from(agent: AgentSpec) -> str:
     """What an agent acts from, for the results' header (a server's URL without its token)."""
     return agent.run_dir or agent.data_dir or agent.server.split("?")[0]
 
@@ -379,7 +379,7 @@ def evaluate(
     order = {n: i for i, n in enumerate(names)}
     results.sort(key=lambda r: (order[r.agent], r.experiment, r.task, r.variation, r.seed))
     full_meta = {
-        "agents": ", ".join(f"{a.name} ({a.kind}{': ' + where if (where := _where(a)) else ''})"
+        "agents": ", ".join(f"{a.name} ({a.kind}{': ' + where if (where := acts_from(a)) else ''})"
                             for a in agents),
         "episodes": len(specs),
         "seeds": f"{min(s.seed for s in specs)}..{max(s.seed for s in specs)}" if specs else "",

@@ -4,7 +4,7 @@ The two networks share no weights (the policy trains on the recorded gaze), so o
 they train fastest apart, one core each, about twice the steps of one run training both
 (docs/training.md §7), and each network gets its own number of epochs (the gaze predictor
 overfits after about four, the policy still gains after twenty). The policy run links to
-its gaze run, so `daa eval --run POLICY_RUN` and `from_pretrained` load the pair.
+its gaze run, so `daa eval --agent NAME=POLICY_RUN` and `from_pretrained` load the pair.
 `train_parallel` is the same for any list of trainings (an ensemble's members too), as
 many at once as there are cores: a second torch thread speeds one policy training by
 almost nothing on a small CPU.
