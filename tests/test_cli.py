@@ -91,3 +91,14 @@ def test_every_option_with_a_default_shows_it():
                for a in p._actions if a.option_strings and not isinstance(a, flags)
                and a.default not in (None, False, argparse.SUPPRESS, [], ()) and "default" not in (a.help or "")]
     assert unshown == []
+
+
+def test_daa_eval_asks_for_at_most_sixteen_options():
+    """Who acts is one structured option (`--agent KIND:NAME=...`), the controller another
+    (`--controller KEY=VALUE`), and what a run learned from it carries itself (help included)."""
+    import argparse
+
+    from daa.cli import build_parser
+
+    (parser,) = [p for cmd, p in _leaf_parsers(build_parser()) if cmd == "eval"]
+    assert sum(1 for a in parser._actions if a.option_strings and a.help != argparse.SUPPRESS) <= 16

@@ -10,8 +10,9 @@ ROOMS = {"data": 1, "sim": 2, "teleop": 3, "models": 3, "train": 4, "annotate": 
          "deploy": 7, "bench": 8}
 """Each room's floor: a room imports rooms of lower floors (teleop and models, both on the
 floor above sim, import neither the other)."""
-TOP = {"cli", "demo", "reference", "experiment", "peers"}
-"""The top floor's modules: commands composed of every room (`peers` is `experiment`'s)."""
+TOP = {"cli", "demo", "reference", "experiment", "peers", "pipeline"}
+"""The top floor's modules: commands composed of every room (`peers` is `experiment`'s) and
+the stages they are composed of (`pipeline`)."""
 COMMANDS = {"demo", "reference", "experiment"}
 
 
@@ -45,7 +46,8 @@ def test_no_module_imports_from_a_floor_above_its_own():
 
 
 def test_the_top_floors_commands_do_not_import_each_other():
-    """`daa reference` and `daa demo` share their recipe arguments through `daa.cliargs`."""
+    """`daa reference`, `daa demo` and `daa experiment` share their stages through
+    `daa.pipeline` and their recipe arguments through `daa.cliargs`."""
     crossing = [f"daa.{name} imports {t}" for name in COMMANDS
                 for t in _imports(SRC / f"{name}.py") if t.split(".")[1] in COMMANDS - {name}]
     assert crossing == []

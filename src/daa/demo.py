@@ -109,90 +109,73 @@ class DemoConfig:
             raise ConfigError(f"demo train_steps must be >= 1, got {self.train_steps}")
 
 
-def _stage(n: int, title: str) -> float:
-    print(f"\n[{n}/4] {title}", flush=True)
-    return time.perf_counter()
-
-
 def run_demo(cfg: DemoConfig, progress: bool = True) -> dict:
     """Run the four stages; returns (and writes to `out/demo.json`) what each reached and took."""
     from daa.config import preset
-    from daa.data.facts import training_facts
-    from daa.eval.experiments import check_disjoint, episode_specs, task_horizons
     from daa.eval.metrics import rate_of
     from daa.eval.report import headline, render_report
-    from daa.eval.runner import AgentSpec, RunnerConfig, evaluate
+    from daa.eval.runner import AgentSpec, evaluate
+    from daa.eval.setup import plan_evaluation
+    from daa.pipeline import Pipeline, all_finished, generate_demonstrations
     from daa.sim import BASE_TASKS
-    from daa.sim.generate import generate
     from daa.train.apart import train_apart
 
     logging.getLogger("robosuite_logs").setLevel(logging.ERROR)  # per-reset warnings drown the bars
     tasks = list(cfg.tasks or BASE_TASKS)
     out = cfg.out
-    out.mkdir(parents=True, exist_ok=True)
+    pipe = Pipeline(out, 4)
     data, run, gaze_run, ev = out / "data", out / "run", out / "run-gaze", out / "eval"
-    timings: dict[str, float] = {}
     t_all = time.perf_counter()
 
-    t = _stage(1, f"generating {cfg.train_episodes} expert demonstrations per task "
-                  f"({', '.join(tasks)}) at {cfg.width}x{cfg.height}")
-    summary = generate(data, tasks, cfg.train_episodes, workers=cfg.workers, seed=cfg.seed,
-                       height=cfg.height, width=cfg.width, progress=progress, noise=cfg.noise,
-                       command=" ".join(["daa", *sys.argv[1:]]))
-    print(summary.table())
-    for line in summary.errors[:5]:
-        print(f"error: {line}")
-    timings["generate_s"] = time.perf_counter() - t
+    with pipe.stage("generate", f"generating {cfg.train_episodes} expert demonstrations per task "
+                    f"({', '.join(tasks)}) at {cfg.width}x{cfg.height}") as stage:
+        generate_demonstrations(stage, data, tasks, cfg.train_episodes, workers=cfg.workers,
+                                seed=cfg.seed, height=cfg.height, width=cfg.width, noise=cfg.noise,
+                                command=" ".join(["daa", *sys.argv[1:]]), progress=progress)
 
-    t = _stage(2, f"training the {cfg.preset} preset: the gaze predictor ({gaze_run.name}/) and "
-                  f"the policy ({run.name}/) at once, as two processes")
     runs = {"gaze": gaze_run, "policy": run}
-    if all((r / "run.json").is_file() for r in runs.values()):
-        print(f"using the finished training runs in {gaze_run} and {run} (delete them to retrain)")
-        trained = {part: json.loads((r / "run.json").read_text()) for part, r in runs.items()}
-    else:
-        model_cfg = preset(cfg.preset).override(cfg.overrides)
-        policy_cfg = preset(cfg.preset).override([*cfg.policy_overrides, *cfg.overrides])
-        trained = train_apart(model_cfg, data, runs, {"gaze": cfg.gaze_epochs, "policy": cfg.epochs},
-                              cfg.train_steps, cfg.device, cfg.threads, progress, policy_cfg)
+    with pipe.stage("train", f"training the {cfg.preset} preset: the gaze predictor ({gaze_run.name}/) "
+                    f"and the policy ({run.name}/) at once, as two processes") as stage:
+        if all_finished(runs.values()):
+            print(f"using the finished training runs in {gaze_run} and {run} (delete them to retrain)")
+            trained = {part: json.loads((r / "run.json").read_text()) for part, r in runs.items()}
+            stage.reused()
+        else:
+            model_cfg = preset(cfg.preset).override(cfg.overrides)
+            policy_cfg = preset(cfg.preset).override([*cfg.policy_overrides, *cfg.overrides])
+            trained = train_apart(model_cfg, data, runs, {"gaze": cfg.gaze_epochs, "policy": cfg.epochs},
+                                  cfg.train_steps, cfg.device, cfg.threads, progress, policy_cfg)
     result = trained["policy"]
-    timings["train_s"] = time.perf_counter() - t
 
-    t = _stage(3, f"evaluating the policy and the scripted expert on {cfg.eval_episodes} "
-                  "unseen episodes per task")
-    facts = training_facts(data)
-    horizons = task_horizons(facts.lengths) if cfg.max_steps is None else dict.fromkeys(tasks, cfg.max_steps)
-    specs = episode_specs(tasks, cfg.eval_episodes, horizons=horizons)
-    check_disjoint(specs, facts.seeds)
-    agents = [AgentSpec("daa", "daa", str(run), gaze_run=str(gaze_run)), AgentSpec("expert", "expert")]
-    reference = usable_reference(cfg.reference, cfg.height, cfg.width, facts.controller_kp)
-    if reference is not None:
-        agents.insert(1, AgentSpec("reference", "daa", str(reference)))
-    runner = RunnerConfig(height=cfg.height, width=cfg.width, workers=cfg.workers,
-                          controller_kp=facts.controller_kp or RunnerConfig.controller_kp,
-                          videos_per_task=cfg.videos, device=cfg.device)
-    meta = {"run": str(run), "gaze predictor": str(gaze_run), "training data": str(data),
-            "preset": cfg.preset, "training steps": result.get("steps"),
-            "training epochs": result.get("epochs"),
-            "gaze training steps": trained["gaze"].get("steps"),
-            "gaze training epochs": trained["gaze"].get("epochs"),
-            "training episodes per task": cfg.train_episodes, "mode source": "fovea rule"}
-    results = evaluate(agents, specs, runner, ev, meta, progress=progress)
-    timings["eval_s"] = time.perf_counter() - t
+    with pipe.stage("eval", f"evaluating the policy and the scripted expert on {cfg.eval_episodes} "
+                    "unseen episodes per task", resumes=False):
+        agents = [AgentSpec("daa", "daa", str(run), gaze_run=str(gaze_run)), AgentSpec("expert", "expert")]
+        plan = plan_evaluation(agents, tasks, cfg.eval_episodes, horizon=cfg.max_steps, data=data,
+                               workers=cfg.workers, videos=cfg.videos, device=cfg.device)
+        reference = usable_reference(cfg.reference, plan.runner.height, plan.runner.width,
+                                     plan.runner.controller_kp)
+        if reference is not None:
+            agents.insert(1, AgentSpec("reference", "daa", str(reference)))
+        meta = {"run": str(run), "gaze predictor": str(gaze_run), "preset": cfg.preset,
+                "training steps": result.get("steps"), "training epochs": result.get("epochs"),
+                "gaze training steps": trained["gaze"].get("steps"),
+                "gaze training epochs": trained["gaze"].get("epochs"),
+                "training episodes per task": cfg.train_episodes, "mode source": "fovea rule", **plan.meta}
+        results = evaluate(agents, plan.specs, plan.runner, ev, meta, progress=progress)
 
-    t = _stage(4, "writing the report")
-    report = render_report(ev)
-    timings["report_s"] = time.perf_counter() - t
-    timings["total_s"] = time.perf_counter() - t_all
+    with pipe.stage("report", "writing the report", resumes=False):
+        report = render_report(ev)
 
     rates = {a.name: rate_of(r for r in results if r.agent == a.name).to_dict() for a in agents}
+    timings = {f"{name}_s": s for name, s in pipe.wall_s().items()}
+    timings["total_s"] = round(sum(timings.values()), 1)  # the stages' own work, resumes summed
+    timings["this_run_s"] = round(time.perf_counter() - t_all, 1)
     doc = {"config": {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(cfg).items()},
            "training": {k: result.get(k) for k in ("steps", "epochs", "train_loss", "val_loss",
                                                    "samples_per_s", "stopped")},
            "gaze_training": {k: trained["gaze"].get(k) for k in ("steps", "epochs", "train_loss",
                                                                  "val_loss", "samples_per_s", "stopped")},
-           "success": rates, "timings_s": {k: round(v, 1) for k, v in timings.items()},
-           "report": str(report)}
+           "success": rates, "timings_s": timings, "report": str(report)}
     (out / "demo.json").write_text(json.dumps(doc, indent=1) + "\n")
     print("\n" + headline(results, [a.name for a in agents]).replace("**", ""))
     print(f"report: {report}  (total {timings['total_s'] / 60:.1f} min)")
@@ -203,27 +186,24 @@ def usable_reference(path: Path | None, height: int, width: int,
                      controller_kp: float | None = None) -> Path | None:
     """`path` if it holds a trained run for images of height x width and arms of stiffness
     `controller_kp` (None: any), else None (and why)."""
+    from daa.data.facts import run_facts
+
     if path is None:
         return None
-    cfg_file = Path(path) / "config.json"
-    if not cfg_file.is_file():
+    if not (Path(path) / "config.json").is_file():
         print(f"no reference policy in {path}: evaluating the fresh policy and the expert only")
         return None
-    prov = Path(path) / "provenance.json"
-    facts = json.loads(prov.read_text()) if prov.is_file() else {}
-    size = facts.get("image_size")
-    if size is not None and list(size) != [height, width]:
-        print(f"the reference policy in {path} was trained on {size[1]}x{size[0]} images, "
+    facts = run_facts(path)
+    if facts is not None and facts.size != (height, width):
+        print(f"the reference policy in {path} was trained on {facts.size[1]}x{facts.size[0]} images, "
               f"the demo renders {width}x{height}: not evaluated")
         return None
-    kp = facts.get("data", {}).get("controller_kp", LEGACY_CONTROLLER_KP)
+    kp = facts.controller_kp if facts is not None and facts.controller_kp else LEGACY_CONTROLLER_KP
     if controller_kp is not None and kp != controller_kp:
         print(f"the reference policy in {path} was trained on arms of stiffness {kp}, the "
               f"demo simulates {controller_kp}: not evaluated")
         return None
     return Path(path)
-
-
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -313,16 +313,10 @@ def run_experiment(cfg: ExperimentConfig, progress: bool = True) -> dict:
     """The four stages; returns (and writes to `out/NAME/experiment.json`) what they gave."""
     from daa.data.facts import training_facts
     from daa.eval.agents import AgentSpec
-    from daa.eval.controller import ControllerConfig
-    from daa.eval.experiments import (
-        EVAL_SEED_BASE,
-        check_disjoint,
-        episode_specs,
-        task_horizons,
-    )
-    from daa.eval.runner import RunnerConfig
+    from daa.eval.experiments import EVAL_SEED_BASE
+    from daa.eval.setup import plan_evaluation
+    from daa.pipeline import Pipeline, all_finished, generate_demonstrations
     from daa.sim import BASE_TASKS, TASKS
-    from daa.sim.generate import generate
 
     logging.getLogger("robosuite_logs").setLevel(logging.ERROR)
     budget = BUDGETS[cfg.budget]
@@ -332,21 +326,18 @@ def run_experiment(cfg: ExperimentConfig, progress: bool = True) -> dict:
         raise UnknownNameError("task", unknown[0], TASKS)
     exp = experiment(cfg.name, tasks)
     out = cfg.out
-    (out / cfg.name).mkdir(parents=True, exist_ok=True)
+    pipe = Pipeline(out / cfg.name, 4)
     data, runs_dir, eval_dir = out / "data", out / "runs", out / "eval"
 
-    print(f"[1/4] {budget.train_episodes} expert demonstrations per task ({', '.join(tasks)}) "
-          f"at {budget.width}x{budget.height}", flush=True)
-    summary = generate(data, list(tasks), budget.train_episodes, workers=cfg.workers, seed=cfg.seed,
-                       height=budget.height, width=budget.width, progress=progress,
-                       noise=budget.noise, command=" ".join(["daa", *sys.argv[1:]]))
-    for line in summary.errors[:5]:
-        print(f"error: {line}")
-    facts = training_facts(data)
-    lengths = [n for group in facts.lengths.values() for n in group]
+    with pipe.stage("generate", f"{budget.train_episodes} expert demonstrations per task "
+                    f"({', '.join(tasks)}) at {budget.width}x{budget.height}") as stage:
+        generate_demonstrations(stage, data, list(tasks), budget.train_episodes, workers=cfg.workers,
+                                seed=cfg.seed, height=budget.height, width=budget.width,
+                                noise=budget.noise, command=" ".join(["daa", *sys.argv[1:]]),
+                                progress=progress)
+    lengths = [n for group in training_facts(data).lengths.values() for n in group]
     data_facts = {"episodes": len(lengths), "frames": sum(lengths)}
 
-    print(f"[2/4] training {len(exp.runs)} policies and the gaze predictor in {runs_dir}", flush=True)
     jobs = {"gaze": (runs_dir / "gaze", _plan_doc(run_config(budget, None, runs_dir), "gaze",
                                                   data_facts, budget.train_steps))}
     for plan in exp.runs:
@@ -354,49 +345,48 @@ def run_experiment(cfg: ExperimentConfig, progress: bool = True) -> dict:
             jobs[plan.name] = (runs_dir / plan.name, _plan_doc(run_config(budget, plan, runs_dir), "policy",
                                                                data_facts, budget.train_steps))
     peers = {p.name: (runs_dir / p.name, p.trainer) for p in exp.runs if p.trainer != "daa"}
-    if peers:
-        from daa.peers import lerobot_bin
+    with pipe.stage("train", f"training {len(exp.runs)} policies and the gaze predictor in {runs_dir}") as stage:
+        if peers:
+            from daa.peers import lerobot_bin
 
-        lerobot_bin("lerobot-train")  # before any training: the peers need the side env
-    trained = train_runs(jobs, data, cfg.device, cfg.workers, progress)
-    from daa.train.checkpoint import link_gaze_run
+            lerobot_bin("lerobot-train")  # before any training: the peers need the side env
+        if all_finished(run for run, _doc in jobs.values()) and all_finished(r for r, _k in peers.values()):
+            stage.reused()
+        trained = train_runs(jobs, data, cfg.device, cfg.workers, progress)
+        from daa.train.checkpoint import link_gaze_run
 
-    for run, doc in jobs.values():
-        if doc["part"] == "policy":
-            link_gaze_run(run, runs_dir / "gaze")
-    if peers:
-        trained |= _train_peers(peers, trained, budget, data, runs_dir, cfg.device)
+        for run, doc in jobs.values():
+            if doc["part"] == "policy":
+                link_gaze_run(run, runs_dir / "gaze")
+        if peers:
+            trained |= _train_peers(peers, trained, budget, data, runs_dir, cfg.device)
 
-    print("[3/4] evaluating every agent on the same held-out seeds", flush=True)
-    horizons = (task_horizons(facts.lengths) if budget.max_steps is None
-                else dict.fromkeys(tasks, budget.max_steps))
-    eval_tasks = exp.tasks or tasks
-    specs = episode_specs(eval_tasks, cfg.eval_episodes or budget.eval_episodes, exp.variations,
-                          EVAL_SEED_BASE if cfg.seed_base is None else cfg.seed_base, horizons)
-    check_disjoint(specs, facts.seeds)
-    runner = RunnerConfig(height=budget.height, width=budget.width, workers=cfg.workers,
-                          controller_kp=facts.controller_kp or RunnerConfig.controller_kp,
-                          videos_per_task=cfg.videos, device=cfg.device, controller=ControllerConfig())
-    gaze_run = str(runs_dir / "gaze")
-    parts = []  # (folder, agent spec, episode specs)
-    for agent in exp.agents:
-        for task, run in agent.runs:
-            chosen = [s for s in specs if task in ("*", s.task)]
-            folder = eval_dir / agent.name / ("" if task == "*" else task)
-            if run in peers:
-                from daa.peers import policy_dir
+    with pipe.stage("eval", "evaluating every agent on the same held-out seeds", resumes=False):
+        gaze_run = str(runs_dir / "gaze")
+        agents = []  # (task, agent spec)
+        for agent in exp.agents:
+            for task, run in agent.runs:
+                if run in peers:
+                    from daa.peers import policy_dir
 
-                spec = AgentSpec(agent.name, "lerobot", str(policy_dir(runs_dir / run)))
-            else:
-                spec = AgentSpec(agent.name, "daa", str(runs_dir / run), gaze_run=gaze_run)
-            parts.append((folder, spec, chosen))
-    if cfg.expert:
-        parts.append((eval_dir / "expert", AgentSpec("expert", "expert"), specs))
-    results = [r for folder, agent, chosen in parts
-               for r in _evaluate_part(out / cfg.name, folder, agent, chosen, runner, progress)]
+                    spec = AgentSpec(agent.name, "lerobot", str(policy_dir(runs_dir / run)))
+                else:
+                    spec = AgentSpec(agent.name, "daa", str(runs_dir / run), gaze_run=gaze_run)
+                agents.append((task, spec))
+        plan = plan_evaluation([a for _t, a in agents], exp.tasks or tasks,
+                               cfg.eval_episodes or budget.eval_episodes, experiments=exp.variations,
+                               seed_base=EVAL_SEED_BASE if cfg.seed_base is None else cfg.seed_base,
+                               horizon=budget.max_steps, data=data, workers=cfg.workers,
+                               videos=cfg.videos, device=cfg.device)
+        parts = [(eval_dir / a.name / ("" if task == "*" else task), a,
+                  [s for s in plan.specs if task in ("*", s.task)]) for task, a in agents]
+        if cfg.expert:
+            parts.append((eval_dir / "expert", AgentSpec("expert", "expert"), plan.specs))
+        results = [r for folder, agent, chosen in parts
+                   for r in _evaluate_part(out / cfg.name, folder, agent, chosen, plan.runner, progress)]
 
-    print("[4/4] writing results.json, table.md and report.md", flush=True)
-    doc = write_outputs(out / cfg.name, results, exp, cfg, budget, trained)
+    with pipe.stage("report", "writing results.json, table.md and report.md", resumes=False):
+        doc = write_outputs(out / cfg.name, results, exp, cfg, budget, trained)
     print((out / cfg.name / "table.md").read_text())
     return doc
 

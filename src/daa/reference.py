@@ -23,7 +23,6 @@ import platform
 import shutil
 import subprocess
 import sys
-import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -211,9 +210,8 @@ def run_reference(cfg: ReferenceConfig, argv: list[str] | None = None, progress:
     import torch
 
     from daa.config import preset
-    from daa.data.facts import training_facts
+    from daa.pipeline import Pipeline, all_finished, generate_demonstrations
     from daa.sim import BASE_TASKS
-    from daa.sim.generate import generate
     from daa.train.apart import Training, train_parallel
 
     commit = git_commit()  # what runs is the code of the start, not of the end
@@ -224,48 +222,49 @@ def run_reference(cfg: ReferenceConfig, argv: list[str] | None = None, progress:
     seeds = [model_cfg.train.seed + k for k in range(1, cfg.members)]
     members = {f"seed{s}": cfg.out / f"run-seed{s}" for s in seeds}
     found = [p.name for p in (data, run, gaze_run, *members.values()) if p.exists()]
-    cfg.out.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
-    summary = generate(data, tasks, cfg.train_episodes, workers=cfg.workers, seed=cfg.seed,
-                       height=cfg.height, width=cfg.width, progress=progress, noise=cfg.noise,
-                       command=command)
-    print(summary.table())
-    t_gen = time.perf_counter() - t0
-    t1 = time.perf_counter()
+    pipe = Pipeline(cfg.out, 3 if cfg.ship is not None else 2)
+    with pipe.stage("generate", f"{cfg.train_episodes} expert demonstrations per task "
+                    f"({', '.join(tasks)}) at {cfg.width}x{cfg.height}") as stage:
+        generate_demonstrations(stage, data, tasks, cfg.train_episodes, workers=cfg.workers, seed=cfg.seed,
+                                height=cfg.height, width=cfg.width, noise=cfg.noise, command=command,
+                                progress=progress)
     trainings = {"policy": Training(model_cfg, run, "policy", cfg.epochs),
                  "gaze": Training(model_cfg, gaze_run, "gaze", cfg.gaze_epochs)}
     for s in seeds:
         trainings[f"seed{s}"] = Training(model_cfg.override([f"train.seed={s}"]), members[f"seed{s}"],
                                          "policy", cfg.epochs)
-    trained = train_parallel(trainings, data, cfg.processes, device=cfg.device, threads=cfg.threads,
-                             progress=progress)
+    with pipe.stage("train", f"training the gaze predictor and {cfg.members} policies, "
+                    f"{cfg.processes} at once") as stage:
+        if all_finished(t.run for t in trainings.values()):
+            stage.reused()
+        trained = train_parallel(trainings, data, cfg.processes, device=cfg.device, threads=cfg.threads,
+                                 progress=progress)
     result = trained["policy"]
-    t_train = time.perf_counter() - t1
     member_facts = {f"seed{s}": {"seed": s, **{k: trained[f"seed{s}"].get(k) for k in FACTS}} for s in seeds}
     provenance = {
         "commit": commit,
         "command": command,
         "recipe": {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(cfg).items()},
         "data": {"tasks": tasks, "episodes_per_task": cfg.train_episodes, "seed": cfg.seed,
-                 "noise_m": cfg.noise, "controller_kp": training_facts(data).controller_kp},
-        "image_size": [cfg.height, cfg.width],
+                 "noise_m": cfg.noise},
         "training": {k: result.get(k) for k in FACTS},
         "gaze_training": {k: trained["gaze"].get(k) for k in FACTS},
         "members": member_facts,
         "resumed": found,
         "torch_version": torch.__version__,
-        "wall_time_s": {"generate": round(t_gen, 1), "train": round(t_train, 1)},
+        "wall_time_s": pipe.wall_s(),
         "machine": machine(),
-    }
-    if cfg.ship is not None:
+    }  # what the policy learned from (image size, stiffness, seeds, lengths) is run.json's `data`
+    if cfg.ship is None:
+        (run / "provenance.json").write_text(json.dumps(provenance, indent=1) + "\n")
+        return provenance
+    with pipe.stage("ship", f"shipping the reference to {cfg.ship}", resumes=False):
         dest = ship(run, cfg.ship, provenance, gaze_run, members)
         from daa.eval.card import write_card
 
         write_card(dest)  # `daa card DEST --eval ...` adds its evaluations
         size = sum(f.stat().st_size for f in dest.rglob("*") if f.is_file())
         print(f"reference policy: {dest} ({size / 2**20:.1f} MiB)")
-    else:
-        (run / "provenance.json").write_text(json.dumps(provenance, indent=1) + "\n")
     return provenance
 
 

@@ -19,20 +19,23 @@ tags: [robotics, imitation-learning, dual-arm, gaze, foveated-vision, mujoco]
 """
 
 
-def provenance_section(prov: dict) -> str:
-    """Where a shipped model came from, from its `provenance.json`."""
+def provenance_section(prov: dict, facts=None) -> str:
+    """Where a shipped model came from, from its `provenance.json` and what it learned from
+    (its `TrainingFacts`; older models kept the image size and stiffness in the provenance)."""
     data = prov.get("data") or {}
+    size = list(facts.size) if facts is not None else prov.get("image_size", [])
+    kp = facts.controller_kp if facts is not None and facts.controller_kp else data.get("controller_kp", "?")
     machine = prov.get("machine") or {}
     wall = prov.get("wall_time_s") or {}
     rows = [("command", f"`{prov.get('command', '?')}`"), ("commit", f"`{prov.get('commit', '?')}`"),
             ("demonstrations", f"{data.get('episodes_per_task', '?')} per task of "
                                f"{', '.join(data.get('tasks', [])) or '?'} (seed {data.get('seed', '?')}, "
-                               f"{data.get('noise_m', '?')} m command noise, arm stiffness {data.get('controller_kp', '?')})"),
-            ("images", "x".join(str(v) for v in reversed(prov.get("image_size", []))) or "?"),
+                               f"{data.get('noise_m', '?')} m command noise, arm stiffness {kp})"),
+            ("images", "x".join(str(v) for v in reversed(size)) or "?"),
             ("ensemble", f"{1 + len(prov.get('members') or {})} policies trained alike, averaged each step"),
             ("machine", f"{machine.get('cpus', '?')} CPU cores, torch {machine.get('torch', '?')}, "
                         f"GPU {machine.get('cuda') or 'none'}"),
-            ("wall time of the shipping invocation (s)", ", ".join(f"{k} {v}" for k, v in wall.items()) or "?"),
+            ("wall time of each stage's work (s)", ", ".join(f"{k} {v}" for k, v in wall.items()) or "?"),
             ("stages found done and resumed", ", ".join(prov.get("resumed") or []) or "none")]
     return "## Provenance\n\n| | |\n|---|---|\n" + "".join(f"| {k} | {v} |\n" for k, v in rows)
 
@@ -73,7 +76,9 @@ def write_card(folder: str | Path, evaluations: dict[str, list[Path]] | None = N
     extra = ""
     if prov_file.is_file():
         try:
-            extra += "\n" + provenance_section(json.loads(prov_file.read_text()))
+            from daa.data.facts import run_facts
+
+            extra += "\n" + provenance_section(json.loads(prov_file.read_text()), run_facts(folder))
         except json.JSONDecodeError as e:
             raise ConfigError(f"{prov_file}: not JSON ({e})") from e
     if evaluations:

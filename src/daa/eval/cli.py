@@ -134,16 +134,11 @@ def controller_settings(items: list[str]):
     return config, annotator
 
 
-LEARNED = ("daa", "expert-gaze")
-"""Agent kinds that act from a daa training run (and take a mode source)."""
-
-
 def run_eval(args: argparse.Namespace) -> int:
-    from daa.data.facts import training_facts
     from daa.eval.agents import AGENT_SYNTAX, parse_agent
-    from daa.eval.experiments import check_disjoint, episode_specs, replay_specs, task_horizons
     from daa.eval.report import render_report
-    from daa.eval.runner import RunnerConfig, acts_from, evaluate
+    from daa.eval.runner import acts_from, evaluate
+    from daa.eval.setup import LEARNED, plan_evaluation
     from daa.outdir import prepare_out_dir
     from daa.sim import BASE_TASKS, TASKS
     from daa.train.distributed import check_device
@@ -184,34 +179,14 @@ def run_eval(args: argparse.Namespace) -> int:
     if args.threads < 0:
         raise ConfigError(f"--threads must be >= 0, got {args.threads}")
     check_device(args.device, "--device")
-    data_facts = training_facts(args.data) if args.data is not None else None
-    facts = data_facts if replaying else _learned_facts(agents, data_facts, args.data)
+    plan = plan_evaluation(agents, tasks, args.episodes, experiments=args.experiments,
+                           seed_base=args.seed_base, horizon=args.horizon, data=args.data,
+                           workers=args.workers, threads=args.threads, videos=args.videos,
+                           device=args.device, controller=controller)
     prepare_out_dir(args.out, "--out")
-
-    horizons = task_horizons(facts.lengths) if facts is not None and facts.lengths else {}
-    if args.horizon is not None:
-        horizons = dict.fromkeys(tasks, args.horizon)
-    if replaying:
-        from daa.data.reader import DaaDataset
-
-        specs = replay_specs(DaaDataset(args.data), tasks, args.episodes)
-    else:
-        specs = episode_specs(tasks, args.episodes, args.experiments, args.seed_base, horizons)
-        for f in (facts, data_facts):
-            if f is not None:
-                check_disjoint(specs, f.seeds)
-    size = facts.size if facts is not None else (RunnerConfig.height, RunnerConfig.width)
-    kp = facts.controller_kp if facts is not None and facts.controller_kp else RunnerConfig.controller_kp
-    config = RunnerConfig(height=size[0], width=size[1], controller_kp=kp, workers=args.workers,
-                          torch_threads=args.threads, videos_per_task=args.videos,
-                          device=args.device, controller=controller)
-    meta: dict = {"run": ", ".join(acts_from(a) for a in agents if a.kind not in ("expert", "oracle")),
-                  "mode source": annotator or "fovea rule", "arm stiffness (kp)": kp,
-                  "fixation hold": controller.fixation_frac,
-                  "global steps per plan": controller.max_horizon or "all"}
-    if args.data is not None:
-        meta["training data"] = str(args.data)
-    results = evaluate(agents, specs, config, args.out, meta, progress=not args.no_progress)
+    meta = {"run": ", ".join(acts_from(a) for a in agents if a.kind not in ("expert", "oracle")),
+            "mode source": annotator or "fovea rule", **plan.meta}
+    results = evaluate(agents, plan.specs, plan.runner, args.out, meta, progress=not args.no_progress)
     report = render_report(args.out)
     summary = {}
     for a in agents:
@@ -231,46 +206,3 @@ def run_report(args: argparse.Namespace) -> int:
 
     print(render_report(args.dir, args.videos))
     return 0
-
-
-def _learned_facts(agents, data_facts, data_dir):
-    """The facts of what the agents learned from: their runs' own (`run.json`'s `data`, a
-    shipped model's `provenance.json`, a LeRobot policy's image size), one for all of them;
-    `--data`'s where no run records its own (then a warning where neither does: the
-    default size may not be the policy's)."""
-    import sys
-
-    from daa.data.facts import TrainingFacts, run_facts
-
-    learned = {}
-    for a in agents:
-        if a.kind in LEARNED:
-            f = run_facts(a.run_dir)
-        elif a.kind == "lerobot":
-            from daa.eval.lerobot_agent import trained_size
-
-            size = trained_size(a.run_dir)
-            f = TrainingFacts(size, frozenset(), {}) if size else None
-        else:
-            continue
-        if f is not None:
-            learned[a.run_dir] = f
-    if len({f.size for f in learned.values()}) > 1:
-        listed = ", ".join(f"{run} {f.size[1]}x{f.size[0]}" for run, f in learned.items())
-        raise ConfigError(f"the agents were trained at different image sizes ({listed}): "
-                          "evaluate them apart")
-    if not learned:
-        if data_facts is None and any(a.kind in (*LEARNED, "remote") for a in agents):
-            print("warning: no run here records the image size it was trained at (runs trained "
-                  "before run.json kept it): rendering 640x360; give --data DATA it learned from",
-                  file=sys.stderr)
-        return data_facts
-    run, facts = next(iter(learned.items()))
-    if data_facts is not None and data_facts.size != facts.size:
-        raise ConfigError(f"--data {data_dir} holds {data_facts.size[1]}x{data_facts.size[0]} images, "
-                          f"but {run} was trained at {facts.size[1]}x{facts.size[0]}: give the data it "
-                          "learned from")
-    if data_facts is not None and not facts.lengths:  # a shipped model keeps no lengths or seeds
-        facts = replace(facts, seeds=data_facts.seeds, lengths=data_facts.lengths,
-                        controller_kp=facts.controller_kp or data_facts.controller_kp)
-    return facts
