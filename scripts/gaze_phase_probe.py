@@ -44,7 +44,7 @@ def main() -> None:
     torch.set_num_threads(1)
     cfg, gaze, _policy, nrm, language = load_models(args.run, "cpu")
     store = ViewStore(args.store)
-    side = store.settings.side_frac  # fovea side as a fraction of the image width
+    side = store.settings.fovea.side_frac  # fovea side as a fraction of the image width
     width, height = store.info["image_width"], store.info["image_height"]
     table = language.encode(list(store.tasks))
     errors: dict[tuple[str, int], list[float]] = defaultdict(list)

@@ -16,6 +16,7 @@ from daa.config import (
     preset,
 )
 from daa.errors import ConfigError, UnknownNameError
+from daa.fovea import Fovea
 
 
 @pytest.mark.parametrize("name", PRESETS)
@@ -138,9 +139,10 @@ def test_backbone_is_one_nested_config_in_gaze_policy_and_annotator():
 
 def test_old_annotator_configs_with_flat_backbone_fields_still_load():
     old = {"backbone": "tf_efficientnetv2_b0", "backbone_channels": 0.5, "backbone_depth": 0.5,
-           "pretrained_path": "", "fovea_size": 32}
+           "pretrained_path": "", "fovea_size": 32, "side_frac": 0.25}
     cfg = dataclass_from_dict(AnnotatorConfig, old, "annotator")
-    assert cfg.backbone == BackboneConfig("tf_efficientnetv2_b0", 0.5, 0.5) and cfg.fovea_size == 32
+    assert cfg.backbone == BackboneConfig("tf_efficientnetv2_b0", 0.5, 0.5)
+    assert cfg.fovea == Fovea(side_frac=0.25, size=32)  # the flat fovea fields too
 
 
 def test_override_reaches_nested_fields():

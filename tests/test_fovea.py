@@ -1,11 +1,15 @@
 import numpy as np
+import pytest
 import torch
 
 from daa.data.schema import CameraIntrinsics, StereoCalibration
+from daa.data.views import ViewSettings
+from daa.errors import ConfigError
 from daa.fovea import (
     GLOBAL,
     LOCAL,
     SIDE_FRAC,
+    Fovea,
     crop_fovea,
     crop_fovea_pair,
     crop_squares,
@@ -136,12 +140,26 @@ def test_pair_uses_each_eyes_gaze():
 
 
 def test_every_default_fovea_side_is_the_one_constant():
-    from daa.config import AnnotatorConfig, FoveaConfig, preset
-    from daa.data.views import ViewSettings
+    from daa.config import AnnotatorConfig, preset
     from daa.eval.controller import ControllerConfig
     from daa.sim.config import SimConfig
 
-    sides = {FoveaConfig().side_frac, AnnotatorConfig().side_frac, ViewSettings().side_frac,
-             ControllerConfig().side_frac, SimConfig().fovea_frac,
+    sides = {Fovea().side_frac, AnnotatorConfig().fovea.side_frac, ViewSettings().fovea.side_frac,
+             ControllerConfig().fovea.side_frac, SimConfig().fovea_frac,
              *(preset(p).fovea.side_frac for p in ("tiny", "small", "paper"))}
     assert sides == {SIDE_FRAC}
+
+
+def test_one_fovea_value_goes_from_the_config_to_the_views_and_the_controller():
+    from daa.config import preset
+    from daa.eval.controller import ControllerConfig
+    from daa.train.trainer import view_settings
+
+    cfg = preset("tiny").override(["fovea.side_frac=0.3", "fovea.vergence_hold=0.25"])
+    views = view_settings(cfg)
+    assert views.fovea is cfg.fovea
+    assert ViewSettings.from_key(views.key_dict()) == views  # a store's view.json reads back
+    policy = type("Trained", (), {"fovea": cfg.fovea})()
+    assert ControllerConfig().trained_with(policy).fovea == cfg.fovea
+    with pytest.raises(ConfigError, match="fovea.size"):
+        Fovea(size=0)

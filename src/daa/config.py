@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from daa.errors import ConfigError, UnknownNameError
-from daa.fovea import SIDE_FRAC
+from daa.fovea import Fovea
 
 LANGUAGE_ENCODERS = ("minilm", "declutr", "hash")
 LANGUAGE_DIMS = {"minilm": 384, "declutr": 768}
@@ -101,6 +101,18 @@ def _migrate_backbone(d: dict) -> dict:
                 raise ConfigError(f"backbone field given twice: {old} and backbone.{new}")
             nested[new] = flat[old]
     return rest | {"backbone": nested}
+
+
+def _migrate_fovea(d: dict) -> dict:
+    """An annotator config written with the flat `fovea_size` and `side_frac` fields, as
+    one `fovea` section."""
+    d = dict(d)
+    fovea = dict(d.get("fovea") or {"size": 64})
+    if "fovea_size" in d:
+        fovea["size"] = d.pop("fovea_size")
+    if "side_frac" in d:
+        fovea["side_frac"] = d.pop("side_frac")
+    return d | {"fovea": fovea}
 
 
 @dataclass
@@ -192,27 +204,6 @@ class GazeConfig:
     def stride(self) -> int:
         """Backbone stride at which the grid is read out."""
         return self.image_height // self.grid_rows
-
-
-@dataclass
-class FoveaConfig:
-    """The foveated crop taken around the gaze from the full-resolution images."""
-
-    side_frac: float = SIDE_FRAC
-    """Side of the square crop as a fraction of the image width (256 of 1280 px)."""
-    size: int = 256
-    """Side in pixels of the crop as the policy sees it (after resizing)."""
-    vergence_hold: float = 0.5
-    """The right gaze comes from the left one and the fixation's depth, measured where the
-    gaze lands and held while it stays within this fraction of the fovea side
-    (`daa.vergence`); the training views and the controller both use it. 0 measures
-    every step."""
-
-    def __post_init__(self):
-        _fraction("fovea", "side_frac", self.side_frac, 1e-3, 1.0)
-        _positive("fovea", size=self.size)
-        if not 0 <= self.vergence_hold <= 4:
-            raise ConfigError(f"fovea.vergence_hold must be in [0, 4], got {self.vergence_hold!r}")
 
 
 @dataclass
@@ -583,7 +574,7 @@ class DaaConfig:
     """Language encoder."""
     gaze: GazeConfig = field(default_factory=GazeConfig)
     """Gaze predictor."""
-    fovea: FoveaConfig = field(default_factory=FoveaConfig)
+    fovea: Fovea = field(default_factory=Fovea)
     """Foveated crop."""
     policy: PolicyConfig = field(default_factory=PolicyConfig)
     """Policy predictor."""
@@ -704,6 +695,8 @@ def _from_dict(cls: type, d: Any, prefix: str) -> Any:
     hints = typing.get_type_hints(cls)
     if hints.get("backbone") is BackboneConfig:
         d = _migrate_backbone(d)
+    if cls is AnnotatorConfig and ("fovea_size" in d or "side_frac" in d):
+        d = _migrate_fovea(d)
     names = [f.name for f in dataclasses.fields(cls)]
     unknown = [k for k in d if k not in names]
     if unknown:
@@ -796,7 +789,7 @@ def _cpu_preset(backbone: BackboneConfig, gaze: dict, fovea: int, policy: dict,
     return DaaConfig(
         language=LanguageConfig(encoder="minilm", dim=384, max_tokens=32),
         gaze=GazeConfig(backbone=replace(backbone), dropout=0.0, **gaze),
-        fovea=FoveaConfig(size=fovea),
+        fovea=Fovea(size=fovea),
         policy=PolicyConfig(backbone=replace(backbone), gaze_anchor=True, **policy),
         train=train,
     )
@@ -824,7 +817,7 @@ def preset(name: str) -> DaaConfig:
         return DaaConfig(
             language=LanguageConfig(encoder="declutr", dim=768, max_tokens=32),
             gaze=GazeConfig(),
-            fovea=FoveaConfig(),
+            fovea=Fovea(),
             policy=PolicyConfig(),
             train=TrainConfig(batch_size=8, amp=True),  # the paper: batch 8, 30 epochs
         )
@@ -848,11 +841,9 @@ class AnnotatorConfig:
     backbone: BackboneConfig = field(
         default_factory=lambda: BackboneConfig("tf_efficientnetv2_b0", channels=0.25, depth=0.34))
     """The per-frame backbone (one for each input with `both`)."""
-    fovea_size: int = 64
-    """Side in pixels of the fovea crop as the annotator sees it."""
-    side_frac: float = SIDE_FRAC
-    """Side of the fovea crop as a fraction of the image width (as FoveaConfig.side_frac);
-    the view store it reads must have been cut at the same side."""
+    fovea: Fovea = field(default_factory=lambda: Fovea(size=64))
+    """The fovea crop as the annotator sees it (its side must be the one the view store it
+    reads was cut at; its vergence hold is unused: the annotator reads the left crop)."""
     global_height: int = 72
     """Height of the global view as the annotator sees it."""
     global_width: int = 128
@@ -880,15 +871,14 @@ class AnnotatorConfig:
     def __post_init__(self):
         if self.inputs not in ANNOTATOR_INPUTS:
             raise UnknownNameError("annotator inputs", self.inputs, ANNOTATOR_INPUTS)
-        _positive("annotator", fovea_size=self.fovea_size, global_height=self.global_height,
+        _positive("annotator", global_height=self.global_height,
                   global_width=self.global_width, width=self.width, heads=self.heads,
                   layers=self.layers, ffn=self.ffn, window=self.window,
-                  clip_frames=self.clip_frames, side_frac=self.side_frac)
+                  clip_frames=self.clip_frames)
         _divisible("annotator", self.width, self.heads)
         if self.width % 2:
             raise ConfigError(f"annotator.width must be even (sine-cosine time), got {self.width}")
         _fraction("annotator", "dropout", self.dropout, 0.0, 0.9)
-        _fraction("annotator", "side_frac", self.side_frac)
 
     @property
     def uses_fovea(self) -> bool:
@@ -902,12 +892,12 @@ class AnnotatorConfig:
 def annotator_preset(name: str) -> AnnotatorConfig:
     """`tiny` (tests, CPU demo), `small` (CPU measurement) or `paper` (full EfficientNetV2-S)."""
     if name == "tiny":
-        return AnnotatorConfig(fovea_size=32, global_height=36, global_width=64, width=32,
+        return AnnotatorConfig(fovea=Fovea(size=32), global_height=36, global_width=64, width=32,
                                heads=2, ffn=64, dropout=0.0, window=16, clip_frames=64)
     if name == "small":
         return AnnotatorConfig()
     if name == "paper":
-        return AnnotatorConfig(backbone=BackboneConfig("efficientnetv2_s"), fovea_size=256,
+        return AnnotatorConfig(backbone=BackboneConfig("efficientnetv2_s"), fovea=Fovea(),
                                global_height=144, global_width=256, width=256, heads=8,
                                ffn=1024, window=64, clip_frames=256)
     raise UnknownNameError("annotator preset", name, ANNOTATOR_PRESETS)

@@ -3,10 +3,12 @@
 One place for every fact about the fovea, so that recording, training views, the model
 and the controller cannot drift apart:
 
-- `SIDE_FRAC`, the default side of the fovea square as a fraction of the image width (the
-  paper's 256 of 1280 px). Code that has a run's config (`FoveaConfig.side_frac`) or a
-  view store (`ViewSettings.side_frac`) reads the side from it; this constant is only the
-  default those configs start from.
+- `Fovea`, the one value of what a fovea is: its side as a fraction of the image width
+  (the paper's 256 of 1280 px), its size in pixels as a network sees it, and the vergence
+  hold that derives the right gaze. A run's config holds one (`DaaConfig.fovea`), and the
+  same value goes to its training views (`ViewSettings.fovea`), the controller
+  (`ControllerConfig.fovea`, taken from the policy) and the annotator
+  (`AnnotatorConfig.fovea`), so none of them can crop at another side.
 - The crop in two forms of one sampling: `crop_squares` on numpy uint8 frames (training
   views, the policies at test time, the annotator) and `crop_fovea` on batched torch
   tensors on the model's device (no per-sample loop). Both build the same sampling grid
@@ -25,10 +27,12 @@ torch is imported on first use of a crop: the experts use the rule without it.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from daa.errors import ConfigError
 from daa.geometry import inside_fovea, invert_transform, normalize_pixels, project_points
 from daa.rig import ARM_OFFSET, ARMS, StereoCalibration
 
@@ -36,8 +40,34 @@ if TYPE_CHECKING:
     import torch
 
 SIDE_FRAC = 0.2
-"""Default fovea side as a fraction of the image width (256 of 1280 px in the paper); the
-one definition every config's default refers to."""
+"""Default fovea side as a fraction of the image width (256 of 1280 px in the paper)."""
+
+
+@dataclass(frozen=True)
+class Fovea:
+    """The foveated crop taken around the gaze from the full-resolution images."""
+
+    side_frac: float = SIDE_FRAC
+    """Side of the square crop as a fraction of the image width (256 of 1280 px)."""
+    size: int = 256
+    """Side in pixels of the crop as the network sees it (after resizing)."""
+    vergence_hold: float = 0.5
+    """The right gaze comes from the left one and the fixation's depth, measured where the
+    gaze lands and held while it stays within this fraction of the fovea side
+    (`daa.vergence`); the training views and the controller both use it. 0 measures
+    every step."""
+
+    def __post_init__(self):
+        if not 1e-3 <= self.side_frac <= 1.0:
+            raise ConfigError(f"fovea.side_frac must be in [0.001, 1], got {self.side_frac!r}")
+        if isinstance(self.size, bool) or not isinstance(self.size, int) or self.size < 1:
+            raise ConfigError(f"fovea.size must be a positive integer, got {self.size!r}")
+        if not 0 <= self.vergence_hold <= 4:
+            raise ConfigError(f"fovea.vergence_hold must be in [0, 4], got {self.vergence_hold!r}")
+
+    def side_px(self, width: int) -> float:
+        """Side of the crop in pixels of an image `width` wide."""
+        return self.side_frac * width
 
 GLOBAL, LOCAL = 0, 1
 """The two dual-action modes (the `dual_action` column's values)."""

@@ -14,7 +14,7 @@ from daa.models.annotator import Annotator
 def _outputs(model: Annotator) -> torch.Tensor:
     cfg = model.cfg
     g = torch.Generator().manual_seed(0)
-    fovea = torch.randint(0, 256, (1, 5, 3, cfg.fovea_size, cfg.fovea_size), generator=g,
+    fovea = torch.randint(0, 256, (1, 5, 3, cfg.fovea.size, cfg.fovea.size), generator=g,
                           dtype=torch.uint8)
     with torch.no_grad():
         return model(fovea=fovea, frames=torch.arange(5)[None])

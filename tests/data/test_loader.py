@@ -20,6 +20,7 @@ from daa.data.normalize import Normalizer
 from daa.data.schema import ACTION, DUAL_ACTION, GAZE, STATE, EpisodeMeta, Schema
 from daa.data.views import ViewSettings, ViewStore, build_views
 from daa.errors import ConfigError, DatasetError
+from daa.fovea import Fovea
 
 TASKS = ["grasp the red nut", "place the cup", "grasp the blue bolt"]
 GROUPS = ["grasp", "place", "grasp"]
@@ -61,7 +62,7 @@ class FakeDataset:
 @pytest.fixture(scope="module")
 def store_path(tmp_path_factory):
     ds = FakeDataset(tmp_path_factory.mktemp("ds"))
-    return build_views(ds, ViewSettings(global_height=16, global_width=32, size=8, margin=0.5), progress=False)
+    return build_views(ds, ViewSettings(global_height=16, global_width=32, fovea=Fovea(size=8), margin=0.5), progress=False)
 
 
 def samples(store_path, **kw):

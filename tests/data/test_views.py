@@ -17,6 +17,7 @@ from daa.data.schema import (
 from daa.data.targets import episode_targets
 from daa.data.views import ViewSettings, ViewStore, build_views, view_dir
 from daa.errors import DatasetError
+from daa.fovea import Fovea
 
 
 class FakeDataset:
@@ -60,7 +61,8 @@ class FakeDataset:
         return EpisodeMeta(task_group="grasp" if ep % 2 == 0 else "place")
 
 
-SETTINGS = ViewSettings(global_height=16, global_width=32, side_frac=0.25, size=8, margin=0.5, chunk=3)
+SETTINGS = ViewSettings(global_height=16, global_width=32, fovea=Fovea(side_frac=0.25, size=8), margin=0.5,
+                        chunk=3)
 
 
 def test_build_views_stores_every_frame_and_the_target_indices(tmp_path):

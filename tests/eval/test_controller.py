@@ -18,7 +18,7 @@ from daa.eval.controller import (
     RobotInterface,
 )
 from daa.eval.depth import depth_from_stereo
-from daa.fovea import GLOBAL, LOCAL
+from daa.fovea import GLOBAL, LOCAL, Fovea
 
 W, H = 128, 72
 EYE = tuple(tuple(float(v) for v in row) for row in np.eye(4))
@@ -225,7 +225,7 @@ def test_stereo_matching_recovers_depth_of_a_shifted_texture():
 
 def test_controller_config_rejects_bad_values():
     with pytest.raises(ConfigError, match="side_frac"):
-        ControllerConfig(side_frac=0.0)
+        ControllerConfig(fovea=Fovea(side_frac=0.0))
 
 
 def test_fixation_hold_ignores_drift_inside_the_fovea_and_follows_a_saccade():

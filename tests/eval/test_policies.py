@@ -111,7 +111,7 @@ def test_an_ensemble_acts_on_the_mean_of_its_members_plans_and_looks_with_the_fi
     assert isinstance(ens, EnsemblePolicy) and len(ens.members) == 2
     spec = AgentSpec("e-expert-gaze", "expert-gaze", str(runs["policy"]), ensemble=(str(runs["policy-s1"]),))
     assert isinstance(ExpertGazeAgent(spec, "cpu").learned, EnsemblePolicy)  # --expert-gaze keeps it
-    assert ens.side_frac == one.side_frac and ens.looks
+    assert ens.fovea == one.fovea and ens.looks
     obs = _obs(np.random.default_rng(2))
     lang = ens.encode("grasp the red nut")
     assert np.array_equal(ens.gaze(obs, lang), one.gaze(obs, one.encode("grasp the red nut")))

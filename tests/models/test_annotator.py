@@ -20,7 +20,7 @@ def tiny(**kw) -> AnnotatorConfig:
 def inputs(b: int, t: int, cfg: AnnotatorConfig, seed: int = 0) -> dict[str, torch.Tensor]:
     g = torch.Generator().manual_seed(seed)
     return {
-        "fovea": torch.randint(0, 256, (b, t, 3, cfg.fovea_size, cfg.fovea_size), generator=g,
+        "fovea": torch.randint(0, 256, (b, t, 3, cfg.fovea.size, cfg.fovea.size), generator=g,
                                dtype=torch.uint8),
         "global_view": torch.randint(0, 256, (b, t, 3, cfg.global_height, cfg.global_width),
                                      generator=g, dtype=torch.uint8),

@@ -62,7 +62,7 @@ def frames_to_sample(model: Annotator, left: np.ndarray, gaze: np.ndarray) -> di
     out = {"gaze": torch.from_numpy(np.clip(g, 0.0, 1.0).astype(np.float32)),
            "frames": torch.arange(len(left))}
     if cfg.uses_fovea:
-        crops = crop_squares(left, g, cfg.side_frac * left.shape[2], cfg.fovea_size)
+        crops = crop_squares(left, g, cfg.fovea.side_px(left.shape[2]), cfg.fovea.size)
         out["fovea"] = torch.from_numpy(crops).permute(0, 3, 1, 2).contiguous()
     if cfg.uses_global:
         small = resize_frames(left, cfg.global_height, cfg.global_width)

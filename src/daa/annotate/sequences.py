@@ -41,7 +41,7 @@ def labelled_split(n_episodes: int, frac: float = DEFAULT_LABEL_FRAC,
 def view_settings(cfg: AnnotatorConfig, margin: float = 0.25) -> ViewSettings:
     """The training-view store the annotator reads (its own image sizes, room for jitter)."""
     return ViewSettings(global_height=cfg.global_height, global_width=cfg.global_width,
-                        side_frac=cfg.side_frac, size=cfg.fovea_size, margin=margin)
+                        fovea=cfg.fovea, margin=margin)
 
 
 class EpisodeSequences(Dataset):
@@ -74,10 +74,11 @@ class EpisodeSequences(Dataset):
         if self._store is None:
             self._store = ViewStore(self.store_path)
             v = self._store.settings
-            if v.size != self.cfg.fovea_size or abs(v.side_frac - self.cfg.side_frac) > 1e-9:
-                raise DatasetError(self.store_path, f"view store has fovea {v.size} px at "
-                                   f"side {v.side_frac}, the annotator needs {self.cfg.fovea_size} "
-                                   f"px at {self.cfg.side_frac}")
+            have, need = v.fovea, self.cfg.fovea
+            if have.size != need.size or abs(have.side_frac - need.side_frac) > 1e-9:
+                raise DatasetError(self.store_path, f"view store has fovea {have.size} px at "
+                                   f"side {have.side_frac}, the annotator needs {need.size} "
+                                   f"px at {need.side_frac}")
         return self._store
 
     def __len__(self) -> int:
@@ -104,20 +105,21 @@ class EpisodeSequences(Dataset):
         gaze = st["gaze_filled"][idx, :2].astype(np.float32)
         if cfg.uses_fovea:
             v = st.settings
-            room = (v.stored_size - v.size) // 2
+            size = v.fovea.size
+            room = (v.stored_size - size) // 2
             shift = np.zeros((t, 2))
             if self.train and self.jitter > 0 and room > 0:
-                shift = np.clip(np.round(rng.normal(0.0, self.jitter * v.size, (t, 2))), -room, room)
-            fov = np.empty((t, v.size, v.size, 3), np.uint8)
+                shift = np.clip(np.round(rng.normal(0.0, self.jitter * size, (t, 2))), -room, room)
+            fov = np.empty((t, size, size, 3), np.uint8)
             src = st["fovea_left"]
             for i, (g, (dx, dy)) in enumerate(zip(idx, shift.astype(int), strict=True)):
                 ox, oy = room + dx, room + dy
-                fov[i] = src[g, oy:oy + v.size, ox:ox + v.size]
+                fov[i] = src[g, oy:oy + size, ox:ox + size]
             out["fovea"] = _tchw(self._augment(fov, rng))
             # The crop centre moved by the shift: one crop pixel is side_frac * W / size px.
             w, h = st.info["image_width"], st.info["image_height"]
-            gaze = gaze + np.stack([shift[:, 0] * v.side_frac / v.size,
-                                    shift[:, 1] * v.side_frac * w / (v.size * h)], 1)
+            gaze = gaze + np.stack([shift[:, 0] * v.fovea.side_frac / size,
+                                    shift[:, 1] * v.fovea.side_frac * w / (size * h)], 1)
         if cfg.uses_global:
             out["global_view"] = _tchw(self._augment(np.asarray(st["global"][idx]), rng))
         out["gaze"] = torch.from_numpy(np.clip(gaze, 0.0, 1.0).astype(np.float32))

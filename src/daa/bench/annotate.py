@@ -57,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
             torch.cuda.synchronize()
 
     t = args.frames
-    fovea = torch.randint(0, 256, (1, t, 3, cfg.fovea_size, cfg.fovea_size), dtype=torch.uint8, device=dev)
+    fovea = torch.randint(0, 256, (1, t, 3, cfg.fovea.size, cfg.fovea.size), dtype=torch.uint8, device=dev)
     glob = torch.randint(0, 256, (1, t, 3, cfg.global_height, cfg.global_width), dtype=torch.uint8,
                          device=dev)
     gaze = torch.rand(1, t, 2, device=dev)

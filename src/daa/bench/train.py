@@ -100,15 +100,15 @@ def _raw_rate(ds: DaaDataset, settings, n: int) -> float:
     """Samples made straight from the dataset: decode both frames, resize, crop."""
     rng = np.random.default_rng(0)
     idx = rng.choice(ds.num_frames, size=min(n, ds.num_frames), replace=False)
-    side = settings.side_frac * ds.schema.image_width
+    side = settings.fovea.side_px(ds.schema.image_width)
     t = time.perf_counter()
     for i in idx:
         f = ds.frame(int(i), cameras=(IMAGE_LEFT, IMAGE_RIGHT))
         g = fill_gaze(f["gaze"][None])
         left, right = f[IMAGE_LEFT][None], f[IMAGE_RIGHT][None]
         resize_frames(left, settings.global_height, settings.global_width)
-        crop_squares(left, g[:, :2], side, settings.size)
-        crop_squares(right, g[:, 2:], side, settings.size)
+        crop_squares(left, g[:, :2], side, settings.fovea.size)
+        crop_squares(right, g[:, 2:], side, settings.fovea.size)
     return len(idx) / (time.perf_counter() - t)
 
 

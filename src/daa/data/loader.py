@@ -145,7 +145,7 @@ class TrainingSamples(Dataset):
         st, s = self.store, self.settings
         rng = np.random.default_rng([s.seed, epoch, i])
         v = st.settings
-        full, size = v.stored_size, v.size
+        full, size = v.stored_size, v.fovea.size
 
         # Fovea window: a `size` square inside the stored crop, shifted by the jitter.
         room = (full - size) // 2
@@ -165,8 +165,8 @@ class TrainingSamples(Dataset):
             gl, raw_left = shift_view(gl, raw_left, rng, s.gaze_shift)
         # The shift in image fractions: one output pixel is side_frac * W / size image pixels.
         w, h = st.info["image_width"], st.info["image_height"]
-        dx = shift[0] * v.side_frac / size
-        dy = shift[1] * v.side_frac * w / (size * h)
+        dx = shift[0] * v.fovea.side_frac / size
+        dy = shift[1] * v.fovea.side_frac * w / (size * h)
         gaze = st["gaze_filled"][i] + np.array([dx, dy, dx, dy], dtype=np.float32)
 
         aug = augment_params(rng, s.color, s.lighting) if s.color > 0 or s.lighting > 0 else None

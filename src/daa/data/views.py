@@ -45,7 +45,7 @@ from daa.data.schema import (
 )
 from daa.data.targets import fill_gaze, last_global_step
 from daa.errors import DatasetError
-from daa.fovea import SIDE_FRAC, crop_squares, resize_frames
+from daa.fovea import Fovea, crop_squares, resize_frames
 from daa.vergence import FALLBACK_DEPTH, stereo_gaze_track
 
 FORMAT = 3
@@ -71,28 +71,34 @@ class ViewSettings:
     """Height of the stored left global view (the gaze predictor's input)."""
     global_width: int = 256
     """Width of the stored left global view."""
-    side_frac: float = SIDE_FRAC
-    """Fovea side as a fraction of the image width (FoveaConfig.side_frac)."""
-    size: int = 256
-    """Fovea side in pixels as the policy sees it (FoveaConfig.size)."""
+    fovea: Fovea = Fovea()
+    """The fovea the views are cut at (the run config's `fovea`): its side, its size in
+    pixels as the policy sees it, and the vergence hold that derives the right gaze
+    (`policy_gaze`)."""
     margin: float = 0.25
     """Extra fraction of the fovea side stored around it, room for the jitter."""
     whole: bool = False
     """Also store both whole frames resized to size x size (the No-gaze ablation's input)."""
-    vergence_hold: float = 0.5
-    """FoveaConfig.vergence_hold: how the right gaze is derived from the left (`policy_gaze`)."""
     chunk: int = 64
     """Frames decoded at once while building (memory bound, not part of the content)."""
 
     @property
     def stored_size(self) -> int:
         """Side in pixels of a stored fovea crop: size * (1 + margin), rounded."""
-        return int(round(self.size * (1.0 + self.margin)))
+        return int(round(self.fovea.size * (1.0 + self.margin)))
 
     def key_dict(self) -> dict:
+        """The store's key, the fovea's fields flat (as stores have always been keyed)."""
         d = asdict(self)
         d.pop("chunk")
-        return d | {"format": FORMAT}
+        return d.pop("fovea") | d | {"format": FORMAT}
+
+    @classmethod
+    def from_key(cls, key: dict) -> ViewSettings:
+        """The inverse of `key_dict` (a store's `view.json` settings)."""
+        k = {n: v for n, v in key.items() if n != "format"}
+        fovea = Fovea(**{n: k.pop(n) for n in ("side_frac", "size", "vergence_hold") if n in k})
+        return cls(fovea=fovea, **k)
 
 
 # --- keys and locations ---------------------------------------------------------------------
@@ -160,8 +166,8 @@ def policy_gaze(ds, ep: int, gaze: np.ndarray, settings: ViewSettings) -> np.nda
         return filled
     key = ds.schema.depth_key
     depth = ds.episode(ep, cameras=[key])[key]
-    derived = stereo_gaze_track(filled[:, :2], depth, ds.calibration, settings.side_frac,
-                                settings.vergence_hold, FALLBACK_DEPTH)
+    derived = stereo_gaze_track(filled[:, :2], depth, ds.calibration, settings.fovea.side_frac,
+                                settings.fovea.vergence_hold, FALLBACK_DEPTH)
     return derived.astype(np.float32)
 
 
@@ -226,7 +232,7 @@ def _write_store(ds, settings: ViewSettings, out: Path, progress: bool, workers:
               "fovea_left": (s.stored_size, s.stored_size, 3),
               "fovea_right": (s.stored_size, s.stored_size, 3)}
     if s.whole:
-        shapes |= {name: (s.size, s.size, 3) for name in WHOLE_ARRAYS}
+        shapes |= {name: (s.fovea.size, s.fovea.size, 3) for name in WHOLE_ARRAYS}
     for name, shape in shapes.items():
         np.lib.format.open_memmap(out / f"{name}.npy", mode="w+", dtype=np.uint8, shape=(total, *shape))
     bar = tqdm(total=total, desc="building training views", unit="frame", disable=not progress)
@@ -269,7 +275,7 @@ def _fill_episode(ds, out: Path, s: ViewSettings, ep: int, start: int, length: i
     """Decode one episode chunk by chunk and write its rows of the image arrays."""
     img = {name: np.load(out / f"{name}.npy", mmap_mode="r+")
            for name in IMAGE_ARRAYS + (WHOLE_ARRAYS if s.whole else ())}
-    side_px = s.side_frac * ds.schema.image_width * s.stored_size / s.size
+    side_px = s.fovea.side_px(ds.schema.image_width) * s.stored_size / s.fovea.size
     for a in range(0, length, s.chunk):
         b = min(length, a + s.chunk)
         frames = ds.episode(ep, start=a, stop=b, cameras=(IMAGE_LEFT, IMAGE_RIGHT))
@@ -281,8 +287,8 @@ def _fill_episode(ds, out: Path, s: ViewSettings, ep: int, start: int, length: i
         img["fovea_left"][rows] = crop_squares(left, g[:, :2], side_px, s.stored_size)
         img["fovea_right"][rows] = crop_squares(right, g[:, 2:], side_px, s.stored_size)
         if s.whole:
-            img["whole_left"][rows] = resize_frames(left, s.size, s.size)
-            img["whole_right"][rows] = resize_frames(right, s.size, s.size)
+            img["whole_left"][rows] = resize_frames(left, s.fovea.size, s.fovea.size)
+            img["whole_right"][rows] = resize_frames(right, s.fovea.size, s.fovea.size)
     for m in img.values():
         m.flush()
     return length
@@ -332,9 +338,7 @@ class ViewStore:
             raise DatasetError(info_path, f"training-view store of format {self.info.get('format')}, "
                                f"expected {FORMAT} (an older daa built it, with other targets); "
                                "delete the folder and train again to rebuild it")
-        k = dict(self.info["settings"])
-        k.pop("format", None)
-        self.settings = ViewSettings(**k)
+        self.settings = ViewSettings.from_key(self.info["settings"])
         self.num_frames = int(self.info["num_frames"])
         self.episodes = self.info["episodes"]
         self.tasks: list[str] = self.info["tasks"]

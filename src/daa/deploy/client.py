@@ -21,6 +21,7 @@ from dataclasses import asdict
 
 import numpy as np
 
+from daa.config import dataclass_from_dict
 from daa.data.schema import STATE, StereoCalibration
 from daa.deploy.protocol import VERSION, ProtocolError, pack, unpack
 from daa.errors import DaaError
@@ -110,7 +111,7 @@ class RemoteController:
             self.client = PolicyClient(self.url, self.timeout_s, self.jpeg_quality)
         ready = self.client.reset(self.instruction, self.calibration, self.seed, self.requested)
         self.agent = ready.get("agent", "")
-        self.config = ControllerConfig(**ready["controller"])
+        self.config = dataclass_from_dict(ControllerConfig, ready["controller"], "the server's controller")
         self._must_reset = False
 
     def _drop(self) -> None:

@@ -65,6 +65,7 @@ class PolicyServer:
     def _reset(self, message: dict):
         import torch
 
+        from daa.config import dataclass_from_dict
         from daa.eval.controller import ControllerConfig, DualActionController
 
         known = {f.name for f in fields(ControllerConfig)}
@@ -81,7 +82,10 @@ class PolicyServer:
         seed = message.get("seed", 0)
         if isinstance(seed, bool) or not isinstance(seed, int):
             raise ProtocolError(f"reset seed must be an integer, got {seed!r}")
-        cfg = ControllerConfig(**given).trained_with(self.policy)
+        try:
+            cfg = dataclass_from_dict(ControllerConfig, given, "reset controller").trained_with(self.policy)
+        except ConfigError as e:
+            raise ProtocolError(str(e)) from e
         torch.manual_seed(seed)  # a sampling policy draws as in process on the same seed
         controller = DualActionController(self.policy, calibration, cfg)
         controller.reset(instruction)

@@ -188,7 +188,7 @@ class OracleAgent:
         numeric = self.dataset.numeric(episode.episode)
         views = ViewSettings()  # the controller's defaults (daa.fovea.SIDE_FRAC, vergence hold 0.5)
         trained = policy_gaze(self.dataset, episode.episode, numeric[GAZE], views)
-        return OraclePolicy(numeric, self.chunk, trained, views.side_frac, views.vergence_hold)
+        return OraclePolicy(numeric, self.chunk, trained, views.fovea)
 
 
 class ExpertGazeAgent:

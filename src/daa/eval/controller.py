@@ -45,7 +45,7 @@ from daa.data.schema import (
 )
 from daa.errors import ConfigError
 from daa.eval.depth import depth_from_map, depth_from_stereo
-from daa.fovea import GLOBAL, LOCAL, SIDE_FRAC, dual_action_mode
+from daa.fovea import GLOBAL, LOCAL, Fovea, dual_action_mode
 from daa.geometry import orthonormalize_state
 from daa.vergence import FALLBACK_DEPTH, Vergence
 
@@ -131,18 +131,15 @@ class RobotInterface(Protocol):
 class ControllerConfig:
     """How the controller turns predictions into motion."""
 
-    side_frac: float = SIDE_FRAC
-    """Fovea side as a fraction of the image width; must match the policy's training, so
-    `trained_with` takes it from the policy (its run's `FoveaConfig.side_frac`)."""
+    fovea: Fovea = Fovea()
+    """The fovea the policy was trained with (its run's `DaaConfig.fovea`; `trained_with`
+    takes it from the policy): the side the mode rule and the crop use, and the vergence
+    hold that derives the right gaze (`daa.vergence`; 0 measures every step, and the arm
+    reaching in front of the object then drags the right gaze onto itself)."""
     mode_threshold: float = 0.5
     """A mode source's p(local) at or above this selects local mode."""
     fallback_depth: float = FALLBACK_DEPTH
     """Depth (m) used for the right gaze where none can be measured at the left gaze."""
-    vergence_hold: float = 0.5
-    """The fixation's depth is measured where the gaze lands and held while the left gaze
-    stays within this fraction of the fovea side (`daa.vergence`); it must match the
-    policy's training (`FoveaConfig.vergence_hold`). 0 measures every step, and the arm
-    reaching in front of the object then drags the right gaze onto itself."""
     stereo_matching: bool = True
     """Without a depth image or robot depth, estimate depth by matching the stereo pair."""
     max_horizon: int = 5
@@ -162,12 +159,8 @@ class ControllerConfig:
     quarter of the fovea (measured in docs/training.md §7)."""
 
     def __post_init__(self):
-        if not 0 < self.side_frac <= 1:
-            raise ConfigError(f"controller side_frac must be in (0, 1], got {self.side_frac}")
         if not 0 <= self.mode_threshold <= 1:
             raise ConfigError(f"controller mode_threshold must be in [0, 1], got {self.mode_threshold}")
-        if self.vergence_hold < 0:
-            raise ConfigError(f"controller vergence_hold must be >= 0, got {self.vergence_hold}")
         if self.fallback_depth <= 0:
             raise ConfigError(f"controller fallback_depth must be positive, got {self.fallback_depth}")
         if self.max_horizon < 0:
@@ -177,14 +170,11 @@ class ControllerConfig:
         if not 0 <= self.fixation_frac <= 4:
             raise ConfigError(f"controller fixation_frac must be in [0, 4], got {self.fixation_frac}")
 
-    TRAINED = ("side_frac", "vergence_hold")
-    """Fields a policy fixes by its training (its fovea, its stereo-gaze rule)."""
-
     def trained_with(self, policy) -> ControllerConfig:
-        """This config with the `TRAINED` fields the policy has (attributes of the same
-        name) taken from it: the controller must crop and derive the gaze as training did."""
-        given = {k: getattr(policy, k) for k in self.TRAINED if getattr(policy, k, None) is not None}
-        return replace(self, **given) if given else self
+        """This config with the policy's `fovea`, where it has one: the controller must
+        crop and derive the gaze as training did."""
+        fovea = getattr(policy, "fovea", None)
+        return replace(self, fovea=fovea) if fovea is not None else self
 
 
 @dataclass
@@ -258,7 +248,7 @@ class DualActionController:
         self.previous: np.ndarray | None = None
         self.previous_state: np.ndarray | None = None
         self.ensemble = TemporalEnsemble(self.config.ensemble_decay)
-        self.vergence = Vergence(calibration, self.config.side_frac, self.config.vergence_hold,
+        self.vergence = Vergence(calibration, self.config.fovea.side_frac, self.config.fovea.vergence_hold,
                                  self.config.fallback_depth)
         self.t = 0
         self.instruction = ""
@@ -286,7 +276,7 @@ class DualActionController:
             return left_xy
         if self.fixation is not None:
             aspect = self.calibration.left.width / self.calibration.left.height
-            side = self.config.side_frac * np.array([1.0, aspect])  # the fovea in [0, 1] units
+            side = self.config.fovea.side_frac * np.array([1.0, aspect])  # the fovea in [0, 1] units
             if np.all(np.abs(left_xy - self.fixation) <= frac * side):
                 return self.fixation
         self.fixation = left_xy
@@ -315,7 +305,7 @@ class DualActionController:
             frame["gaze"] = gaze.astype(np.float32)
             p = float(self.mode_source.step(frame))
             return (LOCAL if p >= self.config.mode_threshold else GLOBAL), p
-        return dual_action_mode(obs[STATE], gaze[:2], self.calibration, self.config.side_frac), None
+        return dual_action_mode(obs[STATE], gaze[:2], self.calibration, self.config.fovea.side_frac), None
 
     def _new_trajectory(self, plan: Plan) -> bool:
         """Take the plan's global trajectory; False when the policy has none."""

@@ -30,7 +30,7 @@ import torch
 from daa.data.schema import IMAGE_LEFT, IMAGE_RIGHT, STATE
 from daa.errors import CheckpointError
 from daa.eval.controller import PREVIOUS_COMMAND, PREVIOUS_STATE, Plan
-from daa.fovea import SIDE_FRAC, crop_squares, resize_frames
+from daa.fovea import Fovea, crop_squares, resize_frames
 
 
 def _chw(images: np.ndarray, device: torch.device) -> torch.Tensor:
@@ -91,8 +91,10 @@ class DaaPolicy:
         return DaaPolicy(cfg, None, policy, normalizer, language, device)
 
     @property
-    def side_frac(self) -> float:
-        return self.cfg.fovea.side_frac
+    def fovea(self) -> Fovea:
+        """The fovea of the run's training, which the controller crops and derives the
+        right gaze with."""
+        return self.cfg.fovea
 
     @property
     def sees_fovea(self) -> bool:
@@ -106,10 +108,6 @@ class DaaPolicy:
         every step, no mode depends on it, so no gaze predictor runs (nor is needed)."""
         p = self.cfg.policy
         return p.vision != "global" or p.dual_action or p.gaze_anchor
-
-    @property
-    def vergence_hold(self) -> float:
-        return self.cfg.fovea.vergence_hold
 
     def encode(self, instruction: str) -> Any:
         return self.language.encode([instruction]).to(self.device)
@@ -145,7 +143,7 @@ class DaaPolicy:
         if cfg.policy.vision == "global":
             fl, fr = resize_frames(left, size, size), resize_frames(right, size, size)
         else:
-            side_px = cfg.fovea.side_frac * left.shape[2]
+            side_px = cfg.fovea.side_px(left.shape[2])
             fl = crop_squares(left, g[None, :2], side_px, size)
             fr = crop_squares(right, g[None, 2:], side_px, size)
         state = np.asarray(obs[STATE], np.float32)[None]
@@ -215,14 +213,13 @@ class EnsemblePolicy:
             raise CheckpointError("an ensemble needs at least one policy")
         first = members[0]
         for m in members[1:]:
-            if (m.side_frac, m.vergence_hold, m.cfg.policy.vision) != (
-                    first.side_frac, first.vergence_hold, first.cfg.policy.vision):
+            if (m.fovea, m.cfg.policy.vision) != (first.fovea, first.cfg.policy.vision):
                 raise CheckpointError("ensemble members must share the fovea, the vergence hold "
                                       "and the vision input of their training")
         self.members = members
         self.shared_backbones = share_backbones([m.policy_model for m in members])
 
-    def __getattr__(self, name: str) -> Any:  # side_frac, looks, last_prob, ...: the first's
+    def __getattr__(self, name: str) -> Any:  # fovea, looks, last_prob, ...: the first's
         if name == "members":
             raise AttributeError(name)
         return getattr(self.members[0], name)
@@ -317,9 +314,9 @@ class ExpertPolicy:
         self._action: np.ndarray | None = None
 
     @property
-    def side_frac(self) -> float:
+    def fovea(self) -> Fovea:
         """The fovea of the expert's labels (the simulator's), so the controller's rule agrees."""
-        return self.env.config.fovea_frac
+        return Fovea(side_frac=self.env.config.fovea_frac)
 
     def encode(self, instruction: str) -> Any:
         return instruction
@@ -346,12 +343,8 @@ class ExpertGazePolicy:
         self.name = f"{policy.name}-expert-gaze"
 
     @property
-    def side_frac(self) -> float:
-        return self.policy.side_frac
-
-    @property
-    def vergence_hold(self) -> float:
-        return self.policy.vergence_hold
+    def fovea(self) -> Fovea:
+        return self.policy.fovea
 
     def encode(self, instruction: str) -> Any:
         return self.policy.encode(instruction)
@@ -379,8 +372,7 @@ class OraclePolicy:
     name = "oracle"
 
     def __init__(self, numeric: dict[str, np.ndarray], chunk: int = 1,
-                 trained_gaze: np.ndarray | None = None, side_frac: float = SIDE_FRAC,
-                 vergence_hold: float = 0.5):
+                 trained_gaze: np.ndarray | None = None, fovea: Fovea | None = None):
         from daa.data.schema import ACTION, DUAL_ACTION, GAZE
         from daa.data.targets import episode_targets
 
@@ -388,7 +380,7 @@ class OraclePolicy:
         self.trained_gaze = trained_gaze
         """[T, 4] the stereo gaze the training views give the policy at each frame (the
         controller's, handed to `plan`, must equal it: `given`)."""
-        self.side_frac, self.vergence_hold = side_frac, vergence_hold
+        self.fovea = fovea or Fovea()
         self.given: dict[int, np.ndarray] = {}
         self.labels = np.asarray(numeric[DUAL_ACTION]).reshape(-1).astype(np.int64)
         self.targets = episode_targets(numeric[STATE], numeric[ACTION], self.labels, self.gazes,

@@ -63,7 +63,7 @@ class RunnerConfig:
     torch_threads: int = 0
     """Torch threads per worker (0 = the CPU count shared among workers)."""
     controller: ControllerConfig = field(default_factory=ControllerConfig)
-    """Controller settings (side_frac is taken from the trained run when there is one)."""
+    """Controller settings (the fovea is taken from the trained run when there is one)."""
 
     def __post_init__(self):
         if self.workers < 1:
@@ -143,7 +143,7 @@ def run_episode(
         result.latency_s += info.latency_s
         if video_path is not None:
             frames.append(draw_overlay(
-                obs[IMAGE_LEFT], info.gaze, info.mode, ctrl.config.side_frac, t, info.replanned,
+                obs[IMAGE_LEFT], info.gaze, info.mode, ctrl.config.fovea.side_frac, t, info.replanned,
                 end_effector_xy(obs[STATE], robot.calibration)[0], scale=config.video_scale,
                 inset=0.4 if getattr(policy, "sees_fovea", True) else 0.0,
             ))
@@ -167,7 +167,7 @@ def run_episode(
         result.extra["gaze_mismatch_px"] = _gaze_mismatch_px(policy, robot.calibration)
     if video_path is not None and frames:
         obs = robot.observe()
-        last = draw_overlay(obs[IMAGE_LEFT], np.full(4, np.nan), ctrl.mode or 0, ctrl.config.side_frac,
+        last = draw_overlay(obs[IMAGE_LEFT], np.full(4, np.nan), ctrl.mode or 0, ctrl.config.fovea.side_frac,
                             result.steps, False, end_effector_xy(obs[STATE], robot.calibration)[0],
                             result.success, config.video_scale)
         frames += [last] * 5  # hold the final frame half a second
@@ -390,7 +390,7 @@ def evaluate(
     }
     from daa.eval.stages import StageSettings, failure_stages
 
-    stages = failure_stages(results, StageSettings(config.width, config.height, config.controller.side_frac))
+    stages = failure_stages(results, StageSettings(config.width, config.height, config.controller.fovea.side_frac))
     save_results(out, results, full_meta, stages)
     return results
 

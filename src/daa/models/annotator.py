@@ -140,7 +140,7 @@ class Annotator(nn.Module):
         """
         cfg, parts = self.cfg, []
         for net, proj, imgs, size, name in (
-            (self.fovea_net, self.fovea_proj, fovea, (cfg.fovea_size, cfg.fovea_size), "fovea"),
+            (self.fovea_net, self.fovea_proj, fovea, (cfg.fovea.size, cfg.fovea.size), "fovea"),
             (self.global_net, self.global_proj, global_view,
              (cfg.global_height, cfg.global_width), "global_view"),
         ):

@@ -96,8 +96,7 @@ def view_settings(cfg: DaaConfig) -> ViewSettings:
     """The training-view store a configuration needs."""
     return ViewSettings(
         global_height=cfg.gaze.image_height, global_width=cfg.gaze.image_width,
-        side_frac=cfg.fovea.side_frac, size=cfg.fovea.size, margin=cfg.data.view_margin,
-        whole=cfg.policy.vision == "global", vergence_hold=cfg.fovea.vergence_hold,
+        fovea=cfg.fovea, margin=cfg.data.view_margin, whole=cfg.policy.vision == "global",
     )
 
 
