@@ -30,6 +30,8 @@ from daa.sim.scene import table_top
 from daa.sim.tasks.base import SceneView
 
 Pose = tuple[np.ndarray, np.ndarray, float]  # position (3,), rotation (3, 3), gripper opening
+Targets = Callable[[], dict[str, Pose]]
+"""A phase's end poses by arm, resolved when the phase begins."""
 
 
 @dataclass
@@ -41,7 +43,7 @@ class Phase:
     """Control steps the segment lasts."""
     attend: str
     """Name of the attention target (a key of `Expert.attention_points()`)."""
-    targets: Callable[[], dict[str, Pose]]
+    targets: Targets
     """End poses of the arms that move in this phase, resolved when it begins."""
     local: bool = False
     """Informational: whether the phase is precise interaction (the label uses the fovea rule)."""
@@ -121,7 +123,7 @@ class Expert:
         """The arm's current command, unchanged."""
         return self.command[arm]
 
-    def stay(self, arms: tuple[str, ...] = (), opening: float | None = None) -> Callable[[], dict[str, Pose]]:
+    def stay(self, arms: tuple[str, ...] = (), opening: float | None = None) -> Targets:
         """Phase targets: both arms stay where they are commanded; the grippers of `arms`
         go to `opening` (None: as they are)."""
         def targets():
@@ -129,12 +131,56 @@ class Expert:
                     for a, (p, R, g) in ((a, self.command[a]) for a in ARMS)}
         return targets
 
-    def let_go_and_rise(self, height: float = 0.06) -> Callable[[], dict[str, Pose]]:
+    def let_go_and_rise(self, height: float = 0.06) -> Targets:
         """Phase targets: both grippers open and both hands rise by `height`."""
         def targets():
             return {a: (p + np.array([0.0, 0.0, height]), R, 1.0)
                     for a, (p, R, _) in ((a, self.command[a]) for a in ARMS)}
         return targets
+
+    def shift(self, arm: str, up: float = 0.0, opening: float | None = None) -> Targets:
+        """Phase targets of `arm` alone (the other arm's motion runs on): its command raised
+        by `up` (m), its gripper to `opening` (None: as it is)."""
+        def targets():
+            p, R, g = self.command[arm]
+            return {arm: (p + np.array([0.0, 0.0, up]), R, g if opening is None else opening)}
+        return targets
+
+    def pick_up(self, arm: str, at: Callable[[float, float], Targets], attend: str, *, lift: float,
+                lift_attend: str | None = None, opening: float = 1.0,
+                steps: tuple[int, int, int] = (14, 7, 6)) -> list[Phase]:
+        """The phases of a one-arm pick-up: approach 8 cm above the grasp, descend, settle,
+        close, lift by `lift` (m). `at(height, opening)` gives the targets of `arm` `height`
+        above the grasp with the fingers at `opening`; `steps` the approach's, descent's and
+        lift's nominal lengths; `attend` is looked at, then `lift_attend` (where given)
+        while lifting."""
+        approach, descend, rise = steps
+        return [
+            Phase("approach", self.duration(approach), attend, at(0.08, opening)),
+            Phase("pre-grasp", self.duration(descend), attend, at(0.0, opening), local=True),
+            Phase("settle", 3, attend, self.shift(arm), local=True),
+            Phase("grasp", self.duration(4, 0.1), attend, self.shift(arm, opening=0.0), local=True),
+            Phase("lift", self.duration(rise), lift_attend or attend, self.shift(arm, lift)),
+        ]
+
+    def take_hold(self, arm: str, at: Callable[[float, float], Targets], attend: str, *, what: str = "",
+                  steps: tuple[int, int, int] = (13, 6, 2), approach_attend: str | None = None) -> list[Phase]:
+        """The phases of a grasp that must hold while the other hand works: approach 8 cm
+        above the grasp, descend open, settle, close `arm`'s fingers, and secure, the grasp
+        still looked at until the fingers have closed (the gaze leads the hand by 3 steps,
+        and the policy sees only the fovea). `at(height, opening)` gives the targets of
+        `arm` `height` above the grasp; `steps` the approach's, descent's and settling's
+        nominal lengths; `what` ends the phases' names; `attend` is looked at throughout,
+        but the approach looks at `approach_attend` where given."""
+        approach, descend, settle = steps
+        named = (lambda phase: f"{phase} {what}") if what else (lambda phase: phase)
+        return [
+            Phase(named("approach"), self.duration(approach), approach_attend or attend, at(0.08, 1.0)),
+            Phase(named("pre-grasp"), self.duration(descend), attend, at(0.0, 1.0), local=True),
+            Phase(named("settle"), settle, attend, self.stay(), local=True),
+            Phase(named("grasp"), self.duration(4, 0.1), attend, self.stay((arm,), 0.0), local=True),
+            Phase(named("secure"), 3, attend, self.stay(), local=True),
+        ]
 
     def above_table(self, point: np.ndarray) -> np.ndarray:
         """The world point of `point` given with z above the episode's table top."""

@@ -27,6 +27,12 @@ COLOURS = {
 TRAIN_COLOURS = ("red", "blue", "orange", "white", "black", "cyan")
 NOVEL_COLOURS = ("purple", "pink")
 
+
+def rgba(colour: str) -> tuple[float, ...]:
+    """The opaque RGBA of a catalogue colour (a key of COLOURS), as robosuite takes it."""
+    return (*COLOURS[colour], 1.0)
+
+
 # Small objects (1-4 cm). Size ranges are (min, max) per dimension in metres, as robosuite
 # primitive sizes: box half-extents, cylinder/capsule (radius, half-length), ball (radius,).
 SMALL_SHAPES = {
@@ -79,6 +85,12 @@ class ObjectChoice:
         return {"shape": self.shape, "colour": self.colour, "size": list(self.size), "size_word": self.size_word}
 
 
+def small_object_phrases() -> list[str]:
+    """Every noun phrase `ObjectChoice.describe` gives, of either set, with its size or not."""
+    nouns = [f"{c} {s}" for c in COLOURS for s in TRAIN_SHAPES + NOVEL_SHAPES]
+    return nouns + [f"{w} {n}" for w in ("small", "large") for n in nouns]
+
+
 def sample_small_object(rng: np.random.Generator, object_set: str) -> ObjectChoice:
     """A small object from the training set, or from the novel set (novel shape or colour)."""
     if object_set == "train":
@@ -99,8 +111,7 @@ def sample_small_object(rng: np.random.Generator, object_set: str) -> ObjectChoi
 def build_small_object(choice: ObjectChoice, name: str):
     """The robosuite model of a sampled small object (a free body)."""
     kind = SMALL_SHAPES[choice.shape][0]
-    rgba = (*COLOURS[choice.colour], 1.0)
-    common = dict(name=name, rgba=rgba, friction=(1.5, 0.01, 0.001), density=400.0,
+    common = dict(name=name, rgba=rgba(choice.colour), friction=(1.5, 0.01, 0.001), density=400.0,
                   solref=(0.01, 1.0), solimp=(0.95, 0.99, 0.001))
     if kind == "box":
         return BoxObject(size=choice.size, **common)

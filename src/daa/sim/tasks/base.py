@@ -1,14 +1,21 @@
 """What every task group provides, and the episode spec it samples.
 
-A task group module has the same outline as its neighbours: the objects and their
-placement ranges (`sample`, `build_objects`, `initial_poses`), the language templates
-(`sample` writes the instruction), the success check (`success`) and the scripted
-expert (`make_expert`). Copy a neighbour to add a group.
+A task group module has the same outline as its neighbours: placement ranges and
+language templates, then the group: the objects and their placement (`sample`,
+`build_objects`, `initial_poses`; `sample` also writes the instruction), the success
+check (`success`) and the scripted expert (`make_expert`), then the expert itself. Copy
+a neighbour to add a group.
+
+What groups do alike has one home: the draws and the placement and grasp geometry in
+`tasks.common`, a body held still while the other arm works on it in `tasks.holding`,
+the phases of a grasp in `daa.sim.experts.Expert`, and here the arms' phrases and the
+instructions' products (`every_instruction`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import itertools
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -164,6 +171,10 @@ SIDE = {"left": 1.0, "right": -1.0}
 OTHER_ARM = {"left": "right", "right": "left"}
 
 
+ALL_ARM_PHRASES = tuple(p for side in ARM_PHRASES.values() for p in side)
+"""Every phrase that names one arm, either side."""
+
+
 def arm_phrase_pairs() -> list[tuple[str, str]]:
     """Every (first arm's phrase, other arm's phrase) of two-arm instructions, both ways."""
     return [(a, b) for side in ARM_PHRASES for a in ARM_PHRASES[side] for b in ARM_PHRASES[OTHER_ARM[side]]]
@@ -172,6 +183,20 @@ def arm_phrase_pairs() -> list[tuple[str, str]]:
 def arm_phrase(rng: np.random.Generator, arm: str) -> str:
     """How an instruction names an arm: by side, by colour or both."""
     return str(rng.choice(ARM_PHRASES[arm]))
+
+
+def every_instruction(templates: Sequence[str], arms: str | tuple[str, str] | None = None,
+                      **slots: Iterable[str]) -> set[str]:
+    """Every instruction `templates` make with each combination of one word per slot (a
+    template leaves out slots it does not name). `arms` names the slot an arm phrase fills
+    (any of `ALL_ARM_PHRASES`), or the two slots that name both arms, one phrase each
+    (`arm_phrase_pairs`); None: no arm is named."""
+    fills = [dict(zip(slots, words, strict=True)) for words in itertools.product(*slots.values())]
+    if isinstance(arms, str):
+        fills = [f | {arms: a} for f in fills for a in ALL_ARM_PHRASES]
+    elif arms is not None:
+        fills = [f | dict(zip(arms, pair, strict=True)) for f in fills for pair in arm_phrase_pairs()]
+    return {t.format(**f) for t in templates for f in fills}
 
 
 def yaw_quat(yaw: float) -> np.ndarray:

@@ -1,23 +1,28 @@
 """bottle: one arm knocks a standing bottle over, or sets a lying bottle upright.
 
-Outline shared by every task group: placement ranges, language templates, sample /
-build_objects / success, then the experts. The paper's bottle group has both tasks; the
-goal (`knock` / `upright`) is drawn per episode and recorded in `EpisodeSpec.extra["goal"]`.
+The paper's bottle group has both tasks, one expert each; the goal (`knock` / `upright`)
+is drawn per episode and recorded in `EpisodeSpec.extra["goal"]`.
 """
 
 from __future__ import annotations
-
-import itertools
 
 import numpy as np
 from robosuite.models.objects import CylinderObject
 
 from daa import geometry
 from daa.sim.experts import Expert, Phase
-from daa.sim.objects import COLOURS, NOVEL_COLOURS, TRAIN_COLOURS
+from daa.sim.objects import COLOURS, rgba
 from daa.sim.scene import R_DOWN, ROBOT_FOR_ARM, table_top
-from daa.sim.tasks.base import ARM_PHRASES, EpisodeSpec, TaskGroup, arm_phrase
-from daa.sim.tasks.common import grasp_height, place_on_side, rot_z, rotation_about, wrap_yaw
+from daa.sim.tasks.base import EpisodeSpec, TaskGroup, arm_phrase, every_instruction
+from daa.sim.tasks.common import (
+    grasp_height,
+    palette,
+    place_on_side,
+    rot_z,
+    rotation_about,
+    sample_arm,
+    wrap_yaw,
+)
 
 RADIUS = (0.022, 0.03)
 HALF_HEIGHT = (0.06, 0.085)
@@ -56,11 +61,10 @@ class Bottle(TaskGroup):
 
     def sample(self, rng, variation) -> EpisodeSpec:
         table_z = table_top(variation)
-        object_set = variation.object_set
         # The draws up to the goal are those of the knock-only group, so a seed whose goal
         # is knock gives the episode it gave before upright existed.
-        arm = str(rng.choice(("left", "right")))
-        colour = str(rng.choice(TRAIN_COLOURS if object_set == "train" else NOVEL_COLOURS))
+        arm = sample_arm(rng)
+        colour = str(rng.choice(palette(variation)))
         u = rng.random()
         radius, half = RADIUS[0] + u * (RADIUS[1] - RADIUS[0]), HALF_HEIGHT[0] + u * (HALF_HEIGHT[1] - HALF_HEIGHT[0])
         size_word = "tall" if u >= 0.5 else "short"
@@ -84,7 +88,7 @@ class Bottle(TaskGroup):
     def build_objects(self, spec):
         b = spec.objects["bottle"]
         bottle = CylinderObject(name="bottle", size=(b["radius"], b["half_height"]),
-                                rgba=(*COLOURS[b["colour"]], 1.0), density=300.0, friction=(0.8, 0.01, 0.001))
+                                rgba=rgba(b["colour"]), density=300.0, friction=(0.8, 0.01, 0.001))
         for geom in bottle.get_obj().iter("geom"):
             if geom.get("group") == "0":
                 # Torsional friction (condim 4): a pad touches the cylinder at one contact point,
@@ -106,9 +110,7 @@ class Bottle(TaskGroup):
 
     def instructions(self) -> set[str]:
         bottles = [f"{w}{c} bottle" for c in COLOURS for w in ("", "tall ", "short ")]
-        arms = [p for side in ARM_PHRASES.values() for p in side]
-        return {t.format(bottle=b, arm=a)
-                for t, b, a in itertools.product(TEMPLATES + UPRIGHT_TEMPLATES, bottles, arms)}
+        return every_instruction(TEMPLATES + UPRIGHT_TEMPLATES, "arm", bottle=bottles)
 
 
 class BottleExpert(Expert):
@@ -164,7 +166,7 @@ class UprightExpert(Expert):
         scene = self.view.scene
         half = self.view.spec.objects["bottle"]["half_height"]
 
-        def grasp_pose(height: float):
+        def grasp_pose(height: float, opening: float):
             def targets():
                 pos, R = scene.body_pose("bottle")
                 axis = R[:, 2]
@@ -172,13 +174,7 @@ class UprightExpert(Expert):
                 yaw = wrap_yaw(float(np.arctan2(axis[1], axis[0])), np.pi)
                 goal = pos + self.jitter(0.0015)
                 goal[2] = grasp_height(pos[2], self.table_top) + height + self.PAD_RAISE
-                return {arm: (goal, rot_z(yaw) @ R_DOWN, 1.0)}
-            return targets
-
-        def shift(dz: float = 0.0, opening: float | None = None):
-            def targets():
-                p, R, g = self.command[arm]
-                return {arm: (p + np.array([0.0, 0.0, dz]), R, g if opening is None else opening)}
+                return {arm: (goal, rot_z(yaw) @ R_DOWN, opening)}
             return targets
 
         wrist = f"robot{ROBOT_FOR_ARM[arm]}_wrist_2_joint"
@@ -233,16 +229,12 @@ class UprightExpert(Expert):
 
         return [
             # a slower approach than grasp's: the wrist turns up to 90 degrees on the way
-            Phase("approach", self.duration(15), "bottle", grasp_pose(0.08)),
-            Phase("pre-grasp", self.duration(7), "bottle", grasp_pose(0.0), local=True),
-            Phase("settle", 3, "bottle", shift(), local=True),
-            Phase("grasp", self.duration(4, 0.1), "bottle", shift(opening=0.0), local=True),
-            Phase("lift", self.duration(5), "bottle", shift(self.LIFT)),
+            *self.pick_up(arm, grasp_pose, "bottle", lift=self.LIFT, steps=(15, 7, 5)),
             Phase("turn", self.duration(10), "stand", turn),
-            Phase("steady", 2, "stand", shift()),
+            Phase("steady", 2, "stand", self.shift(arm)),
             Phase("lower", self.duration(5), "stand", lower, local=True),
             Phase("loosen", 2, "stand", loosen, local=True),
-            Phase("release", 2, "stand", shift(opening=1.0), local=True),
+            Phase("release", 2, "stand", self.shift(arm, opening=1.0), local=True),
             Phase("retreat", self.duration(4), "stand", retreat),
-            Phase("up", self.duration(3), "stand", shift(0.08)),
+            Phase("up", self.duration(3), "stand", self.shift(arm, 0.08)),
         ]

@@ -1,5 +1,10 @@
-"""Placement and grasp geometry shared by the task groups (pure functions), and the one
-MJCF helper they share (`add_box`)."""
+"""What the task groups draw alike (the acting arm, colours, resting places) and their
+placement and grasp geometry (pure functions), and the one MJCF helper they share
+(`add_box`).
+
+The draws take the episode's generator and consume it in a fixed order, so a group that
+calls them in the same order samples the same episode from the same seed.
+"""
 
 from __future__ import annotations
 
@@ -7,13 +12,66 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-from daa.sim.objects import SMALL_SHAPES, ObjectChoice
+from daa.sim.objects import NOVEL_COLOURS, SMALL_SHAPES, TRAIN_COLOURS, ObjectChoice
 from daa.sim.scene import R_DOWN
+from daa.sim.variations import Variation
 
 # Where each arm works: x (towards the table's far side) and y ranges on its side (m).
 WORK_X = (-0.14, 0.08)
 WORK_Y = {"left": (0.06, 0.30), "right": (-0.30, -0.06)}
 
+
+def sample_arm(rng: np.random.Generator) -> str:
+    """Either arm, evenly: the one that acts (or holds, or gives first)."""
+    return str(rng.choice(("left", "right")))
+
+
+def palette(variation: Variation) -> tuple[str, ...]:
+    """The colours the episode's bodies take: the training ones, or the novel ones."""
+    return TRAIN_COLOURS if variation.object_set == "train" else NOVEL_COLOURS
+
+
+def two_colours(rng: np.random.Generator, colours: tuple[str, ...]) -> tuple[str, str]:
+    """Two colours for two bodies (or a body and its part), distinct where `colours` has two."""
+    first, second = (str(c) for c in rng.choice(colours, 2, replace=len(colours) < 2))
+    return first, second
+
+
+def other_colour(rng: np.random.Generator, colours: tuple[str, ...], taken: str) -> str:
+    """A colour of `colours` but `taken`: a plate or base that stands out from what goes on it."""
+    return str(rng.choice([c for c in colours if c != taken]))
+
+
+def place_in(rng: np.random.Generator, x_range: tuple[float, float], y_range: tuple[float, float],
+             half_height: float, table_z: float, clearance: float = 0.001) -> np.ndarray:
+    """A resting position drawn in the x and y ranges for a body `half_height` tall (half)
+    on the table top at `table_z`: `clearance` above it (a free body drops the last
+    millimetre; a fixed one, 0, sits on it)."""
+    return np.array([rng.uniform(*x_range), rng.uniform(*y_range), table_z + half_height + clearance])
+
+
+def place_on_side(rng: np.random.Generator, arm: str, half_height: float, table_z: float,
+                  x_range=WORK_X, y_range=None) -> np.ndarray:
+    """A resting position on the table (top at height `table_z`) in front of `arm`."""
+    return place_in(rng, x_range, y_range or WORK_Y[arm], half_height, table_z)
+
+
+def place_apart(rng: np.random.Generator, x_range: tuple[float, float], y_range: tuple[float, float],
+                z: float, away_from: np.ndarray, distance: float) -> np.ndarray:
+    """A position (height `z`) in the ranges at least `distance` (m, in the table plane) from
+    `away_from`, so the hand has to carry a body from one to the other; redrawn up to 100
+    times, then the last draw."""
+    for _ in range(100):
+        pos = np.array([rng.uniform(*x_range), rng.uniform(*y_range), z])
+        if np.linalg.norm(pos[:2] - away_from[:2]) >= distance:
+            break
+    return pos
+
+
+def yaw_towards(rng: np.random.Generator, arm: str, spread: float) -> float:
+    """Yaw of a body lying along its local y between the arms, drawn within `spread` (rad)
+    of pointing its +y end to `arm` (the holder's end)."""
+    return float(rng.uniform(-spread, spread)) + (0.0 if arm == "left" else np.pi)
 
 
 def rot_z(yaw: float) -> np.ndarray:
@@ -36,13 +94,6 @@ def wrap_yaw(yaw: float, period: float) -> float:
 def yaw_of(R: np.ndarray) -> float:
     """Heading of a body's x axis in the world xy plane."""
     return float(np.arctan2(R[1, 0], R[0, 0]))
-
-
-def place_on_side(rng: np.random.Generator, arm: str, half_height: float, table_z: float,
-                  x_range=WORK_X, y_range=None) -> np.ndarray:
-    """A resting position on the table (top at height `table_z`) in front of `arm`."""
-    y_lo, y_hi = y_range or WORK_Y[arm]
-    return np.array([rng.uniform(*x_range), rng.uniform(y_lo, y_hi), table_z + half_height + 0.001])
 
 
 def object_quat(obj: ObjectChoice, yaw: float) -> np.ndarray:

@@ -11,14 +11,10 @@ cloth slip out and needed a 9 × 9 grid, 2.5× the solver's cost). Its physics r
 on robosuite's solver (Newton, elliptic cones): CG went unstable with the pinch. The flex
 makes the solver's system 150 degrees of freedom larger, so this group runs slower than the
 rigid ones (docs/benchmarks.md).
-
-Outline shared by every task group: placement ranges, language templates, sample /
-build_objects / success, then the expert.
 """
 
 from __future__ import annotations
 
-import itertools
 import xml.etree.ElementTree as ET
 
 import mujoco
@@ -26,10 +22,10 @@ import numpy as np
 
 from daa import geometry
 from daa.sim.experts import Expert, Phase
-from daa.sim.objects import COLOURS, NOVEL_COLOURS, TRAIN_COLOURS
+from daa.sim.objects import COLOURS, rgba
 from daa.sim.scene import R_DOWN, ROBOT_FOR_ARM, table_top
-from daa.sim.tasks.base import EpisodeSpec, TaskGroup, yaw_quat
-from daa.sim.tasks.common import rot_z, yaw_of
+from daa.sim.tasks.base import EpisodeSpec, TaskGroup, every_instruction, yaw_quat
+from daa.sim.tasks.common import palette, place_in, rot_z, yaw_of
 
 CLOTH_HALF = 0.10
 """Half the side of the square cloth (m)."""
@@ -103,7 +99,7 @@ def cloth_element(spec: EpisodeSpec) -> ET.Element:
     fmt = lambda v: " ".join(f"{x:.6g}" for x in v)  # noqa: E731
     flex = ET.Element("flexcomp", name="cloth", type="grid", count=f"{GRID} {GRID} 1", dim="2",
                       spacing=fmt((spacing,) * 3), pos=fmt(pos), quat=fmt(quat), radius=f"{RADIUS:g}",
-                      mass=f"{MASS:g}", rgba=fmt((*COLOURS[c["colour"]], 1.0)))
+                      mass=f"{MASS:g}", rgba=fmt(rgba(c["colour"])))
     ET.SubElement(flex, "edge", equality="true", damping="0.001")
     ET.SubElement(flex, "contact", condim="3", solref="0.003 1", selfcollide=SELFCOLLIDE, friction=f"{FRICTION:g} 0.005 0.0001")
     return flex
@@ -162,10 +158,8 @@ class Fold(TaskGroup):
     description = "both arms pinch the near corners of a handkerchief and fold it in half onto its far edge"
 
     def sample(self, rng, variation) -> EpisodeSpec:
-        table_z = table_top(variation)
-        palette = TRAIN_COLOURS if variation.object_set == "train" else NOVEL_COLOURS
-        colour, noun = str(rng.choice(palette)), str(rng.choice(NOUNS))
-        centre = np.array([rng.uniform(*CLOTH_X), rng.uniform(*CLOTH_Y), table_z + RADIUS + 0.001])
+        colour, noun = str(rng.choice(palette(variation))), str(rng.choice(NOUNS))
+        centre = place_in(rng, CLOTH_X, CLOTH_Y, RADIUS, table_top(variation))
         yaw = float(rng.uniform(-CLOTH_YAW, CLOTH_YAW))
         instruction = str(rng.choice(TEMPLATES)).format(cloth=f"{colour} {noun}")
         return EpisodeSpec(task=self.name, instruction=instruction, variation=variation, arm=None,
@@ -225,7 +219,7 @@ class Fold(TaskGroup):
         return FoldExpert(view, rng)
 
     def instructions(self) -> set[str]:
-        return {t.format(cloth=f"{c} {n}") for t, c, n in itertools.product(TEMPLATES, COLOURS, NOUNS)}
+        return every_instruction(TEMPLATES, cloth=[f"{c} {n}" for c in COLOURS for n in NOUNS])
 
 
 class FoldExpert(Expert):

@@ -1,26 +1,20 @@
-"""grasp: one arm (either) grasps a small object (1-4 cm) and lifts it off the table.
-
-Outline shared by every task group: placement ranges, language templates, sample /
-build_objects / success, then the expert.
-"""
+"""grasp: one arm (either) grasps a small object (1-4 cm) and lifts it off the table."""
 
 from __future__ import annotations
-
-import itertools
 
 import numpy as np
 
 from daa.sim.experts import Expert, Phase
-from daa.sim.objects import (
-    COLOURS,
-    NOVEL_SHAPES,
-    TRAIN_SHAPES,
-    build_small_object,
-    sample_small_object,
-)
+from daa.sim.objects import build_small_object, sample_small_object, small_object_phrases
 from daa.sim.scene import table_top
-from daa.sim.tasks.base import ARM_PHRASES, EpisodeSpec, TaskGroup, arm_phrase
-from daa.sim.tasks.common import grasp_height, grasp_rotation, object_quat, place_on_side
+from daa.sim.tasks.base import EpisodeSpec, TaskGroup, arm_phrase, every_instruction
+from daa.sim.tasks.common import (
+    grasp_height,
+    grasp_rotation,
+    object_quat,
+    place_on_side,
+    sample_arm,
+)
 
 LIFT_HEIGHT = 0.05
 """How far (m) above its resting height the object must be for success."""
@@ -39,12 +33,10 @@ class Grasp(TaskGroup):
     description = "one arm grasps and lifts a small object (cube, nut, candy, peg, ...)"
 
     def sample(self, rng, variation) -> EpisodeSpec:
-        table_z = table_top(variation)
-        object_set = variation.object_set
-        arm = str(rng.choice(("left", "right")))
-        obj = sample_small_object(rng, object_set)
+        arm = sample_arm(rng)
+        obj = sample_small_object(rng, variation.object_set)
         yaw = float(rng.uniform(-np.pi / 4, np.pi / 4))
-        pos = place_on_side(rng, arm, obj.half_height, table_z)
+        pos = place_on_side(rng, arm, obj.half_height, table_top(variation))
         instruction = str(rng.choice(TEMPLATES)).format(
             obj=obj.describe(with_size=bool(rng.random() < 0.4)), arm=arm_phrase(rng, arm)
         )
@@ -65,11 +57,7 @@ class Grasp(TaskGroup):
         return GraspExpert(view, rng)
 
     def instructions(self) -> set[str]:
-        shapes = TRAIN_SHAPES + NOVEL_SHAPES
-        nouns = [f"{c} {s}" for c in COLOURS for s in shapes]
-        nouns += [f"{w} {n}" for w in ("small", "large") for n in nouns]
-        arms = [p for side in ARM_PHRASES.values() for p in side]
-        return {t.format(obj=o, arm=a) for t, o, a in itertools.product(TEMPLATES, nouns, arms)}
+        return every_instruction(TEMPLATES, "arm", obj=small_object_phrases())
 
 
 class GraspExpert(Expert):
@@ -92,22 +80,7 @@ class GraspExpert(Expert):
                 return {arm: (goal, grasp_rotation(R, obj), opening)}
             return targets
 
-        def close():
-            p, R, _ = self.command[arm]
-            return {arm: (p, R, 0.0)}
-
-        def lift():
-            p, R, g = self.command[arm]
-            return {arm: (p + np.array([0.0, 0.0, 0.10]), R, g)}
-
-        return [
-            Phase("approach", self.duration(14), "object", grasp_pose(0.08, 1.0)),
-            Phase("pre-grasp", self.duration(7), "object", grasp_pose(0.0, 1.0), local=True),
-            Phase("settle", 3, "object", lambda: {arm: self.command[arm]}, local=True),
-            Phase("grasp", self.duration(4, 0.1), "object", close, local=True),
-            Phase("lift", self.duration(6), "lift", lift),
-        ]
+        return self.pick_up(arm, grasp_pose, "object", lift=0.10, lift_attend="lift")
 
     def plan(self):
-        arm = self.view.spec.arm
-        return self.grasp_phases() + [Phase("hold", 2, "lift", lambda: {arm: self.command[arm]})]
+        return self.grasp_phases() + [Phase("hold", 2, "lift", self.shift(self.view.spec.arm))]

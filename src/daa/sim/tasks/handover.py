@@ -1,21 +1,23 @@
-"""handover: one arm picks up a stick and hands it to the other arm, which puts it on a plate.
-
-Outline shared by every task group: placement ranges, language templates, sample /
-build_objects / success, then the expert.
-"""
+"""handover: one arm picks up a stick and hands it to the other arm, which puts it on a plate."""
 
 from __future__ import annotations
-
-import itertools
 
 import numpy as np
 from robosuite.models.objects import BoxObject, CylinderObject
 
 from daa.sim.experts import Expert, Phase
-from daa.sim.objects import COLOURS, NOVEL_COLOURS, TRAIN_COLOURS
+from daa.sim.objects import COLOURS, rgba
 from daa.sim.scene import table_top
-from daa.sim.tasks.base import OTHER_ARM, SIDE, EpisodeSpec, TaskGroup, arm_phrase, arm_phrase_pairs
-from daa.sim.tasks.common import close_across_x, grasp_height
+from daa.sim.tasks.base import (
+    OTHER_ARM,
+    SIDE,
+    EpisodeSpec,
+    TaskGroup,
+    arm_phrase,
+    every_instruction,
+    yaw_quat,
+)
+from daa.sim.tasks.common import close_across_x, grasp_height, other_colour, palette, sample_arm
 
 STICK_HALF = (0.011, 0.10, 0.011)
 """A stick lying along its local y: long enough for two grippers side by side."""
@@ -46,11 +48,10 @@ class Handover(TaskGroup):
 
     def sample(self, rng, variation) -> EpisodeSpec:
         table_z = table_top(variation)
-        palette = TRAIN_COLOURS if variation.object_set == "train" else NOVEL_COLOURS
-        giver = str(rng.choice(("left", "right")))
+        giver = sample_arm(rng)
         taker = OTHER_ARM[giver]
-        colour = str(rng.choice(palette))
-        plate_colour = str(rng.choice([c for c in PLATE_COLOURS if c != colour]))
+        colour = str(rng.choice(palette(variation)))
+        plate_colour = other_colour(rng, PLATE_COLOURS, colour)
         stick = np.array([rng.uniform(*STICK_X), SIDE[giver] * rng.uniform(*STICK_SIDE),
                           table_z + STICK_HALF[2] + 0.001])
         plate = np.array([rng.uniform(*PLATE_X), SIDE[taker] * rng.uniform(*PLATE_SIDE),
@@ -63,18 +64,18 @@ class Handover(TaskGroup):
         return EpisodeSpec(
             task=self.name, instruction=instruction, variation=variation, arm=None,
             objects={"stick": {"colour": colour, "noun": noun}, "plate": {"colour": plate_colour}},
-            poses={"stick": (stick, np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])),
+            poses={"stick": (stick, yaw_quat(yaw)),
                    "plate": (plate, np.array([1.0, 0.0, 0.0, 0.0]))},
             extra={"giver": giver},
         )
 
     def build_objects(self, spec):
         return {
-            "stick": BoxObject(name="stick", size=STICK_HALF, rgba=(*COLOURS[spec.objects["stick"]["colour"]], 1.0),
+            "stick": BoxObject(name="stick", size=STICK_HALF, rgba=rgba(spec.objects["stick"]["colour"]),
                                friction=(1.5, 0.01, 0.001), density=300.0, solref=(0.01, 1.0),
                                solimp=(0.95, 0.99, 0.001)),
             "plate": CylinderObject(name="plate", size=(PLATE_RADIUS, PLATE_HALF_THICKNESS), joints=None,
-                                    rgba=(*COLOURS[spec.objects["plate"]["colour"]], 1.0),
+                                    rgba=rgba(spec.objects["plate"]["colour"]),
                                     friction=(1.0, 0.01, 0.001)),
         }
 
@@ -91,10 +92,8 @@ class Handover(TaskGroup):
         return HandoverExpert(view, rng)
 
     def instructions(self) -> set[str]:
-        sticks = [f"{c} {n}" for c in COLOURS for n in NOUNS]
-        plates = [f"{c} plate" for c in PLATE_COLOURS]
-        return {tpl.format(obj=s, plate=p, giver=g, taker=t)
-                for tpl, s, p, (g, t) in itertools.product(TEMPLATES, sticks, plates, arm_phrase_pairs())}
+        return every_instruction(TEMPLATES, ("giver", "taker"), obj=[f"{c} {n}" for c in COLOURS for n in NOUNS],
+                                 plate=[f"{c} plate" for c in PLATE_COLOURS])
 
 
 class HandoverExpert(Expert):
@@ -118,14 +117,18 @@ class HandoverExpert(Expert):
         taker = OTHER_ARM[giver]
         s = SIDE[giver]
 
-        def end_grasp(arm: str, sign: float, height: float, opening: float):
-            """Above (`height`) one end of the stick, fingers across it; `sign` picks the end."""
-            def targets():
-                pos, R = scene.body_pose("stick")
-                goal = pos + sign * GRIP_OFFSET * R[:, 1] + self.jitter(0.001)
-                goal[2] = (grasp_height(pos[2], self.table_top) if pos[2] < self.table_top + 0.05 else pos[2] - 0.004) + height
-                return {arm: (goal, close_across_x(R), opening)}
-            return targets
+        def end_grasp(arm: str, sign: float):
+            """`at(height, opening)`: `arm` above (`height`) one end of the stick, fingers
+            across it; `sign` picks the end."""
+            def at(height: float, opening: float):
+                def targets():
+                    pos, R = scene.body_pose("stick")
+                    goal = pos + sign * GRIP_OFFSET * R[:, 1] + self.jitter(0.001)
+                    lying = pos[2] < self.table_top + 0.05
+                    goal[2] = (grasp_height(pos[2], self.table_top) if lying else pos[2] - 0.004) + height
+                    return {arm: (goal, close_across_x(R), opening)}
+                return targets
+            return at
 
         hold = self.stay
         def present():
@@ -153,18 +156,10 @@ class HandoverExpert(Expert):
                 return {taker: (goal, R_t, g)}
             return targets
 
-        def retreat():
-            p, R, g = self.command[taker]
-            return {taker: (p + np.array([0.0, 0.0, 0.08]), R, g)}
-
         return [
-            Phase("approach", self.duration(13), "give", end_grasp(giver, s, 0.08, 1.0)),
-            Phase("pre-grasp", self.duration(6), "give", end_grasp(giver, s, 0.0, 1.0), local=True),
-            Phase("settle", 2, "give", hold(), local=True),
-            Phase("grasp", self.duration(4, 0.1), "give", hold((giver,), 0.0), local=True),
-            Phase("secure", 3, "give", hold(), local=True),
+            *self.take_hold(giver, end_grasp(giver, s), "give"),
             Phase("present", self.duration(12), "take", present),
-            Phase("pre-grasp other end", self.duration(7), "take", end_grasp(taker, -s, 0.0, 1.0), local=True),
+            Phase("pre-grasp other end", self.duration(7), "take", end_grasp(taker, -s)(0.0, 1.0), local=True),
             Phase("settle other end", 2, "take", hold(), local=True),
             Phase("grasp other end", self.duration(4, 0.1), "take", hold((taker,), 0.0), local=True),
             Phase("secure other end", 3, "take", hold(), local=True),
@@ -173,6 +168,6 @@ class HandoverExpert(Expert):
             Phase("transport", self.duration(12), "plate", above_plate(0.06)),
             Phase("lower", self.duration(6), "plate", above_plate(0.004), local=True),
             Phase("release", 3, "plate", hold((taker,), 1.0), local=True),
-            Phase("retreat", self.duration(4), "plate", retreat),
+            Phase("retreat", self.duration(4), "plate", self.shift(taker, 0.08)),
         ]
 

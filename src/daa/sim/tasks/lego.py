@@ -3,9 +3,6 @@
 The brick's hollow underside fits over a 2 x 2 block of studs with 1.5 mm to spare on
 each side, so the brick seats only within about 1.5 mm and 5 degrees of the studs' pose:
 the last centimetres are precise interaction, servoed on the brick's measured pose.
-
-Outline shared by every task group: placement ranges, language templates, sample /
-build_objects / success, then the expert.
 """
 
 from __future__ import annotations
@@ -17,10 +14,20 @@ import numpy as np
 from robosuite.models.objects import BoxObject
 
 from daa.sim.experts import Expert, Phase
-from daa.sim.objects import COLOURS, NOVEL_COLOURS, TRAIN_COLOURS
+from daa.sim.objects import COLOURS, TRAIN_COLOURS, rgba
 from daa.sim.scene import R_DOWN, table_top
-from daa.sim.tasks.base import ARM_PHRASES, EpisodeSpec, TaskGroup, arm_phrase, yaw_quat
-from daa.sim.tasks.common import add_box, place_on_side, rot_z, wrap_yaw, yaw_of
+from daa.sim.tasks.base import EpisodeSpec, TaskGroup, arm_phrase, every_instruction, yaw_quat
+from daa.sim.tasks.common import (
+    add_box,
+    other_colour,
+    palette,
+    place_apart,
+    place_on_side,
+    rot_z,
+    sample_arm,
+    wrap_yaw,
+    yaw_of,
+)
 from daa.sim.tasks.pick import opening_for, stiff
 
 BRICK_HALF = (0.02, 0.02, 0.016)
@@ -60,15 +67,11 @@ class Lego(TaskGroup):
 
     def sample(self, rng, variation) -> EpisodeSpec:
         table_z = table_top(variation)
-        palette = TRAIN_COLOURS if variation.object_set == "train" else NOVEL_COLOURS
-        arm = str(rng.choice(("left", "right")))
-        colour = str(rng.choice(palette))
-        base_colour = str(rng.choice([c for c in TRAIN_COLOURS if c != colour]))
+        arm = sample_arm(rng)
+        colour = str(rng.choice(palette(variation)))
+        base_colour = other_colour(rng, TRAIN_COLOURS, colour)
         brick = place_on_side(rng, arm, BRICK_HALF[2], table_z)
-        for _ in range(100):
-            base = np.array([rng.uniform(*BASE_X), rng.uniform(*BASE_Y), table_z + BASE_HALF[2]])
-            if np.linalg.norm(base[:2] - brick[:2]) >= MIN_DISTANCE:
-                break
+        base = place_apart(rng, BASE_X, BASE_Y, table_z + BASE_HALF[2], brick, MIN_DISTANCE)
         brick_yaw, base_yaw = (float(rng.uniform(-np.pi / 4, np.pi / 4)) for _ in range(2))
         instruction = str(rng.choice(TEMPLATES)).format(
             brick=f"{colour} {rng.choice(NOUNS)}", base=f"{base_colour} {rng.choice(BASE_NOUNS)}",
@@ -91,10 +94,8 @@ class Lego(TaskGroup):
         return LegoExpert(view, rng)
 
     def instructions(self) -> set[str]:
-        bricks = [f"{c} {n}" for c in COLOURS for n in NOUNS]
-        bases = [f"{c} {n}" for c in TRAIN_COLOURS for n in BASE_NOUNS]
-        arms = [p for side in ARM_PHRASES.values() for p in side]
-        return {t.format(brick=b, base=s, arm=a) for t, b, s, a in itertools.product(TEMPLATES, bricks, bases, arms)}
+        return every_instruction(TEMPLATES, "arm", brick=[f"{c} {n}" for c in COLOURS for n in NOUNS],
+                                 base=[f"{c} {n}" for c in TRAIN_COLOURS for n in BASE_NOUNS])
 
 
 def seated(brick: np.ndarray, R_brick: np.ndarray, base: np.ndarray, R_base: np.ndarray) -> bool:
@@ -109,20 +110,20 @@ def build_brick(colour: str) -> BoxObject:
     """A free body: the top plate (the BoxObject's own geoms, moved up), four walls and
     four drawn studs on top; the body's origin is the brick's centre."""
     hx, hy, hz = BRICK_HALF
-    rgba = (*COLOURS[colour], 1.0)
-    body = stiff(BoxObject(name="brick", size=(hx, hy, TOP / 2), density=1000.0, rgba=rgba,
+    paint = rgba(colour)
+    body = stiff(BoxObject(name="brick", size=(hx, hy, TOP / 2), density=1000.0, rgba=paint,
                            friction=(1.0, 0.01, 0.001)))
     root = body.get_obj()
     for g in root.iter("geom"):
         g.set("pos", f"0 0 {hz - TOP / 2:g}")
-    colour_attr = " ".join(f"{v:g}" for v in rgba)
+    colour_attr = " ".join(f"{v:g}" for v in paint)
     wall_h, wall_z = hz - TOP / 2, -TOP / 2  # walls hang from the top to the bottom
     walls = {"px": ((hx - WALL / 2, 0, wall_z), (WALL / 2, hy, wall_h)),
              "nx": ((-(hx - WALL / 2), 0, wall_z), (WALL / 2, hy, wall_h)),
              "py": ((0, hy - WALL / 2, wall_z), (hx - WALL, WALL / 2, wall_h)),
              "ny": ((0, -(hy - WALL / 2), wall_z), (hx - WALL, WALL / 2, wall_h))}
     for side, (pos, size) in walls.items():
-        add_box(root, f"brick_wall_{side}", pos, size, rgba, density="1000", **STIFF_CONTACT)
+        add_box(root, f"brick_wall_{side}", pos, size, paint, density="1000", **STIFF_CONTACT)
     for i, (sx, sy) in enumerate(itertools.product((-STUD_PITCH, STUD_PITCH), repeat=2)):
         ET.SubElement(root, "geom", name=f"brick_knob{i}_vis", type="cylinder", pos=f"{sx:g} {sy:g} {hz + 0.002:g}",
                       size="0.005 0.002", group="1", contype="0", conaffinity="0", mass="0", rgba=colour_attr)
@@ -132,11 +133,11 @@ def build_brick(colour: str) -> BoxObject:
 def build_base(colour: str) -> BoxObject:
     """A plate fixed to the table with four square studs on top (collision boxes: box-box
     contacts are exact, where a cylinder's against the brick's walls is a single point)."""
-    rgba = (*COLOURS[colour], 1.0)
-    body = BoxObject(name="base", size=BASE_HALF, rgba=rgba, joints=None, friction=(1.0, 0.01, 0.001))
+    paint = rgba(colour)
+    body = BoxObject(name="base", size=BASE_HALF, rgba=paint, joints=None, friction=(1.0, 0.01, 0.001))
     root = body.get_obj()
     for i, (sx, sy) in enumerate(itertools.product((-STUD_PITCH, STUD_PITCH), repeat=2)):
-        add_box(root, f"base_stud{i}", (sx, sy, BASE_HALF[2] + STUD_HALF[2]), STUD_HALF, rgba, **STIFF_CONTACT)
+        add_box(root, f"base_stud{i}", (sx, sy, BASE_HALF[2] + STUD_HALF[2]), STUD_HALF, paint, **STIFF_CONTACT)
     return body
 
 
@@ -158,17 +159,13 @@ class LegoExpert(Expert):
         scene = self.view.scene
         preshape = opening_for(2 * BRICK_HALF[0] + 0.025)
 
-        def at_brick(height: float):
+        def at_brick(height: float, opening: float):
             def targets():
                 pos, R = scene.body_pose("brick")
                 goal = pos + self.jitter(0.0015)
                 goal[2] = max(pos[2], self.table_top + 0.012) + height
-                return {arm: (goal, rot_z(wrap_yaw(yaw_of(R), np.pi / 2)) @ R_DOWN, preshape)}
+                return {arm: (goal, rot_z(wrap_yaw(yaw_of(R), np.pi / 2)) @ R_DOWN, opening)}
             return targets
-
-        def close():
-            p, R, _ = self.command[arm]
-            return {arm: (p, R, 0.0)}
 
         def over_studs(clearance: float, jitter: float = 0.0):
             """The hand where the held brick's centre comes `clearance` above its seated
@@ -185,36 +182,18 @@ class LegoExpert(Expert):
                 return {arm: (goal, rot_z(turn) @ R, g)}
             return targets
 
-        def rise():  # the lift, and the retreat
-            p, R, g = self.command[arm]
-            return {arm: (p + np.array([0.0, 0.0, 0.08]), R, g)}
-
-        def press():
-            p, R, g = self.command[arm]
-            return {arm: (p - np.array([0.0, 0.0, self.PRESS]), R, g)}
-
-        def release(opening: float):
-            """Open in place: fingers opening while the hand rose dragged the brick up, and
-            opened at once from a full squeeze they flick it off the studs."""
-            def targets():
-                p, R, _ = self.command[arm]
-                return {arm: (p, R, opening)}
-            return targets
-
         # Alignment re-reads the poses every few steps: the brick must come within 1.5 mm.
         align = [Phase("align", 3, "studs", over_studs(0.015), local=True) for _ in range(4)]
         lower = [Phase("lower", 2, "studs", over_studs(h), local=True) for h in (0.010, 0.006, 0.003, 0.0)]
         return [
-            Phase("approach", self.duration(14), "brick", at_brick(0.08)),
-            Phase("pre-grasp", self.duration(7), "brick", at_brick(0.0), local=True),
-            Phase("settle", 3, "brick", lambda: {arm: self.command[arm]}, local=True),
-            Phase("grasp", self.duration(4, 0.1), "brick", close, local=True),
-            Phase("lift", self.duration(6), "lift", rise),
+            *self.pick_up(arm, at_brick, "brick", lift=0.08, lift_attend="lift", opening=preshape),
             Phase("transport", self.duration(12), "studs", over_studs(0.05, 0.003)),
             *align,
             *lower,
-            Phase("press", 4, "studs", press, local=True),
-            Phase("loosen", 4, "studs", release(opening_for(2 * BRICK_HALF[0])), local=True),
-            Phase("release", 3, "studs", release(preshape), local=True),
-            Phase("retreat", self.duration(5), "studs", rise),
+            Phase("press", 4, "studs", self.shift(arm, -self.PRESS), local=True),
+            # Open in place, in two steps: fingers opening while the hand rose dragged the
+            # brick up, and opened at once from a full squeeze they flick it off the studs.
+            Phase("loosen", 4, "studs", self.shift(arm, opening=opening_for(2 * BRICK_HALF[0])), local=True),
+            Phase("release", 3, "studs", self.shift(arm, opening=preshape), local=True),
+            Phase("retreat", self.duration(5), "studs", self.shift(arm, 0.08)),
         ]

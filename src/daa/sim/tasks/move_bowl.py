@@ -1,21 +1,15 @@
-"""move-bowl: both arms hold a pot by its two handles, lift it and set it down on a plate.
-
-Outline shared by every task group: placement ranges, language templates, sample /
-build_objects / success, then the expert.
-"""
+"""move-bowl: both arms hold a pot by its two handles, lift it and set it down on a plate."""
 
 from __future__ import annotations
-
-import itertools
 
 import numpy as np
 from robosuite.models.objects import CylinderObject, PotWithHandlesObject
 
 from daa.sim.experts import Expert, Phase
-from daa.sim.objects import COLOURS, NOVEL_COLOURS, TRAIN_COLOURS
+from daa.sim.objects import COLOURS, rgba
 from daa.sim.scene import R_DOWN, table_top
-from daa.sim.tasks.base import EpisodeSpec, TaskGroup
-from daa.sim.tasks.common import rot_z
+from daa.sim.tasks.base import EpisodeSpec, TaskGroup, every_instruction, yaw_quat
+from daa.sim.tasks.common import other_colour, palette, place_in, rot_z
 
 POT_HALF = (0.055, 0.055, 0.045)
 HANDLE_LENGTH = 0.07
@@ -39,10 +33,9 @@ class MoveBowl(TaskGroup):
 
     def sample(self, rng, variation) -> EpisodeSpec:
         table_z = table_top(variation)
-        object_set = variation.object_set
-        colour = str(rng.choice(TRAIN_COLOURS if object_set == "train" else NOVEL_COLOURS))
-        plate_colour = str(rng.choice([c for c in PLATE_COLOURS if c != colour]))
-        pot = np.array([rng.uniform(*POT_X), rng.uniform(*POT_Y), table_z + POT_HALF[2] + 0.001])
+        colour = str(rng.choice(palette(variation)))
+        plate_colour = other_colour(rng, PLATE_COLOURS, colour)
+        pot = place_in(rng, POT_X, POT_Y, POT_HALF[2], table_z)
         plate = pot + np.array([rng.uniform(*MOVE_X), rng.uniform(*MOVE_Y), 0.0])
         plate[2] = table_z + PLATE_HALF_THICKNESS
         yaw = float(rng.uniform(-0.2, 0.2))
@@ -51,17 +44,17 @@ class MoveBowl(TaskGroup):
         return EpisodeSpec(
             task=self.name, instruction=instruction, variation=variation, arm=None,
             objects={"pot": {"colour": colour, "noun": noun}, "plate": {"colour": plate_colour}},
-            poses={"pot": (pot, np.array([np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)])),
+            poses={"pot": (pot, yaw_quat(yaw)),
                    "plate": (plate, np.array([1.0, 0, 0, 0]))},
         )
 
     def build_objects(self, spec):
-        rgba = [*COLOURS[spec.objects["pot"]["colour"]], 1.0]
+        pot_rgba = list(rgba(spec.objects["pot"]["colour"]))
         pot = PotWithHandlesObject(name="pot", body_half_size=POT_HALF, handle_length=HANDLE_LENGTH,
-                                   density=250, use_texture=False, rgba_body=rgba, rgba_handle_0=rgba,
-                                   rgba_handle_1=rgba, handle_friction=1.5)
+                                   density=250, use_texture=False, rgba_body=pot_rgba, rgba_handle_0=pot_rgba,
+                                   rgba_handle_1=pot_rgba, handle_friction=1.5)
         plate = CylinderObject(name="plate", size=(PLATE_RADIUS, PLATE_HALF_THICKNESS), joints=None,
-                               rgba=(*COLOURS[spec.objects["plate"]["colour"]], 1.0))
+                               rgba=rgba(spec.objects["plate"]["colour"]))
         return {"pot": pot, "plate": plate}
 
     def success(self, scene) -> bool:
@@ -76,9 +69,8 @@ class MoveBowl(TaskGroup):
         return MoveBowlExpert(view, rng)
 
     def instructions(self) -> set[str]:
-        pots = [f"{c} {n}" for c in COLOURS for n in ("pot", "bowl")]
-        plates = [f"{c} plate" for c in PLATE_COLOURS]
-        return {t.format(pot=p, plate=q) for t, p, q in itertools.product(TEMPLATES, pots, plates)}
+        return every_instruction(TEMPLATES, pot=[f"{c} {n}" for c in COLOURS for n in ("pot", "bowl")],
+                                 plate=[f"{c} plate" for c in PLATE_COLOURS])
 
 
 def handle_position(scene, index: int) -> np.ndarray:

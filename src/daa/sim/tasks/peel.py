@@ -3,24 +3,19 @@ tab of a flexible strip lying along it and peels the strip off, up and back over
 
 The strip is a chain of thin links joined by hinges with dry friction (the peel's
 adhesion), rooted at the fruit's middle; a tab stands on its free end.
-
-Outline shared by every task group: placement ranges, language templates, sample /
-build_objects / success, then the expert.
 """
 
 from __future__ import annotations
 
-import itertools
 import xml.etree.ElementTree as ET
 
 import numpy as np
-from robosuite.models.objects import BoxObject
 
-from daa.sim.experts import Expert, Phase
-from daa.sim.objects import COLOURS, NOVEL_COLOURS, TRAIN_COLOURS
-from daa.sim.scene import table_top
-from daa.sim.tasks.base import OTHER_ARM, EpisodeSpec, TaskGroup, arm_phrase, arm_phrase_pairs
-from daa.sim.tasks.common import close_across_x, end_grasp, slippery
+from daa.sim.experts import Phase
+from daa.sim.objects import COLOURS, rgba
+from daa.sim.tasks import holding
+from daa.sim.tasks.base import EpisodeSpec, TaskGroup, every_instruction
+from daa.sim.tasks.common import close_across_x
 
 FRUIT_HALF = (0.025, 0.12, 0.018)
 """The fruit lies along its local y; +y points to the holder."""
@@ -31,15 +26,12 @@ TAB_HALF = (0.008, 0.006, 0.014)
 HINGE_FRICTION = 0.08
 """Dry friction of each hinge (N m): the strip's adhesion. Peeling the first links takes
 about 3 N at the tab, more than the fruit's weight and sliding friction."""
-FRUIT_FRICTION = 0.3
-"""The fruit slides easily (its geom's priority makes this the friction of all its contacts)."""
 HOLD_AT = 0.08
 """The holder grips the fruit this far (m) from its middle, at its own end."""
 PEELED_HEIGHT = 0.015
 """Success: every link but the root one lifted at least this far (m) above the fruit's top."""
 MAX_FRUIT_SHIFT = 0.01
 """How far (m) the fruit may move on the table while it is peeled."""
-FRUIT_X, FRUIT_Y, FRUIT_YAW = (-0.10, -0.02), (-0.03, 0.03), 0.2
 NOUNS = ("banana", "fruit", "log")
 
 TEMPLATES = (
@@ -60,29 +52,22 @@ class Peel(TaskGroup):
     description = "one arm holds a fruit steady, the other peels a flexible strip off it by its tab"
 
     def sample(self, rng, variation) -> EpisodeSpec:
-        table_z = table_top(variation)
-        palette = TRAIN_COLOURS if variation.object_set == "train" else NOVEL_COLOURS
-        holder = str(rng.choice(("left", "right")))
-        fruit_colour, strip_colour = (str(c) for c in rng.choice(palette, 2, replace=len(palette) < 2))
-        fruit = np.array([rng.uniform(*FRUIT_X), rng.uniform(*FRUIT_Y), table_z + FRUIT_HALF[2] + 0.001])
-        yaw = float(rng.uniform(-FRUIT_YAW, FRUIT_YAW)) + (0.0 if holder == "left" else np.pi)
+        fruit = holding.sample_body(rng, variation, FRUIT_HALF[2])
+        fruit_colour, strip_colour = fruit.colours
         noun = str(rng.choice(NOUNS))
         instruction = str(rng.choice(TEMPLATES)).format(
-            fruit=f"{fruit_colour} {noun}", strip=f"{strip_colour} strip", holder=arm_phrase(rng, holder),
-            puller=arm_phrase(rng, OTHER_ARM[holder]))
+            fruit=f"{fruit_colour} {noun}", strip=f"{strip_colour} strip",
+            **holding.arm_words(rng, fruit.holder))
         return EpisodeSpec(
             task=self.name, instruction=instruction, variation=variation, arm=None,
             objects={"fruit": {"colour": fruit_colour, "strip": strip_colour, "noun": noun}},
-            poses={"fruit": (fruit, np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]))},
-            extra={"holder": holder},
+            poses={"fruit": fruit.pose}, extra={"holder": fruit.holder},
         )
 
     def build_objects(self, spec):
         colours = spec.objects["fruit"]
-        fruit = BoxObject(name="fruit", size=FRUIT_HALF, rgba=(*COLOURS[colours["colour"]], 1.0), density=300.0,
-                          solref=(0.01, 1.0), solimp=(0.95, 0.99, 0.001))
-        slippery(fruit, FRUIT_FRICTION)
-        rgba = " ".join(f"{v:g}" for v in (*COLOURS[colours["strip"]], 1.0))
+        fruit = holding.slippery_box("fruit", FRUIT_HALF, colours["colour"])
+        strip_rgba = " ".join(f"{v:g}" for v in rgba(colours["strip"]))
         parent = fruit.get_obj()
         for i in range(LINKS):
             # link 0's root edge at the fruit's middle; each next link beyond the last's -y edge
@@ -95,16 +80,16 @@ class Peel(TaskGroup):
                           solreffriction="0.004 1", damping="0.002", armature="0.0001")
             shape = dict(type="box", size=" ".join(f"{v:g}" for v in LINK_HALF), pos="0 0 0")
             ET.SubElement(link, "geom", name=f"fruit_peel{i}_g", group="0", density="600", friction="1.5 0.01 0.001",
-                          rgba=rgba, **shape)
+                          rgba=strip_rgba, **shape)
             ET.SubElement(link, "geom", name=f"fruit_peel{i}_vis", group="1", contype="0", conaffinity="0",
-                          mass="0", rgba=rgba, **shape)
+                          mass="0", rgba=strip_rgba, **shape)
             parent = link
         tab = dict(type="box", size=" ".join(f"{v:g}" for v in TAB_HALF),
                    pos=f"0 {-LINK_HALF[1] + TAB_HALF[1]:g} {LINK_HALF[2] + TAB_HALF[2]:g}")
         ET.SubElement(parent, "geom", name="fruit_tab", group="0", density="300", friction="1.5 0.01 0.001",
-                      rgba=rgba, **tab)
+                      rgba=strip_rgba, **tab)
         ET.SubElement(parent, "geom", name="fruit_tab_vis", group="1", contype="0", conaffinity="0", mass="0",
-                      rgba=rgba, **tab)
+                      rgba=strip_rgba, **tab)
         return {"fruit": fruit}
 
     def success(self, scene) -> bool:
@@ -119,12 +104,10 @@ class Peel(TaskGroup):
 
     def instructions(self) -> set[str]:
         fruits = [f"{c} {n}" for c in COLOURS for n in NOUNS]
-        strips = [f"{c} strip" for c in COLOURS]
-        return {t.format(fruit=f, strip=s, holder=h, puller=p)
-                for t, f, s, (h, p) in itertools.product(TEMPLATES, fruits, strips, arm_phrase_pairs())}
+        return every_instruction(TEMPLATES, holding.ARM_SLOTS, fruit=fruits, strip=[f"{c} strip" for c in COLOURS])
 
 
-class PeelExpert(Expert):
+class PeelExpert(holding.HoldingExpert):
     """Holder: grasp the fruit across its width at its own end and keep still. Puller: grasp
     the tab, lift it, then carry it up and back over the strip's root; both let go."""
 
@@ -137,14 +120,7 @@ class PeelExpert(Expert):
 
     def plan(self):
         scene = self.view.scene
-        holder = self.view.spec.extra["holder"]
-        puller = OTHER_ARM[holder]
-
-        def hold_grasp(height: float, opening: float):
-            def targets():
-                goal, R = end_grasp(*scene.body_pose("fruit"), HOLD_AT, height, self.table_top)
-                return {holder: (goal + self.jitter(0.001) * np.array([1.0, 1.0, 0.0]), R, opening)}
-            return targets
+        holder, puller = self.holder, self.puller
 
         def tab_grasp(height: float, opening: float):
             def targets():
@@ -153,7 +129,6 @@ class PeelExpert(Expert):
                 return {puller: (tab, close_across_x(scene.body_pose("fruit")[1]), opening)}
             return targets
 
-        hold = self.stay
         def peel_to(along: float, up: float):
             """The tab to `along` (m, the fruit's local y from its middle) and `up` above its top."""
             def targets():
@@ -166,18 +141,10 @@ class PeelExpert(Expert):
 
         strip = 2 * LINKS * LINK_HALF[1]
         return [
-            Phase("approach fruit", self.duration(13), "hold", hold_grasp(0.08, 1.0)),
-            Phase("pre-grasp fruit", self.duration(6), "hold", hold_grasp(0.0, 1.0), local=True),
-            Phase("settle fruit", 2, "hold", hold(), local=True),
-            Phase("grasp fruit", self.duration(4, 0.1), "hold", hold((holder,), 0.0), local=True),
-            Phase("secure fruit", 3, "hold", hold(), local=True),
-            Phase("approach tab", self.duration(13), "tab", tab_grasp(0.08, 1.0)),
-            Phase("pre-grasp tab", self.duration(6), "tab", tab_grasp(0.0, 1.0), local=True),
-            Phase("settle tab", 2, "tab", hold(), local=True),
-            Phase("grasp tab", self.duration(4, 0.1), "tab", hold((puller,), 0.0), local=True),
-            Phase("secure tab", 3, "tab", hold(), local=True),
+            *self.take_hold(holder, self.hold_grasp("fruit", HOLD_AT), "hold", what="fruit"),
+            *self.take_hold(puller, tab_grasp, "tab", what="tab"),
             Phase("peel up", self.duration(8), "root", peel_to(-0.8 * strip, 0.5 * strip), local=True),
             Phase("peel back", self.duration(12), "root", peel_to(-0.1 * strip, 0.9 * strip), local=True),
-            Phase("release", 3, "root", hold(("left", "right"), 1.0), local=True),
+            Phase("release", 3, "root", self.stay(("left", "right"), 1.0), local=True),
             Phase("retreat", self.duration(5), "root", self.let_go_and_rise()),
         ]

@@ -1,12 +1,7 @@
-"""pick: one arm lifts a thin object (a coin <= 3 mm, a card <= 2 mm) off the table.
-
-Outline shared by every task group: placement ranges, language templates, sample /
-build_objects / success, then the expert.
-"""
+"""pick: one arm lifts a thin object (a coin <= 3 mm, a card <= 2 mm) off the table."""
 
 from __future__ import annotations
 
-import itertools
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -15,8 +10,8 @@ from robosuite.models.objects import BoxObject
 from daa.sim.experts import Expert, Phase
 from daa.sim.objects import COLOURS, NOVEL_COLOURS, TRAIN_COLOURS
 from daa.sim.scene import R_DOWN, table_top
-from daa.sim.tasks.base import ARM_PHRASES, EpisodeSpec, TaskGroup, arm_phrase, yaw_quat
-from daa.sim.tasks.common import close_across_x, place_on_side
+from daa.sim.tasks.base import EpisodeSpec, TaskGroup, arm_phrase, every_instruction, yaw_quat
+from daa.sim.tasks.common import close_across_x, place_on_side, sample_arm
 
 METALS = {"gold": (0.85, 0.68, 0.2), "silver": (0.75, 0.75, 0.78), "copper": (0.72, 0.4, 0.22)}
 NOVEL_METALS = ("purple", "pink")
@@ -62,7 +57,7 @@ class Pick(TaskGroup):
     def sample(self, rng, variation) -> EpisodeSpec:
         table_z = table_top(variation)
         object_set = variation.object_set
-        arm = str(rng.choice(("left", "right")))
+        arm = sample_arm(rng)
         if object_set == "train":
             shape = str(rng.choice(TRAIN_THIN))
         else:
@@ -94,8 +89,7 @@ class Pick(TaskGroup):
     def instructions(self) -> set[str]:
         nouns = [f"{c} {s}" for s in THIN_SHAPES for c in set(colours_for(s, "train") + colours_for(s, "novel"))]
         nouns += [f"{w} {n}" for w in ("small", "large") for n in nouns]
-        arms = [p for side in ARM_PHRASES.values() for p in side]
-        return {t.format(obj=o, arm=a) for t, o, a in itertools.product(TEMPLATES, nouns, arms)}
+        return every_instruction(TEMPLATES, "arm", obj=nouns)
 
 
 def build_thin_object(obj: dict, name: str):
@@ -188,10 +182,6 @@ class PickExpert(Expert):
                 return {arm: (goal, R, squeezed)}
             return targets
 
-        def lift():
-            p, R, g = self.command[arm]
-            return {arm: (p + np.array([0.0, 0.0, 0.08]), R, g)}
-
         # One step per phase: every step re-reads where the pinch edges are.
         pinch = [Phase("pinch", 1, "object", onto_table(g), local=True) for g in np.linspace(preshape, 0.0, 11)[1:]]
         return [
@@ -200,8 +190,8 @@ class PickExpert(Expert):
             Phase("descend", self.duration(5), "object", onto_table(preshape), local=True),
             *pinch,
             Phase("hold", 2, "object", onto_table(0.0), local=True),
-            Phase("lift", self.duration(6), "lift", lift),
-            Phase("hold", 2, "lift", lambda: {arm: self.command[arm]}),
+            Phase("lift", self.duration(6), "lift", self.shift(arm, 0.08)),
+            Phase("hold", 2, "lift", self.shift(arm)),
         ]
 
 

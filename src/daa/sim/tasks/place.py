@@ -1,27 +1,15 @@
-"""place: pick up a small object and put it onto a plate.
-
-Outline shared by every task group: placement ranges, language templates, sample /
-build_objects / success, then the expert.
-"""
+"""place: pick up a small object and put it onto a plate."""
 
 from __future__ import annotations
-
-import itertools
 
 import numpy as np
 from robosuite.models.objects import CylinderObject
 
 from daa.sim.experts import Phase
-from daa.sim.objects import (
-    COLOURS,
-    NOVEL_SHAPES,
-    TRAIN_SHAPES,
-    build_small_object,
-    sample_small_object,
-)
+from daa.sim.objects import build_small_object, rgba, sample_small_object, small_object_phrases
 from daa.sim.scene import table_top
-from daa.sim.tasks.base import ARM_PHRASES, EpisodeSpec, TaskGroup, arm_phrase
-from daa.sim.tasks.common import object_quat, place_on_side
+from daa.sim.tasks.base import EpisodeSpec, TaskGroup, arm_phrase, every_instruction
+from daa.sim.tasks.common import object_quat, other_colour, place_apart, place_on_side, sample_arm
 from daa.sim.tasks.grasp import GraspExpert
 
 PLATE_RADIUS = (0.055, 0.075)
@@ -46,16 +34,12 @@ class Place(TaskGroup):
 
     def sample(self, rng, variation) -> EpisodeSpec:
         table_z = table_top(variation)
-        object_set = variation.object_set
-        arm = str(rng.choice(("left", "right")))
-        obj = sample_small_object(rng, object_set)
+        arm = sample_arm(rng)
+        obj = sample_small_object(rng, variation.object_set)
         pos = place_on_side(rng, arm, obj.half_height, table_z)
-        plate_colour = str(rng.choice([c for c in PLATE_COLOURS if c != obj.colour]))
+        plate_colour = other_colour(rng, PLATE_COLOURS, obj.colour)
         radius = float(rng.uniform(*PLATE_RADIUS))
-        for _ in range(100):
-            plate = np.array([rng.uniform(*PLATE_X), rng.uniform(*PLATE_Y), table_z + PLATE_HALF_THICKNESS])
-            if np.linalg.norm(plate[:2] - pos[:2]) >= MIN_DISTANCE:
-                break
+        plate = place_apart(rng, PLATE_X, PLATE_Y, table_z + PLATE_HALF_THICKNESS, pos, MIN_DISTANCE)
         yaw = float(rng.uniform(-np.pi / 4, np.pi / 4))
         instruction = str(rng.choice(TEMPLATES)).format(
             obj=obj.describe(with_size=bool(rng.random() < 0.3)), plate=f"{plate_colour} plate",
@@ -71,7 +55,7 @@ class Place(TaskGroup):
         return {
             "object": build_small_object(spec.objects["object"], "object"),
             "plate": CylinderObject(name="plate", size=(plate["radius"], PLATE_HALF_THICKNESS),
-                                    rgba=(*COLOURS[plate["colour"]], 1.0), joints=None, friction=(1.0, 0.01, 0.001)),
+                                    rgba=rgba(plate["colour"]), joints=None, friction=(1.0, 0.01, 0.001)),
         }
 
     def success(self, scene) -> bool:
@@ -88,11 +72,8 @@ class Place(TaskGroup):
         return PlaceExpert(view, rng)
 
     def instructions(self) -> set[str]:
-        nouns = [f"{c} {s}" for c in COLOURS for s in TRAIN_SHAPES + NOVEL_SHAPES]
-        nouns += [f"{w} {n}" for w in ("small", "large") for n in nouns]
         plates = [f"{c} plate" for c in PLATE_COLOURS]
-        arms = [p for side in ARM_PHRASES.values() for p in side]
-        return {t.format(obj=o, plate=p, arm=a) for t, o, p, a in itertools.product(TEMPLATES, nouns, plates, arms)}
+        return every_instruction(TEMPLATES, "arm", obj=small_object_phrases(), plate=plates)
 
 
 class PlaceExpert(GraspExpert):
@@ -119,17 +100,9 @@ class PlaceExpert(GraspExpert):
                 return {arm: (goal, R, g)}
             return targets
 
-        def release():
-            p, R, _ = self.command[arm]
-            return {arm: (p, R, 1.0)}
-
-        def retreat():
-            p, R, g = self.command[arm]
-            return {arm: (p + np.array([0.0, 0.0, 0.08]), R, g)}
-
         return self.grasp_phases() + [
             Phase("transport", self.duration(12), "plate", above_plate(0.06)),
             Phase("lower", self.duration(6), "plate", above_plate(0.004), local=True),
-            Phase("release", 3, "plate", release, local=True),
-            Phase("retreat", self.duration(5), "plate", retreat),
+            Phase("release", 3, "plate", self.shift(arm, opening=1.0), local=True),
+            Phase("retreat", self.duration(5), "plate", self.shift(arm, 0.08)),
         ]

@@ -1,23 +1,18 @@
 """thread (needle-threading analogue): the left arm holds up a ring, the right arm passes a
 rod down through it.
-
-Outline shared by every task group: placement ranges, language templates, sample /
-build_objects / success, then the expert.
 """
 
 from __future__ import annotations
-
-import itertools
 
 import numpy as np
 from robosuite.models.objects import CylinderObject
 from robosuite.models.objects.composite import HollowCylinderObject
 
 from daa.sim.experts import Expert, Phase
-from daa.sim.objects import COLOURS, NOVEL_COLOURS, TRAIN_COLOURS
+from daa.sim.objects import COLOURS, rgba
 from daa.sim.scene import R_DOWN, table_top
-from daa.sim.tasks.base import EpisodeSpec, TaskGroup
-from daa.sim.tasks.common import add_box, grasp_height, rot_z
+from daa.sim.tasks.base import EpisodeSpec, TaskGroup, every_instruction
+from daa.sim.tasks.common import add_box, grasp_height, palette, place_in, rot_z, two_colours
 
 R_ACROSS_STEM = rot_z(np.pi / 2) @ R_DOWN
 """Left gripper turned so its fingers close across the stem (along x)."""
@@ -27,6 +22,9 @@ STEM_HALF = (0.008, 0.045, 0.008)
 """A handle on the ring's +y side: the holder grips its end, far from the rod's gripper."""
 STEM_GRIP = RING_OUTER + 2 * STEM_HALF[1] - 0.015
 ROD_RADIUS, ROD_HALF = 0.007, 0.05
+RING_X, RING_Y = (-0.12, -0.04), (0.14, 0.22)
+ROD_X, ROD_Y = (-0.12, -0.04), (-0.24, -0.16)
+"""Where the ring and the rod lie (m): each in front of the arm that grasps it."""
 MEET = np.array([-0.02, -0.03, 0.11])
 """Where the ring is held up (its centre), roughly between the arms (z above the table top)."""
 
@@ -45,11 +43,9 @@ class Thread(TaskGroup):
 
     def sample(self, rng, variation) -> EpisodeSpec:
         table_z = table_top(variation)
-        object_set = variation.object_set
-        palette = TRAIN_COLOURS if object_set == "train" else NOVEL_COLOURS
-        ring_colour, rod_colour = (str(c) for c in rng.choice(palette, 2, replace=len(palette) < 2))
-        ring = np.array([rng.uniform(-0.12, -0.04), rng.uniform(0.14, 0.22), table_z + RING_HALF + 0.001])
-        rod = np.array([rng.uniform(-0.12, -0.04), rng.uniform(-0.24, -0.16), table_z + ROD_HALF + 0.001])
+        ring_colour, rod_colour = two_colours(rng, palette(variation))
+        ring = place_in(rng, RING_X, RING_Y, RING_HALF, table_z)
+        rod = place_in(rng, ROD_X, ROD_Y, ROD_HALF, table_z)
         instruction = str(rng.choice(TEMPLATES)).format(ring=f"{ring_colour} ring", rod=f"{rod_colour} rod")
         one = np.array([1.0, 0, 0, 0])
         return EpisodeSpec(
@@ -61,13 +57,13 @@ class Thread(TaskGroup):
     def build_objects(self, spec):
         ring = HollowCylinderObject(name="ring", outer_radius=RING_OUTER, inner_radius=RING_INNER,
                                          height=RING_HALF, ngeoms=12, density=300.0, friction=(1.5, 0.01, 0.001),
-                                         rgba=(*COLOURS[spec.objects["ring"]["colour"]], 1.0))
+                                         rgba=rgba(spec.objects["ring"]["colour"]))
         add_box(ring.get_obj(), "ring_stem", (0, RING_OUTER + STEM_HALF[1] - 0.002, 0), STEM_HALF,
-                (*COLOURS[spec.objects["ring"]["colour"]], 1.0), density="300", friction="1.5 0.01 0.001")
+                rgba(spec.objects["ring"]["colour"]), density="300", friction="1.5 0.01 0.001")
         return {
             "ring": ring,
             "rod": CylinderObject(name="rod", size=(ROD_RADIUS, ROD_HALF), density=300.0,
-                                  friction=(1.5, 0.01, 0.001), rgba=(*COLOURS[spec.objects["rod"]["colour"]], 1.0)),
+                                  friction=(1.5, 0.01, 0.001), rgba=rgba(spec.objects["rod"]["colour"])),
         }
 
     def success(self, scene) -> bool:
@@ -90,8 +86,7 @@ class Thread(TaskGroup):
         return ThreadExpert(view, rng)
 
     def instructions(self) -> set[str]:
-        return {t.format(ring=f"{a} ring", rod=f"{b} rod")
-                for t, a, b in itertools.product(TEMPLATES, COLOURS, COLOURS)}
+        return every_instruction(TEMPLATES, ring=[f"{c} ring" for c in COLOURS], rod=[f"{c} rod" for c in COLOURS])
 
 
 class ThreadExpert(Expert):
@@ -151,17 +146,8 @@ class ThreadExpert(Expert):
             return targets
 
         return [
-            Phase("approach ring", self.duration(14), "ring", ring_grasp(0.08, 1.0)),
-            Phase("pre-grasp ring", self.duration(7), "handle", ring_grasp(0.0, 1.0), local=True),
-            Phase("settle ring", 3, "handle", self.stay(), local=True),
-            Phase("grasp ring", self.duration(4, 0.1), "handle", self.stay(("left",), 0.0), local=True),
-            # looked at until the fingers have closed: the gaze leads the hand by 3 steps
-            Phase("secure ring", 3, "handle", self.stay(), local=True),
-            Phase("approach rod", self.duration(14), "rod", rod_grasp(0.08, 1.0)),
-            Phase("pre-grasp rod", self.duration(7), "rod", rod_grasp(0.0, 1.0), local=True),
-            Phase("settle rod", 3, "rod", self.stay(), local=True),
-            Phase("grasp rod", self.duration(4, 0.1), "rod", self.stay(("right",), 0.0), local=True),
-            Phase("secure rod", 3, "rod", self.stay(), local=True),
+            *self.take_hold("left", ring_grasp, "handle", what="ring", steps=(14, 7, 3), approach_attend="ring"),
+            *self.take_hold("right", rod_grasp, "rod", what="rod", steps=(14, 7, 3)),
             Phase("present", self.duration(12), "hole", present),
             Phase("align", self.duration(8), "hole", over_hole(0.0), local=True),
             Phase("insert", self.duration(8), "hole", over_hole(2 * RING_HALF + 0.035), local=True),

@@ -1,23 +1,18 @@
 """zipper (pencil-case analogue): one arm holds a case steady while the other pulls the
 slider of its zipper along the track to the far end.
-
-Outline shared by every task group: placement ranges, language templates, sample /
-build_objects / success, then the expert.
 """
 
 from __future__ import annotations
 
-import itertools
 import xml.etree.ElementTree as ET
 
 import numpy as np
-from robosuite.models.objects import BoxObject
 
-from daa.sim.experts import Expert, Phase
-from daa.sim.objects import COLOURS, NOVEL_COLOURS, TRAIN_COLOURS
-from daa.sim.scene import table_top
-from daa.sim.tasks.base import OTHER_ARM, EpisodeSpec, TaskGroup, arm_phrase, arm_phrase_pairs
-from daa.sim.tasks.common import add_box, close_across_x, end_grasp, slippery
+from daa.sim.experts import Phase
+from daa.sim.objects import COLOURS, rgba
+from daa.sim.tasks import holding
+from daa.sim.tasks.base import EpisodeSpec, TaskGroup, every_instruction
+from daa.sim.tasks.common import add_box, close_across_x
 
 CASE_HALF = (0.03, 0.13, 0.02)
 """The case lies along its local y, between the arms (m)."""
@@ -31,13 +26,10 @@ DONE_AT = -0.09
 """Success once the slider is at least this far along (m): 8.5 of the 10.5 cm of travel."""
 SLIDER_FRICTION = 4.0
 """Dry friction of the slide (N): more than the case's own sliding friction on the table
-(CASE_FRICTION), so pulling an unheld case drags it along."""
-CASE_FRICTION = 0.3
-"""A fabric case slides easily on the table (its geom's priority makes this the friction
-of all its contacts): about 0.55 N moves it."""
+(about 0.55 N at `holding.SLIDE_FRICTION`, a fabric case), so pulling an unheld case
+drags it along."""
 MAX_CASE_SHIFT = 0.005
 """How far (m) the case may move on the table while the slider is pulled."""
-CASE_X, CASE_Y, CASE_YAW = (-0.10, -0.02), (-0.03, 0.03), 0.2
 NOUNS = ("pencil case", "pouch", "zip bag")
 
 TEMPLATES = (
@@ -65,35 +57,28 @@ class Zipper(TaskGroup):
     description = "one arm holds a pencil case steady, the other pulls its zipper's slider to the end"
 
     def sample(self, rng, variation) -> EpisodeSpec:
-        table_z = table_top(variation)
-        palette = TRAIN_COLOURS if variation.object_set == "train" else NOVEL_COLOURS
-        holder = str(rng.choice(("left", "right")))
-        case_colour, tab_colour = (str(c) for c in rng.choice(palette, 2, replace=len(palette) < 2))
-        case = np.array([rng.uniform(*CASE_X), rng.uniform(*CASE_Y), table_z + CASE_HALF[2] + 0.001])
         # the case's local +y points to the holder, so the slider travels towards the puller
-        yaw = float(rng.uniform(-CASE_YAW, CASE_YAW)) + (0.0 if holder == "left" else np.pi)
+        case = holding.sample_body(rng, variation, CASE_HALF[2])
+        case_colour, tab_colour = case.colours
         noun = str(rng.choice(NOUNS))
         instruction = str(rng.choice(TEMPLATES)).format(
-            case=f"{case_colour} {noun}", holder=arm_phrase(rng, holder), puller=arm_phrase(rng, OTHER_ARM[holder]))
+            case=f"{case_colour} {noun}", **holding.arm_words(rng, case.holder))
         return EpisodeSpec(
             task=self.name, instruction=instruction, variation=variation, arm=None,
             objects={"case": {"colour": case_colour, "tab": tab_colour, "noun": noun}},
-            poses={"case": (case, np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]))},
-            extra={"holder": holder},
+            poses={"case": case.pose}, extra={"holder": case.holder},
         )
 
     def build_objects(self, spec):
         colours = spec.objects["case"]
-        case = BoxObject(name="case", size=CASE_HALF, rgba=(*COLOURS[colours["colour"]], 1.0), density=300.0,
-                         solref=(0.01, 1.0), solimp=(0.95, 0.99, 0.001))
-        slippery(case, CASE_FRICTION)
+        case = holding.slippery_box("case", CASE_HALF, colours["colour"])
         slider = ET.SubElement(case.get_obj(), "body", name="case_slider",
                                pos=f"0 {SLIDER_START:g} {CASE_HALF[2] + TAB_HALF[2]:g}")
         lo, hi = SLIDER_END - SLIDER_START, 0.0
         ET.SubElement(slider, "joint", name="case_slider_joint", type="slide", axis="0 1 0", limited="true",
                       range=f"{lo:g} {hi:g}", frictionloss=f"{SLIDER_FRICTION:g}", solreffriction="0.004 1",
                       damping="2", armature="0.01")
-        add_box(slider, "case_tab", (0, 0, 0), TAB_HALF, (*COLOURS[colours["tab"]], 1.0), density="300",
+        add_box(slider, "case_tab", (0, 0, 0), TAB_HALF, rgba(colours["tab"]), density="300",
                 friction="1.5 0.01 0.001", solref="0.01 1", solimp="0.95 0.99 0.001")
         return {"case": case}
 
@@ -107,11 +92,10 @@ class Zipper(TaskGroup):
 
     def instructions(self) -> set[str]:
         cases = [f"{c} {n}" for c in COLOURS for n in NOUNS]
-        return {t.format(case=c, holder=h, puller=p)
-                for t, c, (h, p) in itertools.product(TEMPLATES, cases, arm_phrase_pairs())}
+        return every_instruction(TEMPLATES, holding.ARM_SLOTS, case=cases)
 
 
-class ZipperExpert(Expert):
+class ZipperExpert(holding.HoldingExpert):
     """Holder: grasp the case across its width at its own end and keep still. Puller: grasp
     the slider's tab, then pull it along the track to the far end; both let go."""
 
@@ -125,14 +109,7 @@ class ZipperExpert(Expert):
 
     def plan(self):
         scene = self.view.scene
-        holder = self.view.spec.extra["holder"]
-        puller = OTHER_ARM[holder]
-
-        def hold_grasp(height: float, opening: float):
-            def targets():
-                goal, R = end_grasp(*scene.body_pose("case"), HOLD_AT, height, self.table_top)
-                return {holder: (goal + self.jitter(0.001) * np.array([1.0, 1.0, 0.0]), R, opening)}
-            return targets
+        holder, puller = self.holder, self.puller
 
         def tab_grasp(height: float, opening: float):
             def targets():
@@ -144,7 +121,6 @@ class ZipperExpert(Expert):
                 return {puller: (tab, close_across_x(R_case), opening)}
             return targets
 
-        hold = self.stay
         def pull():
             pos, R = scene.body_pose("case")
             p, R_p, g = self.command[puller]
@@ -156,18 +132,10 @@ class ZipperExpert(Expert):
             return {puller: (goal, R_p, g), holder: self.command[holder]}
 
         return [
-            Phase("approach case", self.duration(13), "hold", hold_grasp(0.08, 1.0)),
-            Phase("pre-grasp case", self.duration(6), "hold", hold_grasp(0.0, 1.0), local=True),
-            Phase("settle case", 2, "hold", hold(), local=True),
-            Phase("grasp case", self.duration(4, 0.1), "hold", hold((holder,), 0.0), local=True),
-            Phase("secure case", 3, "hold", hold(), local=True),
-            Phase("approach tab", self.duration(13), "tab", tab_grasp(0.08, 1.0)),
-            Phase("pre-grasp tab", self.duration(6), "tab", tab_grasp(0.0, 1.0), local=True),
-            Phase("settle tab", 2, "tab", hold(), local=True),
-            Phase("grasp tab", self.duration(4, 0.1), "tab", hold((puller,), 0.0), local=True),
-            Phase("secure tab", 3, "tab", hold(), local=True),
+            *self.take_hold(holder, self.hold_grasp("case", HOLD_AT), "hold", what="case"),
+            *self.take_hold(puller, tab_grasp, "tab", what="tab"),
             Phase("pull", self.duration(14), "end", pull, local=True),
-            Phase("settle pull", 4, "end", hold(), local=True),  # the arm lags its command
-            Phase("release", 3, "end", hold(("left", "right"), 1.0), local=True),
+            Phase("settle pull", 4, "end", self.stay(), local=True),  # the arm lags its command
+            Phase("release", 3, "end", self.stay(("left", "right"), 1.0), local=True),
             Phase("retreat", self.duration(5), "end", self.let_go_and_rise(0.08)),
         ]
