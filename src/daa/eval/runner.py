@@ -19,7 +19,7 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import traceback
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -116,7 +116,7 @@ def run_episode(
         policy = actor.policy_for(u, spec)
         ctrl_cfg = config.controller.trained_with(policy)
         if actor.recorded_gaze and ctrl_cfg.fixation_frac:  # a recorded gaze is never held
-            ctrl_cfg = ControllerConfig(**{**asdict(ctrl_cfg), "fixation_frac": 0.0})
+            ctrl_cfg = replace(ctrl_cfg, fixation_frac=0.0)
         ctrl = DualActionController(policy, robot.calibration, ctrl_cfg, mode_source)
     max_steps = spec.max_steps or config.max_steps
     result = EpisodeResult(
