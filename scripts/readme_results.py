@@ -39,18 +39,19 @@ def main(folder: str) -> None:
     demo = json.loads((root / "demo.json").read_text())
     results = json.loads((root / "eval" / "results.json").read_text())
     t, tr, s = demo["timings_s"], demo["training"], demo["success"]
+    recipe = demo["config"].get("recipe") or demo["config"].get("preset")  # older demos named the preset
     print("| stage | result | wall time |\n|---|---|---|")
     print(f"| generate | {demo['config']['train_episodes']} demonstrations per task | "
           f"{t['generate_s'] / 60:.1f} min |")
     if "gaze_training" in demo:  # the two networks trained apart (daa.train.apart)
         g = demo["gaze_training"]
-        print(f"| train `{demo['config']['preset']}` | policy {tr['steps']:,} steps ({tr['epochs']:g} "
+        print(f"| train `{recipe}` | policy {tr['steps']:,} steps ({tr['epochs']:g} "
               f"epochs, {tr['samples_per_s']:.0f} samples/s), validation loss {tr['val_loss']['total']:.2f}; "
               f"beside it the gaze predictor {g['steps']:,} steps ({g['epochs']:g} epochs, "
               f"{g['samples_per_s']:.0f} samples/s), validation loss {g['val_loss']['total']:.2f} | "
               f"{t['train_s'] / 60:.1f} min |")
     else:
-        print(f"| train `{demo['config']['preset']}` | {tr['steps']:,} steps ({tr['epochs']:g} epochs), "
+        print(f"| train `{recipe}` | {tr['steps']:,} steps ({tr['epochs']:g} epochs), "
               f"{tr['samples_per_s']:.0f} samples/s; validation loss {tr['val_loss']['total']:.2f} "
               f"(gaze {tr['val_loss']['gaze']:.2f}) | {t['train_s'] / 60:.1f} min |")
     ref = f"; the shipped reference {pct(s['reference'])}" if "reference" in s else ""

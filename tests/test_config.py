@@ -157,3 +157,32 @@ def test_a_frozen_backbone_without_pretrained_weights_is_refused():
     with pytest.raises(ConfigError, match="backbone.frozen.*pretrained_path"):
         preset("tiny").override(["policy.backbone.frozen=true"])
 
+
+
+def test_a_named_recipe_is_defined_once_and_its_config_names_it(tmp_path):
+    from daa.config import REFERENCE_RECIPE, RECIPES, config_named
+
+    from dataclasses import replace
+
+    ref = config_named("reference")
+    assert ref.recipe == "reference"
+    assert replace(ref, recipe="tiny") == preset("tiny").override(list(REFERENCE_RECIPE))
+    assert ref.override(["train.epochs=3"]).recipe == "reference"  # overrides keep the name
+    demo, demo_policy = config_named("demo"), config_named("demo", "policy")
+    assert not demo.train.vision_cache and demo_policy.train.vision_cache  # the policy's part only
+    assert config_named("tiny").recipe == "tiny"
+    ref.to_json(tmp_path / "c.json")
+    assert config_named(str(tmp_path / "c.json")) == ref
+    with pytest.raises(ConfigError, match="recipes: " + ", ".join(RECIPES)):
+        config_named("best")
+
+
+def test_every_policy_arch_is_built_by_its_registry_line():
+    from daa.config import ABLATIONS, POLICY_ARCHS
+    from daa.models import POLICIES, build_policy
+
+    assert set(POLICIES) == set(POLICY_ARCHS)
+    cfg = preset("tiny").override(["language.encoder=hash", "language.dim=32"])
+    assert type(build_policy(cfg)).__name__ == "PolicyPredictor"
+    rt1 = cfg.override(list(ABLATIONS["rt1"]))
+    assert type(build_policy(rt1)).__name__ == "Rt1Policy"

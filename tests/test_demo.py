@@ -2,7 +2,7 @@ import json
 
 import pytest
 
-from daa.demo import DEMO_OVERRIDES, DemoConfig, run_demo
+from daa.demo import DemoConfig, run_demo
 from daa.errors import ConfigError
 
 
@@ -17,7 +17,7 @@ def test_demo_end_to_end_smoke_writes_an_honest_report(tmp_path, monkeypatch):
     cfg = DemoConfig(
         out=tmp_path / "demo", train_episodes=2, eval_episodes=1, height=72, width=128,
         train_steps=2, max_steps=6, workers=1, videos=1,
-        overrides=[*DEMO_OVERRIDES, "train.batch_size=4"],
+        overrides=["train.batch_size=4"],
     )
     doc = run_demo(cfg, progress=False)
     out = tmp_path / "demo"

@@ -64,10 +64,11 @@ def add_recipe_arguments(p: argparse.ArgumentParser, d) -> None:
     p.add_argument("--tasks", nargs="+", default=None, help="simulator tasks (default: the six base groups)")
     p.add_argument("--train-episodes", type=int, default=d.train_episodes,
                    help=f"demonstrations per task (default {d.train_episodes})")
-    p.add_argument("--config", default=d.preset, help=f"model preset (default {d.preset})")
-    renamed(p, "--preset", "--config", "the model preset, named as daa train names it")
+    p.add_argument("--config", default=d.recipe,
+                   help=f"recipe, preset or config JSON file, as daa train takes it (default {d.recipe})")
+    renamed(p, "--preset", "--config", "the recipe or preset, named as daa train names it")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
-                   help="override a config field of the preset (repeatable)")
+                   help="override a config field of the recipe (repeatable)")
     p.add_argument("--height", type=int, default=d.height, help=f"image height (default {d.height})")
     p.add_argument("--width", type=int, default=d.width, help=f"image width (default {d.width})")
     p.add_argument("--workers", type=int, default=d.workers, help=f"worker processes (default {d.workers})")

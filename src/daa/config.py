@@ -582,6 +582,10 @@ class DaaConfig:
     """Optimisation."""
     data: DataConfig = field(default_factory=DataConfig)
     """Data selection and augmentation."""
+    recipe: str = ""
+    """The preset or named recipe (`RECIPES`) the config was built from (`config_named`);
+    overrides set on top keep the name (the run's command lists them). Empty: built by
+    hand, or by a daa that did not record it."""
 
     def to_dict(self) -> dict:
         """Plain JSON-ready dict (tuples become lists)."""
@@ -772,18 +776,53 @@ frame resized to 112 x 112 (the paper's 224 x 224 global vision, halved for the 
 extra input channels ("RT-1 with gaze", the paper's appendix)."""
 
 
-def preset_or_file(name: str) -> DaaConfig:
-    """What every `--config` takes: a preset by name, or a config JSON file."""
+@dataclass(frozen=True)
+class Recipe:
+    """A named way to train: a preset and what is set on top of it, defined once."""
+
+    preset: str
+    """The model size (`PRESETS`)."""
+    overrides: tuple[str, ...] = ()
+    """`section.field=value` assignments applied to the preset."""
+    policy_overrides: tuple[str, ...] = ()
+    """Assignments for the policy's training only, applied before `overrides` (where the
+    policy trains in a process of its own beside the gaze predictor, `daa.train.apart`)."""
+    about: str = ""
+    """What it is for, for `--help`."""
+
+
+DEMO_POLICY = ("train.vision_cache=true", "data.fovea_jitter=0.0", "train.batch_size=16")
+"""How the demo's policy trains in the time its gaze predictor takes: its frozen vision
+computed once (`train.vision_cache`, which needs the fovea unjittered) and batches of 16,
+20 epochs, about twice the steps the same minutes give without the cache (measured in
+docs/training.md §7)."""
+
+RECIPES: dict[str, Recipe] = {
+    "reference": Recipe("tiny", REFERENCE_RECIPE, about="the shipped reference's (`daa reference`)"),
+    "demo": Recipe("tiny", REFERENCE_RECIPE, DEMO_POLICY,
+                   about="the reference's, its policy on cached vision features (`daa demo`)"),
+}
+"""The named recipes: `daa reference` trains `reference`, `daa demo` trains `demo`, and
+`--config NAME` of every command that builds a model takes them beside the presets."""
+
+
+def config_named(name: str, part: str = "") -> DaaConfig:
+    """What every `--config` takes: a recipe (`RECIPES`), a preset (`PRESETS`) or a config
+    JSON file. `part="policy"` adds a recipe's policy-only overrides."""
+    if name in RECIPES:
+        r = RECIPES[name]
+        cfg = preset(r.preset).override([*(r.policy_overrides if part == "policy" else ()), *r.overrides])
+        return replace(cfg, recipe=name)
     if name in PRESETS:
         return preset(name)
     if not Path(name).is_file():
-        raise ConfigError(f"unknown preset {name!r} and no such config file; presets: "
-                          f"{', '.join(PRESETS)}")
+        raise ConfigError(f"unknown recipe or preset {name!r} and no such config file; recipes: "
+                          f"{', '.join(RECIPES)}; presets: {', '.join(PRESETS)}")
     return DaaConfig.from_json(Path(name))
 
 
 def _cpu_preset(backbone: BackboneConfig, gaze: dict, fovea: int, policy: dict,
-                train: TrainConfig) -> DaaConfig:
+                train: TrainConfig, recipe: str) -> DaaConfig:
     """The shape of the two presets sized for a CPU: MiniLM, one backbone size for both
     networks (each its own copy), anchored gaze, no dropout in the gaze predictor."""
     return DaaConfig(
@@ -792,6 +831,7 @@ def _cpu_preset(backbone: BackboneConfig, gaze: dict, fovea: int, policy: dict,
         fovea=Fovea(size=fovea),
         policy=PolicyConfig(backbone=replace(backbone), gaze_anchor=True, **policy),
         train=train,
+        recipe=recipe,
     )
 
 
@@ -804,6 +844,7 @@ def preset(name: str) -> DaaConfig:
             policy={"width": 64, "ffn": 128, "heads": 2, "enc_layers": 2, "dec_layers": 2,
                     "mdn_components": 3, "dropout": 0.0},
             train=TrainConfig(epochs=2, batch_size=8, lr=1e-3, lr_min=1e-4, num_workers=0),
+            recipe="tiny",
         )
     if name == "small":
         return _cpu_preset(
@@ -812,6 +853,7 @@ def preset(name: str) -> DaaConfig:
             policy={"width": 128, "ffn": 512, "heads": 4, "enc_layers": 4, "dec_layers": 4,
                     "mdn_components": 5, "dropout": 0.05},
             train=TrainConfig(epochs=10, batch_size=16, lr=3e-4, lr_min=1e-5),
+            recipe="small",
         )
     if name == "paper":
         return DaaConfig(
@@ -820,6 +862,7 @@ def preset(name: str) -> DaaConfig:
             fovea=Fovea(),
             policy=PolicyConfig(),
             train=TrainConfig(batch_size=8, amp=True),  # the paper: batch 8, 30 epochs
+            recipe="paper",
         )
     raise UnknownNameError("preset", name, PRESETS)
 

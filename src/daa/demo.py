@@ -25,18 +25,9 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from daa.cliargs import add_horizon_argument, add_recipe_arguments
-from daa.config import REFERENCE_DIR, REFERENCE_RECIPE
+from daa.config import REFERENCE_DIR
 from daa.data.facts import LEGACY_CONTROLLER_KP
 from daa.errors import ConfigError
-
-DEMO_OVERRIDES = REFERENCE_RECIPE
-"""What the demo trains: the shipped reference's recipe (`daa.config.REFERENCE_RECIPE`)."""
-
-DEMO_POLICY_OVERRIDES = ("train.vision_cache=true", "data.fovea_jitter=0.0", "train.batch_size=16")
-"""How the demo's policy trains in the time its gaze predictor takes: its frozen vision
-computed once (`train.vision_cache`, which needs the fovea unjittered) and batches of 16,
-20 epochs, about twice the steps the same minutes give without the cache (measured in
-docs/training.md §7)."""
 
 
 @dataclass
@@ -55,8 +46,9 @@ class DemoConfig:
     """Rendered image height (pixels); data and evaluation use the same size."""
     width: int = 320
     """Rendered image width (pixels)."""
-    preset: str = "tiny"
-    """Model preset trained."""
+    recipe: str = "demo"
+    """What is trained: a named recipe (`daa.config.RECIPES`; `demo` is the shipped
+    reference's, its policy on cached vision features), a preset or a config file."""
     epochs: int | None = 20
     """Policy training epochs (None = the preset's). The gaze predictor and the policy
     train at once as two processes (`daa.train.apart`), each on one core, the policy for
@@ -84,11 +76,8 @@ class DemoConfig:
     """Torch CPU threads of each of the two training processes (0 = torch's default). One,
     because on the 2-core machine the demo is sized for, two OpenMP threads trained the tiny
     preset 8x slower (2.9 against 22 samples/s) as soon as any other process wanted a core."""
-    overrides: list[str] = field(default_factory=lambda: list(DEMO_OVERRIDES))
-    """Config overrides `section.field=value` applied to the preset."""
-    policy_overrides: list[str] = field(default_factory=lambda: list(DEMO_POLICY_OVERRIDES))
-    """Overrides for the policy's training only, applied before `overrides` (so `--set`
-    can undo them)."""
+    overrides: list[str] = field(default_factory=list)
+    """Config overrides `section.field=value` applied on top of the recipe (`--set`)."""
     reference: Path | None = REFERENCE_DIR
     """A trained run evaluated beside the fresh one on the same seeds (None = none); it
     is skipped, with a line saying why, where it is missing or was trained at another
@@ -111,7 +100,7 @@ class DemoConfig:
 
 def run_demo(cfg: DemoConfig, progress: bool = True) -> dict:
     """Run the four stages; returns (and writes to `out/demo.json`) what each reached and took."""
-    from daa.config import preset
+    from daa.config import config_named
     from daa.eval.metrics import rate_of
     from daa.eval.report import headline, render_report
     from daa.eval.runner import AgentSpec, evaluate
@@ -134,15 +123,15 @@ def run_demo(cfg: DemoConfig, progress: bool = True) -> dict:
                                 command=" ".join(["daa", *sys.argv[1:]]), progress=progress)
 
     runs = {"gaze": gaze_run, "policy": run}
-    with pipe.stage("train", f"training the {cfg.preset} preset: the gaze predictor ({gaze_run.name}/) "
+    with pipe.stage("train", f"training the {cfg.recipe} recipe: the gaze predictor ({gaze_run.name}/) "
                     f"and the policy ({run.name}/) at once, as two processes") as stage:
         if all_finished(runs.values()):
             print(f"using the finished training runs in {gaze_run} and {run} (delete them to retrain)")
             trained = {part: json.loads((r / "run.json").read_text()) for part, r in runs.items()}
             stage.reused()
         else:
-            model_cfg = preset(cfg.preset).override(cfg.overrides)
-            policy_cfg = preset(cfg.preset).override([*cfg.policy_overrides, *cfg.overrides])
+            model_cfg = config_named(cfg.recipe).override(cfg.overrides)
+            policy_cfg = config_named(cfg.recipe, "policy").override(cfg.overrides)
             trained = train_apart(model_cfg, data, runs, {"gaze": cfg.gaze_epochs, "policy": cfg.epochs},
                                   cfg.train_steps, cfg.device, cfg.threads, progress, policy_cfg)
     result = trained["policy"]
@@ -156,7 +145,7 @@ def run_demo(cfg: DemoConfig, progress: bool = True) -> dict:
                                      plan.runner.controller_kp)
         if reference is not None:
             agents.insert(1, AgentSpec("reference", "daa", str(reference)))
-        meta = {"run": str(run), "gaze predictor": str(gaze_run), "preset": cfg.preset,
+        meta = {"run": str(run), "gaze predictor": str(gaze_run), "recipe": cfg.recipe,
                 "training steps": result.get("steps"), "training epochs": result.get("epochs"),
                 "gaze training steps": trained["gaze"].get("steps"),
                 "gaze training epochs": trained["gaze"].get("epochs"),
@@ -232,11 +221,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     cfg = DemoConfig(
         out=args.out, tasks=tuple(args.tasks or ()), train_episodes=args.train_episodes,
-        eval_episodes=args.eval_episodes, height=args.height, width=args.width, preset=args.config,
+        eval_episodes=args.eval_episodes, height=args.height, width=args.width, recipe=args.config,
         epochs=args.epochs, gaze_epochs=args.gaze_epochs, train_steps=args.train_steps, max_steps=args.horizon,
         workers=args.workers, videos=args.videos, seed=args.seed, noise=args.noise, device=args.device,
         threads=args.threads,
-        overrides=[*DEMO_OVERRIDES, *args.set], reference=None if args.no_reference else args.reference,
+        overrides=list(args.set), reference=None if args.no_reference else args.reference,
     )
     from daa.logs import Done
 

@@ -27,7 +27,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from daa.cliargs import add_recipe_arguments
-from daa.config import REFERENCE_DIR, REFERENCE_RECIPE
+from daa.config import REFERENCE_DIR
 from daa.errors import ConfigError
 
 SHIPPED_FILES = ("config.json", "normalizer.json", "normalizer.safetensors", "run.json",
@@ -40,10 +40,6 @@ FACTS = ("steps", "epochs", "train_loss", "val_loss", "samples_per_s", "wall_tim
 """What the provenance records of each training (from its `RunResult`)."""
 MEMBER_FILES = tuple(f for f in SHIPPED_FILES if f != GAZE_WEIGHTS)
 """What an ensemble member ships: its policy (it looks with the reference's gaze)."""
-
-
-RECIPE_OVERRIDES = REFERENCE_RECIPE
-"""The reference's recipe, the demo's too: `daa.config.REFERENCE_RECIPE` (docs/training.md §7)."""
 
 
 @dataclass
@@ -62,8 +58,9 @@ class ReferenceConfig:
     """Image height the policy is trained (and must be evaluated) at."""
     width: int = 320
     """Image width."""
-    preset: str = "tiny"
-    """Model preset."""
+    recipe: str = "reference"
+    """What is trained: a named recipe (`daa.config.RECIPES`; the measured best that fits
+    2.5 h on 2 cores, docs/training.md §7), a preset or a config file."""
     epochs: int = 10
     """Policy training epochs."""
     members: int = 4
@@ -86,8 +83,8 @@ class ReferenceConfig:
     """Torch CPU threads of each training process."""
     device: str = "cpu"
     """Torch device."""
-    overrides: list[str] = field(default_factory=lambda: list(RECIPE_OVERRIDES))
-    """Config overrides `section.field=value` applied to the preset."""
+    overrides: list[str] = field(default_factory=list)
+    """Config overrides `section.field=value` applied on top of the recipe (`--set`)."""
 
     def __post_init__(self):
         self.out = Path(self.out)
@@ -209,7 +206,7 @@ def run_reference(cfg: ReferenceConfig, argv: list[str] | None = None, progress:
     """Generate, train, ship; returns the provenance written beside the weights."""
     import torch
 
-    from daa.config import preset
+    from daa.config import config_named
     from daa.pipeline import Pipeline, all_finished, generate_demonstrations
     from daa.sim import BASE_TASKS
     from daa.train.apart import Training, train_parallel
@@ -218,7 +215,7 @@ def run_reference(cfg: ReferenceConfig, argv: list[str] | None = None, progress:
     command = " ".join(["daa", "reference", *(argv if argv is not None else sys.argv[2:])])
     tasks = list(cfg.tasks or BASE_TASKS)
     data, run, gaze_run = cfg.out / "data", cfg.out / "run", cfg.out / "run-gaze"
-    model_cfg = preset(cfg.preset).override(cfg.overrides)
+    model_cfg = config_named(cfg.recipe).override(cfg.overrides)
     seeds = [model_cfg.train.seed + k for k in range(1, cfg.members)]
     members = {f"seed{s}": cfg.out / f"run-seed{s}" for s in seeds}
     found = [p.name for p in (data, run, gaze_run, *members.values()) if p.exists()]
@@ -292,10 +289,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     cfg = ReferenceConfig(
         out=args.out, ship=None if args.no_ship else args.ship, tasks=tuple(args.tasks or ()),
-        train_episodes=args.train_episodes, height=args.height, width=args.width, preset=args.config,
+        train_episodes=args.train_episodes, height=args.height, width=args.width, recipe=args.config,
         epochs=args.epochs, members=args.members, gaze_epochs=args.gaze_epochs, noise=args.noise, seed=args.seed,
         workers=args.workers, processes=args.processes, threads=args.threads, device=args.device,
-        overrides=[*RECIPE_OVERRIDES, *args.set],
+        overrides=list(args.set),
     )
     from daa.logs import Done
 

@@ -12,7 +12,7 @@ def test_model_summary_prints_every_part(capsys):
 def test_model_summary_reports_a_bad_config_in_one_line(capsys, tmp_path):
     assert main(["model", "summary", "--config", "huge"]) == 1
     err = capsys.readouterr().err
-    assert "unknown preset 'huge'" in err and "Traceback" not in err
+    assert "unknown recipe or preset 'huge'" in err and "Traceback" not in err
     bad = tmp_path / "cfg.json"
     bad.write_text('{"policy": {"widht": 3}}')
     assert main(["model", "summary", "--config", str(bad)]) == 1

@@ -26,7 +26,7 @@ import torch
 from tqdm import tqdm
 
 from daa.cliargs import renamed
-from daa.config import ABLATIONS, DaaConfig, preset, preset_or_file
+from daa.config import ABLATIONS, DaaConfig, config_named, preset
 from daa.fovea import crop_fovea_pair, resize_global
 from daa.geometry import right_gaze_from_left
 from daa.models import build_policy
@@ -203,7 +203,7 @@ def run(args: argparse.Namespace) -> int:
     results: dict[str, dict] = {}
     configs = {}
     for name in args.configs:
-        base = preset_or_file(name)
+        base = config_named(name)
         configs[name] = base
         if args.ablations:
             configs |= {f"{name} {k}": base.override(list(v)) for k, v in ABLATIONS.items()}

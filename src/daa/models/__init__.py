@@ -22,16 +22,21 @@ def build_gaze(cfg: DaaConfig) -> GazePredictor:
     return GazePredictor(cfg.gaze, cfg.language.dim)
 
 
+POLICIES: dict[str, str] = {
+    "daa": "daa.models.policy:PolicyPredictor",
+    "rt1": "daa.models.rt1:Rt1Policy",
+}
+"""`policy.arch` -> "module:Class", imported only when built. A policy class takes the
+whole config (`from_config`) and has the policy predictor's forward signature, so a new
+architecture is a module, a `from_config` and one line here."""
+
+
 def build_policy(cfg: DaaConfig) -> PolicyPredictor | Rt1Policy:
-    """The policy network of a full configuration: the DAA policy predictor, or the RT-1
-    baseline (`policy.arch = "rt1"`, same forward signature)."""
-    if cfg.policy.arch == "rt1":
-        from daa.models.rt1 import Rt1Policy
+    """The policy network of a full configuration, by its `policy.arch`."""
+    import importlib
 
-        return Rt1Policy(cfg.policy, cfg.language.dim, cfg.fovea.size)
-    from daa.models.policy import PolicyPredictor
-
-    return PolicyPredictor(cfg.policy, cfg.language.dim)
+    module, name = POLICIES[cfg.policy.arch].split(":")
+    return getattr(importlib.import_module(module), name).from_config(cfg)
 
 
 def __getattr__(name: str):

@@ -5,14 +5,14 @@ from __future__ import annotations
 import argparse
 
 from daa.cliargs import add_ablation_argument, overrides
-from daa.config import preset_or_file
+from daa.config import config_named
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     model = subparsers.add_parser("model", help="inspect the DAA networks")
     commands = model.add_subparsers(dest="model_command", metavar="COMMAND")
     summary = commands.add_parser("summary", help="parameter counts per part (meta device)")
-    summary.add_argument("--config", default="paper", help="preset (tiny, small, paper) or JSON file (default paper)")
+    summary.add_argument("--config", default="paper", help="preset (tiny, small, paper), recipe (reference, demo) or JSON file (default paper)")
     summary.add_argument(
         "--set", action="append", default=[], metavar="SECTION.FIELD=VALUE", help="override a field"
     )
@@ -24,7 +24,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run_summary(args: argparse.Namespace) -> int:
     from daa.models.summary import paper_comparable, parameter_counts
 
-    cfg = preset_or_file(args.config).override(overrides(args))
+    cfg = config_named(args.config).override(overrides(args))
     counts = parameter_counts(cfg)
     frozen = {f"{part}.backbone" for part in ("gaze", "policy")
               if getattr(cfg, part).backbone.frozen and not (part == "policy" and cfg.policy.arch == "rt1")}

@@ -117,6 +117,11 @@ def global_length(valid_logits: torch.Tensor, threshold: float = 0.5) -> torch.T
 class PolicyPredictor(nn.Module):
     """The DAA policy network (see the module docstring for the data flow and contract)."""
 
+    @classmethod
+    def from_config(cls, cfg) -> PolicyPredictor:
+        """The policy of a whole `DaaConfig` (`daa.models.build_policy`)."""
+        return cls(cfg.policy, cfg.language.dim)
+
     def __init__(self, cfg: PolicyConfig, lang_dim: int):
         super().__init__()
         self.cfg = cfg

@@ -83,6 +83,11 @@ class Rt1Policy(nn.Module):
     """RT-1 (or RT-1 with gaze, `cfg.vision = "foveated"`) with `PolicyPredictor`'s
     forward signature, so training, checkpoints and the controller take it unchanged."""
 
+    @classmethod
+    def from_config(cls, cfg) -> Rt1Policy:
+        """RT-1 of a whole `DaaConfig`: its images at the fovea's size (`daa.models.build_policy`)."""
+        return cls(cfg.policy, cfg.language.dim, cfg.fovea.size)
+
     def __init__(self, cfg: PolicyConfig, lang_dim: int, image_size: int):
         super().__init__()
         with warnings.catch_warnings():  # its type hints use typing.Callable, which beartype flags

@@ -8,7 +8,7 @@ import os
 from pathlib import Path
 
 from daa.cliargs import add_ablation_argument, overrides, renamed
-from daa.config import PRESETS, DaaConfig, preset_or_file
+from daa.config import PRESETS, RECIPES, DaaConfig, config_named
 from daa.errors import ConfigError
 
 
@@ -19,7 +19,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("part", choices=("gaze", "policy", "all"), help="which network(s) to train")
     p.add_argument("--config", default="tiny",
-                   help=f"preset ({', '.join(PRESETS)}) or a config JSON file (default tiny)")
+                   help=f"preset ({', '.join(PRESETS)}), recipe ({', '.join(RECIPES)}) or a config "
+                   "JSON file (default tiny)")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
                    help="override one config field, e.g. --set train.batch_size=4 (repeatable)")
     add_ablation_argument(p)
@@ -55,7 +56,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Decode and crop a dataset once into the training-view store that "
                     "`daa train` with the same config reuses.",
     )
-    v.add_argument("--config", default="tiny", help="preset or config JSON file (default tiny)")
+    v.add_argument("--config", default="tiny", help="preset, recipe or config JSON file (default tiny)")
     v.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
                    help="override one config field, as daa train takes it (repeatable)")
     add_ablation_argument(v)
@@ -103,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
     check_device(args.device, "--device")
     if args.init_from is not None and not (args.init_from / "config.json").is_file():
         raise ConfigError(f"--init-from {args.init_from}: not a training run folder (no config.json)")
-    cfg = preset_or_file(args.config).override(overrides(args))
+    cfg = config_named(args.config, args.part).override(overrides(args))
     if args.init_from is not None:
         cfg.train.init_from = str(args.init_from)
     if args.resume and overrides(args):
@@ -144,7 +145,7 @@ def run_views(args: argparse.Namespace) -> int:
     from daa.train.trainer import view_settings
 
     check_workers(args.workers)
-    cfg = preset_or_file(args.config).override(overrides(args))
+    cfg = config_named(args.config).override(overrides(args))
     path = build_views(DaaDataset(args.data), view_settings(cfg), args.views_dir, progress=not args.no_progress,
                        workers=args.workers)
     store = ViewStore(path)
