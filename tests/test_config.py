@@ -160,9 +160,9 @@ def test_a_frozen_backbone_without_pretrained_weights_is_refused():
 
 
 def test_a_named_recipe_is_defined_once_and_its_config_names_it(tmp_path):
-    from daa.config import REFERENCE_RECIPE, RECIPES, config_named
-
     from dataclasses import replace
+
+    from daa.config import RECIPES, REFERENCE_RECIPE, config_named
 
     ref = config_named("reference")
     assert ref.recipe == "reference"

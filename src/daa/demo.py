@@ -1,10 +1,11 @@
-"""`daa demo`, the main job: simulate data, train the tiny preset, evaluate it, write the report.
+"""`daa demo`, the main job: simulate data, train the `demo` recipe, evaluate it, write the report.
 
-Four stages, each a library call shown with its own progress bar:
+Four stages of `daa.pipeline`, each a library call shown with its own progress bar:
 
 1. `daa.sim.generate.generate`: scripted-expert demonstrations in the simulator;
-2. `daa.train.apart.train_apart`: the `tiny` preset's gaze predictor and policy, trained
-   at once as two processes (`run-gaze/`, `run/`), one core each;
+2. `daa.train.apart.train_apart`: the `demo` recipe's gaze predictor and policy (the
+   `tiny` preset, `daa.config.RECIPES`), trained at once as two processes (`run-gaze/`,
+   `run/`), one core each;
 3. `daa.eval.runner.evaluate`: the trained policy and, on the same seeds, the scripted
    expert, through the same dual-action controller;
 4. `daa.eval.report.render_report`: tables, charts and rollout videos.
