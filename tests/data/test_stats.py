@@ -40,3 +40,26 @@ def test_nan_samples_and_all_nan_episodes_do_not_poison_the_stats():
     assert merged["count"].tolist() == [7] and merged["valid"].tolist() == [2, 2]
     out = stats.to_json({"gaze": stats.feature_stats(b)})
     assert out["gaze"]["mean"] == [0.0, 0.0]  # JSON has no NaN; no valid sample -> 0
+
+
+def test_a_resumed_writer_weighs_image_statistics_as_one_that_wrote_every_episode(tmp_path):
+    """The episodes-table rows keep no pixel counts: read back, each episode's camera
+    statistics must get the weight the writer gave them, or a resume (and a merge) changes
+    the dataset's image statistics."""
+    import json
+
+    from daa.data.schema import EpisodeMeta, Schema
+    from daa.data.synthetic import make_episode
+    from daa.data.writer import DatasetWriter
+
+    schema = Schema(image_height=32, image_width=48, depth=True)
+    rng = np.random.default_rng(0)
+    episodes = [make_episode(schema, n, rng) for n in (5, 30, 12)]  # lengths below and above 16
+    for root, parts in ((tmp_path / "one", [episodes]), (tmp_path / "resumed", [episodes[:2], episodes[2:]])):
+        for part in parts:
+            with DatasetWriter(root, schema) as w:
+                for frames in part:
+                    w.write_episode(frames, "t", EpisodeMeta(task_group="grasp"))
+    one, resumed = (json.loads((tmp_path / n / "meta" / "stats.json").read_text()) for n in ("one", "resumed"))
+    assert resumed == one
+    assert stats.image_weight(30, 32, 48) == 16 * 32 * 48 and stats.image_weight(5, 320, 640) == 5 * 80 * 160  # every 4th pixel

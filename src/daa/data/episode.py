@@ -8,6 +8,7 @@ import json
 import numpy as np
 
 from daa.data.schema import BOOKKEEPING, DEPTH_LEFT, DUAL_ACTION, EpisodeMeta, Schema
+from daa.data.stats import image_weight
 from daa.errors import SchemaError
 
 META_COLUMNS = (
@@ -88,8 +89,12 @@ def validate_frames(
     return out
 
 
-def row_stats(row: dict) -> dict[str, dict[str, np.ndarray]]:
-    """The per-episode statistics stored in an episodes-table row's `stats/...` columns."""
+def row_stats(row: dict, schema: Schema | None = None) -> dict[str, dict[str, np.ndarray]]:
+    """The per-episode statistics stored in an episodes-table row's `stats/...` columns.
+
+    With the dataset's `schema`, its cameras' statistics get the weight the writer gave them
+    (`stats.image_weight`: the pixels they counted, which the row does not keep), so that
+    statistics merged from rows equal those merged as the episodes were written."""
     out: dict[str, dict[str, np.ndarray]] = {}
     for col, value in row.items():
         if col.startswith("stats/") and value is not None:
@@ -100,4 +105,9 @@ def row_stats(row: dict) -> dict[str, dict[str, np.ndarray]]:
     for s in out.values():
         if "valid" not in s and "mean" in s:
             s["valid"] = np.where(np.isfinite(s["mean"]), s["count"][0], 0)
+    for key, feat in (schema.features if schema is not None else {}).items():
+        s = out.get(key)
+        if feat.kind in ("video", "image") and s is not None and "mean" in s and "length" in row:
+            weight = image_weight(int(row["length"]), *feat.shape[:2])
+            s["valid"] = np.where(np.isfinite(s["mean"]), weight, 0)
     return out

@@ -20,7 +20,7 @@ import pyarrow.parquet as pq
 
 from daa.data import layout, stats, tables
 from daa.data.confine import confined_file, fill_template
-from daa.data.episode import meta_from_row
+from daa.data.episode import meta_from_row, row_stats
 from daa.data.meta import read_episode_rows, read_tasks
 from daa.data.schema import (
     BOOKKEEPING,
@@ -79,11 +79,13 @@ class DaaDataset:
         self._lossless: dict[int, dict[str, pa.ChunkedArray]] = {}
         self._pid = os.getpid()
         self._stats = None
+        self._stat_rows: list[dict] | None = None
 
     def __getstate__(self) -> dict:
         """Pickle without open decoders or caches (DataLoader workers with spawn)."""
         state = self.__dict__.copy()
         state["_videos"], state["_cache"], state["_lossless"] = OrderedDict(), OrderedDict(), {}
+        state["_stat_rows"] = None
         return state
 
     # --- metadata ------------------------------------------------------------------------
@@ -144,6 +146,14 @@ class DaaDataset:
 
     def episode_length(self, ep: int) -> int:
         return int(self._rows[self._check_ep(ep)]["length"])
+
+    def episode_stats(self, ep: int) -> dict[str, dict[str, np.ndarray]]:
+        """An episode's statistics from its `stats/...` columns, per feature (the episodes
+        table is read with them once, on the first call), weighted as the writer merges them."""
+        self._check_ep(ep)
+        if self._stat_rows is None:
+            self._stat_rows = read_episode_rows(self.root, self.num_episodes, with_stats=True)
+        return row_stats(self._stat_rows[ep], self.schema)
 
     @property
     def stats(self) -> dict[str, dict[str, np.ndarray]]:

@@ -232,6 +232,11 @@ class Schema:
         return CAMERA_KEYS
 
     @property
+    def video_keys(self) -> tuple[str, ...]:
+        """The cameras stored as mp4 files (none when stored as images in the data files)."""
+        return self.camera_keys if self.image_kind == "video" else ()
+
+    @property
     def numeric_keys(self) -> tuple[str, ...]:
         return tuple(k for k, f in self.features.items() if f.kind == "numeric")
 

@@ -22,6 +22,19 @@ def sample_indices(length: int, max_samples: int = MAX_IMAGE_SAMPLES) -> np.ndar
     return np.round(np.linspace(0, length - 1, n)).astype(int) if n else np.zeros(0, int)
 
 
+def image_sampling(length: int, height: int, width: int) -> tuple[np.ndarray, int]:
+    """The frames (indices) and the pixel stride that an episode's image statistics read."""
+    return sample_indices(length), max(1, max(height, width) // 150)  # about LeRobot's 150 px
+
+
+def image_weight(length: int, height: int, width: int) -> int:
+    """Pixels per channel that an episode's image statistics count: their weight when
+    episodes merge. An episodes-table row does not keep it (LeRobot's columns), so a
+    dataset read back weighs its episodes as the writer that computed them did."""
+    frames, step = image_sampling(length, height, width)
+    return len(frames) * len(range(0, height, step)) * len(range(0, width, step))
+
+
 def _reduce(x: np.ndarray, axis) -> dict[str, np.ndarray]:
     """NaN-aware stats of x over `axis`; an all-NaN entry gives NaN (dropped when merging)."""
     x = x.astype(np.float64)
@@ -90,9 +103,8 @@ def feature_stats(values: np.ndarray, is_image: bool = False, form: str = "each"
         raise ValueError(f"unknown statistics form {form!r}")
     t = len(values)
     if is_image:
-        frames = values[sample_indices(t)]
-        h, w = frames.shape[1:3]
-        step = max(1, max(h, w) // 150)  # about LeRobot's 150 px working size
+        indices, step = image_sampling(t, *values.shape[1:3])
+        frames = values[indices]
         out = {k: v.reshape(3, 1, 1) for k, v in _image_stats(frames[:, ::step, ::step]).items()}
     elif form == "whole":
         out = _reduce(values.reshape(-1, 1), axis=0)

@@ -21,6 +21,7 @@ import os
 import re
 import shutil
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pyarrow as pa
@@ -28,6 +29,7 @@ import pyarrow.parquet as pq
 
 from daa.checksum import sha256_file
 from daa.data import checksums, layout, stats, tables
+from daa.data.confine import confined_file
 from daa.data.episode import meta_from_row, meta_to_row, row_stats, validate_frames
 from daa.data.meta import read_episode_rows, read_tasks
 from daa.data.schema import (
@@ -43,6 +45,9 @@ from daa.data.schema import (
 )
 from daa.data.video import VideoCodec, encode_video
 from daa.errors import DatasetError, SchemaError, WriterLockedError
+
+if TYPE_CHECKING:
+    from daa.data.reader import DaaDataset
 
 _OWN_FILE = re.compile(
     r"(data/chunk-\d{3,}/file-\d{3,}\.parquet"
@@ -121,7 +126,7 @@ class DatasetWriter:
             # else none, or stale (another tool changed the dataset): only new files get one
         self._ep_stats = {}
         for row in self._rows:
-            self._merge_stats(row_stats(row))
+            self._merge_stats(row_stats(row, self.schema))
         # Depth statistics over the whole map, unless a resumed dataset holds them per pixel
         # (older daa datasets) or per column (LeRobot's form for an (H, W) feature): one
         # dataset keeps one form so they still merge.
@@ -247,8 +252,29 @@ class DatasetWriter:
             raise SchemaError(None, f"task must be a non-empty string, got {task!r}")
         if not isinstance(meta, EpisodeMeta):
             raise SchemaError(None, f"meta must be an EpisodeMeta, got {type(meta).__name__}")
+        frames = validate_frames(self.schema, frames, where=f"episode {self.num_episodes}")
+        return self._append(lambda ep: self._write(ep, frames, task, meta))
+
+    def copy_episode(self, source: DaaDataset, episode: int) -> int:
+        """Append episode `episode` of `source`, another dataset daa wrote with this schema,
+        as `write_episode` would have written its frames: its videos copied byte for byte
+        (never encoded twice), its data table with the episode, frame and task indices
+        renumbered, its statistics from its row (those of the renumbered columns anew)."""
+        if self._lock.closed:
+            raise WriterLockedError(self.root, "writer is closed")
+        where = source.root / layout.INFO_PATH
+        if source.schema != self.schema:
+            raise SchemaError(where, f"dataset schema {source.schema} differs from the writer's {self.schema}")
+        for key in self.schema.video_keys:
+            info = source.info["features"][key].get("info")
+            if key in self._video_info and info is not None and info != self._video_info[key]:
+                raise SchemaError(where, f"{key}: video {info} differs from the writer's {self._video_info[key]}")
+        return self._append(lambda ep: self._copy(ep, source, episode))
+
+    def _append(self, write) -> int:
+        """Run `write(ep)` for the next episode index; on any failure leave the writer as
+        before (the files it left are orphans that the next writer removes)."""
         ep = self.num_episodes
-        frames = validate_frames(self.schema, frames, where=f"episode {ep}")
         saved = (
             list(self._tasks),
             dict(self._ep_stats),
@@ -257,32 +283,40 @@ class DatasetWriter:
             dict(self._checksums),
         )
         try:
-            self._write(ep, frames, task, meta)
-        except BaseException:  # leave the writer as before: the files left are orphans
+            write(ep)
+        except BaseException:
             self._tasks, self._ep_stats, self._video_info, self._columns, self._checksums = saved
             del self._rows[ep:]
             raise
         self._file_no += 1
         return ep
 
+    def _task_index(self, task: str) -> int:
+        if task not in self._tasks:
+            self._tasks.append(task)
+        return self._tasks.index(task)
+
+    def _index_columns(self, ep: int, start: int, length: int, task_index: int) -> dict[str, np.ndarray]:
+        """The bookkeeping columns of an episode's data table, by key."""
+        frame_index = np.arange(length, dtype=np.int64)
+        return {
+            TIMESTAMP: (frame_index / self.schema.fps).astype(np.float32),
+            FRAME_INDEX: frame_index,
+            EPISODE_INDEX: np.full(length, ep, np.int64),
+            INDEX: start + frame_index,
+            TASK_INDEX: np.full(length, task_index, np.int64),
+        }
+
     def _write(self, ep: int, frames: dict[str, np.ndarray], task: str, meta: EpisodeMeta) -> None:
         length = len(frames[DUAL_ACTION])
         start = self.num_frames
-        if task not in self._tasks:
-            self._tasks.append(task)
-        task_index = self._tasks.index(task)
+        task_index = self._task_index(task)
         feats = self.schema.features
         file_no = self._file_no
-        c, f = layout.chunk_file(file_no)
 
         # 1. data parquet and videos, under temp names, then renamed in.
         columns = {k: tables.to_arrow(f, frames[k]) for k, f in feats.items() if f.kind != "video"}
-        frame_index = np.arange(length, dtype=np.int64)
-        columns[TIMESTAMP] = pa.array((frame_index / self.schema.fps).astype(np.float32))
-        columns[FRAME_INDEX] = pa.array(frame_index)
-        columns[EPISODE_INDEX] = pa.array(np.full(length, ep, np.int64))
-        columns[INDEX] = pa.array(start + frame_index)
-        columns[TASK_INDEX] = pa.array(np.full(length, task_index, np.int64))
+        columns.update({k: pa.array(v) for k, v in self._index_columns(ep, start, length, task_index).items()})
         table = pa.table(columns).replace_schema_metadata(tables.hf_metadata(self.schema))
         layout.write_parquet_atomic(layout.data_path(self.root, file_no), table, compression="zstd")
         self._record(layout.data_path(self.root, file_no))
@@ -298,7 +332,53 @@ class DatasetWriter:
             h, w = feat.shape[:2]
             self._video_info[key] = self.codec.info(h, w, self.schema.fps)
 
-        # 2. the episode's row: bookkeeping, file pointers, metadata, statistics.
+        # 2. the episode's row and statistics; 3. the meta files.
+        ep_stats = {
+            k: stats.feature_stats(frames[k], is_image=feats[k].kind in ("video", "image"),
+                                   form=self._stats_form.get(k, "each"))
+            for k in feats
+        }
+        self._add_row(ep, task_index, task, length, start, meta, ep_stats)
+
+    def _copy(self, ep: int, source: DaaDataset, episode: int) -> None:
+        row = source.episode_row(episode)
+        length, start = int(row["length"]), self.num_frames
+        task_index = self._task_index(source.episode_task(episode))
+        data = confined_file(source.root, source.data_file(episode))
+        offsets = [source.video_offset(episode, k) for k in self.schema.video_keys]
+        table = layout.read_parquet(data)
+        if table.num_rows != length or any(offsets):
+            raise DatasetError(data, f"holds more than episode {episode}: only datasets daa "
+                                     "wrote (one file per episode) can be copied")
+        for key, values in self._index_columns(ep, start, length, task_index).items():
+            if key in (EPISODE_INDEX, INDEX, TASK_INDEX):
+                table = table.set_column(table.schema.get_field_index(key), key, pa.array(values))
+        layout.write_parquet_atomic(layout.data_path(self.root, self._file_no), table, compression="zstd")
+        self._record(layout.data_path(self.root, self._file_no))
+        for key in self.schema.video_keys:
+            path = layout.video_path(self.root, key, self._file_no)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = layout.tmp_path(path)
+            shutil.copyfile(confined_file(source.root, source.video_file(episode, key)), tmp)
+            layout.commit_file(tmp, path)
+            self._record(path)
+            self._video_info[key] = source.info["features"][key].get("info") or self._video_info.get(key)
+        ep_stats = source.episode_stats(episode)
+        for key in self._stats_form:
+            form = _depth_stats_form(self.schema.features[key], ep_stats.get(key))
+            if form != self._stats_form[key]:
+                raise SchemaError(source.root / layout.EPISODES_DIR,
+                                  f"episode {episode}: depth statistics {form} where this dataset's "
+                                  f"are {self._stats_form[key]} (per value, per column or whole map)")
+        ep_stats = {k: ep_stats[k] for k in self.schema.features}
+        self._add_row(ep, task_index, source.episode_task(episode), length, start,
+                      source.episode_meta(episode), ep_stats)
+
+    def _add_row(self, ep: int, task_index: int, task: str, length: int, start: int,
+                 meta: EpisodeMeta, ep_stats: dict[str, dict]) -> None:
+        """The row of an episode whose files are in place (file number `_file_no`), with
+        the statistics of its features (`ep_stats`) and of its bookkeeping; then commit."""
+        c, f = layout.chunk_file(self._file_no)
         row = {
             EPISODE_INDEX: ep,
             "tasks": [task],
@@ -308,24 +388,22 @@ class DatasetWriter:
             "dataset_from_index": start,
             "dataset_to_index": start + length,
         }
-        for key, feat in feats.items():
-            if feat.kind == "video":
-                row[f"videos/{key}/chunk_index"] = c
-                row[f"videos/{key}/file_index"] = f
-                row[f"videos/{key}/from_timestamp"] = 0.0
-                row[f"videos/{key}/to_timestamp"] = length / self.schema.fps
+        for key in self.schema.video_keys:
+            row[f"videos/{key}/chunk_index"] = c
+            row[f"videos/{key}/file_index"] = f
+            row[f"videos/{key}/from_timestamp"] = 0.0
+            row[f"videos/{key}/to_timestamp"] = length / self.schema.fps
         row.update(meta_to_row(meta))
         row[TASK_INDEX] = task_index
+        frame_index = np.arange(length)
         ep_stats = {
-            k: stats.feature_stats(frames[k], is_image=feats[k].kind in ("video", "image"),
-                                   form=self._stats_form.get(k, "each"))
-            for k in feats
+            **ep_stats,
+            TIMESTAMP: stats.feature_stats(frame_index / self.schema.fps),
+            FRAME_INDEX: stats.feature_stats(frame_index),
+            EPISODE_INDEX: stats.feature_stats(np.full(length, ep)),
+            INDEX: stats.feature_stats(start + frame_index),
+            TASK_INDEX: stats.feature_stats(np.full(length, task_index)),
         }
-        ep_stats[TIMESTAMP] = stats.feature_stats(frame_index / self.schema.fps)
-        ep_stats[FRAME_INDEX] = stats.feature_stats(frame_index)
-        ep_stats[EPISODE_INDEX] = stats.feature_stats(np.full(length, ep))
-        ep_stats[INDEX] = stats.feature_stats(start + frame_index)
-        ep_stats[TASK_INDEX] = stats.feature_stats(np.full(length, task_index))
         ep_stats = {k: _shaped_like(s, self._ep_stats.get(k)) for k, s in ep_stats.items()}
         for key, s in ep_stats.items():
             for name, value in s.items():
@@ -336,8 +414,6 @@ class DatasetWriter:
         self._rows.append(row)
         self._columns += [k for k in row if k not in set(self._columns)]
         self._merge_stats(ep_stats)
-
-        # 3. meta files; info.json last is the commit.
         self._commit_meta()
 
     def close(self) -> None:
