@@ -1,4 +1,4 @@
-"""`daa dataset info|validate|show|gaze|sample`: thin wrappers over daa.data."""
+"""`daa dataset info|validate|show|gaze|merge|sample`: thin wrappers over daa.data."""
 
 from __future__ import annotations
 
@@ -66,6 +66,18 @@ def _sample(args) -> int:
     return 0
 
 
+def _merge(args):
+    from daa.data.merge import merge_datasets
+    from daa.logs import Done
+    from daa.outdir import prepare_out_dir
+
+    prepare_out_dir(args.out, "--out")
+    s = merge_datasets(args.sources, args.out, skip_existing=args.skip_existing,
+                       progress=sys.stderr.isatty(), command=" ".join(["daa", *sys.argv[1:]]))
+    skipped = f", {s.skipped} there before" if s.skipped else ""
+    return Done(args.out, f"{s.episodes} episodes ({s.frames} frames) from {s.sources} datasets{skipped}")
+
+
 def _at_least_one(text: str) -> int:
     """argparse type of a count that must be >= 1: a sample of 0 or -1 episodes would write
     nothing but a lock file and still report success."""
@@ -112,6 +124,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--episodes", type=_at_least_one, default=None,
                    help="only the first N episodes (default all)")
     p.set_defaults(func=_gaze)
+
+    p = sub.add_parser(
+        "merge", help="join datasets daa wrote (e.g. the shards of generate --ray) into one",
+        description="Append every episode of the datasets named to --out (made, or an existing "
+        "dataset), renumbered, videos copied, statistics and checksums recomputed. The datasets "
+        "must agree on schema, calibration, video encoding and arm stiffness, and hold each "
+        "scripted (task, seed) once (daa.data.merge).",
+    )
+    p.add_argument("sources", nargs="+", metavar="DATASET")
+    p.add_argument("--out", required=True, help="the merged dataset")
+    p.add_argument("--skip-existing", action="store_true",
+                   help="skip episodes whose (task, seed) --out holds already (resumes an "
+                        "interrupted merge) instead of refusing them")
+    p.set_defaults(func=_merge)
 
     p = sub.add_parser("sample", help="write a synthetic sample dataset (moving shapes)")
     p.add_argument("path")

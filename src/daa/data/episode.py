@@ -39,6 +39,14 @@ def meta_from_row(row: dict) -> EpisodeMeta:
     return EpisodeMeta(**kw)
 
 
+def task_and_seed(meta: EpisodeMeta) -> tuple[str, int] | None:
+    """What names a simulated episode: its task (`extra["task"]`, else its task group) and
+    seed, from which the simulator makes it again; None for an episode without a seed."""
+    if meta.seed is None:
+        return None
+    return str((meta.extra or {}).get("task", meta.task_group)), int(meta.seed)
+
+
 def validate_frames(
     schema: Schema, frames: dict[str, np.ndarray], where: str = ""
 ) -> dict[str, np.ndarray]:

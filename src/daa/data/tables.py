@@ -47,6 +47,12 @@ def to_arrow(feat: Feature, values: np.ndarray) -> pa.Array:
     return flat
 
 
+def arrow_type(feat: Feature) -> pa.DataType:
+    """The type of a feature's parquet column as `to_arrow` makes it (read back, a list's
+    item is called `element`: cast to this, a copied table is the one written)."""
+    return to_arrow(feat, np.zeros((0, *feat.shape), feat.dtype)).type
+
+
 def from_arrow(feat: Feature, column: pa.ChunkedArray | pa.Array) -> np.ndarray:
     """A parquet column back to stacked numpy (T, *shape) in the feature's dtype."""
     if isinstance(column, pa.ChunkedArray):

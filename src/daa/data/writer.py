@@ -20,6 +20,8 @@ import fcntl
 import os
 import re
 import shutil
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -135,6 +137,8 @@ class DatasetWriter:
         self._columns = list(dict.fromkeys(k for r in self._rows for k in r))  # LeRobot's lack ours
         self._file_no = self._next_file()
         self._meta_cache: dict[int, pa.Table] = {}
+        self._committed = len(self._rows)  # rows the meta files hold
+        self._commit_every = 1
         if info_path.exists() and self._needs_repair():
             self._commit_meta(rewrite_all=True)  # before removing anything: drops uncommitted rows
         self._remove_orphans()
@@ -245,7 +249,8 @@ class DatasetWriter:
         return [meta_from_row(r) for r in self._rows]
 
     def write_episode(self, frames: dict[str, np.ndarray], task: str, meta: EpisodeMeta) -> int:
-        """Append one episode; it becomes visible to readers only when this returns."""
+        """Append one episode; it becomes visible to readers only when this returns (in a
+        `batched` block: at its next commit)."""
         if self._lock.closed:
             raise WriterLockedError(self.root, "writer is closed")
         if not isinstance(task, str) or not task.strip():
@@ -307,6 +312,14 @@ class DatasetWriter:
             TASK_INDEX: np.full(length, task_index, np.int64),
         }
 
+    def _write_data(self, columns: dict, ep: int, start: int, length: int, task_index: int) -> None:
+        """The episode's data file: its features' `columns`, then the bookkeeping ones."""
+        index = self._index_columns(ep, start, length, task_index)
+        columns = {**columns, **{k: pa.array(v) for k, v in index.items()}}
+        table = pa.table(columns).replace_schema_metadata(tables.hf_metadata(self.schema))
+        layout.write_parquet_atomic(layout.data_path(self.root, self._file_no), table, compression="zstd")
+        self._record(layout.data_path(self.root, self._file_no))
+
     def _write(self, ep: int, frames: dict[str, np.ndarray], task: str, meta: EpisodeMeta) -> None:
         length = len(frames[DUAL_ACTION])
         start = self.num_frames
@@ -316,10 +329,7 @@ class DatasetWriter:
 
         # 1. data parquet and videos, under temp names, then renamed in.
         columns = {k: tables.to_arrow(f, frames[k]) for k, f in feats.items() if f.kind != "video"}
-        columns.update({k: pa.array(v) for k, v in self._index_columns(ep, start, length, task_index).items()})
-        table = pa.table(columns).replace_schema_metadata(tables.hf_metadata(self.schema))
-        layout.write_parquet_atomic(layout.data_path(self.root, file_no), table, compression="zstd")
-        self._record(layout.data_path(self.root, file_no))
+        self._write_data(columns, ep, start, length, task_index)
         for key, feat in feats.items():
             if feat.kind != "video":
                 continue
@@ -346,15 +356,13 @@ class DatasetWriter:
         task_index = self._task_index(source.episode_task(episode))
         data = confined_file(source.root, source.data_file(episode))
         offsets = [source.video_offset(episode, k) for k in self.schema.video_keys]
-        table = layout.read_parquet(data)
+        stored = {k: f for k, f in self.schema.features.items() if f.kind != "video"}
+        table = layout.read_parquet(data, columns=list(stored))
         if table.num_rows != length or any(offsets):
             raise DatasetError(data, f"holds more than episode {episode}: only datasets daa "
                                      "wrote (one file per episode) can be copied")
-        for key, values in self._index_columns(ep, start, length, task_index).items():
-            if key in (EPISODE_INDEX, INDEX, TASK_INDEX):
-                table = table.set_column(table.schema.get_field_index(key), key, pa.array(values))
-        layout.write_parquet_atomic(layout.data_path(self.root, self._file_no), table, compression="zstd")
-        self._record(layout.data_path(self.root, self._file_no))
+        columns = {k: table[k].cast(tables.arrow_type(f)) for k, f in stored.items()}
+        self._write_data(columns, ep, start, length, task_index)
         for key in self.schema.video_keys:
             path = layout.video_path(self.root, key, self._file_no)
             path.parent.mkdir(parents=True, exist_ok=True)
@@ -414,7 +422,23 @@ class DatasetWriter:
         self._rows.append(row)
         self._columns += [k for k in row if k not in set(self._columns)]
         self._merge_stats(ep_stats)
-        self._commit_meta()
+        if len(self._rows) - self._committed >= self._commit_every:
+            self._commit_meta()
+
+    @contextmanager
+    def batched(self, episodes: int) -> Iterator[DatasetWriter]:
+        """Commit after every `episodes` appended episodes, and at the end, instead of after
+        each one: a commit rewrites `info.json`, whose checksums grow with the dataset, so
+        committing each of many appended episodes (a merge) costs time quadratic in their
+        number. A crash loses the episodes since the last commit (their files are orphans
+        that the next writer removes); the committed ones stay whole."""
+        previous, self._commit_every = self._commit_every, max(1, episodes)
+        try:
+            yield self
+        finally:
+            self._commit_every = previous
+            if len(self._rows) > self._committed and not self._lock.closed:
+                self._commit_meta()
 
     def close(self) -> None:
         """Release the lock. Metadata is already final after every episode."""
@@ -458,7 +482,8 @@ class DatasetWriter:
             )
         per_file = layout.CHUNKS_SIZE
         n_files = (len(self._rows) + per_file - 1) // per_file
-        files = range(n_files) if rewrite_all else range(max(0, n_files - 1), n_files)
+        first_dirty = 0 if rewrite_all else min(self._committed // per_file, max(0, n_files - 1))
+        files = range(first_dirty, n_files)
         for m in files:
             first = m * per_file
             rows = self._rows[first : first + per_file]
@@ -486,6 +511,7 @@ class DatasetWriter:
             len(self._rows), self._checksums
         ).to_info()
         layout.write_json_atomic(self.root / layout.INFO_PATH, info)
+        self._committed = len(self._rows)
 
 
 def remove_dataset(root: str | Path) -> None:
