@@ -11,7 +11,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, help="dataset directory (created, or resumed if it exists)")
     p.add_argument("--tasks", nargs="+", default=["grasp"], help="task groups (daa.sim.TASKS; default grasp)")
     p.add_argument("--episodes", type=int, default=10, help="successful episodes per task (default 10)")
-    p.add_argument("--workers", type=int, default=1, help="simulation worker processes (default 1)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="simulation workers: processes here, or Ray workers with --ray (default 1; "
+                        "with --ray, one per CPU of the cluster)")
+    p.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
+                   help="simulate on a Ray cluster (pip install 'daa[ray]'): the one at ADDRESS, "
+                        "else ray.init()'s (RAY_ADDRESS, or a new one on this machine); each worker "
+                        "writes a shard under OUT/shards, merged into OUT at the end. Every node "
+                        "must see OUT at the same path")
     p.add_argument("--variations", nargs="*", default=None, metavar="KEY=V1,V2",
                    help="allowed variations, e.g. lighting=easy,medium background=green object_set=train "
                         "clutter=none,some table_height=low,standard,high (default: every lighting, "
@@ -44,7 +51,9 @@ def run(args: argparse.Namespace) -> int:
 
     prepare_out_dir(args.out, "--out")
     summary = generate(
-        args.out, args.tasks, args.episodes, workers=args.workers, variations=args.variations,
+        args.out, args.tasks, args.episodes, ray_address=args.ray,
+        workers=args.workers if args.workers is not None or args.ray is not None else 1,
+        variations=args.variations,
         seed=args.seed, height=args.height, width=args.width, depth=args.depth,
         image_kind=args.image_kind, noise=args.noise, local_noise=args.local_noise, controller_kp=args.kp,
         progress=not args.no_progress,

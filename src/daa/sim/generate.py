@@ -15,6 +15,7 @@ from __future__ import annotations
 import hashlib
 import math
 import multiprocessing as mp
+import os
 import traceback
 from collections import deque
 from concurrent.futures import Future, ProcessPoolExecutor
@@ -158,15 +159,18 @@ def _simulate(task: str, seed: int, variation: dict, sim_options: dict, noise):
 
 def dataset_schema(out: Path, height, width, depth, image_kind) -> Schema:
     """The schema to write with: what is given, the rest from a resumed dataset's info.json
-    (else the defaults), so `generate --out EXISTING` needs no repeated size."""
+    (or its first shard's, before the first merge of `--ray`; else the defaults), so
+    `generate --out EXISTING` needs no repeated size."""
     from daa.data import layout
+    from daa.sim.shards import shard_roots
 
     given = {"image_height": height, "image_width": width, "depth": depth, "image_kind": image_kind,
              "depth_storage": None}  # never asked for: the dataset's own, else the default form
     base = {"image_height": 360, "image_width": 640, "depth": True, "image_kind": "video",
             "depth_storage": "array"}
-    if (out / layout.INFO_PATH).is_file():
-        stored = layout.schema_from_info(layout.load_info(out), out / layout.INFO_PATH)
+    root = out if (out / layout.INFO_PATH).is_file() else next(iter(shard_roots(out)), out)
+    if (root / layout.INFO_PATH).is_file():
+        stored = layout.schema_from_info(layout.load_info(root), root / layout.INFO_PATH)
         base = {k: getattr(stored, k) for k in base}
     return Schema(**{k: base[k] if v is None else v for k, v in given.items()})
 
@@ -184,11 +188,65 @@ def dataset_kp(metas, requested: float | None, out) -> float:
     return float(SimConfig.controller_kp if requested is None else requested)
 
 
+class Schedule:
+    """Which candidate episodes to simulate next, and what became of those simulated.
+
+    A task's candidates are taken in order, and one only while the episodes in flight, were
+    they all to succeed, would still leave the task short: so the kept episodes are the
+    first successful candidates, whichever worker finishes first."""
+
+    def __init__(self, tasks: list[str], episodes: int, seed: int, allowed: dict,
+                 done: dict[str, set[int]], summary: GenerateSummary, max_attempts: float):
+        self.tasks, self.seed, self.allowed, self.done, self.summary = tasks, seed, allowed, done, summary
+        self.need = {t: max(0, episodes - len(done[t])) for t in tasks}
+        self.cursor = dict.fromkeys(tasks, 0)
+        self.budget = {t: int(max_attempts * self.need[t]) + 5 if self.need[t] else 0 for t in tasks}
+        self.pending = dict.fromkeys(tasks, 0)
+
+    def _next_job(self, t: str) -> tuple[str, int, dict] | None:
+        while self.cursor[t] < 10**7:
+            s = candidate_seed(self.seed, t, self.cursor[t])
+            self.cursor[t] += 1
+            if s not in self.done[t]:
+                return t, s, episode_variation(self.allowed, s)
+        return None
+
+    def more(self, in_flight: float) -> list[tuple[str, int, dict]]:
+        """The jobs (task, seed, variation) to start now, with `in_flight` jobs at most
+        running or queued at once."""
+        jobs = []
+        for t in self.tasks:
+            stats = self.summary.tasks[t]
+            while (self.pending[t] < self.need[t] - stats.kept and stats.attempted < self.budget[t]
+                   and sum(self.pending.values()) < in_flight):
+                job = self._next_job(t)
+                if job is None:
+                    break
+                stats.attempted += 1
+                self.pending[t] += 1
+                jobs.append(job)
+        return jobs
+
+    def finished(self, t: str, s: int, frames: int, success: bool, error: str | None) -> None:
+        """Count a job's outcome: an error, a failed expert, or an episode of `frames` kept."""
+        self.pending[t] -= 1
+        stats = self.summary.tasks[t]
+        if error is not None:
+            stats.errors += 1
+            self.summary.errors.append(f"{t} seed {s}: {error}")
+        elif not success:
+            stats.failed += 1
+        else:
+            stats.kept += 1
+            stats.frames += frames
+            self.done[t].add(s)
+
+
 def generate(
     out: str | Path,
     tasks: list[str],
     episodes: int,
-    workers: int = 1,
+    workers: int | None = 1,
     variations: list[str] | dict | None = None,
     seed: int = 0,
     height: int | None = None,
@@ -201,6 +259,7 @@ def generate(
     local_noise: float = 0.0,
     controller_kp: float | None = None,
     command: str | None = None,
+    ray_address: str | None = None,
 ) -> GenerateSummary:
     """Write `episodes` successful expert episodes per task to the dataset at `out`.
 
@@ -217,8 +276,14 @@ def generate(
     one arm: a resume with another stiffness is a ConfigError.
     `command`: the command line, recorded in the dataset card (`README.md`, rewritten from
     the whole dataset at the end of every call: `daa.data.card`).
+    `workers`: simulating processes on this machine, or with `ray_address` Ray workers, each
+    writing its own shard under `out/shards/` that is merged into `out` at the end
+    (`daa.sim.shards`); None = one per CPU (of the Ray cluster). `ray_address`: None = no
+    Ray; `daa.cluster.LOCAL` ("") = `ray.init()`; else the address of a running cluster.
+    Both give the dataset the process pool gives, episode for episode.
     """
     from daa.data.card import write_dataset_card
+    from daa.data.episode import task_and_seed
     from daa.data.writer import DatasetWriter
     from daa.sim.experts import CommandNoise
 
@@ -227,8 +292,10 @@ def generate(
             raise UnknownNameError("task", t, GROUPS)
     if noise < 0 or local_noise < 0:
         raise ConfigError(f"noise and local noise must be >= 0 (metres), got {noise} and {local_noise}")
-    if episodes < 0 or workers < 1:
+    if episodes < 0 or (workers is not None and workers < 1):
         raise ConfigError(f"episodes must be >= 0 and workers >= 1, got {episodes} and {workers}")
+    if ray_address is None and workers is None:
+        workers = os.cpu_count() or 1
     allowed = parse_variations(variations)
     command_noise = CommandNoise(noise, local_sigma=local_noise)
     schema = dataset_schema(Path(out), height, width, depth, image_kind)
@@ -237,85 +304,62 @@ def generate(
     summary = GenerateSummary(tasks={t: TaskStats() for t in tasks})
 
     with DatasetWriter(out, schema, calib, robot_type="dual_ur5e") as writer:
+        metas = writer.episode_metas()
+        if ray_address is not None:
+            from daa.sim.shards import shard_metas
+
+            metas += shard_metas(Path(out), schema)
         done: dict[str, set[int]] = {t: set() for t in tasks}
-        for meta in writer.episode_metas():
-            name = meta.extra.get("task", meta.task_group) if meta.extra else meta.task_group
-            if name in done and meta.seed is not None:
-                done[name].add(int(meta.seed))
-        kp = dataset_kp(writer.episode_metas(), controller_kp, out)
+        for key in map(task_and_seed, metas):
+            if key is not None and key[0] in done:
+                done[key[0]].add(key[1])
+        kp = dataset_kp(metas, controller_kp, out)
         sim_options = {"height": height, "width": width, "depth": depth, "controller_kp": kp}
         for t in tasks:
             summary.tasks[t].existing = len(done[t])
-        need = {t: max(0, episodes - len(done[t])) for t in tasks}
-        cursor = {t: 0 for t in tasks}
-        budget = {t: int(max_attempts * need[t]) + 5 if need[t] else 0 for t in tasks}
+        schedule = Schedule(tasks, episodes, seed, allowed, done, summary, max_attempts)
+        bar = tqdm(total=sum(schedule.need.values()), desc="episodes", unit="ep", disable=not progress)
 
-        def next_job(t: str):
-            while cursor[t] < 10**7:
-                s = candidate_seed(seed, t, cursor[t])
-                cursor[t] += 1
-                if s not in done[t]:
-                    return t, s, episode_variation(allowed, s)
-            return None
-
-        bar = tqdm(total=sum(need.values()), desc="episodes", unit="ep", disable=not progress)
-        pending_per_task = {t: 0 for t in tasks}
-        # Jobs in a pool at once: enough to keep every worker busy while the parent writes,
-        # few enough that finished episodes (10-50 MB each) cannot pile up in memory when
-        # writing is the slower side. One process runs its queue of (cheap) jobs one by one.
-        in_flight = 2 * workers if workers > 1 else math.inf
-
-        def submit_more(submit) -> None:
-            for t in tasks:
-                stats = summary.tasks[t]
-                while (pending_per_task[t] < need[t] - stats.kept and stats.attempted < budget[t]
-                       and sum(pending_per_task.values()) < in_flight):
-                    job = next_job(t)
-                    if job is None:
-                        break
-                    stats.attempted += 1
-                    pending_per_task[t] += 1
-                    submit(job)
-
-        def handle(result) -> None:
-            t, s, frames, instruction, meta, success, error = result
-            pending_per_task[t] -= 1
-            stats = summary.tasks[t]
-            if error is not None:
-                stats.errors += 1
-                summary.errors.append(f"{t} seed {s}: {error}")
-            elif not success:
-                stats.failed += 1
-            else:
-                writer.write_episode(frames, instruction, meta)
-                stats.kept += 1
-                stats.frames += len(frames["action"])
-                done[t].add(s)
-                bar.update(1)
+        def finished(t: str, s: int, frames: int, success: bool, error: str | None) -> None:
+            schedule.finished(t, s, frames, success, error)
+            bar.update(int(success and error is None))
             bar.set_postfix(failed=sum(x.failed for x in summary.tasks.values()),
                             errors=sum(x.errors for x in summary.tasks.values()), refresh=False)
 
-        if workers == 1:
-            queue: list = []
-            submit_more(queue.append)
+        def handle(result) -> None:  # a job run here or in the pool: the parent writes
+            t, s, frames, instruction, meta, success, error = result
+            if success and error is None:
+                writer.write_episode(frames, instruction, meta)
+            finished(t, s, len(frames["action"]) if success and error is None else 0, success, error)
+
+        if ray_address is not None:
+            from daa.sim.shards import generate_on_ray
+
+            generate_on_ray(ray_address, workers, writer, schedule, sim_options, command_noise, finished,
+                            progress)
+        elif workers == 1:
+            queue = schedule.more(math.inf)  # one process runs its queue of (cheap) jobs one by one
             while queue:
                 handle(_simulate(*queue.pop(0), sim_options, command_noise))
-                submit_more(queue.append)
+                queue += schedule.more(math.inf)
         else:
             ctx = mp.get_context("spawn")  # OpenGL contexts do not survive fork
             with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
                 # Handled in submission order, as one worker would: the dataset's episode
                 # order (and so every training split and batch) does not depend on which
                 # worker finished first. Later jobs keep the other workers busy meanwhile.
+                # Jobs in the pool at once: enough to keep every worker busy while the parent
+                # writes, few enough that finished episodes (10-50 MB each) cannot pile up
+                # in memory when writing is the slower side.
                 futures: deque[Future] = deque()
 
-                def submit(job) -> None:
-                    futures.append(pool.submit(_simulate, *job, sim_options, command_noise))
+                def submit(jobs) -> None:
+                    futures.extend(pool.submit(_simulate, *job, sim_options, command_noise) for job in jobs)
 
-                submit_more(submit)
+                submit(schedule.more(2 * workers))
                 while futures:
                     handle(futures.popleft().result())
-                    submit_more(submit)
+                    submit(schedule.more(2 * workers))
         bar.close()
     write_dataset_card(out, command)
     return summary
