@@ -60,5 +60,5 @@ def test_workers_get_the_simulators_rendering_backend(monkeypatch):
     monkeypatch.delenv("MUJOCO_GL", raising=False)
     monkeypatch.setenv("PYOPENGL_PLATFORM", "egl")
     opts = cluster.actor_options()
-    assert opts["num_cpus"] == 1
+    assert opts["num_cpus"] == 1 and opts["max_restarts"] == cluster.RESTARTS
     assert opts["runtime_env"]["env_vars"] == {"MUJOCO_GL": "egl", "PYOPENGL_PLATFORM": "egl"}

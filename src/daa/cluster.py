@@ -15,11 +15,14 @@ import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 
-from daa.errors import ConfigError
+from daa.errors import ConfigError, DaaError
 
 LOCAL = ""
 """The address that means `ray.init()`: the cluster that RAY_ADDRESS names, else a new one
 on this machine."""
+RESTARTS = 3
+"""Times Ray starts a dead worker again and retries its jobs before the run stops (a job
+that raised is not retried: it would raise again)."""
 WORKER_ENV = ("MUJOCO_GL", "PYOPENGL_PLATFORM")
 """Variables every worker gets from this process: the simulator reads them when it is
 imported, before any of our code in the worker runs (MUJOCO_GL defaults to egl)."""
@@ -53,10 +56,12 @@ def ray_session(address: str) -> Iterator[object]:
 
 
 def actor_options() -> dict:
-    """Options of every worker actor: one CPU, and the simulator's environment variables."""
+    """Options of every worker actor: one CPU, the simulator's environment variables, and
+    `RESTARTS` restarts."""
     env = {k: os.environ[k] for k in WORKER_ENV if k in os.environ}
     env.setdefault("MUJOCO_GL", "egl")
-    return {"num_cpus": 1, "runtime_env": {"env_vars": env}}
+    return {"num_cpus": 1, "runtime_env": {"env_vars": env}, "max_restarts": RESTARTS,
+            "max_task_retries": RESTARTS}
 
 
 def worker_count(ray, asked: int | None) -> int:
@@ -67,7 +72,12 @@ def worker_count(ray, asked: int | None) -> int:
 
 def first_done(ray, pending: dict) -> tuple[object, object]:
     """(key, result) of the first finished of `pending` ({ObjectRef: key}), removed from it.
-    A task's error is raised here as its own type where Ray can (a RenderError stays one)."""
+    A job's DaaError is raised here as itself (the CLI prints it as one line)."""
     (ref,), _ = ray.wait(list(pending), num_returns=1)
     key = pending.pop(ref)
-    return key, ray.get(ref)
+    try:
+        return key, ray.get(ref)
+    except ray.exceptions.RayTaskError as e:
+        if isinstance(e.cause, DaaError):
+            raise e.cause from None
+        raise

@@ -261,3 +261,50 @@ def test_a_worker_that_cannot_start_ends_the_evaluation_with_its_reason(tmp_path
     with pytest.raises(DaaError, match="could not start"):
         evaluate([AgentSpec("daa", "daa", str(run))], specs, RunnerConfig(workers=2, height=36, width=64),
                  tmp_path / "out", progress=False)
+
+
+@pytest.fixture(scope="module")
+def local_ray():
+    """One local Ray of two workers for the module's Ray backend tests."""
+    ray = pytest.importorskip("ray")
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield ray
+    ray.shutdown()
+
+
+@pytest.mark.slow
+def test_ray_workers_give_the_process_pools_results_on_the_same_seeds(tmp_path, local_ray):
+    """The Ray backend starts each worker as a pool worker and feeds it the same jobs."""
+    from daa.eval.runner import evaluate
+
+    specs = episode_specs(["grasp"], 2)
+
+    def results(**backend):
+        config = RunnerConfig(height=36, width=64, videos_per_task=1, workers=2, **backend)
+        out = tmp_path / str(backend)
+        rs = evaluate([AgentSpec("expert", "expert")], specs, config, out, progress=False)
+        return [{k: v for k, v in r.to_dict().items() if k != "latency_s"} for r in rs], out
+
+    (pool, pool_out), (ray, ray_out) = results(), results(ray_address="")
+    assert ray == pool and len(ray) == 2 and any(r["success"] for r in ray)
+    assert sorted(p.name for p in (ray_out / "videos").rglob("*.mp4")) == \
+        sorted(p.name for p in (pool_out / "videos").rglob("*.mp4"))
+
+
+def test_a_ray_worker_that_cannot_start_ends_the_evaluation_with_its_reason(tmp_path, local_ray):
+    from daa.config import preset
+    from daa.errors import DaaError
+    from daa.eval.runner import evaluate
+
+    run = tmp_path / "run"
+    run.mkdir()
+    preset("tiny").to_json(run / "config.json")  # a config, but no weights
+    with pytest.raises(DaaError, match="could not start"):
+        evaluate([AgentSpec("daa", "daa", str(run))], episode_specs(["grasp"], 2),
+                 RunnerConfig(workers=2, height=36, width=64, ray_address=""), tmp_path / "out", progress=False)
+    import time
+
+    deadline = time.monotonic() + 60  # ray.kill returns before the worker is gone
+    while local_ray.available_resources().get("CPU", 0) < 2 and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert local_ray.available_resources().get("CPU", 0) == 2  # its workers are gone

@@ -5,7 +5,9 @@ scripted expert, the oracle replaying recorded targets, later baselines) on the 
 episodes through the same `DualActionController.drive` loop that drives a real robot, the
 simulator behind `RobotInterface` (`daa.sim.robot.SimRobot`), in `workers` processes (spawned, each loading the policy once and
 keeping one environment per task), with a progress bar; it returns the
-`EpisodeResult`s, writes `results.json` and optionally the rollout videos. An episode
+`EpisodeResult`s, writes `results.json` and optionally the rollout videos. With
+`RunnerConfig.ray_address` the workers are Ray actors instead, started and fed the same
+way (`daa.cluster`), for a cluster's cores. An episode
 that crashes counts as a failure, with the error kept in its result (never dropped).
 
 Each result also keeps what the failure analysis (`daa.eval.stages`) compares against the
@@ -19,6 +21,7 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import traceback
+from collections import deque
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -51,7 +54,13 @@ class RunnerConfig:
     """Control steps (10 Hz) before an episode counts as failed, where the episode spec
     sets none (`EpisodeSpec.max_steps`, from the task's expert episodes)."""
     workers: int = 1
-    """Worker processes (1 = run in this process)."""
+    """Worker processes (1 = run in this process), or Ray workers with `ray_address`."""
+    ray_address: str | None = None
+    """Run the workers as Ray actors (`pip install 'daa[ray]'`), each started as a worker
+    process is and given the same jobs, so the results are the same: `""` (`daa.cluster.LOCAL`)
+    = `ray.init()` (RAY_ADDRESS, else a new Ray on this machine), else a running cluster's
+    address; at most as many workers as the cluster has CPUs, videos written to `out_dir`
+    at the same path on every node. None = processes on this machine."""
     videos_per_task: int = 2
     """Videos kept per agent, task and experiment (0 = none, -1 = all): every episode is
     recorded, and the first success and the first failure are kept before the other
@@ -70,6 +79,8 @@ class RunnerConfig:
             raise ConfigError(f"workers must be >= 1, got {self.workers}")
         if self.max_steps < 1:
             raise ConfigError(f"max_steps must be >= 1, got {self.max_steps}")
+        if self.ray_address is not None and not isinstance(self.ray_address, str):
+            raise ConfigError(f"ray_address must be an address or \"\" (a local Ray), got {self.ray_address!r}")
 
 
 # --- one episode ----------------------------------------------------------------------------
@@ -262,6 +273,42 @@ def _run_job(job):
     return _WORKER.run(agent, spec, video)
 
 
+class _RayWorker:
+    """A Ray actor (its own process) started as a pool worker is, running jobs as one does."""
+
+    def __init__(self, agents, config, out_dir, threads):
+        _init_worker(agents, config, out_dir, threads)
+
+    def run(self, job) -> EpisodeResult:
+        return _run_job(job)
+
+
+def _run_on_ray(jobs: list[tuple], agents: list[AgentSpec], config: RunnerConfig, out: Path,
+                collect) -> int:
+    """Every job on Ray workers, two queued on each (no worker waits for the next), each
+    result to `collect` as it comes; returns the number of workers."""
+    from daa.cluster import actor_options, first_done, ray_session, worker_count
+
+    with ray_session(config.ray_address) as ray:
+        n = min(worker_count(ray, config.workers), max(1, len(jobs)))
+        actor = ray.remote(**actor_options())(_RayWorker)
+        actors = [actor.remote(agents, config, str(out), config.torch_threads or 1) for _ in range(n)]
+        queue, pending = deque(jobs), {}
+        try:
+            for a in actors * 2:
+                if queue:
+                    pending[a.run.remote(queue.popleft())] = a
+            while pending:
+                a, result = first_done(ray, pending)
+                collect(result)
+                if queue:
+                    pending[a.run.remote(queue.popleft())] = a
+        finally:  # a caller's Ray session lives on: its CPUs must not stay taken
+            for a in actors:
+                ray.kill(a)
+    return n
+
+
 # --- the runner ---------------------------------------------------------------------------
 
 
@@ -361,7 +408,9 @@ def evaluate(
                             f"{sum(1 for x in results if x.agent == a)}" for a in names}, refresh=False)
 
     try:
-        if workers == 1:
+        if config.ray_address is not None:
+            workers = _run_on_ray(jobs, agents, config, out, collect)
+        elif workers == 1:
             worker = _Worker(agents, config, str(out), config.torch_threads)
             try:
                 for agent, spec, video in jobs:

@@ -32,8 +32,6 @@ from daa.sim.generate import Schedule, _simulate, candidate_seed
 
 SHARDS = "shards"
 """The folder of the workers' shards inside the dataset being generated."""
-RESTARTS = 3
-"""Times Ray starts a dead worker again (and retries its jobs) before the run stops."""
 
 
 def shard_roots(out: Path) -> list[Path]:
@@ -128,8 +126,7 @@ def generate_on_ray(address: str, workers: int | None, writer, schedule: Schedul
         n = worker_count(ray, workers)
         jobs = schedule.more(2 * n)  # two per worker: the next one waits on it, no round trip
         if jobs:
-            remote = ray.remote(max_restarts=RESTARTS, max_task_retries=RESTARTS, **actor_options())
-            actor = remote(ShardWorker)
+            actor = ray.remote(**actor_options())(ShardWorker)
             actors = [actor.remote(str(out / SHARDS / f"worker-{i:03d}"), writer.schema, writer.calibration,
                                    sim_options, noise) for i in range(n)]
             load = [0] * n
@@ -141,15 +138,17 @@ def generate_on_ray(address: str, workers: int | None, writer, schedule: Schedul
                     load[i] += 1
                     pending[actors[i].run.remote(*job)] = i
 
-            submit(jobs)
-            while pending:
-                i, result = first_done(ray, pending)
-                load[i] -= 1
-                finished(*result)
-                submit(schedule.more(2 * n))
-            ray.get([a.close.remote() for a in actors])  # the shards' locks, before the merge
-            for a in actors:
-                ray.kill(a)
+            try:
+                submit(jobs)
+                while pending:
+                    i, result = first_done(ray, pending)
+                    load[i] -= 1
+                    finished(*result)
+                    submit(schedule.more(2 * n))
+                ray.get([a.close.remote() for a in actors])  # the shards' locks, before the merge
+            finally:  # a caller's Ray session lives on: its CPUs must not stay taken
+                for a in actors:
+                    ray.kill(a)
     shards = [DaaDataset(root) for root in shard_roots(out)]
     try:
         metas = [ds.episode_meta(ep) for ds in shards for ep in range(ds.num_episodes)]
