@@ -263,15 +263,6 @@ def test_a_worker_that_cannot_start_ends_the_evaluation_with_its_reason(tmp_path
                  tmp_path / "out", progress=False)
 
 
-@pytest.fixture(scope="module")
-def local_ray():
-    """One local Ray of two workers for the module's Ray backend tests."""
-    ray = pytest.importorskip("ray")
-    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
-    yield ray
-    ray.shutdown()
-
-
 @pytest.mark.slow
 def test_ray_workers_give_the_process_pools_results_on_the_same_seeds(tmp_path, local_ray):
     """The Ray backend starts each worker as a pool worker and feeds it the same jobs."""

@@ -21,15 +21,6 @@ H, W = 36, 64
 TASKS = ["grasp", "bottle"]
 
 
-@pytest.fixture(scope="module")
-def local_ray():
-    """One local Ray of two workers for the module's tests."""
-    ray = pytest.importorskip("ray")
-    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
-    yield ray
-    ray.shutdown()
-
-
 def test_candidate_order_is_by_task_then_candidate_index_with_strangers_last():
     def meta(task, seed):
         return EpisodeMeta(task_group=task, seed=seed)
