@@ -117,38 +117,12 @@ def generate_on_ray(address: str, workers: int | None, writer, schedule: Schedul
     """Run `schedule`'s jobs on `workers` Ray workers (None = one per CPU of the cluster at
     `address`), counting each outcome with `finished`; then merge the shards into `writer`'s
     dataset and delete them."""
-    from daa.cluster import actor_options, first_done, ray_session, worker_count
     from daa.data.merge import append_datasets
     from daa.data.writer import remove_dataset
 
     out = writer.root
-    with ray_session(address) as ray:
-        n = worker_count(ray, workers)
-        jobs = schedule.more(2 * n)  # two per worker: the next one waits on it, no round trip
-        if jobs:
-            actor = ray.remote(**actor_options())(ShardWorker)
-            actors = [actor.remote(str(out / SHARDS / f"worker-{i:03d}"), writer.schema, writer.calibration,
-                                   sim_options, noise) for i in range(n)]
-            load = [0] * n
-            pending: dict = {}
-
-            def submit(jobs) -> None:
-                for job in jobs:
-                    i = min(range(n), key=load.__getitem__)
-                    load[i] += 1
-                    pending[actors[i].run.remote(*job)] = i
-
-            try:
-                submit(jobs)
-                while pending:
-                    i, result = first_done(ray, pending)
-                    load[i] -= 1
-                    finished(*result)
-                    submit(schedule.more(2 * n))
-                ray.get([a.close.remote() for a in actors])  # the shards' locks, before the merge
-            finally:  # a caller's Ray session lives on: its CPUs must not stay taken
-                for a in actors:
-                    ray.kill(a)
+    if any(schedule.need.values()):  # else no Ray to start: only shards to merge, if any
+        _simulate_on_ray(address, workers, writer, schedule, sim_options, noise, finished)
     shards = [DaaDataset(root) for root in shard_roots(out)]
     try:
         metas = [ds.episode_meta(ep) for ds in shards for ep in range(ds.num_episodes)]
@@ -161,3 +135,39 @@ def generate_on_ray(address: str, workers: int | None, writer, schedule: Schedul
         for root in sorted((out / SHARDS).iterdir()):
             remove_dataset(root)
         shutil.rmtree(out / SHARDS)
+
+
+def _simulate_on_ray(address: str, workers: int | None, writer, schedule: Schedule, sim_options: dict,
+                     noise, finished: Callable) -> None:
+    """The schedule's jobs on Ray workers, least busy first, two queued on each (the next
+    one waits on the worker, not on a round trip to this process)."""
+    from daa.cluster import actor_options, first_done, ray_session, worker_count
+
+    with ray_session(address) as ray:
+        n = worker_count(ray, workers)
+        jobs = schedule.more(2 * n)
+        if not jobs:
+            return
+        actor = ray.remote(**actor_options())(ShardWorker)
+        actors = [actor.remote(str(writer.root / SHARDS / f"worker-{i:03d}"), writer.schema, writer.calibration,
+                               sim_options, noise) for i in range(n)]
+        load = [0] * n
+        pending: dict = {}
+
+        def submit(jobs) -> None:
+            for job in jobs:
+                i = min(range(n), key=load.__getitem__)
+                load[i] += 1
+                pending[actors[i].run.remote(*job)] = i
+
+        try:
+            submit(jobs)
+            while pending:
+                i, result = first_done(ray, pending)
+                load[i] -= 1
+                finished(*result)
+                submit(schedule.more(2 * n))
+            ray.get([a.close.remote() for a in actors])  # the shards' locks, before the merge
+        finally:  # a caller's Ray session lives on: its CPUs must not stay taken
+            for a in actors:
+                ray.kill(a)
