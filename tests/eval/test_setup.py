@@ -26,6 +26,7 @@ def test_the_run_says_the_size_stiffness_and_horizons_without_its_data(tmp_path)
     assert (plan.runner.height, plan.runner.width, plan.runner.controller_kp) == (90, 160, 1800.0)
     assert {s.max_steps for s in plan.specs} == {60}  # 1.5 x the longest demonstration
     assert plan_evaluation([agent], ["grasp"], 2, horizon=7).specs[0].max_steps == 7
+    assert plan_evaluation([agent], ["grasp"], 1, ray_address="").runner.ray_address == ""  # daa eval --ray
 
 
 def test_a_training_seed_is_never_an_evaluation_seed(tmp_path):

@@ -42,7 +42,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help=f"named evaluation experiments: {', '.join(EXPERIMENTS)} (default: default)")
     renamed(p, "--variations", "--experiments", "the named evaluation experiments; --variations "
             "KEY=V1,V2 chooses what daa generate draws")
-    p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    p.add_argument("--workers", type=int, default=1,
+                   help="worker processes, or Ray workers with --ray (default 1)")
+    p.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
+                   help="run the episodes on a Ray cluster (pip install 'daa[ray]'): the one at "
+                   "ADDRESS, else ray.init()'s (RAY_ADDRESS, or a new one on this machine); the "
+                   "same seeds give the process pool's results")
     p.add_argument("--threads", type=int, default=0,
                    help="torch CPU threads per worker (default 0: the cores shared among workers)")
     p.add_argument("--out", type=Path, required=True, help="results folder (created)")
@@ -182,7 +187,7 @@ def run_eval(args: argparse.Namespace) -> int:
     plan = plan_evaluation(agents, tasks, args.episodes, experiments=args.experiments,
                            seed_base=args.seed_base, horizon=args.horizon, data=args.data,
                            workers=args.workers, threads=args.threads, videos=args.videos,
-                           device=args.device, controller=controller)
+                           device=args.device, controller=controller, ray_address=args.ray)
     prepare_out_dir(args.out, "--out")
     meta = {"run": ", ".join(acts_from(a) for a in agents if a.kind not in ("expert", "oracle")),
             "mode source": annotator or "fovea rule", **plan.meta}

@@ -100,11 +100,13 @@ def plan_evaluation(
     videos: int = 2,
     device: str = "cpu",
     controller: ControllerConfig | None = None,
+    ray_address: str | None = None,
 ) -> EvaluationPlan:
     """The episodes and runner settings for `agents` on `tasks`: `episodes` seeds per task
     and variation of the named `experiments` from `seed_base`, each as long as `horizon`
     control steps (None: 1.5 x the task's longest training episode), at the size and
-    stiffness the agents learned at. With an `oracle` agent the episodes are `data`'s
+    stiffness the agents learned at, in `workers` processes (or Ray workers at
+    `ray_address`, "" for `ray.init()`'s). With an `oracle` agent the episodes are `data`'s
     first recordings per task instead."""
     data_facts = training_facts(data) if data is not None else None
     replaying = any(a.kind == "oracle" for a in agents)
@@ -126,7 +128,7 @@ def plan_evaluation(
     controller = controller or ControllerConfig()
     runner = RunnerConfig(height=size[0], width=size[1], controller_kp=kp, workers=workers,
                           torch_threads=threads, videos_per_task=videos, device=device,
-                          controller=controller)
+                          controller=controller, ray_address=ray_address)
     meta = {"arm stiffness (kp)": kp, "fixation hold": controller.fixation_frac,
             "global steps per plan": controller.max_horizon or "all"}
     if data is not None:
