@@ -63,3 +63,18 @@ def test_depth_render_matches_the_projection_depth(grasp_env):
                                    env.calibration.left.matrix())
     assert abs(float(env.depth_at(left_xy)) - float(z)) < 0.01
     assert abs(env._ray_depth(*left_xy) - float(z)) < 0.005
+
+
+def test_without_antialiasing_the_same_scene_renders_with_hard_edges():
+    import daa.sim
+
+    frames = []
+    for antialias in (True, False):
+        env = daa.sim.make("grasp", height=72, width=128, depth=True, antialias=antialias)
+        obs, _ = env.reset(seed=3)
+        frames.append((obs["observation.images.left"].astype(int), obs["depth.left"].astype(int)))
+        env.close()
+    (smooth, depth_a), (hard, depth_b) = frames
+    assert smooth.shape == hard.shape
+    assert 0 < np.mean(np.abs(smooth - hard).max(axis=2) > 8) < 0.2  # edges differ, surfaces agree
+    assert np.median(np.abs(depth_a - depth_b)) <= 10  # millimetres: the same surfaces

@@ -23,6 +23,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-stock", action="store_true", help="skip the stock robosuite run")
     parser.add_argument("--tasks", nargs="+", default=["grasp"], metavar="TASK",
                         help="scenes daa's renderer runs (the stock run is grasp's)")
+    parser.add_argument("--no-antialias", action="store_true",
+                        help="also run each daa scene without MuJoCo's 4x multisampling (SimConfig.antialias)")
 
 
 def _wiggle(state: np.ndarray, k: int) -> np.ndarray:
@@ -32,10 +34,10 @@ def _wiggle(state: np.ndarray, k: int) -> np.ndarray:
     return a
 
 
-def bench_daa(steps: int, height: int, width: int, task: str = "grasp") -> dict:
+def bench_daa(steps: int, height: int, width: int, task: str = "grasp", antialias: bool = True) -> dict:
     import daa.sim
 
-    env = daa.sim.make(task, height=height, width=width, depth=True)
+    env = daa.sim.make(task, height=height, width=width, depth=True, antialias=antialias)
     obs, _ = env.reset(seed=0)
     u = env.unwrapped
     start = obs["observation.state"]
@@ -52,7 +54,7 @@ def bench_daa(steps: int, height: int, width: int, task: str = "grasp") -> dict:
     faces = int(u.scene.mj_model.mesh_facenum.sum())
     env.close()
     total = physics + render
-    return {"name": f"daa {task}", "steps_per_s": steps / total, "physics_ms": 1e3 * physics / steps,
+    return {"name": f"daa {task}" + ("" if antialias else " no-aa"), "steps_per_s": steps / total, "physics_ms": 1e3 * physics / steps,
             "render_ms": 1e3 * render / steps, "mesh_faces": faces}
 
 
@@ -95,7 +97,8 @@ def run(args: argparse.Namespace) -> int:
     for task in args.tasks:
         if task not in TASKS:
             raise UnknownNameError("task", task, TASKS)
-    rows = [bench_daa(args.steps, args.height, args.width, task) for task in args.tasks]
+    rows = [bench_daa(args.steps, args.height, args.width, task, antialias)
+            for task in args.tasks for antialias in ((True, False) if args.no_antialias else (True,))]
     if not args.no_stock:
         rows.append(bench_stock(args.steps, args.height, args.width))
     print(f"stereo {args.height}x{args.width} + left depth, {args.steps} steps at 10 Hz")
@@ -103,7 +106,8 @@ def run(args: argparse.Namespace) -> int:
     for r in rows:
         print(f"{r['name']:<18}{r['steps_per_s']:>9.2f}{r['physics_ms']:>12.1f}{r['render_ms']:>11.1f}"
               f"{r['mesh_faces']:>12}")
-    ours = [r for r in rows if r["name"] == "daa grasp"]
-    if not args.no_stock and ours:
-        print(f"speed-up (grasp): {ours[0]['steps_per_s'] / rows[-1]['steps_per_s']:.2f}x")
+    for name in ("daa grasp", "daa grasp no-aa"):
+        ours = [r for r in rows if r["name"] == name]
+        if not args.no_stock and ours:
+            print(f"speed-up ({name[4:]}): {ours[0]['steps_per_s'] / rows[-1]['steps_per_s']:.2f}x")
     return 0

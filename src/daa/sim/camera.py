@@ -112,9 +112,10 @@ class StereoRenderer:
     resources when the simulator recompiles its model (one per episode).
     """
 
-    def __init__(self, width: int, height: int, shadows: bool = False, reflections: bool = False):
+    def __init__(self, width: int, height: int, shadows: bool = False, reflections: bool = False,
+                 antialias: bool = True):
         self.width, self.height = width, height
-        self.shadows, self.reflections = shadows, reflections
+        self.shadows, self.reflections, self.antialias = shadows, reflections, antialias
         self._gl = mujoco.GLContext(width, height)
         self._gl.make_current()
         self._model: mujoco.MjModel | None = None
@@ -133,6 +134,8 @@ class StereoRenderer:
         """Bind to a (newly compiled) model: upload meshes and textures, find the eyes."""
         model.vis.global_.offwidth = max(model.vis.global_.offwidth, self.width)
         model.vis.global_.offheight = max(model.vis.global_.offheight, self.height)
+        if not self.antialias:
+            model.vis.quality.offsamples = 0  # MuJoCo's default is 4
         self._gl.make_current()
         if self._context is not None:
             self._context.free()

@@ -33,6 +33,11 @@ class SimConfig:
     """Render shadows (slower on CPU)."""
     reflections: bool = False
     """Render reflections (slower on CPU)."""
+    antialias: bool = True
+    """MuJoCo's offscreen 4x multisampling. Off, a software renderer (llvmpipe) draws a
+    stereo frame in about half the time (docs/benchmarks.md), but edges come out jagged:
+    images differ from those of datasets recorded with it, and a policy trained on one
+    should be evaluated on the same."""
     fovea_frac: float = SIDE_FRAC
     """Fovea window side as a fraction of the image width (the paper's 256 of 1280): the
     window of the experts' dual-action labels (`daa.fovea.dual_action_mode`)."""

@@ -91,7 +91,7 @@ class DaaEnv(gym.Env):
             self._scene.spec = self.episode_spec
         self._scene.reset()
         if self._renderer is None:
-            self._renderer = StereoRenderer(cfg.width, cfg.height, cfg.shadows, cfg.reflections)
+            self._renderer = StereoRenderer(cfg.width, cfg.height, cfg.shadows, cfg.reflections, cfg.antialias)
         self._renderer.set_model(self._scene.mj_model)
         self._steps = 0
         start = self._start_state()
