@@ -31,7 +31,9 @@ def test_each_experiment_names_the_runs_and_agents_of_the_papers_comparison():
     runs = {r.name: r for r in threading.runs}
     assert runs["fine-tuned"].init_from == "pretrained" and runs["pretrained"].task_groups == ("grasp",)
     assert runs["scratch"].init_from == "" and threading.tasks == ("thread",)
-    assert experiment("lighting", ("grasp",)).variations == ("lighting",)
+    lighting = experiment("lighting", ("grasp", "thread"))
+    assert lighting.variations == ("lighting",)
+    assert (lighting.runs, lighting.agents) == (multitask.runs, multitask.agents)  # trained once in one --out
     with pytest.raises(ConfigError, match="thread"):
         experiment("threading", ("grasp",))
     with pytest.raises(UnknownNameError):

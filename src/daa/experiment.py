@@ -143,20 +143,28 @@ def _every(name: str) -> AgentPlan:
     return AgentPlan(name, (("*", name),))
 
 
+def _multi_and_specific(tasks: tuple[str, ...], variations: tuple[str, ...] = ("default",)) -> Experiment:
+    """One model of every group against one model per group (the paper's multi-task
+    comparison, on the default scenes or a variation's). The multi-task run is the
+    ablation's `daa` and the per-group runs are `multitask`'s: one --out trains each once."""
+    specific = tuple(RunPlan(f"task-specific-{t}", task_groups=(t,)) for t in tasks)
+    return Experiment(
+        (RunPlan("daa"), *specific),
+        (AgentPlan("multi-task", (("*", "daa"),)),
+         AgentPlan("task-specific", tuple((t, f"task-specific-{t}") for t in tasks))),
+        variations,
+    )
+
+
 def experiment(name: str, tasks: tuple[str, ...]) -> Experiment:
     """The named experiment over `tasks` (the budget's)."""
     if name == "ablation":
         runs = (RunPlan("daa"), *(RunPlan(k, v) for k, v in ABLATIONS.items()))
         return Experiment(runs, tuple(_every(r.name) for r in runs))
-    if name == "multitask":  # the multi-task run is the ablation's `daa`: one --out trains it once
-        specific = tuple(RunPlan(f"task-specific-{t}", task_groups=(t,)) for t in tasks)
-        return Experiment(
-            (RunPlan("daa"), *specific),
-            (AgentPlan("multi-task", (("*", "daa"),)),
-             AgentPlan("task-specific", tuple((t, f"task-specific-{t}") for t in tasks))),
-        )
-    if name in VARIATION_EXPERIMENTS:
-        return Experiment((RunPlan("daa"),), (_every("daa"),), (VARIATION_EXPERIMENTS[name],))
+    if name == "multitask":
+        return _multi_and_specific(tasks)
+    if name in VARIATION_EXPERIMENTS:  # the paper's robustness tests compare the two as well
+        return _multi_and_specific(tasks, (VARIATION_EXPERIMENTS[name],))
     if name == "threading":
         if "thread" not in tasks:
             raise ConfigError("the threading experiment needs the thread task: add --tasks ... thread")
