@@ -23,9 +23,11 @@ on this machine."""
 RESTARTS = 3
 """Times Ray starts a dead worker again and retries its jobs before the run stops (a job
 that raised is not retried: it would raise again)."""
-WORKER_ENV = ("MUJOCO_GL", "PYOPENGL_PLATFORM")
+WORKER_ENV = ("MUJOCO_GL", "PYOPENGL_PLATFORM", "LP_NUM_THREADS")
 """Variables every worker gets from this process: the simulator reads them when it is
-imported, before any of our code in the worker runs (MUJOCO_GL defaults to egl)."""
+imported, before any of our code in the worker runs (MUJOCO_GL defaults to egl; a software
+renderer rasterises in the worker's own thread, as each has one CPU:
+`daa.sim.camera.one_render_thread_per_worker`)."""
 
 
 def import_ray():
@@ -60,6 +62,7 @@ def actor_options() -> dict:
     `RESTARTS` restarts."""
     env = {k: os.environ[k] for k in WORKER_ENV if k in os.environ}
     env.setdefault("MUJOCO_GL", "egl")
+    env.setdefault("LP_NUM_THREADS", "0")
     return {"num_cpus": 1, "runtime_env": {"env_vars": env}, "max_restarts": RESTARTS,
             "max_task_retries": RESTARTS}
 

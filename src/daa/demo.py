@@ -71,6 +71,11 @@ class DemoConfig:
     noise: float = 0.01
     """DART-style command noise (m) while the expert records (`daa generate --noise`): 1 cm,
     which teaches recoveries and costs the expert no successes at the simulator's stiffness."""
+    antialias: bool = False
+    """Render with multisampling (`SimConfig.antialias`). Off, generation and the policy's
+    evaluation render in about half the time on a software renderer; the fresh policy is
+    evaluated on images like its data's, the shipped reference on antialiased ones like
+    its own (docs/benchmarks.md)."""
     device: str = "cpu"
     """Torch device for training and evaluation."""
     threads: int = 1
@@ -121,7 +126,8 @@ def run_demo(cfg: DemoConfig, progress: bool = True) -> dict:
                     f"({', '.join(tasks)}) at {cfg.width}x{cfg.height}") as stage:
         generate_demonstrations(stage, data, tasks, cfg.train_episodes, workers=cfg.workers,
                                 seed=cfg.seed, height=cfg.height, width=cfg.width, noise=cfg.noise,
-                                command=" ".join(["daa", *sys.argv[1:]]), progress=progress)
+                                command=" ".join(["daa", *sys.argv[1:]]), progress=progress,
+                                antialias=cfg.antialias)
 
     runs = {"gaze": gaze_run, "policy": run}
     with pipe.stage("train", f"training the {cfg.recipe} recipe: the gaze predictor ({gaze_run.name}/) "

@@ -22,3 +22,19 @@ def test_a_run_gives_its_own_facts_then_a_shipped_models_then_none(tmp_path):
     recorded = TrainingFacts((72, 128), frozenset({3, 5}), {"grasp": [40, 44]}, 700.0)
     (tmp_path / "run.json").write_text(json.dumps({"steps": 2, "data": recorded.to_dict()}))
     assert run_facts(tmp_path) == recorded
+
+
+def test_each_agent_renders_as_its_run_learned(tmp_path):
+    """The shipped reference learned from antialiased images, a demo's run may not have:
+    one evaluation renders each agent's episodes like its own data."""
+    from daa.eval.agents import AgentSpec, renders_antialiased
+
+    old, new = tmp_path / "old", tmp_path / "new"
+    for run, facts in ((old, TrainingFacts((36, 64), frozenset(), {})),  # before the record
+                       (new, TrainingFacts((36, 64), frozenset(), {}, 2500.0, antialias=False))):
+        run.mkdir()
+        (run / "run.json").write_text(json.dumps({"steps": 1, "data": facts.to_dict()}))
+    assert renders_antialiased(AgentSpec("a", run_dir=str(old)), False) is True
+    assert renders_antialiased(AgentSpec("b", run_dir=str(new)), True) is False
+    assert renders_antialiased(AgentSpec("expert", "expert"), False) is False  # the evaluation's
+    assert renders_antialiased(AgentSpec("c", run_dir=str(tmp_path / "none")), True) is True

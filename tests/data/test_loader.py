@@ -260,3 +260,20 @@ def test_previous_command_noise_moves_positions_and_grippers_only_and_is_reprodu
     assert np.abs(a[[0, 1, 2, 10, 11, 12]]).max() < 0.06  # 6 sigma
     noisy = samples(store_path, previous_noise=0.01)
     assert not np.allclose(noisy[1]["previous"].numpy(), samples(store_path)[1]["previous"].numpy())
+
+
+def test_a_sample_without_images_holds_the_same_numbers(store_path):
+    """A training reads only the images its networks use (a policy on cached vision maps
+    none): leaving the others out must not change a single target or random draw."""
+    kw = dict(jitter=0.2, color=0.3, lighting=0.3, gaze_shift=0.2, previous_noise=0.01)
+    both = samples(store_path, **kw)
+    for images, kept in (((), set()), (("global",), {"global_image"}),
+                         (("fovea",), {"fovea_left", "fovea_right"})):
+        some = samples(store_path, images=images, **kw)
+        for key in ((1, 3), (2, 7)):  # (epoch, frame)
+            a, b = both[key], some[key]
+            assert set(a) - set(b) == {"global_image", "fovea_left", "fovea_right"} - kept
+            for name, value in b.items():
+                assert torch.equal(a[name], value), name
+    with pytest.raises(ConfigError, match="global and fovea"):
+        SampleSettings(images=("depth",))

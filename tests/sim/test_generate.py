@@ -1,6 +1,11 @@
 import pytest
 
-from daa.data.facts import LEGACY_CONTROLLER_KP, recorded_controller_kp, training_facts
+from daa.data.facts import (
+    LEGACY_CONTROLLER_KP,
+    recorded_antialias,
+    recorded_controller_kp,
+    training_facts,
+)
 from daa.data.schema import EpisodeMeta
 from daa.data.writer import DatasetWriter
 from daa.errors import ConfigError, UnknownNameError
@@ -73,6 +78,17 @@ def test_the_arm_stiffness_is_recorded_and_a_dataset_keeps_one(tmp_path):
     assert again.tasks["grasp"].existing == 1 and again.tasks["grasp"].attempted == 0
 
 
+def test_antialiasing_is_recorded_and_a_dataset_is_rendered_one_way(tmp_path):
+    """A policy sees images like its data's: evaluation must render them the same way."""
+    out = tmp_path / "ds"
+    generate(out, ["grasp"], 1, height=36, width=64, depth=False, progress=False, antialias=False)
+    assert training_facts(out).antialias is False
+    with pytest.raises(ConfigError, match="rendered without antialiasing"):
+        generate(out, ["grasp"], 2, progress=False, antialias=True)
+    again = generate(out, ["grasp"], 2, progress=False)  # resumes without it
+    assert again.tasks["grasp"].kept == 1 and training_facts(out).antialias is False
+
+
 def test_command_noise_is_recorded_per_episode_and_in_the_card(tmp_path):
     """A user mixing clean and noisy demonstrations must be able to tell them apart."""
     out = tmp_path / "ds"
@@ -91,6 +107,8 @@ def test_episodes_from_before_the_stiffness_was_recorded_read_as_the_old_arm():
     assert recorded_controller_kp(EpisodeMeta(task_group="grasp", source="sim")) == LEGACY_CONTROLLER_KP
     assert recorded_controller_kp(EpisodeMeta(task_group="grasp", source="real")) is None
     assert recorded_controller_kp(EpisodeMeta(task_group="grasp", extra={"controller_kp": 2500})) == 2500.0
+    assert recorded_antialias(EpisodeMeta(task_group="grasp", source="sim")) is True  # MuJoCo's default then
+    assert recorded_antialias(EpisodeMeta(task_group="grasp", extra={"antialias": False})) is False
     with pytest.raises(ConfigError, match="controller_kp must be positive"):
         SimConfig(controller_kp=0)
 

@@ -111,6 +111,16 @@ class SampleSettings:
     and height (the gaze label moves with it; uncovered pixels are black); 0 disables.
     With few scenes the gaze predictor memorises where objects were; shifted views make
     it find them by how they look."""
+    images: tuple[str, ...] = ("global", "fovea")
+    """The images a sample holds: `global` (the gaze predictor's view), `fovea` (both eyes'
+    crops, or the whole frames with `whole`). A training leaves out what its networks do
+    not read (a policy on cached vision maps reads neither); the random draws stay the
+    same, so every sample's numbers are those of a sample with both."""
+
+    def __post_init__(self):
+        unknown = set(self.images) - {"global", "fovea"}
+        if unknown:
+            raise ConfigError(f"sample images are global and fovea, got {sorted(unknown)}")
 
 
 class TrainingSamples(Dataset):
@@ -153,16 +163,22 @@ class TrainingSamples(Dataset):
         if s.jitter > 0 and room > 0:
             shift = np.clip(np.round(rng.normal(0.0, s.jitter * size, 2)), -room, room)
         ox, oy = int(room + shift[0]), int(room + shift[1])
+        images: dict[str, np.ndarray] = {}
         if s.whole:  # No-gaze ablation: whole frames, nothing to shift
             shift[:] = 0
-            fl, fr = st["whole_left"][i], st["whole_right"][i]
-        else:
-            fl = st["fovea_left"][i, oy:oy + size, ox:ox + size]
-            fr = st["fovea_right"][i, oy:oy + size, ox:ox + size]
-        gl = st["global"][i]
+            if "fovea" in s.images:
+                images["fovea_left"], images["fovea_right"] = st["whole_left"][i], st["whole_right"][i]
+        elif "fovea" in s.images:
+            images["fovea_left"] = st["fovea_left"][i, oy:oy + size, ox:ox + size]
+            images["fovea_right"] = st["fovea_right"][i, oy:oy + size, ox:ox + size]
         raw_left = st["gaze"][i, :2]
         if s.gaze_shift > 0:
-            gl, raw_left = shift_view(gl, raw_left, rng, s.gaze_shift)
+            offset = view_offset(rng, s.gaze_shift, st.settings.global_width, st.settings.global_height)
+            raw_left = shifted_gaze(raw_left, offset, st.settings.global_width, st.settings.global_height)
+            if "global" in s.images:
+                images["global_image"] = shifted_image(st["global"][i], offset)
+        elif "global" in s.images:
+            images["global_image"] = st["global"][i]
         # The shift in image fractions: one output pixel is side_frac * W / size image pixels.
         w, h = st.info["image_width"], st.info["image_height"]
         dx = shift[0] * v.fovea.side_frac / size
@@ -183,9 +199,7 @@ class TrainingSamples(Dataset):
             previous = perturb_command(previous, rng, s.previous_noise)
         cell, valid = gaze_cell(raw_left, self.grid)
         out = {
-            "global_image": _chw(gl),
-            "fovea_left": _chw(fl),
-            "fovea_right": _chw(fr),
+            **{key: _chw(image) for key, image in images.items()},
             "state": torch.from_numpy(nrm.normalize_state(state).astype(np.float32)),
             "previous": torch.from_numpy(nrm.normalize_state(previous).astype(np.float32)),
             "gaze": torch.from_numpy(np.clip(gaze, 0.0, 1.0).astype(np.float32)),
@@ -223,14 +237,32 @@ def shift_view(image: np.ndarray, gaze_xy: np.ndarray, rng: np.random.Generator,
     """`image` (H, W, 3) translated by a random whole number of pixels, up to `max_frac` of
     each side, and the normalised gaze point (2,) moved with it (NaN if it leaves the view)."""
     h, w = image.shape[:2]
-    dx, dy = (int(v) for v in np.round(rng.uniform(-max_frac, max_frac, 2) * (w, h)))
+    offset = view_offset(rng, max_frac, w, h)
+    return shifted_image(image, offset), shifted_gaze(gaze_xy, offset, w, h)
+
+
+def view_offset(rng: np.random.Generator, max_frac: float, width: int, height: int) -> tuple[int, int]:
+    """A random translation (dx, dy) in whole pixels, up to `max_frac` of each side."""
+    dx, dy = (int(v) for v in np.round(rng.uniform(-max_frac, max_frac, 2) * (width, height)))
+    return dx, dy
+
+
+def shifted_image(image: np.ndarray, offset: tuple[int, int]) -> np.ndarray:
+    """`image` (H, W, 3) translated by `offset` (dx, dy) pixels, uncovered pixels black."""
+    (dx, dy), (h, w) = offset, image.shape[:2]
     out = np.zeros_like(image)
     out[max(dy, 0):h + min(dy, 0), max(dx, 0):w + min(dx, 0)] = \
         image[max(-dy, 0):h + min(-dy, 0), max(-dx, 0):w + min(-dx, 0)]
-    moved = np.asarray(gaze_xy, np.float64) + (dx / w, dy / h)
+    return out
+
+
+def shifted_gaze(gaze_xy: np.ndarray, offset: tuple[int, int], width: int, height: int) -> np.ndarray:
+    """The normalised gaze point (2,) of a view translated by `offset` pixels (NaN if it
+    leaves the view)."""
+    moved = np.asarray(gaze_xy, np.float64) + (offset[0] / width, offset[1] / height)
     if not np.all((moved >= 0) & (moved <= 1)):
         moved = np.full(2, np.nan)
-    return out, moved.astype(np.float32)
+    return moved.astype(np.float32)
 
 
 def _chw(img: np.ndarray) -> torch.Tensor:

@@ -31,7 +31,7 @@ from tqdm import tqdm
 
 from daa.data import layout
 from daa.data.episode import task_and_seed
-from daa.data.facts import recorded_controller_kp
+from daa.data.facts import recorded_antialias, recorded_controller_kp
 from daa.data.reader import DaaDataset
 from daa.data.schema import EpisodeMeta, Schema
 from daa.data.video import VideoCodec
@@ -160,6 +160,8 @@ def _held_once(ds: DaaDataset) -> dict[str, object]:
         held[f"{key} video"] = ds.info["features"][key].get("info")
     kps = {recorded_controller_kp(ds.episode_meta(ep)) for ep in range(ds.num_episodes)} - {None}
     held["arm stiffness"] = tuple(sorted(kps))
+    held["antialiasing"] = tuple(sorted({recorded_antialias(ds.episode_meta(ep))
+                                         for ep in range(ds.num_episodes)} - {None}))
     return held
 
 
@@ -175,10 +177,13 @@ def _check_alike(ds: DaaDataset, reference: DaaDataset, out: DatasetWriter) -> N
     if len(mine["arm stiffness"]) > 1:
         raise SchemaError(ds.root, f"holds episodes of arm stiffness {mine['arm stiffness']}; "
                                    "a merged dataset holds one arm")
+    if len(mine["antialiasing"]) > 1:
+        raise SchemaError(ds.root, "holds episodes rendered with and without antialiasing; a merged "
+                                   "dataset is rendered one way")
     for name, value in mine.items():
         other = theirs[name]
-        if name == "arm stiffness" and not (value and other):
-            continue  # real episodes: no simulated arm
+        if name in ("arm stiffness", "antialiasing") and not (value and other):
+            continue  # real episodes: no simulated arm or renderer
         if value != other:
             said = "from that" if name == "calibration" else f"{value} from {other}"
             raise SchemaError(ds.root, f"{name} differs {said} of {reference.root}; a merged "

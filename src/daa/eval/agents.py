@@ -95,6 +95,21 @@ def build_agent(spec: AgentSpec, device: str = "cpu"):
     return getattr(importlib.import_module(module), cls)(spec, device)
 
 
+def renders_antialiased(spec: AgentSpec, default: bool) -> bool:
+    """Whether the simulator renders `spec`'s images with multisampling: as its run's
+    training data was rendered (a trained run, the oracle's recordings), else `default`
+    (the evaluation's, `RunnerConfig.antialias`). Agents of one evaluation may differ: each
+    sees images like those it learned from."""
+    from daa.data.facts import run_facts, training_facts
+
+    if spec.kind in ("daa", "expert-gaze"):
+        facts = run_facts(spec.run_dir)
+        return default if facts is None else facts.rendered_antialiased
+    if spec.kind == "oracle":
+        return training_facts(spec.data_dir).rendered_antialiased
+    return default
+
+
 AGENT_SYNTAX = ("NAME=RUN[+RUN2...][@GAZE_RUN] (kind daa), expert, oracle, "
                 "expert-gaze:NAME=RUN[@GAZE_RUN], lerobot:NAME=FOLDER, remote:NAME=URL")
 """What `--agent` takes, for help texts and errors."""

@@ -30,7 +30,7 @@ from tqdm import tqdm
 
 from daa.data.schema import ARM_OFFSET, ARMS, IMAGE_LEFT, STATE
 from daa.errors import ConfigError, DaaError, RenderError
-from daa.eval.agents import AgentSpec, build_agent
+from daa.eval.agents import AgentSpec, build_agent, renders_antialiased
 from daa.eval.controller import ControllerConfig, DualActionController, ModeSource
 from daa.eval.experiments import EpisodeSpec
 from daa.eval.metrics import EpisodeResult, rate_of
@@ -50,6 +50,10 @@ class RunnerConfig:
     controller_kp: float = SimConfig.controller_kp
     """Stiffness of the simulated arms; use the training data's (`TrainingFacts.controller_kp`):
     a policy learns the commands of an arm with the dynamics it was recorded on."""
+    antialias: bool = SimConfig.antialias
+    """Render with multisampling, for agents that learned from no record of it (the expert,
+    a served policy); a trained run and the oracle render as their data was rendered
+    (`daa.eval.agents.renders_antialiased`)."""
     max_steps: int = 80
     """Control steps (10 Hz) before an episode counts as failed, where the episode spec
     sets none (`EpisodeSpec.max_steps`, from the task's expert episodes)."""
@@ -206,29 +210,32 @@ class _Worker:
         if threads > 0:
             torch.set_num_threads(threads)
         self.config, self.out_dir = config, Path(out_dir)
-        self.actors, self.modes = {}, {}
+        self.actors, self.modes, self.antialias = {}, {}, {}
         for a in agents:
             self.actors[a.name] = build_agent(a, config.device)
+            self.antialias[a.name] = renders_antialiased(a, config.antialias)
             if a.annotator:
                 from daa.annotate.online import AnnotatorModeSource
 
                 self.modes[a.name] = AnnotatorModeSource.from_checkpoint(a.annotator, config.device)
         self.envs: dict[tuple, object] = {}
 
-    def env(self, spec: EpisodeSpec):
-        if spec.task not in self.envs:  # variations are reset options of the same environment
+    def env(self, spec: EpisodeSpec, antialias: bool):
+        key = (spec.task, antialias)  # variations are reset options of the same environment
+        if key not in self.envs:
             from daa.sim import make
 
-            self.envs[spec.task] = make(  # episodes are bounded by run_episode, not the env
+            self.envs[key] = make(  # episodes are bounded by run_episode, not the env
                 spec.task, height=self.config.height, width=self.config.width, max_steps=10**6,
-                controller_kp=self.config.controller_kp,
+                controller_kp=self.config.controller_kp, antialias=antialias,
             )
-        return self.envs[spec.task]
+        return self.envs[key]
 
     def run(self, agent: AgentSpec, spec: EpisodeSpec, video: str) -> EpisodeResult:
         try:
             video_path = self.out_dir / video if video else None
-            r = run_episode(self.env(spec), agent, spec, self.actors[agent.name], self.config,
+            env = self.env(spec, self.antialias[agent.name])
+            r = run_episode(env, agent, spec, self.actors[agent.name], self.config,
                             video_path, self.modes.get(agent.name))
             if video_path is not None and video_path.is_file():
                 r.video = video
@@ -257,7 +264,10 @@ def _init_worker(agents, config, out_dir, threads):
     # An initializer that raises makes multiprocessing.Pool start the worker again, forever:
     # keep the error and raise it from the first job instead, which ends the evaluation.
     global _WORKER, _WORKER_ERROR
+    from daa.sim.camera import one_render_thread_per_worker
+
     os.environ.setdefault("MUJOCO_GL", "egl")
+    one_render_thread_per_worker(config.workers)
     try:
         _WORKER = _Worker(agents, config, out_dir, threads)
     except Exception as e:  # noqa: BLE001 - re-raised by _run_job
@@ -433,6 +443,8 @@ def evaluate(
         "episodes": len(specs),
         "seeds": f"{min(s.seed for s in specs)}..{max(s.seed for s in specs)}" if specs else "",
         "image size": f"{config.height}x{config.width}",
+        "antialiased images": ", ".join(f"{a.name} {'yes' if renders_antialiased(a, config.antialias) else 'no'}"
+                                        for a in agents),
         "max steps": _horizons(specs, config.max_steps),
         "workers": workers,
         **(meta or {}),

@@ -126,7 +126,8 @@ def plan_evaluation(
     size = facts.size if facts is not None else (RunnerConfig.height, RunnerConfig.width)
     kp = facts.controller_kp if facts is not None and facts.controller_kp else RunnerConfig.controller_kp
     controller = controller or ControllerConfig()
-    runner = RunnerConfig(height=size[0], width=size[1], controller_kp=kp, workers=workers,
+    antialias = facts.rendered_antialiased if facts is not None else RunnerConfig.antialias
+    runner = RunnerConfig(height=size[0], width=size[1], controller_kp=kp, antialias=antialias, workers=workers,
                           torch_threads=threads, videos_per_task=videos, device=device,
                           controller=controller, ray_address=ray_address)
     meta = {"arm stiffness (kp)": kp, "fixation hold": controller.fixation_frac,

@@ -99,6 +99,17 @@ def camera_elements(rig: StereoRig) -> list[ET.Element]:
     return elements
 
 
+def one_render_thread_per_worker(workers: int) -> None:
+    """In a worker of a pool with a worker per core: Mesa's software renderer (llvmpipe)
+    rasterises in a thread per core in every process by default, which only contends when
+    every core already runs a worker; each worker then rasterises in its own thread (two
+    workers on a 2-core machine: 17% more steps per second, docs/benchmarks.md). Takes
+    effect before the process's first OpenGL context; an LP_NUM_THREADS set by the user
+    is kept."""
+    if workers >= (os.cpu_count() or 1):
+        os.environ.setdefault("LP_NUM_THREADS", "0")
+
+
 def _close_if_alive(ref) -> None:
     renderer = ref()
     if renderer is not None:

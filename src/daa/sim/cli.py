@@ -42,6 +42,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--kp", type=float, default=None, metavar="KP",
                    help="stiffness of the arms' operational-space controller (default: the "
                    "simulator's, or the resumed dataset's); recorded in each episode")
+    p.add_argument("--antialias", action=argparse.BooleanOptionalAction, default=None,
+                   help="render with MuJoCo's 4x multisampling (default: the simulator's, or as the "
+                   "resumed dataset was); recorded in each episode, and evaluation renders the same")
     p.set_defaults(func=run)
 
 
@@ -56,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
         variations=args.variations,
         seed=args.seed, height=args.height, width=args.width, depth=args.depth,
         image_kind=args.image_kind, noise=args.noise, local_noise=args.local_noise, controller_kp=args.kp,
-        progress=not args.no_progress,
+        antialias=args.antialias, progress=not args.no_progress,
         command=" ".join(["daa", *sys.argv[1:]]),
     )
     print(summary.table())

@@ -208,6 +208,7 @@ class DaaEnv(gym.Env):
                 "details": dict(spec.extra),  # task-specific draws, e.g. bottle's goal (knock / upright)
                 "simulator": "robosuite-dual-ur5e",
                 "controller_kp": self.config.controller_kp,  # the arm's dynamics: evaluation must match
+                "antialias": self.config.antialias,  # how its images look: evaluation renders the same
             },
         )
 

@@ -25,10 +25,10 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from daa.data.facts import recorded_controller_kp
+from daa.data.facts import recorded_antialias, recorded_controller_kp
 from daa.data.schema import LIGHTINGS, Schema
 from daa.errors import ConfigError, RenderError, UnknownNameError
-from daa.sim.camera import StereoRig, calibration
+from daa.sim.camera import StereoRig, calibration, one_render_thread_per_worker
 from daa.sim.config import SimConfig
 from daa.sim.tasks import GROUPS
 from daa.sim.variations import TRAIN_BACKGROUNDS, Variation
@@ -188,6 +188,19 @@ def dataset_kp(metas, requested: float | None, out) -> float:
     return float(SimConfig.controller_kp if requested is None else requested)
 
 
+def dataset_antialias(metas, requested: bool | None, out) -> bool:
+    """Whether to render with multisampling: as the existing episodes were (which must agree
+    with `requested`), else `requested`, else the simulator's default."""
+    recorded = {recorded_antialias(m) for m in metas} - {None}
+    if len(recorded) > 1 or (recorded and requested is not None and recorded != {requested}):
+        said = "with and without" if len(recorded) > 1 else ("with" if True in recorded else "without")
+        raise ConfigError(f"{out}: its episodes were rendered {said} antialiasing; a dataset is "
+                          f"rendered one way (got {'--antialias' if requested else '--no-antialias'})")
+    if recorded:
+        return recorded.pop()
+    return SimConfig.antialias if requested is None else bool(requested)
+
+
 class Schedule:
     """Which candidate episodes to simulate next, and what became of those simulated.
 
@@ -258,6 +271,7 @@ def generate(
     noise: float = 0.0,
     local_noise: float = 0.0,
     controller_kp: float | None = None,
+    antialias: bool | None = None,
     command: str | None = None,
     ray_address: str | None = None,
 ) -> GenerateSummary:
@@ -273,7 +287,8 @@ def generate(
     dataset's is a SchemaError).
     `controller_kp`: the arms' stiffness (`SimConfig.controller_kp`), recorded in each
     episode; None = the resumed dataset's, else the simulator's default. One dataset holds
-    one arm: a resume with another stiffness is a ConfigError.
+    one arm: a resume with another stiffness is a ConfigError. `antialias`: render with
+    multisampling (`SimConfig.antialias`), recorded and resumed the same way.
     `command`: the command line, recorded in the dataset card (`README.md`, rewritten from
     the whole dataset at the end of every call: `daa.data.card`).
     `workers`: simulating processes on this machine, or with `ray_address` Ray workers, each
@@ -314,7 +329,8 @@ def generate(
             if key is not None and key[0] in done:
                 done[key[0]].add(key[1])
         kp = dataset_kp(metas, controller_kp, out)
-        sim_options = {"height": height, "width": width, "depth": depth, "controller_kp": kp}
+        sim_options = {"height": height, "width": width, "depth": depth, "controller_kp": kp,
+                       "antialias": dataset_antialias(metas, antialias, out)}
         for t in tasks:
             summary.tasks[t].existing = len(done[t])
         schedule = Schedule(tasks, episodes, seed, allowed, done, summary, max_attempts)
@@ -344,7 +360,8 @@ def generate(
                 queue += schedule.more(math.inf)
         else:
             ctx = mp.get_context("spawn")  # OpenGL contexts do not survive fork
-            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=one_render_thread_per_worker,
+                                     initargs=(workers,)) as pool:
                 # Handled in submission order, as one worker would: the dataset's episode
                 # order (and so every training split and batch) does not depend on which
                 # worker finished first. Later jobs keep the other workers busy meanwhile.

@@ -129,6 +129,7 @@ class TabletopScene(TwoArmEnv):
         self.torque_every, self._substep = max(1, int(torque_every)), 0
         self.stock = stock_cameras is not None
         self.objects: dict[str, Any] = {}
+        self._arms_built = False
         cameras = dict(use_camera_obs=True, has_offscreen_renderer=True, **stock_cameras) if self.stock else dict(
             use_camera_obs=False, has_offscreen_renderer=False)
         super().__init__(
@@ -146,6 +147,19 @@ class TabletopScene(TwoArmEnv):
         )
 
     # --- model -----------------------------------------------------------------------------
+
+    def _load_robots(self):
+        # Every hard reset (one per episode: the objects change) robosuite would build both
+        # arms anew and compile each alone into a model nothing reads, 0.14 s an arm; the
+        # arms are the same in every episode, so they are built once.
+        if not self._arms_built:
+            super()._load_robots()
+            self._arms_built = True
+
+    def _destroy_sim(self):
+        # robosuite's MjSim.free runs a full gc.collect() at every hard reset (0.1 s, 0.45 s
+        # in a process holding torch models); dropping the reference frees it as well.
+        self.sim = None
 
     def _load_model(self):
         super()._load_model()

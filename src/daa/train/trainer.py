@@ -18,7 +18,7 @@ import json
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import partial
 from pathlib import Path
 
@@ -348,11 +348,13 @@ def set_up(cfg: DaaConfig, ds, out: Path, parts: tuple[str, ...], ckpt: Path | N
                          fovea_side=cfg.fovea.side_frac).to(env.device)
     grid = (cfg.gaze.grid_rows, cfg.gaze.grid_cols)
     previous = "state" if cfg.policy.velocity else "command"
+    images = sample_images(parts, tc.vision_cache)
     centred = SampleSettings(jitter=0.0, horizon=cfg.policy.horizon, seed=tc.seed, chunk=cfg.policy.local_chunk,
-                             whole=cfg.policy.vision == "global", previous=previous)
+                             whole=cfg.policy.vision == "global", previous=previous, images=images)
     if policy is not None and tc.vision_cache:
         check_cacheable(cfg)
-        every = TrainingSamples(store_path, np.union1d(train_frames, val_frames), normalizer, centred, grid)
+        every = TrainingSamples(store_path, np.union1d(train_frames, val_frames), normalizer,
+                                replace(centred, images=("fovea",)), grid)
         module.set_vision_maps(*frozen_maps(policy, every, module.lang_pooled, env.device,
                                             workers=workers, progress=progress and env.main))
     wrapped = dist_.wrap(module, env, tc.distributed)
@@ -380,13 +382,20 @@ def set_up(cfg: DaaConfig, ds, out: Path, parts: tuple[str, ...], ckpt: Path | N
         jitter=cfg.data.fovea_jitter, color=cfg.data.color_jitter,
         lighting=cfg.data.lighting_jitter, horizon=cfg.policy.horizon, seed=tc.seed,
         chunk=cfg.policy.local_chunk, whole=cfg.policy.vision == "global", gaze_shift=cfg.data.gaze_shift,
-        previous=previous, previous_noise=cfg.data.previous_noise), grid)
+        previous=previous, previous_noise=cfg.data.previous_noise, images=images), grid)
     val_samples = TrainingSamples(store_path, val_frames, normalizer, centred, grid)
     return TrainState(
         cfg, env, out, parts, store_path, key, list(train_eps), list(val_eps), samples,
         val_samples, module, wrapped, optimization, autocast, log, per_epoch, step,
         start_epoch, start_in_epoch, state.get("last_val") if state else None,
     )
+
+
+def sample_images(parts: tuple[str, ...], vision_cache: bool) -> tuple[str, ...]:
+    """The images the networks being trained read: the gaze predictor its global view, the
+    policy its fovea crops (none on cached vision maps)."""
+    return (*(("global",) if "gaze" in parts else ()),
+            *(("fovea",) if "policy" in parts and not vision_cache else ()))
 
 
 def _accumulate(ts: TrainState, loader) -> dict[str, float]:
