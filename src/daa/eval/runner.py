@@ -221,15 +221,16 @@ class _Worker:
         self.envs: dict[tuple, object] = {}
 
     def env(self, spec: EpisodeSpec, antialias: bool):
-        key = (spec.task, antialias)  # variations are reset options of the same environment
-        if key not in self.envs:
+        if spec.task not in self.envs:  # variations are reset options of the same environment
             from daa.sim import make
 
-            self.envs[key] = make(  # episodes are bounded by run_episode, not the env
+            self.envs[spec.task] = make(  # episodes are bounded by run_episode, not the env
                 spec.task, height=self.config.height, width=self.config.width, max_steps=10**6,
-                controller_kp=self.config.controller_kp, antialias=antialias,
+                controller_kp=self.config.controller_kp,
             )
-        return self.envs[key]
+        env = self.envs[spec.task]
+        env.unwrapped.render_antialiased(antialias)  # as the agent's data was rendered
+        return env
 
     def run(self, agent: AgentSpec, spec: EpisodeSpec, video: str) -> EpisodeResult:
         try:

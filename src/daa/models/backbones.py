@@ -91,7 +91,10 @@ class Backbone(nn.Module):
     def forward(self, images: torch.Tensor, cond: torch.Tensor | None = None) -> list[torch.Tensor]:
         if self.films is not None and cond is None:
             raise ValueError("this backbone is FiLM-conditioned: pass cond [B, film_dim]")
-        x = self.bn1(self.conv_stem((images - self.mean) / self.std))
+        x = (images - self.mean) / self.std
+        if x.device.type == "cpu":  # oneDNN's fast layout: 1.2x a gaze training step, 1.7x frozen maps
+            x = x.contiguous(memory_format=torch.channels_last)
+        x = self.bn1(self.conv_stem(x))
         feats = {}
         for i, stage in enumerate(self.blocks):
             for j, block in enumerate(stage):

@@ -7,6 +7,8 @@ step renders each eye once (depth comes from the left eye's colour pass).
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import gymnasium as gym
 import mujoco
 import numpy as np
@@ -99,6 +101,14 @@ class DaaEnv(gym.Env):
             self._apply(start)
         self._last_obs = self._observe()
         return self._last_obs, {"instruction": self.instruction}
+
+    def render_antialiased(self, on: bool) -> None:
+        """Render with (or without) multisampling from the next reset on: one environment
+        serves agents that learned from images of either kind (`SimConfig.antialias`)."""
+        if on != self.config.antialias:
+            self.config = replace(self.config, antialias=on)
+            if self._renderer is not None:
+                self._renderer.antialias = on
 
     def step(self, action):
         if self._scene is None:

@@ -18,7 +18,7 @@ import json
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from functools import partial
 from pathlib import Path
 
@@ -58,6 +58,9 @@ from daa.train.modules import PART_CHOICES, TrainModule
 from daa.train.steps import NonFiniteLoss, Optimization
 
 FORMAT = 1
+CURVES_EVERY_S = 120.0
+"""Seconds between redrawings of a running training's `curves.png` at epoch ends (each
+reads the whole log: 2 s a time in a run of short epochs); it is drawn again at the end."""
 
 
 @dataclass
@@ -240,6 +243,8 @@ class TrainState:
     """Step within `start_epoch` it restarts at."""
     last_val: dict[str, float] | None = None
     """Losses of the last validation."""
+    plotted: float = field(default_factory=time.perf_counter)
+    """When `curves.png` was last drawn (`time.perf_counter`)."""
 
     @property
     def global_batch(self) -> int:
@@ -358,7 +363,10 @@ def set_up(cfg: DaaConfig, ds, out: Path, parts: tuple[str, ...], ckpt: Path | N
         module.set_vision_maps(*frozen_maps(policy, every, module.lang_pooled, env.device,
                                             workers=workers, progress=progress and env.main))
     wrapped = dist_.wrap(module, env, tc.distributed)
-    optimizer = torch.optim.AdamW(_param_groups(module, cfg), lr=tc.lr_min, betas=(0.9, 0.999))
+    # One fused kernel for every parameter (5x faster than a loop over them on the CPU);
+    # FSDP's sharded parameters take the plain loop.
+    optimizer = torch.optim.AdamW(_param_groups(module, cfg), lr=tc.lr_min, betas=(0.9, 0.999),
+                                  fused=tc.distributed != "fsdp" or env.world == 1)
     autocast, scaler = _autocast(cfg, env.device)
     per_epoch = StepBatches.steps_per_epoch(len(train_frames), global_batch)
     optimization = Optimization(optimizer, [getattr(module, p) for p in module.parts], tc,
@@ -441,8 +449,9 @@ def end_of_epoch(ts: TrainState, epoch: int, workers: int) -> None:
     if ts.last_val is not None:
         ts.log.write({"kind": "val", "step": ts.step, "epoch": epoch, "loss": ts.last_val})
     ts.save(epoch + 1, 0)
-    if ts.env.main:
+    if ts.env.main and time.perf_counter() - ts.plotted > CURVES_EVERY_S:  # (and when the run ends)
         plot_curves(ts.out)
+        ts.plotted = time.perf_counter()
 
 
 def _train(cfg, ds, out, parts, ckpt, env, max_steps, views_dir, num_workers, progress, tensorboard):
