@@ -10,7 +10,7 @@ Four stages of `daa.pipeline`, each a library call shown with its own progress b
    expert, through the same dual-action controller;
 4. `daa.eval.report.render_report`: tables, charts and rollout videos.
 
-Sized to finish on a 2-core CPU in about half an hour; a policy trained on so little
+Sized to finish on a 2-core CPU in about 20 minutes; a policy trained on so little
 data for so few steps mostly fails, and the report says so next to the expert's rate.
 Stages resume: existing episodes are kept, finished training runs are reused.
 """
@@ -33,7 +33,7 @@ from daa.errors import ConfigError
 
 @dataclass
 class DemoConfig:
-    """What the demo runs. The defaults fit a 2-core CPU in about 30 minutes."""
+    """What the demo runs. The defaults fit a 2-core CPU in about 20 minutes."""
 
     out: Path = Path("demo")
     """Folder of everything the demo writes: data/, run/, eval/ (with report.md)."""
@@ -207,7 +207,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "demo", help="the main job: simulate data, train the tiny preset, evaluate, report",
         description="Generate expert demonstrations in the simulator, train the tiny preset, "
-        "evaluate it against the scripted expert and write the report (about 30 min on a 2-core CPU).",
+        "evaluate it against the scripted expert and write the report (about 20 min on a 2-core CPU).",
     )
     p.add_argument("--out", type=Path, default=d.out, help=f"output folder (default {d.out})")
     add_recipe_arguments(p, d)
