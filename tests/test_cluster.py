@@ -58,7 +58,11 @@ def test_no_more_workers_start_than_the_cluster_has_cpus_for():
 
 def test_workers_get_the_simulators_rendering_backend(monkeypatch):
     monkeypatch.delenv("MUJOCO_GL", raising=False)
+    monkeypatch.delenv("LP_NUM_THREADS", raising=False)
     monkeypatch.setenv("PYOPENGL_PLATFORM", "egl")
     opts = cluster.actor_options()
     assert opts["num_cpus"] == 1 and opts["max_restarts"] == cluster.RESTARTS
-    assert opts["runtime_env"]["env_vars"] == {"MUJOCO_GL": "egl", "PYOPENGL_PLATFORM": "egl"}
+    # one CPU each: a software renderer rasterises in the worker's own thread
+    assert opts["runtime_env"]["env_vars"] == {"MUJOCO_GL": "egl", "PYOPENGL_PLATFORM": "egl", "LP_NUM_THREADS": "0"}
+    monkeypatch.setenv("LP_NUM_THREADS", "4")  # the user's setting is kept
+    assert cluster.actor_options()["runtime_env"]["env_vars"]["LP_NUM_THREADS"] == "4"
