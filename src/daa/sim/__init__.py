@@ -66,9 +66,7 @@ def make(task: str, render_mode: str | None = "rgb_array", **options) -> gym.Env
         raise ConfigError(f"render_mode {render_mode!r}: the simulator renders only 'rgb_array'")
     group = get_task(task)
     config = SimConfig.from_options(**options)
-    from daa.sim.env import DaaEnv  # robosuite and OpenGL only load when an env is made
-
-    return DaaEnv(group, config)
+    return group.make_env(config)
 
 
 def gym_id(task: str) -> str:

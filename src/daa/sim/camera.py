@@ -124,7 +124,7 @@ class StereoRenderer:
     """
 
     def __init__(self, width: int, height: int, shadows: bool = False, reflections: bool = False,
-                 antialias: bool = True):
+                 antialias: bool = True, visible_groups: tuple[int, ...] = VISIBLE_GROUPS):
         self.width, self.height = width, height
         self.shadows, self.reflections, self.antialias = shadows, reflections, antialias
         self._gl = mujoco.GLContext(width, height)
@@ -133,7 +133,7 @@ class StereoRenderer:
         self._context: mujoco.MjrContext | None = None
         self._scene: mujoco.MjvScene | None = None
         self._option = mujoco.MjvOption()
-        self._option.geomgroup[:] = VISIBLE_GROUPS  # robosuite: group 0 collision, 1 visual
+        self._option.geomgroup[:] = visible_groups  # robosuite: group 0 collision, 1 visual
         self._perturb = mujoco.MjvPerturb()
         self._cameras = (mujoco.MjvCamera(), mujoco.MjvCamera())
         self._viewport = mujoco.MjrRect(0, 0, width, height)

@@ -84,7 +84,7 @@ class Expert:
     def __init__(self, view: SceneView, rng: np.random.Generator, gaze: GazeConfig | None = None):
         self.view = view
         self.rng = rng
-        self.table_top = table_top(view.spec.variation)
+        self.table_top = self.table_height()
         """Height (world z, m) of the episode's table top: every height the expert plans
         above the table is measured from it."""
         self.gaze = GazeModel(gaze or GazeConfig(), rng)
@@ -108,6 +108,10 @@ class Expert:
     def attention_points(self) -> dict[str, np.ndarray]:
         """Current world position of every attention target the phases name."""
         raise NotImplementedError
+
+    def table_height(self) -> float:
+        """World z (m) of the table top of this episode's scene."""
+        return table_top(self.view.spec.variation)
 
     # --- helpers for subclasses ------------------------------------------------------------
 

@@ -22,6 +22,8 @@ GROUPS: dict[str, str] = {
     "peel": "daa.sim.tasks.peel:Peel",
     "fold": "daa.sim.tasks.fold:Fold",
     "lego": "daa.sim.tasks.lego:Lego",
+    "aloha-transfer-cube": "daa.sim.aloha.tasks:TransferCube",
+    "aloha-insertion": "daa.sim.aloha.tasks:Insertion",
 }
 """Task group name -> `module:class` of its TaskGroup."""
 

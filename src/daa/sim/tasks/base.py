@@ -135,6 +135,12 @@ class TaskGroup:
     name: str = ""
     description: str = ""
 
+    def make_env(self, config: SimConfig):
+        """The gymnasium environment of this group (`daa.sim.make`): the robosuite tabletop."""
+        from daa.sim.env import DaaEnv  # robosuite and OpenGL only load when an env is made
+
+        return DaaEnv(self, config)
+
     def sample(self, rng: np.random.Generator, variation: Variation) -> EpisodeSpec:
         raise NotImplementedError
 
