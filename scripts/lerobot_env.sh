@@ -7,7 +7,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ENV=.venv-lerobot
-IMPORTS="import lerobot.datasets.lerobot_dataset, accelerate, diffusers, lerobot_doctor, daa.sim, daa.models, robosuite"
+IMPORTS="import lerobot.datasets.lerobot_dataset, accelerate, diffusers, lerobot_doctor, daa.sim, daa.models, robosuite, gym_aloha"
 if [ -x "$ENV/bin/python" ] && "$ENV/bin/python" -c "$IMPORTS" 2>/dev/null; then
   echo "$ENV ready: lerobot $("$ENV/bin/python" -c 'import importlib.metadata as m; print(m.version("lerobot"))')"
   exit 0

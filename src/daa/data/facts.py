@@ -16,10 +16,12 @@ LEGACY_CONTROLLER_KP = 700.0
 
 def recorded_controller_kp(meta) -> float | None:
     """The arm stiffness a dataset episode (`EpisodeMeta`) was simulated with (by the
-    scripted expert or a person at `daa teleop`); None if real."""
-    if meta.source == "real":
+    scripted expert or a person at `daa teleop`); None if real, or simulated without
+    robosuite's operational-space controller (gym-aloha's position-servoed arms)."""
+    extra = meta.extra or {}
+    if meta.source == "real" or str(extra.get("simulator", "robosuite")).startswith("gym-aloha"):
         return None
-    return float((meta.extra or {}).get("controller_kp", LEGACY_CONTROLLER_KP))
+    return float(extra.get("controller_kp", LEGACY_CONTROLLER_KP))
 
 
 def recorded_antialias(meta) -> bool | None:

@@ -27,6 +27,7 @@ from daa.eval.experiments import (
     task_horizons,
 )
 from daa.eval.runner import RunnerConfig
+from daa.sim.tasks import get_task
 
 LEARNED = ("daa", "expert-gaze")
 """Agent kinds that act from a daa training run (and take a mode source)."""
@@ -130,7 +131,9 @@ def plan_evaluation(
     runner = RunnerConfig(height=size[0], width=size[1], controller_kp=kp, antialias=antialias, workers=workers,
                           torch_threads=threads, videos_per_task=videos, device=device,
                           controller=controller, ray_address=ray_address)
-    meta = {"arm stiffness (kp)": kp, "fixation hold": controller.fixation_frac,
+    robots = {get_task(t).robot_type for t in tasks}
+    meta = {"arm stiffness (kp)": kp if "dual_ur5e" in robots else f"none ({', '.join(sorted(robots))}: joint servos)",
+            "fixation hold": controller.fixation_frac,
             "global steps per plan": controller.max_horizon or "all"}
     if data is not None:
         meta["training data"] = str(data)

@@ -73,12 +73,13 @@ class GenerateSummary:
     """One line per error: task, seed and message."""
 
     def table(self) -> str:
-        head = f"{'task':<12}{'existing':>9}{'attempted':>10}{'kept':>6}{'failed':>7}{'errors':>7}{'success':>9}{'len':>6}"
+        w = max([12, *(len(name) + 2 for name in self.tasks)])
+        head = f"{'task':<{w}}{'existing':>9}{'attempted':>10}{'kept':>6}{'failed':>7}{'errors':>7}{'success':>9}{'len':>6}"
         lines = [head, "-" * len(head)]
         for name, s in self.tasks.items():
             rate = f"{s.expert_success:.1%}" if s.attempted else "-"  # nothing was left to do
             length = f"{s.frames / s.kept:.1f}" if s.kept else "-"
-            lines.append(f"{name:<12}{s.existing:>9}{s.attempted:>10}{s.kept:>6}{s.failed:>7}{s.errors:>7}"
+            lines.append(f"{name:<{w}}{s.existing:>9}{s.attempted:>10}{s.kept:>6}{s.failed:>7}{s.errors:>7}"
                          f"{rate:>9}{length:>6}")
         return "\n".join(lines)
 
@@ -111,6 +112,16 @@ def candidate_seed(base_seed: int, task: str, index: int) -> int:
     """The index-th candidate seed of a task: stable across runs, machines and task lists."""
     digest = hashlib.sha256(f"{base_seed}:{task}:{index}".encode()).digest()
     return int.from_bytes(digest[:4], "little") & 0x7FFFFFFF
+
+
+def task_variations(task: str, allowed: dict[str, tuple[str, ...]]) -> dict[str, tuple[str, ...]]:
+    """The variations a task's episodes draw from: `allowed`, or the default scene alone for
+    a group whose scene does not vary (gym-aloha's)."""
+    from daa.sim.tasks import get_task
+
+    if get_task(task).varies:
+        return allowed
+    return {key: (value,) for key, value in Variation().to_dict().items()}
 
 
 def episode_variation(variations: dict[str, tuple[str, ...]], seed: int) -> dict[str, str]:
@@ -175,6 +186,21 @@ def dataset_schema(out: Path, height, width, depth, image_kind) -> Schema:
     return Schema(**{k: base[k] if v is None else v for k, v in given.items()})
 
 
+def dataset_robot(tasks: list[str]) -> tuple[StereoRig, str]:
+    """The head camera and the robot of the tasks' scenes: a dataset holds one of each, so
+    tasks of different scenes (the robosuite tabletop, gym-aloha's) go to different datasets."""
+    from daa.sim.tasks import get_task
+
+    scenes: dict[tuple[StereoRig, str], list[str]] = {}
+    for t in tasks:
+        group = get_task(t)
+        scenes.setdefault((group.rig, group.robot_type), []).append(t)
+    if len(scenes) > 1:
+        said = "; ".join(f"{robot}: {', '.join(names)}" for (_, robot), names in scenes.items())
+        raise ConfigError(f"tasks of different robots and cameras ({said}): generate each into its own dataset")
+    return next(iter(scenes)) if scenes else (StereoRig(), "dual_ur5e")
+
+
 def dataset_kp(metas, requested: float | None, out) -> float:
     """The arm stiffness to record with: the existing episodes' (which must agree with
     `requested`), else `requested`, else the simulator's default."""
@@ -208,7 +234,7 @@ class Schedule:
     they all to succeed, would still leave the task short: so the kept episodes are the
     first successful candidates, whichever worker finishes first."""
 
-    def __init__(self, tasks: list[str], episodes: int, seed: int, allowed: dict,
+    def __init__(self, tasks: list[str], episodes: int, seed: int, allowed: dict[str, dict],
                  done: dict[str, set[int]], summary: GenerateSummary, max_attempts: float):
         self.tasks, self.seed, self.allowed, self.done, self.summary = tasks, seed, allowed, done, summary
         self.need = {t: max(0, episodes - len(done[t])) for t in tasks}
@@ -221,7 +247,7 @@ class Schedule:
             s = candidate_seed(self.seed, t, self.cursor[t])
             self.cursor[t] += 1
             if s not in self.done[t]:
-                return t, s, episode_variation(self.allowed, s)
+                return t, s, episode_variation(self.allowed[t], s)
         return None
 
     def more(self, in_flight: float) -> list[tuple[str, int, dict]]:
@@ -315,10 +341,14 @@ def generate(
     command_noise = CommandNoise(noise, local_sigma=local_noise)
     schema = dataset_schema(Path(out), height, width, depth, image_kind)
     height, width, depth = schema.image_height, schema.image_width, schema.depth
-    calib = calibration(StereoRig(), width, height)
+    rig, robot = dataset_robot(tasks)
+    calib = calibration(rig, width, height)
     summary = GenerateSummary(tasks={t: TaskStats() for t in tasks})
 
-    with DatasetWriter(out, schema, calib, robot_type="dual_ur5e") as writer:
+    with DatasetWriter(out, schema, calib, robot_type=robot) as writer:
+        if writer.robot_type != robot:
+            raise ConfigError(f"{out}: its episodes are of robot {writer.robot_type}; tasks "
+                              f"{', '.join(tasks)} are of {robot}: generate them into another dataset")
         metas = writer.episode_metas()
         if ray_address is not None:
             from daa.sim.shards import shard_metas
@@ -333,7 +363,8 @@ def generate(
                        "antialias": dataset_antialias(metas, antialias, out)}
         for t in tasks:
             summary.tasks[t].existing = len(done[t])
-        schedule = Schedule(tasks, episodes, seed, allowed, done, summary, max_attempts)
+        schedule = Schedule(tasks, episodes, seed, {t: task_variations(t, allowed) for t in tasks}, done,
+                            summary, max_attempts)
         bar = tqdm(total=sum(schedule.need.values()), desc="episodes", unit="ep", disable=not progress)
 
         def finished(t: str, s: int, frames: int, success: bool, error: str | None) -> None:

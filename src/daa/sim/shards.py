@@ -58,10 +58,10 @@ class ShardWorker:
     to its own shard at `root`."""
 
     def __init__(self, root: str, schema: Schema, calibration: StereoCalibration,
-                 sim_options: dict, noise):
+                 sim_options: dict, noise, robot_type: str = "dual_ur5e"):
         from daa.data.writer import DatasetWriter
 
-        self.writer = DatasetWriter(root, schema, calibration, robot_type="dual_ur5e")
+        self.writer = DatasetWriter(root, schema, calibration, robot_type=robot_type)
         self.sim_options, self.noise = sim_options, noise
         self.held = {task_and_seed(m) for m in self.writer.episode_metas()}
 
@@ -150,7 +150,7 @@ def _simulate_on_ray(address: str, workers: int | None, writer, schedule: Schedu
             return
         actor = ray.remote(**actor_options())(ShardWorker)
         actors = [actor.remote(str(writer.root / SHARDS / f"worker-{i:03d}"), writer.schema, writer.calibration,
-                               sim_options, noise) for i in range(n)]
+                               sim_options, noise, writer.robot_type) for i in range(n)]
         load = [0] * n
         pending: dict = {}
 

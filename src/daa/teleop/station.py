@@ -106,16 +106,17 @@ class TeleopStation:
     def __init__(self, out: str | Path, config: TeleopConfig, gaze: GazeSource | None = None,
                  command: str | None = None):
         from daa.data.writer import DatasetWriter
-        from daa.sim.camera import StereoRig, calibration
-        from daa.sim.generate import dataset_kp, dataset_schema, parse_variations
+        from daa.sim.camera import calibration
+        from daa.sim.generate import dataset_kp, dataset_robot, dataset_schema, parse_variations
 
         self.out, self.config, self.command_line = Path(out), config, command
         self.allowed = parse_variations(config.variations)
         fresh = not (self.out / "meta" / "info.json").is_file()
         self.schema = dataset_schema(self.out, config.height or (180 if fresh else None),
                                      config.width or (320 if fresh else None), config.depth, None)
-        self.calibration = calibration(StereoRig(), self.schema.image_width, self.schema.image_height)
-        self.writer = DatasetWriter(self.out, self.schema, self.calibration, robot_type="dual_ur5e")
+        rig, robot = dataset_robot(list(config.tasks))  # gym-aloha's tasks have their own camera
+        self.calibration = calibration(rig, self.schema.image_width, self.schema.image_height)
+        self.writer = DatasetWriter(self.out, self.schema, self.calibration, robot_type=robot)
         try:
             self.kp = dataset_kp(self.writer.episode_metas(), config.controller_kp, self.out)
         except BaseException:
@@ -164,7 +165,7 @@ class TeleopStation:
 
     def next_episode(self) -> None:
         """Load a new seed and variation of the next task group, ready to start."""
-        from daa.sim.generate import candidate_seed, episode_variation
+        from daa.sim.generate import candidate_seed, episode_variation, task_variations
 
         task = self._next_task()
         while True:
@@ -174,7 +175,7 @@ class TeleopStation:
                 break
         self._used[task].add(seed)
         self.task, self.seed = task, seed
-        self.variation = episode_variation(self.allowed, seed)
+        self.variation = episode_variation(task_variations(task, self.allowed), seed)
         self.reset()
 
     def reset(self) -> None:

@@ -25,7 +25,7 @@ from daa.data.schema import (
     EpisodeMeta,
 )
 from daa.errors import ConfigError, SimError
-from daa.sim.aloha.scene import ALOHA_RIG, VISIBLE_GROUPS, AlohaScene
+from daa.sim.aloha.scene import VISIBLE_GROUPS, AlohaScene
 from daa.sim.camera import StereoRenderer, calibration
 from daa.sim.config import SimConfig
 from daa.sim.tasks.base import EpisodeSpec, SceneView
@@ -42,7 +42,7 @@ class AlohaDaaEnv(gym.Env):
         if config.variation != Variation():
             raise ConfigError(f"{task.name}: gym-aloha's scene has one lighting, table and object set; "
                               f"variation {config.variation} is not available")
-        self.rig = ALOHA_RIG
+        self.rig = task.rig
         self.render_mode = "rgb_array"
         H, W = config.height, config.width
         self.calibration = calibration(self.rig, W, H)

@@ -89,6 +89,9 @@ class AlohaScene:
                                    m.site(f"{prefix}/{GRIP_SITE}").id, int(m.joint(f"{prefix}/left_finger").qposadr[0]),
                                    fingers)
         self._targets: dict[str, np.ndarray] = {}
+        self.sent: list[np.ndarray] = []
+        """Every 14-D joint action sent to gym-aloha's task this episode (50 Hz): replayed in
+        gym-aloha's own `AlohaEnv`, they give the same episode (tests/sim/test_aloha.py)."""
 
     @property
     def mj_model(self) -> mujoco.MjModel:
@@ -103,9 +106,10 @@ class AlohaScene:
         from gym_aloha.tasks import sim
 
         sim.BOX_POSE[0] = box_pose  # gym-aloha's task reads its episode's poses from there
-        self.task.initialize_episode(self.physics)
-        self.physics.forward()
+        with self.physics.reset_context():  # as dm_control's `control.Environment.reset`
+            self.task.initialize_episode(self.physics)
         self._targets = {arm: self.mj_data.qpos[a.qpos].copy() for arm, a in self._arms.items()}
+        self.sent = []
 
     def step(self, targets: dict[str, tuple[np.ndarray, np.ndarray, float]]) -> tuple[float, int]:
         """One 10 Hz step towards each arm's (grip position, rotation, opening) target: the
@@ -126,8 +130,10 @@ class AlohaScene:
             s = k / CONTROL_SUBSTEPS
             joints = {arm: start[arm] + s * (self._targets[arm] - start[arm]) for arm in ARM_PREFIX}
             action = np.concatenate([joints["left"], [grip["left"]], joints["right"], [grip["right"]]])
-            self.task.before_step(action, self.physics)
+            self.sent.append(action)
+            self.task.before_step(action, self.physics)  # as `control.Environment.step`
             self.physics.step(n_sub)
+            self.task.after_step(self.physics)
             best = max(best, self.reward())
         return worst, best
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from daa.sim.aloha.scene import ALOHA_RIG
 from daa.sim.experts import Expert, Phase
 from daa.sim.tasks.base import EpisodeSpec, TaskGroup, every_instruction
 from daa.sim.variations import Variation
@@ -50,6 +51,9 @@ class AlohaTask(TaskGroup):
     """daa object name -> gym-aloha body name."""
     max_reward = 4
     templates: tuple[str, ...] = ()
+    rig = ALOHA_RIG
+    robot_type = "aloha"
+    varies = False  # gym-aloha's one scene
 
     def xml_path(self) -> str:
         from gym_aloha.constants import ASSETS_DIR

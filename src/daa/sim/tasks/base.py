@@ -22,6 +22,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from daa.data.schema import StereoCalibration
+from daa.sim.camera import StereoRig
 from daa.sim.config import SimConfig
 from daa.sim.scene import GRIPPER_NAME, TabletopScene
 from daa.sim.variations import Variation
@@ -134,6 +135,12 @@ class TaskGroup:
 
     name: str = ""
     description: str = ""
+    rig: StereoRig = StereoRig()
+    """The head camera over this group's scene (a dataset holds one camera)."""
+    robot_type: str = "dual_ur5e"
+    """The robot of this group's scene, as datasets record it (LeRobot's `robot_type`)."""
+    varies: bool = True
+    """Whether the scene takes the variations (lighting, tablecloth, objects, ...)."""
 
     def make_env(self, config: SimConfig):
         """The gymnasium environment of this group (`daa.sim.make`): the robosuite tabletop."""
