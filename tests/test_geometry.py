@@ -194,3 +194,12 @@ def test_rotvec_from_matrix_inverts_matrix_from_rotvec():
     v = np.array([[0.3, -0.2, 0.1], [0.0, 0.0, 3.0], [0.0, 0.0, 0.0], [1e-9, 0.0, 0.0]])
     np.testing.assert_allclose(rotvec_from_matrix(matrix_from_rotvec(v)), v, atol=1e-9)
     np.testing.assert_allclose(rotvec_from_matrix(np.diag([1.0, -1.0, -1.0])), [np.pi, 0, 0], atol=1e-9)
+
+
+@pytest.mark.parametrize("b", [(0.0, 0.6, 0.8), (1.0, 0.0, 0.0), (-1.0, 0.0, 0.0), (0.0, 0.0, -1.0)])
+def test_rotation_between_turns_one_unit_vector_onto_another(b):
+    a, b = np.array([1.0, 0.0, 0.0]), np.array(b)
+    R = g.rotation_between(a, b)
+    np.testing.assert_allclose(R @ a, b, atol=1e-12)
+    np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
+    assert np.linalg.det(R) == pytest.approx(1.0)

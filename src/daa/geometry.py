@@ -346,3 +346,17 @@ def rotvec_from_matrix(R: Array) -> Array:
     s = np.linalg.norm(q[..., 1:], axis=-1, keepdims=True)
     angle = 2.0 * np.arctan2(s, q[..., :1])
     return q[..., 1:] * np.where(s > _EPS, angle / np.maximum(s, _EPS), 2.0)
+
+
+def rotation_between(a: Array, b: Array) -> np.ndarray:
+    """The smallest rotation (3, 3) that turns unit vector `a` onto unit vector `b`; for
+    opposite vectors, a half turn about an axis normal to `a` (one of many)."""
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    axis = np.cross(a, b)
+    s, c = np.linalg.norm(axis), float(np.dot(a, b))
+    if s < _EPS:
+        if c > 0:
+            return np.eye(3)
+        normal = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
+        return matrix_from_rotvec(np.pi * normal / np.linalg.norm(normal))
+    return matrix_from_rotvec(axis / s * np.arctan2(s, c))

@@ -9,12 +9,10 @@ import daa.sim
 from daa.data.schema import ACTION, DEPTH_LEFT, IMAGE_LEFT, IMAGE_RIGHT, STATE
 from daa.errors import ConfigError
 from daa.sim.aloha.ik import solve
-from daa.sim.aloha.tasks import rotation_between
 from daa.sim.experts import rollout
 from daa.sim.generate import dataset_robot
 
 TASKS = ("aloha-transfer-cube", "aloha-insertion")
-GYM_IDS = {"aloha-transfer-cube": "gym_aloha/AlohaTransferCube-v0", "aloha-insertion": "gym_aloha/AlohaInsertion-v0"}
 
 
 @pytest.fixture(scope="module", params=TASKS)
@@ -65,7 +63,7 @@ def test_gym_alohas_own_env_replaying_the_joint_actions_succeeds_too(env, episod
 
     monkeypatch.setattr(Physics, "render", lambda self, height=240, width=320, **_: np.zeros((height, width, 3), np.uint8))
     _, _, sent, ours = episodes
-    theirs = gym.make(GYM_IDS[env.unwrapped.task_group.name], max_episode_steps=len(sent)).unwrapped
+    theirs = gym.make(env.unwrapped.task_group.gym_id, max_episode_steps=len(sent)).unwrapped
     theirs.reset(seed=3)
     success = False
     for action in sent:
@@ -132,10 +130,3 @@ def test_inverse_kinematics_reaches_a_reachable_pose():
     data.qpos[:] = q
     mujoco.mj_kinematics(model, data)
     assert np.allclose(data.site_xmat[0].reshape(3, 3), R, atol=1e-2)
-
-
-def test_rotation_between_turns_one_axis_onto_another():
-    a, b = np.array([1.0, 0, 0]), np.array([0.0, 0.6, 0.8])
-    R = rotation_between(a, b)
-    np.testing.assert_allclose(R @ a, b, atol=1e-12)
-    np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)

@@ -1,4 +1,5 @@
-"""`daa bench sim`: simulator steps per second, daa's renderer against robosuite's stock one.
+"""`daa bench sim`: simulator steps per second, daa's renderer against robosuite's stock one
+(and, for gym-aloha's tasks, daa's interface to them against gym-aloha's own `AlohaEnv`).
 
 Both run the same scene (the grasp task's, same seed; `--tasks` adds daa rows for others) with both eyes at the same size plus
 the left depth, in the same process, one after the other:
@@ -90,6 +91,34 @@ def bench_stock(steps: int, height: int, width: int) -> dict:
             "render_ms": float("nan"), "mesh_faces": faces}
 
 
+def bench_gym_aloha(steps: int, task: str) -> dict:
+    """gym-aloha's own `AlohaEnv` on `task`, timed per 0.1 s of simulated time as daa's step:
+    five of its 50 Hz steps, each rendering its three 480x640 cameras (`top`, `angle`,
+    `front_close`), as it does for every observation."""
+    import gym_aloha  # noqa: F401  (registers its ids)
+    import gymnasium as gym
+    from gym_aloha.constants import START_ARM_POSE
+
+    from daa.sim.aloha.scene import CONTROL_SUBSTEPS
+    from daa.sim.tasks import get_task
+
+    env = gym.make(get_task(task).gym_id).unwrapped
+    env.reset(seed=0)
+    pose = np.asarray(START_ARM_POSE)
+    hold = np.concatenate([pose[:6], [0.1], pose[8:14], [0.1]])
+    env.step(hold)
+    t0 = time.perf_counter()
+    for k in range(steps):
+        a = hold.copy()
+        a[0] += 0.05 * np.sin(k / 3)
+        for _ in range(CONTROL_SUBSTEPS):
+            env.step(a)
+    total = time.perf_counter() - t0
+    env.close()
+    return {"name": f"gym-aloha {task[6:]}", "steps_per_s": steps / total, "physics_ms": float("nan"),
+            "render_ms": float("nan"), "mesh_faces": 0}
+
+
 def run(args: argparse.Namespace) -> int:
     from daa.errors import UnknownNameError
     from daa.sim import TASKS
@@ -99,15 +128,22 @@ def run(args: argparse.Namespace) -> int:
             raise UnknownNameError("task", task, TASKS)
     rows = [bench_daa(args.steps, args.height, args.width, task, antialias)
             for task in args.tasks for antialias in ((True, False) if args.no_antialias else (True,))]
+    aloha = [t for t in args.tasks if t.startswith("aloha-")]
     if not args.no_stock:
+        rows += [bench_gym_aloha(args.steps, t) for t in aloha]
         rows.append(bench_stock(args.steps, args.height, args.width))
     print(f"stereo {args.height}x{args.width} + left depth, {args.steps} steps at 10 Hz")
-    print(f"{'renderer':<18}{'steps/s':>9}{'physics ms':>12}{'render ms':>11}{'mesh faces':>12}")
+    print(f"{'renderer':<28}{'steps/s':>9}{'physics ms':>12}{'render ms':>11}{'mesh faces':>12}")
     for r in rows:
-        print(f"{r['name']:<18}{r['steps_per_s']:>9.2f}{r['physics_ms']:>12.1f}{r['render_ms']:>11.1f}"
+        print(f"{r['name']:<28}{r['steps_per_s']:>9.2f}{r['physics_ms']:>12.1f}{r['render_ms']:>11.1f}"
               f"{r['mesh_faces']:>12}")
     for name in ("daa grasp", "daa grasp no-aa"):
         ours = [r for r in rows if r["name"] == name]
         if not args.no_stock and ours:
             print(f"speed-up ({name[4:]}): {ours[0]['steps_per_s'] / rows[-1]['steps_per_s']:.2f}x")
+    for task in aloha if not args.no_stock else ():
+        ours = next(r for r in rows if r["name"] == f"daa {task}")
+        theirs = next(r for r in rows if r["name"] == f"gym-aloha {task[6:]}")
+        print(f"{task} against gym-aloha's AlohaEnv (same simulated time): "
+              f"{ours['steps_per_s'] / theirs['steps_per_s']:.2f}x")
     return 0

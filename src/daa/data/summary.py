@@ -52,8 +52,9 @@ def format_summary(ds: DaaDataset) -> str:
         f"hours     {total.hours:.4f}",
         f"instructions (distinct) {total.instructions}",
         "",
-        f"{'task group':<16}{'# episodes':>12}{'time (h)':>12}{'# instructions':>16}",
     ]
+    w = max([16, *(len(r.task_group) + 2 for r in rows)])
+    lines.append(f"{'task group':<{w}}{'# episodes':>12}{'time (h)':>12}{'# instructions':>16}")
     for r in [*rows, total]:
-        lines.append(f"{r.task_group:<16}{r.episodes:>12}{r.hours:>12.4f}{r.instructions:>16}")
+        lines.append(f"{r.task_group:<{w}}{r.episodes:>12}{r.hours:>12.4f}{r.instructions:>16}")
     return "\n".join(lines)

@@ -8,6 +8,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from daa import geometry
+
 
 @dataclass(frozen=True)
 class IKConfig:
@@ -21,16 +23,6 @@ class IKConfig:
     """Metres of position error one radian of orientation error counts as."""
     tolerance: float = 1e-4
     """Stop once the weighted error norm is below this (m)."""
-
-
-def rotation_error(R_target: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """The rotation vector (world frame) that takes R to R_target."""
-    E = R_target @ R.T
-    quat = np.zeros(4)
-    mujoco.mju_mat2Quat(quat, E.reshape(-1))
-    vel = np.zeros(3)
-    mujoco.mju_quat2Vel(vel, quat, 1.0)
-    return vel
 
 
 def solve(model: mujoco.MjModel, scratch: mujoco.MjData, site: int, qpos_ids: np.ndarray,
@@ -48,7 +40,7 @@ def solve(model: mujoco.MjModel, scratch: mujoco.MjData, site: int, qpos_ids: np
         mujoco.mj_kinematics(model, scratch)
         mujoco.mj_comPos(model, scratch)
         e_pos = target_pos - scratch.site_xpos[site]
-        e_rot = rotation_error(target_R, scratch.site_xmat[site].reshape(3, 3))
+        e_rot = geometry.rotvec_from_matrix(target_R @ scratch.site_xmat[site].reshape(3, 3).T)  # world frame
         err = np.concatenate([e_pos, w * e_rot])
         if np.linalg.norm(err) < config.tolerance:
             break

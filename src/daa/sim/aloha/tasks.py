@@ -10,20 +10,16 @@ from __future__ import annotations
 
 import numpy as np
 
+from daa import geometry
 from daa.sim.aloha.scene import ALOHA_RIG
 from daa.sim.experts import Expert, Phase
 from daa.sim.tasks.base import EpisodeSpec, TaskGroup, every_instruction
 from daa.sim.variations import Variation
 
 
-def _rot_y(deg: float) -> np.ndarray:
-    a = np.radians(deg)
-    return np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
-
-
-def _rot_x(deg: float) -> np.ndarray:
-    a = np.radians(deg)
-    return np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
+def turn(axis: tuple[float, float, float], degrees: float) -> np.ndarray:
+    """The rotation by `degrees` about `axis` (a unit vector)."""
+    return geometry.matrix_from_rotvec(np.radians(degrees) * np.asarray(axis, float))
 
 
 FACING = {"left": np.eye(3), "right": np.diag([-1.0, -1.0, 1.0])}
@@ -39,7 +35,7 @@ fingers stick there by friction and cannot close."""
 
 def pitched(arm: str, degrees: float = PITCH) -> np.ndarray:
     """The arm's gripper rotation with its fingers pitched `degrees` down towards the table."""
-    return FACING[arm] @ _rot_y(degrees)
+    return FACING[arm] @ turn((0, 1, 0), degrees)
 
 
 class AlohaTask(TaskGroup):
@@ -47,6 +43,9 @@ class AlohaTask(TaskGroup):
 
     xml_file = ""
     """gym-aloha's MJCF of the task (under `gym_aloha/assets`)."""
+    gym_id = ""
+    """gym-aloha's own gymnasium id of the task (its `AlohaEnv`: the reference daa is checked
+    and timed against)."""
     objects: dict[str, str] = {}
     """daa object name -> gym-aloha body name."""
     max_reward = 4
@@ -97,6 +96,7 @@ class TransferCube(AlohaTask):
     name = "aloha-transfer-cube"
     description = "gym-aloha's AlohaTransferCube-v0: the right arm picks the cube and hands it to the left"
     xml_file = "bimanual_viperx_transfer_cube.xml"
+    gym_id = "gym_aloha/AlohaTransferCube-v0"
     objects = {"cube": "box"}
     templates = ("transfer the red cube from the right arm to the left arm",
                  "pick up the red cube with the right arm and hand it to the left arm",
@@ -120,6 +120,7 @@ class Insertion(AlohaTask):
     name = "aloha-insertion"
     description = "gym-aloha's AlohaInsertion-v0: the left arm holds the socket, the right inserts the peg"
     xml_file = "bimanual_viperx_insertion.xml"
+    gym_id = "gym_aloha/AlohaInsertion-v0"
     objects = {"peg": "peg", "socket": "socket"}
     templates = ("insert the red peg into the blue socket",
                  "pick up the socket with the left arm and the peg with the right arm and put the peg in",
@@ -180,7 +181,7 @@ class TransferCubeExpert(AlohaExpert):
         self.meet = MEET + self.jitter(0.01)
         """Where this episode hands the cube over (the gaze goes there as the cube is lifted)."""
         at_cube = self.grasp_at("right", "cube", (0.008, 0.0, 0.0))
-        left_R = FACING["left"] @ _rot_x(90.0)  # fingers close vertically, across the right's
+        left_R = FACING["left"] @ turn((1, 0, 0), 90.0)  # fingers close vertically, across the right's
         meet = self.meet
 
         def to_meet():
@@ -212,15 +213,6 @@ SOCKET_MEET = np.array([-0.06, 0.5, 0.18])
 PEG_HALF_LENGTH = 0.06
 SOCKET_HALF_LENGTH = 0.06
 """Half lengths (m) of gym-aloha's peg and socket along their long (x) axes."""
-
-
-def rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The smallest rotation taking unit vector `a` to unit vector `b` (Rodrigues)."""
-    v, c = np.cross(a, b), float(np.dot(a, b))
-    if c < -0.999999:
-        raise ValueError("opposite vectors: the rotation between them is not unique")
-    K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-    return np.eye(3) + K + K @ K / (1 + c)
 
 
 class InsertionExpert(AlohaExpert):
@@ -264,7 +256,7 @@ class InsertionExpert(AlohaExpert):
                 p, _ = self.view.scene.eef_pose("right")
                 tip, axis = self.peg_tip()
                 mouth, out = self.socket_mouth()
-                turn = rotation_between(axis, -out)  # the peg then points into the socket
+                turn = geometry.rotation_between(axis, -out)  # the peg then points into the socket
                 return {"right": (mouth + gap * out - turn @ (tip - p) + (p_cmd - p), turn @ R_cmd, g)}
             return targets
 
