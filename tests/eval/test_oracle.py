@@ -17,14 +17,21 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 
 @pytest.fixture(scope="module")
-def recorded(tmp_path_factory):
-    """Two expert demonstrations of every task, at a small size, with depth."""
+def recorded(tmp_path_factory) -> dict:
+    """Two expert demonstrations of every task, at a small size, with depth: a dataset per
+    robot (the robosuite tabletop's, gym-aloha's), as a dataset holds one."""
     from daa.sim import TASKS
     from daa.sim.generate import generate
+    from daa.sim.tasks import get_task
 
-    root = tmp_path_factory.mktemp("oracle") / "data"
-    generate(root, list(TASKS), 2, workers=2, height=36, width=64, depth=True, progress=False)
-    return root
+    by_robot: dict[str, list[str]] = {}
+    for task in TASKS:
+        by_robot.setdefault(get_task(task).robot_type, []).append(task)
+    roots = {}
+    for robot, tasks in by_robot.items():
+        roots[robot] = tmp_path_factory.mktemp("oracle") / robot
+        generate(roots[robot], tasks, 2, workers=2, height=36, width=64, depth=True, progress=False)
+    return roots
 
 
 @pytest.mark.parametrize("chunk, per_task", [(1, 2), (10, 1)])  # 10: through the temporal ensemble
@@ -34,18 +41,24 @@ def test_oracle_replay_reproduces_every_recorded_episode_and_its_labels(recorded
     from daa.eval.runner import AgentSpec, RunnerConfig, evaluate
     from daa.sim import TASKS
 
-    ds = DaaDataset(recorded)
-    specs = replay_specs(ds, TASKS, per_task)
-    assert {s.task for s in specs} == set(TASKS) and len(specs) == per_task * len(TASKS)
-    results = evaluate([AgentSpec("oracle", "oracle", data_dir=str(recorded), local_chunk=chunk)], specs,
-                       RunnerConfig(height=36, width=64, videos_per_task=0, workers=2), tmp_path, progress=False)
-    by_seed = {s.seed: s for s in specs}
-    for r in results:
-        recorded_meta = ds.episode_meta(by_seed[r.seed].episode)
-        assert r.success == recorded_meta.success, (r.task, r.seed, r.extra)
-        assert r.extra["label_mismatches"] == 0, (r.task, r.seed, r.extra["modes"])
-        assert r.extra["gaze_mismatch_px"] < 0.01, (r.task, r.seed, r.extra["gaze_mismatch_px"])
-    assert all(r.success for r in results)
+    seen = set()
+    for robot, root in recorded.items():
+        ds = DaaDataset(root)
+        tasks = sorted({ds.episode_meta(e).task_group for e in range(ds.num_episodes)})
+        seen |= set(tasks)
+        specs = replay_specs(ds, tasks, per_task)
+        assert len(specs) == per_task * len(tasks)
+        results = evaluate([AgentSpec("oracle", "oracle", data_dir=str(root), local_chunk=chunk)], specs,
+                           RunnerConfig(height=36, width=64, videos_per_task=0, workers=2), tmp_path / robot,
+                           progress=False)
+        by_seed = {s.seed: s for s in specs}
+        for r in results:
+            recorded_meta = ds.episode_meta(by_seed[r.seed].episode)
+            assert r.success == recorded_meta.success, (r.task, r.seed, r.extra)
+            assert r.extra["label_mismatches"] == 0, (r.task, r.seed, r.extra["modes"])
+            assert r.extra["gaze_mismatch_px"] < 0.01, (r.task, r.seed, r.extra["gaze_mismatch_px"])
+        assert all(r.success for r in results)
+    assert seen == set(TASKS)
 
 
 def test_oracle_needs_a_dataset_and_recorded_episodes(recorded, tmp_path):
@@ -55,6 +68,6 @@ def test_oracle_needs_a_dataset_and_recorded_episodes(recorded, tmp_path):
 
     with pytest.raises(ConfigError, match="dataset"):
         AgentSpec("oracle", "oracle")
-    r = evaluate([AgentSpec("oracle", "oracle", data_dir=str(recorded))], [EpisodeSpec("grasp", 1)],
+    r = evaluate([AgentSpec("oracle", "oracle", data_dir=str(recorded["dual_ur5e"]))], [EpisodeSpec("grasp", 1)],
                  RunnerConfig(height=36, width=64, videos_per_task=0), tmp_path, progress=False)
     assert not r[0].success and "replays recorded episodes" in r[0].extra["error"]

@@ -4,9 +4,10 @@ import pytest
 import daa.sim
 from daa.data.schema import ACTION, ARM_OFFSET, ARMS, DUAL_ACTION, GAZE, GRIPPER, IMAGE_LEFT, STATE
 from daa.fovea import SIDE_FRAC, end_effector_xy, inside_fovea
-from daa.sim.camera import StereoRig, calibration
+from daa.sim.camera import calibration
 from daa.sim.config import SimConfig
 from daa.sim.experts import min_jerk, run_expert_episode, slerp_matrix
+from daa.sim.tasks import get_task
 from daa.sim.tasks.common import rot_z
 from daa.sim.variations import Variation
 
@@ -56,9 +57,10 @@ def test_expert_succeeds_and_frames_fit_the_schema(task, seed):
     if task != "bottle":  # (a bottle is knocked over with a closed hand, looked at or not)
         # every grasp is looked at: the policy sees only the fovea, so a hand that closes
         # outside it closes on something no policy could have seen
-        cal = calibration(StereoRig(), 64, 36)
+        cal = calibration(get_task(task).rig, 64, 36)
         for arm in ARMS:
-            closing = np.flatnonzero(frames[ACTION][:, ARM_OFFSET[arm] + GRIPPER] < 0.5)
+            shut = frames[ACTION][:, ARM_OFFSET[arm] + GRIPPER] < 0.5  # gym-aloha's start shut
+            closing = np.flatnonzero(shut[1:] & ~shut[:-1]) + 1
             if len(closing):
                 t = closing[0]
                 xy, _ = end_effector_xy(frames[STATE][t], cal, arms=(arm,))

@@ -179,7 +179,7 @@ class TransferCubeExpert(AlohaExpert):
 
     def plan(self) -> list[Phase]:
         self.meet = MEET + self.jitter(0.01)
-        """Where this episode hands the cube over (the gaze goes there as the cube is lifted)."""
+        """Where this episode hands the cube over (the gaze goes there once the cube is lifted)."""
         at_cube = self.grasp_at("right", "cube", (0.008, 0.0, 0.0))
         left_R = FACING["left"] @ turn((1, 0, 0), 90.0)  # fingers close vertically, across the right's
         meet = self.meet
@@ -197,7 +197,7 @@ class TransferCubeExpert(AlohaExpert):
             return {"right": (p + (0.10, 0.0, 0.04), R, 1.0)}
 
         return [
-            *self.pick_up("right", at_cube, "cube", lift=0.05, lift_attend="meet", steps=(14, 7, 5)),
+            *self.pick_up("right", at_cube, "cube", lift=0.05, steps=(14, 7, 5)),  # looked at till it shuts
             Phase("to meeting point", self.duration(12), "meet", to_meet),
             Phase("reach cube", self.duration(8), "cube", left_at_cube, local=True),
             Phase("settle", 2, "cube", self.stay(), local=True),
