@@ -88,6 +88,9 @@ class AlohaScene:
             self._arms[arm] = _Arm(np.array([j.qposadr[0] for j in joints]), np.array([j.dofadr[0] for j in joints]),
                                    m.site(f"{prefix}/{GRIP_SITE}").id, int(m.joint(f"{prefix}/left_finger").qposadr[0]),
                                    fingers)
+        self._geoms = {name: {g for g in range(m.ngeom) if m.geom_bodyid[g] == m.body(body).id}
+                       for name, body in objects.items()}
+        """daa object name -> its geom ids (the contact checks run every step)."""
         self._targets: dict[str, np.ndarray] = {}
         self.sent: list[np.ndarray] = []
         """Every 14-D joint action sent to gym-aloha's task this episode (50 Hz): replayed in
@@ -168,17 +171,10 @@ class AlohaScene:
                 return True
         return False
 
-    def _body_geoms(self, name: str) -> set[int]:
-        body = self.mj_model.body(self.objects[name]).id
-        return {g for g in range(self.mj_model.ngeom) if self.mj_model.geom_bodyid[g] == body}
-
     def is_grasping(self, arm: str, name: str, pads_only: bool = True) -> bool:
         """Whether the object touches both fingers of the arm's gripper."""
-        geoms = self._body_geoms(name)
+        geoms = self._geoms[name]
         return all(self._touching({f}, geoms) for f in self._arms[arm].fingers)
 
     def holding(self) -> bool:
         return any(self.is_grasping(arm, name) for arm in ARM_PREFIX for name in self.objects)
-
-    def close(self) -> None:
-        self.physics.free()
