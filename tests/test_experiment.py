@@ -72,6 +72,7 @@ def test_a_run_config_carries_the_ablation_the_epochs_and_the_groups(tmp_path):
     assert cfg.policy.backbone.frozen and cfg.gaze.state_input
     assert run_config(budget, RunPlan("rt1", ABLATIONS["rt1"]), tmp_path).policy.arch == "rt1"
     assert run_config(budget, None, tmp_path).train.epochs == budget.gaze_epochs
+    assert cfg.train.seed == 0 and run_config(budget, None, tmp_path, train_seed=2).train.seed == 2
 
 
 def test_a_run_planned_otherwise_is_refused_not_retrained_over(tmp_path):

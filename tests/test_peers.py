@@ -63,6 +63,15 @@ def test_a_peer_trains_the_steps_that_fit_the_budget_and_is_found_done(lerobot, 
     assert again == done  # a finished peer is not trained again
 
 
+def test_a_peer_trains_from_the_seed_it_is_given(lerobot, tmp_path):
+    lerobot(0.01)
+    run = tmp_path / "runs" / "act"
+    peers.train_peers({"act": (run, "act")}, tmp_path / "data", budget_s=None, steps=2, batch_size=8,
+                      save_freq=1, height=36, width=64, device="cpu", seed=2)
+    saved = json.loads((peers.policy_dir(run) / "train_config.json").read_text())
+    assert saved["seed"] == "2"
+
+
 def test_a_peer_slower_than_calibrated_stops_at_the_deadline_with_its_last_checkpoint(lerobot, tmp_path):
     lerobot(0.05)
     run = tmp_path / "runs" / "dp"

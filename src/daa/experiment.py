@@ -199,6 +199,9 @@ class ExperimentConfig:
     """First evaluation seed (None = 2^31)."""
     seed: int = 0
     """Data generation seed."""
+    train_seed: int = 0
+    """Training seed of every run (initialisation and data order; DAA's `train.seed`,
+    `lerobot-train --seed`): the same data, trained again, to measure training's spread."""
     workers: int = 2
     """Processes for generation, training (runs at once) and evaluation."""
     expert: bool = True
@@ -224,10 +227,11 @@ class ExperimentConfig:
 # --- stage 2: training ----------------------------------------------------------------------
 
 
-def run_config(budget: Budget, plan: RunPlan | None, runs_dir: Path) -> DaaConfig:
+def run_config(budget: Budget, plan: RunPlan | None, runs_dir: Path, train_seed: int = 0) -> DaaConfig:
     """The full config of one run (None: the shared gaze predictor), epochs and filters in it."""
     cfg = preset(budget.preset).override([*budget.overrides, *(plan.overrides if plan else ())])
     cfg.train.epochs = budget.gaze_epochs if plan is None else budget.epochs
+    cfg.train.seed = train_seed
     if plan is not None:
         cfg.data.task_groups = tuple(plan.task_groups)
         cfg.train.init_from = str(runs_dir / plan.init_from) if plan.init_from else ""
@@ -346,12 +350,12 @@ def run_experiment(cfg: ExperimentConfig, progress: bool = True) -> dict:
     lengths = [n for group in training_facts(data).lengths.values() for n in group]
     data_facts = {"episodes": len(lengths), "frames": sum(lengths)}
 
-    jobs = {"gaze": (runs_dir / "gaze", _plan_doc(run_config(budget, None, runs_dir), "gaze",
-                                                  data_facts, budget.train_steps))}
-    for plan in exp.runs:
-        if plan.trainer == "daa":
-            jobs[plan.name] = (runs_dir / plan.name, _plan_doc(run_config(budget, plan, runs_dir), "policy",
-                                                               data_facts, budget.train_steps))
+    def plan_doc(plan: RunPlan | None) -> dict:
+        return _plan_doc(run_config(budget, plan, runs_dir, cfg.train_seed),
+                         "gaze" if plan is None else "policy", data_facts, budget.train_steps)
+
+    jobs = {"gaze": (runs_dir / "gaze", plan_doc(None))}
+    jobs |= {p.name: (runs_dir / p.name, plan_doc(p)) for p in exp.runs if p.trainer == "daa"}
     peers = {p.name: (runs_dir / p.name, p.trainer) for p in exp.runs if p.trainer != "daa"}
     with pipe.stage("train", f"training {len(exp.runs)} policies and the gaze predictor in {runs_dir}") as stage:
         if peers:
@@ -367,7 +371,7 @@ def run_experiment(cfg: ExperimentConfig, progress: bool = True) -> dict:
             if doc["part"] == "policy":
                 link_gaze_run(run, runs_dir / "gaze")
         if peers:
-            trained |= _train_peers(peers, trained, budget, data, runs_dir, cfg.device)
+            trained |= _train_peers(peers, trained, budget, data, runs_dir, cfg.device, cfg.train_seed)
 
     with pipe.stage("eval", "evaluating every agent on the same held-out seeds", resumes=False):
         gaze_run = str(runs_dir / "gaze")
@@ -400,7 +404,7 @@ def run_experiment(cfg: ExperimentConfig, progress: bool = True) -> dict:
 
 
 def _train_peers(peers: dict[str, tuple[Path, str]], trained: dict[str, dict], budget: Budget,
-                 data: Path, runs_dir: Path, device: str) -> dict[str, dict]:
+                 data: Path, runs_dir: Path, device: str, seed: int) -> dict[str, dict]:
     """LeRobot's policies, each for the seconds the DAA side (its gaze predictor and policy)
     trained, measured as steps x batch / samples per second (the smoke budget: its steps)."""
     from daa.peers import train_peers
@@ -414,7 +418,7 @@ def _train_peers(peers: dict[str, tuple[Path, str]], trained: dict[str, dict], b
     limit = f"{budget_s / 60:.0f} min of training each, DAA's" if budget_s else f"{budget.train_steps} steps"
     print(f"      LeRobot's {', '.join(k for _, k in peers.values())} with lerobot-train: {limit}", flush=True)
     return train_peers(peers, data, budget_s, budget.train_steps or 10**7, batch, budget.peer_save_every,
-                       budget.height, budget.width, device)
+                       budget.height, budget.width, device, seed)
 
 
 def _evaluate_part(report: Path, folder: Path, agent, specs: list, runner, progress: bool) -> list:
@@ -512,6 +516,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--eval-episodes", type=int, default=None, help="evaluation episodes per task (default: the budget's)")
     p.add_argument("--seed-base", type=int, default=None, help="first evaluation seed (default 2^31)")
     p.add_argument("--seed", type=int, default=0, help="data generation seed (default 0)")
+    p.add_argument("--train-seed", type=int, default=0,
+                   help="training seed of every run, DAA's and the peers' (default 0)")
     p.add_argument("--workers", type=int, default=2, help="processes at once (default 2)")
     p.add_argument("--videos", type=int, default=1, help="rollout videos per agent and task (default 1)")
     p.add_argument("--no-expert", action="store_true", help="skip the scripted expert's row")
@@ -526,7 +532,7 @@ def run(args: argparse.Namespace) -> int:
     check_device(args.device, "--device")
     cfg = ExperimentConfig(args.name, args.budget, args.out, tasks=tuple(args.tasks),
                            eval_episodes=args.eval_episodes, seed_base=args.seed_base, seed=args.seed,
-                           workers=args.workers, expert=not args.no_expert, videos=args.videos,
+                           train_seed=args.train_seed, workers=args.workers, expert=not args.no_expert, videos=args.videos,
                            device=args.device)
     from daa.logs import Done
 

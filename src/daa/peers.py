@@ -161,17 +161,18 @@ def measure_step_s(jobs: dict[str, tuple[Path, str]], data: Path, batch_size: in
 
 
 def train_peers(jobs: dict[str, tuple[Path, str]], data: Path, budget_s: float | None, steps: int,
-                batch_size: int, save_freq: int, height: int, width: int, device: str) -> dict[str, dict]:
+                batch_size: int, save_freq: int, height: int, width: int, device: str,
+                seed: int = 0) -> dict[str, dict]:
     """Train the peers (name -> (run folder, LeRobot policy type)) side by side, each for
-    `budget_s` seconds' worth of steps (None: `steps`, a checkpoint every `save_freq`);
-    returns each one's run.json."""
+    `budget_s` seconds' worth of steps (None: `steps`, a checkpoint every `save_freq`) from
+    training seed `seed`; returns each one's run.json."""
     plans = dict.fromkeys(jobs, (steps, save_freq))
     todo = {n: j for n, j in jobs.items() if not (j[0] / "run.json").is_file()}
     if budget_s is not None and todo:
         for name, step_s in measure_step_s(todo, data, batch_size, height, width, device).items():
             n = max(1, min(steps, int(budget_s / step_s)))
             plans[name] = (n, max(1, n // 10))
-    procs = {n: (start(run, kind, data, plans[n][0], batch_size, plans[n][1], height, width, device),
+    procs = {n: (start(run, kind, data, plans[n][0], batch_size, plans[n][1], height, width, device, seed),
                  time.time() - spent(run)) for n, (run, kind) in jobs.items()}
     deadline = None if budget_s is None else 1.25 * budget_s
     while any(p is not None for p, _ in procs.values()):
