@@ -109,6 +109,7 @@ def test_an_ensemble_acts_on_the_mean_of_its_members_plans_and_looks_with_the_fi
     ens = DaaAgent(AgentSpec("e", "daa", str(runs["policy"]), gaze_run=gaze,
                              ensemble=(str(runs["policy-s1"]),)), "cpu").policy
     assert isinstance(ens, EnsemblePolicy) and len(ens.members) == 2
+    assert ens.members[1].language is ens.members[0].language  # one encoder, not one per member
     spec = AgentSpec("e-expert-gaze", "expert-gaze", str(runs["policy"]), ensemble=(str(runs["policy-s1"]),))
     assert isinstance(ExpertGazeAgent(spec, "cpu").learned, EnsemblePolicy)  # --expert-gaze keeps it
     assert ens.fovea == one.fovea and ens.looks

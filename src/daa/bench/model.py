@@ -159,8 +159,8 @@ def ensemble_plan_seconds(run: Path, height: int, width: int, repeats: int, devi
     from daa.data.schema import IMAGE_LEFT, IMAGE_RIGHT, STATE
     from daa.eval.policies import DaaPolicy, EnsemblePolicy, ensemble_members
 
-    members = [DaaPolicy.from_run(run, str(device)),
-               *(DaaPolicy.policy_of(r, str(device)) for r in ensemble_members(run))]
+    first = DaaPolicy.from_run(run, str(device))
+    members = [first, *(DaaPolicy.policy_of(r, str(device), like=first) for r in ensemble_members(run))]
     rng = np.random.default_rng(0)
     obs = {IMAGE_LEFT: rng.integers(0, 255, (height, width, 3), dtype=np.uint8),
            IMAGE_RIGHT: rng.integers(0, 255, (height, width, 3), dtype=np.uint8),

@@ -81,11 +81,13 @@ class DaaPolicy:
         return DaaPolicy(cfg, gaze, policy, normalizer, language, device, gaze_normalizer)
 
     @staticmethod
-    def policy_of(run_dir: str | Path, device: str = "cpu") -> DaaPolicy:
-        """The run's policy alone (no gaze predictor read): an ensemble member."""
-        from daa.train.checkpoint import load_models
+    def policy_of(run_dir: str | Path, device: str = "cpu", like: DaaPolicy | None = None) -> DaaPolicy:
+        """The run's policy alone (no gaze predictor read): an ensemble member, sharing the
+        language encoder of `like` (the first member) when its own config names the same."""
+        from daa.train.checkpoint import load_config, load_models
 
-        cfg, _gaze, policy, normalizer, language = load_models(run_dir, device, parts=("policy",))
+        shared = like.language if like is not None and load_config(run_dir).language == like.cfg.language else None
+        cfg, _gaze, policy, normalizer, language = load_models(run_dir, device, ("policy",), shared)
         if policy is None:
             raise CheckpointError(f"{run_dir}: the run has no trained policy model")
         return DaaPolicy(cfg, None, policy, normalizer, language, device)
@@ -194,7 +196,7 @@ def load_policy(run_dir: str | Path, device: str = "cpu", gaze_run: str | Path |
     more = list(ensemble) or ensemble_members(run_dir)
     if not more:
         return first
-    return EnsemblePolicy([first, *(DaaPolicy.policy_of(run, device) for run in more)])
+    return EnsemblePolicy([first, *(DaaPolicy.policy_of(run, device, like=first) for run in more)])
 
 
 class EnsemblePolicy:

@@ -150,7 +150,7 @@ def _load_export(path: Path, device: str) -> DaaPolicy | EnsemblePolicy:
         if not isinstance(sums.get(stats), str):
             raise CheckpointError(f"{path / CHECKSUMS_FILE}: no SHA-256 for {stats}")
         read_tensors(path / stats, sums[stats])
-        member = build_models(bare_backbones(cfg), ("policy",))[2]
+        member = build_models(bare_backbones(cfg), ("policy",), language)[2]
         parts.append((f"{name}.", member))
         policies.append(DaaPolicy(cfg, None, member, Normalizer.load(path / name), language, device))
     for prefix, model in parts:

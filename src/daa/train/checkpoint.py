@@ -398,12 +398,13 @@ def linked_gaze_run(run_dir: str | Path) -> Path | None:
 
 
 def load_models(run_dir: str | Path, device: str | torch.device = "cpu",
-                parts: tuple[str, ...] = PARTS):
+                parts: tuple[str, ...] = PARTS, language=None):
     """(cfg, gaze_model | None, policy_model | None, normalizer, language) of a run.
 
     Models come back in eval mode on `device`; a part the run did not train, or one not
     in `parts`, is None (neither read nor built). `language` is the run's (cached)
-    language encoder.
+    language encoder: the one given, when the caller already holds one built for the
+    run's `cfg.language` (an ensemble's members share it), else a new one.
     """
     from daa.train.modules import build_models  # the models import torch-heavy code
 
@@ -419,7 +420,7 @@ def load_models(run_dir: str | Path, device: str | torch.device = "cpu",
         digest = expected_digest(ckpt, name, sums)
         if digest is not None:
             verify_file(ckpt / name, digest)
-    language, gaze, policy = build_models(bare_backbones(cfg), parts)
+    language, gaze, policy = build_models(bare_backbones(cfg), parts, language)
     for part, model in (("gaze", gaze), ("policy", policy)):
         if model is None:
             continue

@@ -24,9 +24,11 @@ from daa.models.language import LanguageEmbedding, build_language_encoder
 PART_CHOICES = {"gaze": ("gaze",), "policy": ("policy",), "all": ("gaze", "policy")}
 
 
-def build_models(cfg: DaaConfig, parts: tuple[str, ...]):
-    """(language encoder, gaze model or None, policy model or None) for `cfg`."""
-    language = build_language_encoder(cfg.language)
+def build_models(cfg: DaaConfig, parts: tuple[str, ...], language=None):
+    """(language encoder, gaze model or None, policy model or None) for `cfg`; `language`,
+    an encoder already built for `cfg.language`, is used instead of building another."""
+    if language is None:
+        language = build_language_encoder(cfg.language)
     gaze = build_gaze(cfg) if "gaze" in parts else None
     policy = build_policy(cfg) if "policy" in parts else None
     return language, gaze, policy
