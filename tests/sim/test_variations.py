@@ -1,11 +1,19 @@
+import colorsys
 import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
 
-from daa.data.schema import BACKGROUNDS, LIGHTINGS
+from daa.data.schema import LIGHTINGS, NAMED_BACKGROUNDS
 from daa.errors import UnknownNameError
-from daa.sim.variations import LIGHTING, TABLECLOTH, apply_lighting, apply_tablecloth
+from daa.sim.variations import (
+    LIGHTING,
+    MIN_CLOTH_SATURATION,
+    TABLECLOTH,
+    apply_lighting,
+    apply_tablecloth,
+    sample_tablecloth,
+)
 
 SCENE = """<mujoco><asset/><worldbody><light name="old" dir="0 0 -1"/>
 <geom name="table_visual" type="box" size="1 1 0.1" rgba="1 1 1 1"/></worldbody></mujoco>"""
@@ -21,13 +29,28 @@ def test_lighting_replaces_the_lights(name):
     assert root.find("visual/headlight").get("ambient") == " ".join(f"{v:g}" for v in LIGHTING[name].ambient)
 
 
-@pytest.mark.parametrize("name", BACKGROUNDS)
+@pytest.mark.parametrize("name", NAMED_BACKGROUNDS)
 def test_tablecloth_dresses_the_table(name):
     root = ET.fromstring(SCENE)
     apply_tablecloth(root, name)
     table = [g for g in root.iter("geom") if g.get("name") == "table_visual"][0]
     assert table.get("material") == "daa_cloth" and "rgba" not in table.attrib
     assert root.find("asset/texture").get("rgb1") == TABLECLOTH[name]["rgb1"]
+
+
+def test_a_random_tablecloth_is_never_gray_and_is_the_seeds():
+    draws = [sample_tablecloth(np.random.default_rng(s)) for s in range(300)]
+    colours = [d[k] for d in draws for k in ("rgb1", "rgb2", "markrgb") if k in d]
+    saturation = [colorsys.rgb_to_hsv(*map(float, c.split()))[1] for c in colours]
+    assert min(saturation) >= MIN_CLOTH_SATURATION - 1e-3  # the held-out gray has 0
+    assert {d["builtin"] for d in draws} == {"flat", "checker", "gradient"}
+    assert len({d["rgb1"] for d in draws}) == 300
+    assert sample_tablecloth(np.random.default_rng(7)) == draws[7]
+    root = ET.fromstring(SCENE)
+    apply_tablecloth(root, "random", texture=draws[0])
+    assert root.find("asset/texture").get("rgb1") == draws[0]["rgb1"]
+    with pytest.raises(ValueError, match="drawn texture"):
+        apply_tablecloth(ET.fromstring(SCENE), "random")
 
 
 def test_unknown_variation_names_the_valid_ones():
@@ -48,6 +71,24 @@ def test_variations_reach_the_compiled_scene_and_the_image(grasp_env):
     assert means[("difficult", "green")].sum() < means[("easy", "green")].sum()  # darker
     yellow, green = means[("easy", "yellow")], means[("easy", "green")]
     assert yellow[0] > green[0] + 10  # a yellow cloth has far more red than a green one
+
+
+def test_a_random_tablecloth_changes_only_the_cloth_and_is_drawn_again_from_the_seed(grasp_env):
+    env = grasp_env.unwrapped
+    obs, _ = grasp_env.reset(seed=3)
+    green = (env.episode_spec.instruction, env.episode_spec.poses["object"][0], obs["observation.state"])
+    images = []
+    for _ in range(2):
+        obs, _ = grasp_env.reset(seed=3, options={"background": "random"})
+        images.append(obs["observation.images.left"])
+        spec = env.episode_spec
+        assert (spec.instruction, spec.poses["object"][0].tolist()) == (green[0], green[1].tolist())
+        np.testing.assert_array_equal(obs["observation.state"], green[2])
+    np.testing.assert_array_equal(images[0], images[1])  # the seed's cloth, drawn again
+    drawn = env.episode_meta().extra["details"]["tablecloth"]  # the dataset records it
+    assert env.scene.mj_model.tex("daa_cloth") is not None and drawn == spec.extra["tablecloth"]
+    grasp_env.reset(seed=4, options={"background": "random"})
+    assert env.episode_meta().extra["details"]["tablecloth"] != drawn  # another seed, another cloth
 
 
 def test_clutter_adds_distractors_away_from_an_unchanged_task_layout(grasp_env):

@@ -265,7 +265,11 @@ class Schema:
 
 
 LIGHTINGS = ("easy", "medium", "difficult")
-BACKGROUNDS = ("green", "yellow", "complex", "gray")
+NAMED_BACKGROUNDS = ("green", "yellow", "complex", "gray")
+"""Tablecloths of fixed colours (`daa.sim.variations.TABLECLOTH`), the background experiment's."""
+BACKGROUNDS = (*NAMED_BACKGROUNDS, "random")
+"""Every tablecloth; `random` is one drawn per episode from its seed (a training-data
+randomisation, `daa.sim.variations.sample_tablecloth`)."""
 OBJECT_SETS = ("train", "novel")
 CLUTTERS = ("none", "some")
 """Distractor objects on the table: none, or some (`daa.sim.clutter`)."""

@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
-from daa.data.schema import BACKGROUNDS, CLUTTERS, LIGHTINGS, OBJECT_SETS, TABLE_HEIGHTS
+from daa.data.schema import CLUTTERS, LIGHTINGS, NAMED_BACKGROUNDS, OBJECT_SETS, TABLE_HEIGHTS
 from daa.errors import ConfigError, UnknownNameError
 from daa.sim.variations import Variation
 
@@ -32,7 +32,7 @@ EXPERIMENTS: dict[str, tuple[dict[str, str], ...]] = {
     "default": ({},),
     "objects": tuple({"object_set": v} for v in OBJECT_SETS),
     "lighting": tuple({"lighting": v} for v in LIGHTINGS),
-    "background": tuple({"background": v} for v in BACKGROUNDS),
+    "background": tuple({"background": v} for v in NAMED_BACKGROUNDS),
     "clutter": tuple({"clutter": v} for v in CLUTTERS),
     "table": tuple({"table_height": v} for v in TABLE_HEIGHTS),
 }

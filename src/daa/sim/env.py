@@ -26,6 +26,7 @@ from daa.sim.config import SimConfig
 from daa.sim.scene import HOME, R_DOWN, ROBOT_FOR_ARM, TabletopScene
 from daa.sim.stereo_env import StereoArmsEnv
 from daa.sim.tasks.base import TaskGroup
+from daa.sim.variations import RANDOM_CLOTH, sample_tablecloth
 
 
 class DaaEnv(StereoArmsEnv):
@@ -49,6 +50,10 @@ class DaaEnv(StereoArmsEnv):
         if variation.clutter != "none":  # drawn after the task's own sample: the same layout
             taken = self.task_group.occupied(self.episode_spec)
             self.episode_spec.extra["clutter"] = sample_clutter(self.np_random, variation.clutter, taken)
+        if variation.background == RANDOM_CLOTH:  # from a jumped copy of the seed's stream, so
+            # every other draw (layout, clutter, the arms' start) is the one a named cloth gets
+            cloth_rng = np.random.Generator(self.np_random.bit_generator.jumped())
+            self.episode_spec.extra["tablecloth"] = sample_tablecloth(cloth_rng)
         if self._scene is None:
             self._scene = TabletopScene(WithClutter(self.task_group), self.episode_spec, self.rig, cfg.mesh_faces, cfg.controller_kp,
                                         cfg.physics_timestep, torque_every=cfg.torque_every)

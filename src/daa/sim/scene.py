@@ -32,6 +32,8 @@ class SceneSpec(Protocol):
     """What the scene reads of an episode's spec (`daa.sim.tasks.base.EpisodeSpec`)."""
 
     variation: Variation
+    extra: dict
+    """Draws beside the task's own; the scene reads `tablecloth` (a random cloth's texture)."""
 
 
 class SceneTask(Protocol):
@@ -187,7 +189,7 @@ class TabletopScene(TwoArmEnv):
         xml = xml_string or self.model.get_xml()
         root = ET.fromstring(decimate_visual_meshes(xml, self.mesh_faces))
         apply_lighting(root, self.spec.variation.lighting)
-        apply_tablecloth(root, self.spec.variation.background)
+        apply_tablecloth(root, self.spec.variation.background, texture=self.spec.extra.get("tablecloth"))
         fine_fingertips(root)
         self.task.edit_model(root, self.spec)  # parts robosuite does not model (a flex cloth)
         root.find("option").set("timestep", f"{self.physics_timestep}")

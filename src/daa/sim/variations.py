@@ -7,8 +7,11 @@ is part of the episode's model and a seed reproduces it. Names come from the sch
 
 from __future__ import annotations
 
+import colorsys
 import xml.etree.ElementTree as ET
 from dataclasses import asdict, dataclass, fields, replace
+
+import numpy as np
 
 from daa.data.schema import BACKGROUNDS, CLUTTERS, LIGHTINGS, OBJECT_SETS, TABLE_HEIGHTS
 from daa.errors import UnknownNameError
@@ -149,12 +152,43 @@ def apply_lighting(root: ET.Element, name: str) -> None:
     head.set("specular", "0.1 0.1 0.1")
 
 
-def apply_tablecloth(root: ET.Element, name: str, table_geom: str = "table_visual") -> None:
-    """Dress the table top's visual geom in the named tablecloth."""
-    if name not in TABLECLOTH:
-        raise UnknownNameError("background", name, TABLECLOTH)
+RANDOM_CLOTH = "random"
+"""The background drawn per episode (`sample_tablecloth`)."""
+
+MIN_CLOTH_SATURATION = 0.35
+"""Least HSV saturation of a random cloth's colours, so that no draw is the held-out gray
+(saturation 0) or near it: a policy trained on random cloths has still never seen gray."""
+
+
+def sample_tablecloth(rng: np.random.Generator) -> dict[str, str]:
+    """A random tablecloth's MuJoCo texture attributes: a flat, checked or graded cloth in
+    colours of any hue, saturation at least `MIN_CLOTH_SATURATION`, value 0.3-0.95, a third
+    of them with random flecks (as the `complex` cloth has)."""
+    def colour() -> str:
+        rgb = colorsys.hsv_to_rgb(rng.uniform(0, 1), rng.uniform(MIN_CLOTH_SATURATION, 1), rng.uniform(0.3, 0.95))
+        return " ".join(f"{c:.3f}" for c in rgb)
+
+    builtin = str(rng.choice(["flat", "checker", "gradient"]))
+    first = colour()
+    texture = {"builtin": builtin, "rgb1": first, "rgb2": first if builtin == "flat" else colour()}
+    if rng.uniform() < 1 / 3:
+        texture |= {"mark": "random", "random": f"{rng.uniform(0.05, 0.2):.3f}", "markrgb": colour()}
+    return texture
+
+
+def apply_tablecloth(root: ET.Element, name: str, table_geom: str = "table_visual",
+                     texture: dict[str, str] | None = None) -> None:
+    """Dress the table top's visual geom in the named tablecloth (`random`: in `texture`,
+    the episode's draw from `sample_tablecloth`)."""
+    if name == RANDOM_CLOTH:
+        if texture is None:
+            raise ValueError("a random tablecloth needs its drawn texture (sample_tablecloth)")
+    elif name in TABLECLOTH:
+        texture = TABLECLOTH[name]
+    else:
+        raise UnknownNameError("background", name, (*TABLECLOTH, RANDOM_CLOTH))
     asset = root.find("asset")
-    ET.SubElement(asset, "texture", name="daa_cloth", type="2d", width="256", height="256", **TABLECLOTH[name])
+    ET.SubElement(asset, "texture", name="daa_cloth", type="2d", width="256", height="256", **texture)
     ET.SubElement(asset, "material", name="daa_cloth", texture="daa_cloth", texrepeat="6 6",
                   specular="0.05", shininess="0.0", reflectance="0.0")
     for geom in root.iter("geom"):
