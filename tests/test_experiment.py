@@ -108,9 +108,14 @@ def test_ablation_smoke_trains_compares_on_paired_seeds_and_resumes(tmp_path, mo
     """Every stage of `daa experiment ablation` on one task; the second call reuses it all."""
     monkeypatch.setenv("MUJOCO_GL", "egl")
     monkeypatch.setitem(BUDGETS, "smoke", replace(BUDGETS["smoke"], tasks=("grasp",)))
-    cfg = ExperimentConfig("ablation", "smoke", tmp_path / "x", workers=2)
+    cfg = ExperimentConfig("ablation", "smoke", tmp_path / "x", workers=2,
+                           variations=("background=random",))
     doc = run_experiment(cfg, progress=False)
     out = tmp_path / "x"
+    from daa.data.reader import DaaDataset
+
+    data = DaaDataset(out / "data")  # the training data's variations are the ones asked for
+    assert {data.episode_meta(e).background for e in range(data.num_episodes)} == {"random"}
     assert set(doc["success"]) == {"daa", "no-gaze", "no-dual", "rt1", "rt1-gaze", "expert"}
     assert all(s["trials"] == 1 for s in doc["success"].values())
     nogaze = json.loads((out / "runs" / "no-gaze" / "config.json").read_text())["policy"]

@@ -199,6 +199,9 @@ class ExperimentConfig:
     """First evaluation seed (None = 2^31)."""
     seed: int = 0
     """Data generation seed."""
+    variations: tuple[str, ...] = ()
+    """The training data's variations, as `daa generate --variations` takes them (e.g.
+    `background=green,yellow,complex,random`; empty = generate's defaults)."""
     train_seed: int = 0
     """Training seed of every run (initialisation and data order; DAA's `train.seed`,
     `lerobot-train --seed`): the same data, trained again, to measure training's spread."""
@@ -346,7 +349,7 @@ def run_experiment(cfg: ExperimentConfig, progress: bool = True) -> dict:
         generate_demonstrations(stage, data, list(tasks), budget.train_episodes, workers=cfg.workers,
                                 seed=cfg.seed, height=budget.height, width=budget.width,
                                 noise=budget.noise, command=" ".join(["daa", *sys.argv[1:]]),
-                                progress=progress)
+                                progress=progress, variations=list(cfg.variations) or None)
     lengths = [n for group in training_facts(data).lengths.values() for n in group]
     data_facts = {"episodes": len(lengths), "frames": sum(lengths)}
 
@@ -516,6 +519,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--eval-episodes", type=int, default=None, help="evaluation episodes per task (default: the budget's)")
     p.add_argument("--seed-base", type=int, default=None, help="first evaluation seed (default 2^31)")
     p.add_argument("--seed", type=int, default=0, help="data generation seed (default 0)")
+    p.add_argument("--variations", nargs="+", default=(), metavar="KEY=V1,V2",
+                   help="the training data's variations, as daa generate takes them, e.g. "
+                   "background=green,yellow,complex,random (default: generate's)")
     p.add_argument("--train-seed", type=int, default=0,
                    help="training seed of every run, DAA's and the peers' (default 0)")
     p.add_argument("--workers", type=int, default=2, help="processes at once (default 2)")
@@ -532,7 +538,7 @@ def run(args: argparse.Namespace) -> int:
     check_device(args.device, "--device")
     cfg = ExperimentConfig(args.name, args.budget, args.out, tasks=tuple(args.tasks),
                            eval_episodes=args.eval_episodes, seed_base=args.seed_base, seed=args.seed,
-                           train_seed=args.train_seed, workers=args.workers, expert=not args.no_expert, videos=args.videos,
+                           variations=tuple(args.variations), train_seed=args.train_seed, workers=args.workers, expert=not args.no_expert, videos=args.videos,
                            device=args.device)
     from daa.logs import Done
 

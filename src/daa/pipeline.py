@@ -70,13 +70,16 @@ class Pipeline:
 
 def generate_demonstrations(stage: Stage, data: Path, tasks: list[str], episodes: int, *,
                             workers: int, seed: int, height: int, width: int, noise: float,
-                            command: str, progress: bool, antialias: bool | None = None):
-    """`daa generate` of the expert demonstrations into `data`, its table and first errors
-    printed; the stage is reused when every episode was already there."""
+                            command: str, progress: bool, antialias: bool | None = None,
+                            variations: list[str] | None = None):
+    """`daa generate` of the expert demonstrations into `data` (`variations`: its
+    `--variations`), its table and first errors printed; the stage is reused when every
+    episode was already there."""
     from daa.sim.generate import generate
 
     summary = generate(data, tasks, episodes, workers=workers, seed=seed, height=height, width=width,
-                       progress=progress, noise=noise, command=command, antialias=antialias)
+                       progress=progress, noise=noise, command=command, antialias=antialias,
+                       variations=variations)
     print(summary.table())
     for line in summary.errors[:5]:
         print(f"error: {line}")
