@@ -125,6 +125,7 @@ def test_ablation_smoke_trains_compares_on_paired_seeds_and_resumes(tmp_path, mo
     results = json.loads((out / "ablation" / "results.json").read_text())
     seeds = {a: {e["seed"] for e in results["episodes"] if e["agent"] == a} for a in doc["success"]}
     assert len({frozenset(s) for s in seeds.values()}) == 1  # the same seeds for everyone
+    assert results["meta"]["training seed"] == 0
     table = (out / "ablation" / "table.md").read_text()
     assert "| no-dual |" in table and "against daa" in table
     report = (out / "ablation" / "report.md").read_text()

@@ -455,7 +455,7 @@ def write_outputs(out: Path, results: list, exp: Experiment, cfg: ExperimentConf
 
     meta = {"experiment": cfg.name, "budget": cfg.budget, "image size": f"{budget.height}x{budget.width}",
             "training data": str(out.parent / "data"), "gaze predictor": str(out.parent / "runs" / "gaze"),
-            "agents": ", ".join(a.name for a in exp.agents)}
+            "agents": ", ".join(a.name for a in exp.agents), "training seed": cfg.train_seed}
     stages = failure_stages(results, StageSettings(budget.width, budget.height)) \
         if any(r.agent == "expert" for r in results) else {}
     save_results(out, results, meta, stages)
@@ -464,7 +464,8 @@ def write_outputs(out: Path, results: list, exp: Experiment, cfg: ExperimentConf
     by_agent = {a: [r for r in results if r.agent == a] for a in agents}
     groups = list(dict.fromkeys(r.task_group for r in results))
     first = agents[0]
-    lines = [f"# `daa experiment {cfg.name} --budget {cfg.budget}`", "",
+    seed = f" --train-seed {cfg.train_seed}" if cfg.train_seed else ""
+    lines = [f"# `daa experiment {cfg.name} --budget {cfg.budget}{seed}`", "",
              "| agent | overall | " + " | ".join(groups) + f" | against {first} (gained / lost, sign test) |",
              "|---|---|" + "---|" * len(groups) + "---|"]
     comparison = {}
