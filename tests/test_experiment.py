@@ -133,6 +133,8 @@ def test_ablation_smoke_trains_compares_on_paired_seeds_and_resumes(tmp_path, mo
     links = re.findall(r"\]\(([^)]+\.mp4)\)", report)
     assert links and all((out / "ablation" / link).is_file() for link in links)  # from the report's folder
     stamp = (out / "runs" / "daa" / "run.json").stat().st_mtime_ns
+    evaluated = json.loads((out / "ablation" / "stages.json").read_text())["eval"]
     again = run_experiment(cfg, progress=False)
+    assert json.loads((out / "ablation" / "stages.json").read_text())["eval"] == evaluated  # found, not timed again
     assert again["success"] == doc["success"]
     assert (out / "runs" / "daa" / "run.json").stat().st_mtime_ns == stamp  # reused, not retrained

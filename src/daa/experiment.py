@@ -376,7 +376,7 @@ def run_experiment(cfg: ExperimentConfig, progress: bool = True) -> dict:
         if peers:
             trained |= _train_peers(peers, trained, budget, data, runs_dir, cfg.device, cfg.train_seed)
 
-    with pipe.stage("eval", "evaluating every agent on the same held-out seeds", resumes=False):
+    with pipe.stage("eval", "evaluating every agent on the same held-out seeds") as stage:
         gaze_run = str(runs_dir / "gaze")
         agents = []  # (task, agent spec)
         for agent in exp.agents:
@@ -397,8 +397,11 @@ def run_experiment(cfg: ExperimentConfig, progress: bool = True) -> dict:
                   [s for s in plan.specs if task in ("*", s.task)]) for task, a in agents]
         if cfg.expert:
             parts.append((eval_dir / "expert", AgentSpec("expert", "expert"), plan.specs))
-        results = [r for folder, agent, chosen in parts
-                   for r in _evaluate_part(out / cfg.name, folder, agent, chosen, plan.runner, progress)]
+        evaluated = [_evaluate_part(out / cfg.name, folder, agent, chosen, plan.runner, progress)
+                     for folder, agent, chosen in parts]
+        results = [r for found, _new in evaluated for r in found]
+        if not any(new for _found, new in evaluated):
+            stage.reused()  # every agent's episodes were there: its seconds are an earlier run's
 
     with pipe.stage("report", "writing results.json, table.md and report.md", resumes=False):
         doc = write_outputs(out / cfg.name, results, exp, cfg, budget, trained)
@@ -424,9 +427,10 @@ def _train_peers(peers: dict[str, tuple[Path, str]], trained: dict[str, dict], b
                        budget.height, budget.width, device, seed)
 
 
-def _evaluate_part(report: Path, folder: Path, agent, specs: list, runner, progress: bool) -> list:
-    """One agent's episodes (reused from `folder` when it holds exactly these), video paths
-    made relative to the folder of the experiment's report."""
+def _evaluate_part(report: Path, folder: Path, agent, specs: list, runner, progress: bool) -> tuple[list, bool]:
+    """(one agent's episodes, whether they were run now rather than reused from `folder`,
+    which holds them when it holds exactly these), video paths made relative to the
+    folder of the experiment's report."""
     from daa.eval.results import load_results
     from daa.eval.runner import evaluate
 
@@ -437,10 +441,11 @@ def _evaluate_part(report: Path, folder: Path, agent, specs: list, runner, progr
         done, meta = load_results(folder)
         if meta.get("plan") == plan:
             results = done
-    if results is None:
+    ran = results is None
+    if ran:
         results = evaluate([agent], specs, runner, folder, {"plan": plan}, progress=progress)
     prefix = Path(os.path.relpath(folder, report)).as_posix()
-    return [replace(r, video=f"{prefix}/{r.video}") if r.video else r for r in results]
+    return [replace(r, video=f"{prefix}/{r.video}") if r.video else r for r in results], ran
 
 
 def write_outputs(out: Path, results: list, exp: Experiment, cfg: ExperimentConfig, budget: Budget,

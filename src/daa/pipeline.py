@@ -3,8 +3,9 @@ generate demonstrations, train, evaluate, report, in one work folder.
 
 Generation and training resume from what the folder holds (the generator skips finished
 seeds, a training resumes from its checkpoint or is found finished). `stages.json` keeps
-each stage's wall time: a resuming stage's summed over the runs that did its work, a stage
-that redoes all its work each run (an evaluation, a report) the last run's; so a run
+each stage's wall time: a resuming stage's (an experiment's evaluation too, which keeps each
+agent's finished episodes) summed over the runs that did its work, a stage that redoes all
+its work each run (the demo's evaluation, a report) the last run's; so a run
 resumed after a stop reports the seconds its stages really took, not the seconds it took
 to find them done.
 """
