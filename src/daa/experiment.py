@@ -544,7 +544,8 @@ def run(args: argparse.Namespace) -> int:
     check_device(args.device, "--device")
     cfg = ExperimentConfig(args.name, args.budget, args.out, tasks=tuple(args.tasks),
                            eval_episodes=args.eval_episodes, seed_base=args.seed_base, seed=args.seed,
-                           variations=tuple(args.variations), train_seed=args.train_seed, workers=args.workers, expert=not args.no_expert, videos=args.videos,
+                           variations=tuple(args.variations), train_seed=args.train_seed,
+                           workers=args.workers, expert=not args.no_expert, videos=args.videos,
                            device=args.device)
     from daa.logs import Done
 
