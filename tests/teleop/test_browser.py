@@ -27,6 +27,14 @@ navigator.getGamepads = () => [{id: "fake", mapping: "standard", axes: window.fa
 """A standard-mapping gamepad the test moves (headless chromium has none)."""
 
 
+def hold_for_steps(page, n: int) -> None:
+    """Wait until the simulation has taken `n` more control steps: an input held for steps,
+    not milliseconds, moves the arm as far on a loaded machine as on an idle one."""
+    start = page.evaluate("parseInt(document.getElementById('step').textContent)")
+    page.wait_for_function(f"parseInt(document.getElementById('step').textContent) >= {start + n}",
+                           timeout=60_000)
+
+
 def episodes_shown(page, n: int, timeout_ms: int = 60_000) -> None:
     page.wait_for_function(f"document.getElementById('episodes').textContent.startsWith('{n} ')",
                            timeout=timeout_ms)
@@ -64,11 +72,11 @@ def recorded(tmp_path_factory):
         page.keyboard.press("Enter")
         page.wait_for_function("document.getElementById('phase').textContent === 'recording'")
         page.keyboard.down("w")
-        page.wait_for_timeout(600)
+        hold_for_steps(page, 6)
         page.keyboard.up("w")
         page.keyboard.press(" ")  # close the gripper
         page.keyboard.down("f")
-        page.wait_for_timeout(400)
+        hold_for_steps(page, 4)
         page.keyboard.up("f")
         page.keyboard.press("p")  # pause: the simulation stops
         page.wait_for_function("document.getElementById('phase').textContent === 'paused'")
@@ -77,7 +85,7 @@ def recorded(tmp_path_factory):
         assert page.evaluate("parseInt(document.getElementById('step').textContent)") == paused_at
         page.keyboard.press("p")
         page.evaluate("window.fakePad.axes[3] = -1")  # right stick forward: the right arm
-        page.wait_for_timeout(500)
+        hold_for_steps(page, 5)
         page.evaluate("window.fakePad.axes[3] = 0")
         page.wait_for_timeout(200)
         page.keyboard.press("Escape")
