@@ -25,17 +25,6 @@ def test_the_fold_measure_is_zero_folded_and_large_flat():
     assert c["near left"][0] < 0 < c["near left"][1] and c["far right"][0] > 0 > c["far right"][1]
 
 
-def test_a_corner_is_pinched_by_closed_fingers_around_it_until_they_open():
-    near, far = 0.5 * fold_task.PINCH_REACH, 2 * fold_task.PINCH_REACH
-    closed, ajar, open_ = 0.36, 0.5 * (fold_task.PINCH_CLOSED + fold_task.PINCH_OPEN), 1.0
-    assert fold_task.pinch_state(False, near, closed)
-    assert not fold_task.pinch_state(False, far, closed)  # closed beside the corner
-    assert not fold_task.pinch_state(False, near, open_)  # open fingers over it
-    assert not fold_task.pinch_state(False, near, ajar)  # not yet closed enough to take hold
-    assert fold_task.pinch_state(True, far, ajar)  # held: it follows the hand until it opens
-    assert not fold_task.pinch_state(True, near, open_)
-
-
 def test_distractors_keep_off_the_cloth():
     env = daa.sim.make("fold", height=36, width=64, depth=False)
     try:

@@ -22,6 +22,7 @@ GROUPS: dict[str, str] = {
     "peel": "daa.sim.tasks.peel:Peel",
     "fold": "daa.sim.tasks.fold:Fold",
     "lego": "daa.sim.tasks.lego:Lego",
+    "t-shirt": "daa.sim.tasks.tshirt:TShirt",
     "aloha-transfer-cube": "daa.sim.aloha.tasks:TransferCube",
     "aloha-insertion": "daa.sim.aloha.tasks:Insertion",
 }
