@@ -47,8 +47,9 @@ GRIP_TURN = np.pi / 4
 OVERSHOOT, SPREAD = 0.03, 0.004
 """How far (m) past the hem's mirror the swing ends, and how far each hand moves outward
 along the hem over the swing's first quarter (fold's reasons hold here). Fold's 4 cm
-tented the shorter body above 5 cm on 1 of 32 clean seeds; 2 cm laid it short (fold error
-up to 2.6 cm of 3), 3 cm neither on the seeds of both."""
+tented the shorter body's top layer above 5 cm on a clean seed; on it and three others 2 cm
+laid the hem short (fold error up to 2.6 cm of 3), 3 cm gave the lowest errors and tents
+(docs/simulator.md)."""
 FOLD_TOL = 0.03
 """Success: the body's hem half lies within this mean distance (m, in the table plane) of
 its mirror in the collar half."""
