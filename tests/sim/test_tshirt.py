@@ -60,4 +60,4 @@ def test_every_frame_from_the_descent_on_is_labelled_local():
     labels = frames[DUAL_ACTION][:, 0]
     first_local = int(np.argmax(labels == 1))
     assert success and meta.success
-    assert 0 < first_local and labels[first_local:].all()
+    assert first_local > 0 and labels[first_local:].all()

@@ -1,6 +1,6 @@
 """What the cloth groups (fold's handkerchief, the t-shirt) share: a MuJoCo flex lying on
 the table, pinched by an equality while closed fingers hold one of its vertices, and
-folded by both hands at once, each swinging its pinch over a fold line.
+folded in half by both hands at once, each swinging a near corner over the middle row.
 
 A pinch is an equality, not friction: when the fingers close with a vertex between them,
 `update_pinches` ties the vertex to the hand until they open (SoftGym's pickers attach
@@ -17,8 +17,10 @@ from collections.abc import Iterable
 import mujoco
 import numpy as np
 
+from daa import geometry
 from daa.sim.experts import Expert, Phase
-from daa.sim.scene import ROBOT_FOR_ARM
+from daa.sim.scene import R_DOWN, ROBOT_FOR_ARM
+from daa.sim.tasks.common import rot_z, yaw_of
 
 RADIUS = 0.004
 """Half a cloth's thickness (m): the radius of its vertices and elements in collisions."""
@@ -98,22 +100,31 @@ def update_pinches(scene, flex: str, vertices: tuple[int, ...]) -> None:
 
 
 class SwingFoldExpert(Expert):
-    """Both hands at once: each pinches a point of the cloth (fingers pressed onto the
-    table), swings it over its fold line on a half ellipse to just past its mirror and a
-    little above the cloth, lets go there, and both rise.
+    """Both hands at once fold a cloth in half, near edge onto far edge: each pinches a
+    near corner (fingers across its diagonal, pressed onto the table), swings it over the
+    middle row on a half ellipse to just past its mirror and a little above the cloth,
+    lets go there, and both rise.
 
-    A group says where and how: `pinch_points` (each hand's pinch centre in the table
-    plane, now), `grips` (each hand's rotation), `swing_axes` (the unit direction each
-    hand swings, across its fold line), `spread_axes` (the direction each hand drifts
-    while the cloth lifts), `fold_lines` (a point on each hand's fold line, now), and the
-    swing's shape below."""
+    A group names its flex and the spec pose it lies at (`flex`, `pose`), its near corners
+    and middle row (`near_corners`, `middle_row`: vertex indices) and its attention points,
+    and may reshape the swing below."""
 
+    flex: str
+    """The cloth's MuJoCo flex name."""
+    pose: str
+    """The key of the cloth's start pose in the episode spec (its yaw is the cloth's frame)."""
+    inset: float = 0.005
+    """The pinch's centre lies this far (m) in from a corner along its diagonal; the fingers
+    close across the diagonal, one on each side of the corner, and bunch it between the pads."""
+    grip_turn: float = np.pi / 4
+    """The fingers' closing axis, turned this far (rad) from the near edge (mirrored per hand;
+    pi / 4: across the corner's diagonal)."""
     arc_height: float = 0.7
     """The swing's height as a fraction of its radius (1: a half circle)."""
     overshoot: float = 0.04
     """How far (m) past the pinch point's mirror the swing ends."""
     spread: float = 0.0
-    """How far (m) each hand drifts along its `spread_axes` over the swing's first quarter."""
+    """How far (m) each hand moves outward along the near edge over the swing's first quarter."""
     release_height: float = 0.012
     """The swing ends this far (m) above the pinch height: the fingers open above the layer
     beneath the laid one."""
@@ -128,23 +139,38 @@ class SwingFoldExpert(Expert):
     swing_attend: str | None = None
     """The attention point looked at over the swing's first half (None: `fold_attend`)."""
 
-    def pinch_points(self) -> dict[str, np.ndarray]:
+    def near_corners(self) -> dict[str, int]:
+        """The vertex each hand pinches: the near edge's corner on its side."""
         raise NotImplementedError
+
+    def middle_row(self) -> list[int]:
+        """The vertices of the fold line."""
+        raise NotImplementedError
+
+    def frame(self) -> np.ndarray:
+        """The cloth's rotation as it was laid: x from the near edge to the far one."""
+        return rot_z(yaw_of(geometry.matrix_from_quat(self.view.spec.poses[self.pose][1])))
+
+    def pinch_points(self) -> dict[str, np.ndarray]:
+        """Each hand's pinch centre now: its corner, a little in along the diagonal."""
+        R = self.frame()
+        inward = {"left": R @ np.array([1.0, -1.0, 0.0]) / np.sqrt(2), "right": R @ np.array([1.0, 1.0, 0.0]) / np.sqrt(2)}
+        v = self.view.scene.flex_vertices(self.flex)
+        return {arm: v[i] + self.inset * inward[arm] + self.jitter(0.001) * np.array([1.0, 1.0, 0.0])
+                for arm, i in self.near_corners().items()}
 
     def grips(self) -> dict[str, np.ndarray]:
-        raise NotImplementedError
+        # R_DOWN closes along world y; turned by a, along (-sin a, cos a): across the diagonal
+        yaw = yaw_of(self.frame())
+        return {"left": rot_z(yaw - self.grip_turn) @ R_DOWN, "right": rot_z(yaw + self.grip_turn) @ R_DOWN}
 
-    def swing_axes(self) -> dict[str, np.ndarray]:
-        raise NotImplementedError
-
-    def spread_axes(self) -> dict[str, np.ndarray]:
-        return {arm: np.zeros(3) for arm in ROBOT_FOR_ARM}
-
-    def fold_lines(self) -> dict[str, np.ndarray]:
-        raise NotImplementedError
+    def fold_line(self) -> np.ndarray:
+        """The middle of the fold line now."""
+        return self.view.scene.flex_vertices(self.flex)[self.middle_row()].mean(0)
 
     def plan(self) -> list[Phase]:
-        grips, axes, spreads = self.grips(), self.swing_axes(), self.spread_axes()
+        R = self.frame()
+        grips, axis, spreads = self.grips(), R[:, 0], {"left": R[:, 1], "right": -R[:, 1]}
         swing: dict[str, tuple[np.ndarray, float]] = {}  # arm -> (pinch point, radius about its fold line)
 
         def pinch(height: float, opening: float):
@@ -158,11 +184,11 @@ class SwingFoldExpert(Expert):
             return targets
 
         def mark():
-            """Where each hand pinched, and its distance to its fold line."""
-            lines = self.fold_lines()
+            """Where each hand pinched, and its distance to the fold line."""
+            line = self.fold_line()
             for arm in ("left", "right"):
                 p = self.command[arm][0]
-                swing[arm] = (p.copy(), float(np.dot(lines[arm] - p, axes[arm])))
+                swing[arm] = (p.copy(), float(np.dot(line - p, axis)))
             return self.stay()()
 
         def arc(theta: float):
@@ -170,7 +196,7 @@ class SwingFoldExpert(Expert):
                 out = {}
                 for arm in ("left", "right"):
                     p0, r = swing[arm]
-                    along = axes[arm] * (r * (1 - np.cos(theta)) + self.overshoot * theta / np.pi)
+                    along = axis * (r * (1 - np.cos(theta)) + self.overshoot * theta / np.pi)
                     along = along + spreads[arm] * self.spread * min(1.0, 4 * theta / np.pi)
                     up = self.arc_height * r * np.sin(theta) + self.release_height * theta / np.pi
                     out[arm] = (p0 + along + np.array([0.0, 0.0, up]), grips[arm], self.command[arm][2])

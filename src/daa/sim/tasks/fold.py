@@ -18,10 +18,10 @@ import numpy as np
 
 from daa import geometry
 from daa.sim.objects import COLOURS, rgba
-from daa.sim.scene import R_DOWN, table_top
+from daa.sim.scene import table_top
 from daa.sim.tasks.base import EpisodeSpec, TaskGroup, every_instruction, yaw_quat
 from daa.sim.tasks.cloth import RADIUS, SwingFoldExpert, add_physics, add_pinches, update_pinches
-from daa.sim.tasks.common import palette, place_in, rot_z, yaw_of
+from daa.sim.tasks.common import palette, place_in
 
 CLOTH_HALF = 0.10
 """Half the side of the square cloth (m)."""
@@ -32,12 +32,6 @@ MASS = 0.03
 """The cloth's mass (kg)."""
 CLOTH_X, CLOTH_Y, CLOTH_YAW = (-0.03, 0.02), (-0.03, 0.03), 0.15
 """Ranges of the cloth's centre (m) and yaw (rad), in front of both arms."""
-INSET = 0.005
-"""The pinch's centre lies this far (m) in from a corner along its diagonal; the fingers
-close across the diagonal, one on each side of the corner, and bunch it between the pads."""
-GRIP_TURN = np.pi / 4
-"""The fingers' closing axis, turned this far (rad) from the near edge (mirrored per hand;
-pi / 4: across the corner's diagonal)."""
 ARC_HEIGHT = 0.7
 """The swing's height as a fraction of its radius (1: a half circle; lower lifts less of
 the cloth's weight on the pinch: 5-6 cm from a fold at 0.6 against 8-10 at 1)."""
@@ -152,39 +146,18 @@ class Fold(TaskGroup):
 
 
 class FoldExpert(SwingFoldExpert):
-    """Both hands: pinch a near corner each (fingers across its diagonal, pressed onto the
-    table), swing it over the middle row on a half ellipse to just past its far corner and a
-    little above the cloth, let go there, rise."""
+    """Both hands: pinch a near corner each, swing it over the middle row to just past its
+    far corner, let go there, rise (`SwingFoldExpert`)."""
 
+    flex, pose = "cloth", "cloth"
     arc_height, overshoot, spread, release_height = ARC_HEIGHT, OVERSHOOT, SPREAD, RELEASE_HEIGHT
 
     def attention_points(self):
         c = corners(self.view.scene.flex_vertices("cloth"))
         return {"near": (c["near left"] + c["near right"]) / 2, "far": (c["far left"] + c["far right"]) / 2}
 
-    def _frame(self) -> np.ndarray:
-        return rot_z(yaw_of(geometry.matrix_from_quat(self.view.spec.poses["cloth"][1])))
+    def near_corners(self):
+        return {"left": CORNER_INDEX["near left"], "right": CORNER_INDEX["near right"]}
 
-    def pinch_points(self):
-        R = self._frame()
-        inward = {"left": R @ np.array([1.0, -1.0, 0.0]) / np.sqrt(2), "right": R @ np.array([1.0, 1.0, 0.0]) / np.sqrt(2)}
-        c = corners(self.view.scene.flex_vertices("cloth"))
-        return {arm: c[f"near {arm}"] + INSET * inward[arm] + self.jitter(0.001) * np.array([1.0, 1.0, 0.0])
-                for arm in ("left", "right")}
-
-    def grips(self):
-        # R_DOWN closes along world y; turned by a, along (-sin a, cos a): across the diagonal
-        yaw = yaw_of(self._frame())
-        return {"left": rot_z(yaw - GRIP_TURN) @ R_DOWN, "right": rot_z(yaw + GRIP_TURN) @ R_DOWN}
-
-    def swing_axes(self):
-        return {arm: self._frame()[:, 0] for arm in ("left", "right")}
-
-    def spread_axes(self):
-        R = self._frame()
-        return {"left": R[:, 1], "right": -R[:, 1]}
-
-    def fold_lines(self):
-        vertices = self.view.scene.flex_vertices("cloth")
-        middle = vertices[[grid_index(GRID // 2, iy) for iy in range(GRID)]].mean(0)
-        return {arm: middle for arm in ("left", "right")}
+    def middle_row(self):
+        return [grid_index(GRID // 2, iy) for iy in range(GRID)]

@@ -21,10 +21,10 @@ import numpy as np
 
 from daa import geometry
 from daa.sim.objects import COLOURS, rgba
-from daa.sim.scene import R_DOWN, table_top
+from daa.sim.scene import table_top
 from daa.sim.tasks.base import EpisodeSpec, TaskGroup, every_instruction, yaw_quat
 from daa.sim.tasks.cloth import RADIUS, SwingFoldExpert, add_physics, add_pinches, update_pinches
-from daa.sim.tasks.common import palette, place_in, rot_z, yaw_of
+from daa.sim.tasks.common import palette, place_in
 
 BODY_HALF_LENGTH, BODY_HALF_WIDTH = 0.09, 0.08
 """Half the body's length (hem to collar, along the shirt's x) and width (m)."""
@@ -39,11 +39,6 @@ MASS = 0.03
 """The shirt's mass (kg)."""
 SHIRT_X, SHIRT_Y, SHIRT_YAW = (-0.03, 0.02), (-0.03, 0.03), 0.15
 """Ranges of the shirt's centre (m) and yaw (rad), in front of both arms."""
-INSET = 0.005
-"""The pinch's centre lies this far (m) in from a hem corner along its diagonal; the fingers
-close across the diagonal, one on each side of the corner."""
-GRIP_TURN = np.pi / 4
-"""The fingers' closing axis, turned this far (rad) from the hem (mirrored per hand)."""
 OVERSHOOT, SPREAD = 0.03, 0.004
 """How far (m) past the hem's mirror the swing ends, and how far each hand moves outward
 along the hem over the swing's first quarter (fold's reasons hold here). Fold's 4 cm
@@ -185,45 +180,22 @@ class TShirt(TaskGroup):
 
 
 class TShirtExpert(SwingFoldExpert):
-    """Both hands: pinch a hem corner each (fingers across its diagonal, pressed onto the
-    table), swing it over the body's middle on a half ellipse to just past the collar's
-    corner, let go there, rise (fold's motion, on the shirt's body)."""
+    """Both hands: pinch a hem corner each, swing it over the body's middle row to just past
+    the collar's corner, let go there, rise (`SwingFoldExpert`, as fold's handkerchief)."""
 
+    flex, pose = "shirt", "shirt"
     overshoot, spread, swing_attend = OVERSHOOT, SPREAD, "middle"
 
     def attention_points(self):
         v = self.view.scene.flex_vertices("shirt")
         hem, collar = hem_corners(), collar_corners()
         return {"near": (v[hem["left"]] + v[hem["right"]]) / 2, "far": (v[collar["left"]] + v[collar["right"]]) / 2,
-                "middle": v[self._middle_row()].mean(0)}
+                "middle": self.fold_line()}
 
-    def _middle_row(self) -> list[int]:
+    def near_corners(self):
+        return hem_corners()
+
+    def middle_row(self):
         index = rest_shape()[1]
         return [index[row, col] for row in {(BODY_ROWS - 1) // 2, BODY_ROWS // 2}  # the middle row(s)
                 for col in range(SLEEVE_COLS, SLEEVE_COLS + BODY_COLS)]
-
-    def _frame(self) -> np.ndarray:
-        return rot_z(yaw_of(geometry.matrix_from_quat(self.view.spec.poses["shirt"][1])))
-
-    def pinch_points(self):
-        R = self._frame()
-        inward = {"left": R @ np.array([1.0, -1.0, 0.0]) / np.sqrt(2), "right": R @ np.array([1.0, 1.0, 0.0]) / np.sqrt(2)}
-        v = self.view.scene.flex_vertices("shirt")
-        return {arm: v[i] + INSET * inward[arm] + self.jitter(0.001) * np.array([1.0, 1.0, 0.0])
-                for arm, i in hem_corners().items()}
-
-    def grips(self):
-        # R_DOWN closes along world y; turned by a, along (-sin a, cos a): across the diagonal
-        yaw = yaw_of(self._frame())
-        return {"left": rot_z(yaw - GRIP_TURN) @ R_DOWN, "right": rot_z(yaw + GRIP_TURN) @ R_DOWN}
-
-    def swing_axes(self):
-        return {arm: self._frame()[:, 0] for arm in ("left", "right")}
-
-    def spread_axes(self):
-        R = self._frame()
-        return {"left": R[:, 1], "right": -R[:, 1]}
-
-    def fold_lines(self):
-        middle = self.view.scene.flex_vertices("shirt")[self._middle_row()].mean(0)
-        return {arm: middle for arm in ("left", "right")}
