@@ -56,9 +56,9 @@ def test_oracle_replay_reproduces_every_recorded_episode_and_its_labels(recorded
             recorded_meta = ds.episode_meta(by_seed[r.seed].episode)
             assert r.success == recorded_meta.success, (r.task, r.seed, r.extra)
             assert r.extra["label_mismatches"] == 0, (r.task, r.seed, r.extra["modes"])
-            # depth is read in whole millimetres: 1 mm at the fixation moves the right gaze
-            # ~0.013 px at this size, and a cloth's replay can round one pixel the other way
-            # (t-shirt: 0.011 px); the arm-anchor fault this guards against was hundreds of mm
+            # 1 mm of depth at the fixation moves the right gaze ~0.0025 px at this size, and a
+            # cloth's replay can bring a few mm of cloth or table into the depth patch (t-shirt:
+            # 0.011 px, ~4.5 mm); the arm-anchor fault this guards against was 90-580 mm (> 0.2 px)
             assert r.extra["gaze_mismatch_px"] < 0.05, (r.task, r.seed, r.extra["gaze_mismatch_px"])
         assert all(r.success for r in results)
     assert seen == set(TASKS)
