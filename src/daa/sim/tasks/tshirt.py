@@ -96,10 +96,15 @@ def triangles() -> list[tuple[int, int, int]]:
     return out
 
 
+def body_corners(row: int) -> dict[str, int]:
+    """The body's left and right corner vertices on `row` (0: the hem)."""
+    index = rest_shape()[1]
+    return {"left": index[row, SLEEVE_COLS + BODY_COLS - 1], "right": index[row, SLEEVE_COLS]}
+
+
 def hem_corners() -> dict[str, int]:
     """The vertex each hand pinches: the hem's left and right corners."""
-    index = rest_shape()[1]
-    return {"left": index[0, SLEEVE_COLS + BODY_COLS - 1], "right": index[0, SLEEVE_COLS]}
+    return body_corners(0)
 
 
 def fold_error(vertices: np.ndarray) -> float:
@@ -110,12 +115,6 @@ def fold_error(vertices: np.ndarray) -> float:
     near = [index[row, col] for row in range(BODY_ROWS // 2) for col in body]
     mirror = [index[BODY_ROWS - 1 - row, col] for row in range(BODY_ROWS // 2) for col in body]
     return float(np.linalg.norm(vertices[near, :2] - vertices[mirror, :2], axis=1).mean())
-
-
-def collar_corners() -> dict[str, int]:
-    """The collar row's body corners (left, right)."""
-    index = rest_shape()[1]
-    return {"left": index[BODY_ROWS - 1, SLEEVE_COLS + BODY_COLS - 1], "right": index[BODY_ROWS - 1, SLEEVE_COLS]}
 
 
 def shirt_element(spec: EpisodeSpec) -> ET.Element:
@@ -188,7 +187,7 @@ class TShirtExpert(SwingFoldExpert):
 
     def attention_points(self):
         v = self.view.scene.flex_vertices("shirt")
-        hem, collar = hem_corners(), collar_corners()
+        hem, collar = hem_corners(), body_corners(BODY_ROWS - 1)
         return {"near": (v[hem["left"]] + v[hem["right"]]) / 2, "far": (v[collar["left"]] + v[collar["right"]]) / 2,
                 "middle": self.fold_line()}
 
