@@ -50,3 +50,18 @@ def test_data_of_another_size_than_the_runs_is_refused_and_the_oracle_replays_it
                            data=tmp_path / "d")
     assert (plan.runner.height, plan.runner.width) == (72, 128)
     assert plan.specs and all(s.episode >= 0 for s in plan.specs)
+
+
+def test_a_shipped_folder_gives_its_longest_episodes_and_silence_about_lengths_is_warned(tmp_path, capsys):
+    shipped = tmp_path / "shipped"
+    shipped.mkdir()
+    (shipped / "provenance.json").write_text(json.dumps(
+        {"image_size": [90, 160], "data": {"controller_kp": 2500.0, "longest_episode": {"grasp": 41}}}))
+    agent = AgentSpec("ref", "daa", str(shipped))
+    assert {s.max_steps for s in plan_evaluation([agent], ["grasp"], 1).specs} == {62}
+    assert "warning" not in capsys.readouterr().err
+    plan = plan_evaluation([agent], ["grasp", "thread"], 1)  # thread's length is not recorded
+    assert {s.task: s.max_steps for s in plan.specs}["thread"] == 0  # the runner's default
+    assert "thread episodes last" in capsys.readouterr().err
+    plan_evaluation([agent], ["grasp", "thread"], 1, horizon=90)
+    assert "warning" not in capsys.readouterr().err

@@ -93,8 +93,9 @@ def training_facts(root) -> TrainingFacts:
 
 def run_facts(run_dir: str | Path) -> TrainingFacts | None:
     """The facts a training run keeps of its data: `run.json`'s `data`, else a shipped
-    model's `provenance.json` (image size and stiffness; its seeds are not kept), else None
-    (a run trained before runs kept them)."""
+    model's `provenance.json` (image size, stiffness and, where it records them, each task's
+    longest episode as `data.longest_episode`; its seeds are not kept), else None (a run
+    trained before runs kept them)."""
     run = Path(run_dir)
     try:
         doc = json.loads((run / "run.json").read_text())
@@ -106,7 +107,8 @@ def run_facts(run_dir: str | Path) -> TrainingFacts | None:
         prov = json.loads((run / "provenance.json").read_text())
         data = prov.get("data") or {}
         kp, antialias = data.get("controller_kp"), data.get("antialias")
-        return TrainingFacts((int(prov["image_size"][0]), int(prov["image_size"][1])), frozenset(), {},
+        longest = {str(task): [int(n)] for task, n in (data.get("longest_episode") or {}).items()}
+        return TrainingFacts((int(prov["image_size"][0]), int(prov["image_size"][1])), frozenset(), longest,
                              None if kp is None else float(kp), None if antialias is None else bool(antialias))
-    except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError, IndexError):
+    except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError, IndexError, AttributeError):
         return None

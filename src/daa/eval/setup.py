@@ -81,7 +81,7 @@ def learned_facts(agents: list[AgentSpec], data_facts: TrainingFacts | None = No
         raise ConfigError(f"--data {data_dir} holds {data_facts.size[1]}x{data_facts.size[0]} images, "
                           f"but {run} was trained at {facts.size[1]}x{facts.size[0]}: give the data it "
                           "learned from")
-    if data_facts is not None and not facts.lengths:  # a shipped model keeps no lengths or seeds
+    if data_facts is not None and not facts.lengths:  # a shipped model keeps no seeds, an old one no lengths
         facts = replace(facts, seeds=data_facts.seeds, lengths=data_facts.lengths,
                         controller_kp=facts.controller_kp or data_facts.controller_kp)
     return facts
@@ -115,6 +115,11 @@ def plan_evaluation(
     horizons = task_horizons(facts.lengths) if facts is not None and facts.lengths else {}
     if horizon is not None:
         horizons = dict.fromkeys(tasks, horizon)
+    unknown = [t for t in tasks if t not in horizons]
+    if unknown and not replaying and any(a.kind in (*LEARNED, "lerobot", "remote") for a in agents):
+        print(f"warning: nothing here records how long {', '.join(unknown)} episodes last (no run's "
+              f"data, no --data): they end after {RunnerConfig.max_steps} steps, which may cut a policy "
+              "off; give --data DATA it learned from, or --horizon STEPS", file=sys.stderr)
     if replaying:
         from daa.data.reader import DaaDataset
 
