@@ -1,7 +1,7 @@
 """Where does an unseen tablecloth break a policy? Each stage at the first frame, per cloth.
 
-    python scripts/background_probe.py RUN [--tasks grasp bottle ...] [--seeds 10]
-        [--backgrounds green yellow complex gray] [--seed-base 2147483648]
+    python scripts/background_probe.py RUN [--gaze-run GAZE_RUN] [--tasks grasp bottle ...]
+        [--seeds 10] [--backgrounds green yellow complex gray] [--seed-base 2147483648]
 
 Resets the simulator to the same held-out seeds under each tablecloth (the same objects,
 poses and arms; only the cloth differs) and, at the first frame, measures the three stages
@@ -19,6 +19,10 @@ a cloth can break, each against the first cloth given (the training cloth `green
 A cloth whose gaze error is the training cloths' but whose vision change and plan
 distance are not points at the features; a gaze error far above them at the gaze
 predictor. Also printed: the mean brightness of the whole frame and of the fovea crop.
+
+With `--along-expert` it measures the gaze predictor over whole episodes instead: the
+scripted expert acts (clean), and at every frame the run's gaze is compared with the
+expert's, split by the frame's dual-action label (global reaching, local interaction).
 """
 
 from __future__ import annotations
@@ -50,18 +54,56 @@ def _mm(a: np.ndarray, b: np.ndarray) -> float:
     return 1000.0 * max(float(np.linalg.norm(a[o:o + 3] - b[o:o + 3])) for o in ARM_OFFSET.values())
 
 
+def along_expert(policy, args) -> None:
+    """Print, per task and cloth, the gaze predictor's median error (px) and share within
+    the fovea over every frame of the clean expert's episodes, global and local frames apart."""
+    from daa.data.schema import DUAL_ACTION, GAZE
+    from daa.sim.experts import rollout
+
+    side_px = policy.fovea.side_px(args.width)
+    errors: dict[tuple[str, str, int], list[float]] = defaultdict(list)
+    for task in args.tasks:
+        env = make(task, height=args.height, width=args.width, max_steps=10**6)
+        for seed in range(args.seed_base, args.seed_base + args.seeds):
+            for bg in args.backgrounds:
+                frames, _ = rollout(env, seed, options={"background": bg})
+                lang = policy.encode(env.unwrapped.instruction)
+                for t in range(len(frames[GAZE])):
+                    obs = {k: v[t] for k, v in frames.items()}
+                    err = (policy.gaze(obs, lang)[:2] - frames[GAZE][t, :2]) * np.array([args.width, args.height])
+                    errors[(task, bg, int(frames[DUAL_ACTION][t, 0]))].append(float(np.abs(err).max()))
+        env.close()
+    print(f"{args.seeds} seeds per task from {args.seed_base}; the expert acting; per frame the larger "
+          f"axis error (px of {args.width}); in fovea: within {side_px / 2:.0f} px")
+    print("| task | cloth | global: median px | global: in fovea | local: median px | local: in fovea |")
+    print("|---|---|---|---|---|---|")
+    for bg in args.backgrounds:
+        for task in [*args.tasks, "all"]:
+            cells = []
+            for label in (0, 1):
+                e = [x for (t, b, m), v in errors.items() if b == bg and m == label and task in (t, "all") for x in v]
+                cells += [f"{np.median(e):.0f}", f"{np.mean(np.array(e) <= side_px / 2):.2f}"] if e else ["-", "-"]
+            print(f"| {task} | {bg} | " + " | ".join(cells) + " |")
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("run", help="a training run or policy folder (an ensemble acts as one)")
+    p.add_argument("--gaze-run", help="look with this run's gaze predictor instead of RUN's")
     p.add_argument("--tasks", nargs="+", default=["grasp", "bottle", "move-bowl", "pick", "place", "thread"])
     p.add_argument("--backgrounds", nargs="+", default=["green", "yellow", "complex", "gray"])
     p.add_argument("--seeds", type=int, default=10)
     p.add_argument("--seed-base", type=int, default=2**31)
     p.add_argument("--height", type=int, default=180)
     p.add_argument("--width", type=int, default=320)
+    p.add_argument("--along-expert", action="store_true",
+                   help="the gaze error at every frame of the expert's episodes, not the first stages")
     args = p.parse_args()
     torch.set_num_threads(1)
-    policy = load_policy(args.run)
+    policy = load_policy(args.run, gaze_run=args.gaze_run)
+    if args.along_expert:
+        along_expert(policy, args)
+        return
     first = getattr(policy, "members", [policy])[0]
     maps: list[torch.Tensor] = []
     first.policy_model.backbone.register_forward_hook(lambda _m, _i, out: maps.append(out[0].detach()))
