@@ -39,3 +39,28 @@ def test_a_stage_stopped_part_way_keeps_the_seconds_it_worked(tmp_path, monkeypa
     except KeyboardInterrupt:
         pass
     assert Pipeline(tmp_path, 1).wall_s() == {"train": 60}
+
+
+def test_a_job_ended_by_sigterm_keeps_the_seconds_its_stage_worked(tmp_path):
+    """A session that ends sends SIGTERM: the stopped stage's seconds must not be lost, or
+    the resumed run's provenance reports only the resume's."""
+    import signal
+    import subprocess
+    import sys
+
+    script = (
+        "import sys, time\n"
+        "from daa.cli import stops_on_sigterm, Terminated\n"
+        "from daa.pipeline import Pipeline\n"
+        "try:\n"
+        "    with stops_on_sigterm(), Pipeline(sys.argv[1], 1).stage('generate', 'generating'):\n"
+        "        time.sleep(60)\n"
+        "except Terminated:\n"
+        "    sys.exit(143)\n"
+    )
+    job = subprocess.Popen([sys.executable, "-c", script, str(tmp_path)], stdout=subprocess.PIPE, text=True)
+    assert "generating" in job.stdout.readline() + job.stdout.readline()  # the stage began
+    job.send_signal(signal.SIGTERM)
+    assert job.wait(timeout=30) == 143
+    record = json.loads((tmp_path / STAGES_FILE).read_text())
+    assert record["generate"]["runs"] == 1 and record["generate"]["wall_s"] >= 0.0

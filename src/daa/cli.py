@@ -14,6 +14,8 @@ import signal
 import sys
 import time
 import traceback
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 from daa import __version__
 from daa.errors import DaaError
@@ -127,7 +129,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         start = time.perf_counter()
-        result = args.func(args)
+        with stops_on_sigterm():
+            result = args.func(args)
         if isinstance(result, Done):  # a long command's closing line, for a log reader
             print(result.line(_command_name(args, argv), time.perf_counter() - start))
             result = 0
@@ -139,6 +142,9 @@ def main(argv: list[str] | None = None) -> int:
     except DaaError as e:
         print(f"daa: error: {e}", file=sys.stderr)
         return 1
+    except Terminated:
+        print("daa: stopped (SIGTERM)", file=sys.stderr)
+        return 128 + signal.SIGTERM
     except KeyboardInterrupt:
         print("daa: interrupted", file=sys.stderr)
         return 130
@@ -151,6 +157,30 @@ def main(argv: list[str] | None = None) -> int:
                 file=sys.stderr,
             )
         return 3
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM arrived (a session or a scheduler ending the job)."""
+
+
+@contextmanager
+def stops_on_sigterm() -> Iterator[None]:
+    """SIGTERM raises `Terminated` in the main thread while the body runs, so that a job
+    ended from outside unwinds as after Ctrl-C: pipelines record the seconds their stopped
+    stage worked (`stages.json`), writers finish or drop their partial file. Outside the
+    main thread (an embedding caller) signals are left as they are."""
+    def stop(signum, frame):
+        raise Terminated
+
+    try:
+        previous = signal.signal(signal.SIGTERM, stop)
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _command_name(args: argparse.Namespace, argv: list[str] | None) -> str:

@@ -7,7 +7,9 @@ each stage's wall time: a resuming stage's (an experiment's evaluation too, whic
 agent's finished episodes) summed over the runs that did its work, a stage that redoes all
 its work each run (the demo's evaluation, a report) the last run's; so a run
 resumed after a stop reports the seconds its stages really took, not the seconds it took
-to find them done.
+to find them done. A stop is Ctrl-C or SIGTERM (`daa.cli.stops_on_sigterm`: what a session
+or a scheduler sends at its end); a job killed outright (SIGKILL) loses its stopped stage's
+seconds.
 """
 
 from __future__ import annotations
@@ -48,9 +50,9 @@ class Pipeline:
         (`resumes`: the body carries on from where an earlier run stopped) unless it found
         everything done, or replace it (not `resumes`: the body does all its work anew)."""
         self.n += 1
-        print(f"\n[{self.n}/{self.count}] {title}", flush=True)
         stage, t = Stage(), time.perf_counter()
-        try:
+        try:  # from before the title, so that a stop its reader sends is recorded
+            print(f"\n[{self.n}/{self.count}] {title}", flush=True)
             yield stage
         finally:  # a stage stopped part way did that much of its work: a resume adds the rest
             seconds = time.perf_counter() - t
