@@ -101,3 +101,18 @@ def test_failure_stages_are_shown_only_beside_the_expert(tmp_path):
     save_results(tmp_path / "without", [r for r in results if r.agent != "expert"], meta)
     assert "Where the failures happen" in render_report(tmp_path / "with").read_text()
     assert "Where the failures happen" not in render_report(tmp_path / "without").read_text()
+
+
+def test_a_variation_is_paired_with_the_training_condition_on_the_same_seeds(tmp_path):
+    from daa.eval.report import against_first
+
+    def episode(seed, cloth, success):
+        return EpisodeResult(agent="daa", task="grasp_cube", task_group="grasp", seed=seed, success=success,
+                             steps=20, experiment="background", variation=Variation(background=cloth))
+
+    results = [episode(s, "green", True) for s in range(4)] + [episode(s, "gray", s == 3) for s in range(4)]
+    results += [episode(9, "gray", True)]  # no green episode on its seed: not paired
+    cost = against_first(results, "background", "daa")["gray"]
+    assert (cost.episodes, cost.gained, cost.lost) == (4, 0, 3)
+    save_results(tmp_path, results, {})
+    assert "| gray | 0 / 3, p = 0.25 |" in render_report(tmp_path).read_text()

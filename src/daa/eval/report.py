@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from daa.eval.metrics import EpisodeResult, Rate, agents_of, group_rates, rate_of, value_of
+from daa.eval.metrics import EpisodeResult, Paired, Rate, agents_of, group_rates, rate_of, value_of
 from daa.eval.results import load_results
 from daa.eval.stages import StageSettings, failure_stages, stage_table
 
@@ -98,6 +98,35 @@ def _rate_table(results: list[EpisodeResult], key: str, agents: list[str]) -> li
     for c in cats:
         lines.append(f"| {c} | " + " | ".join(str(per_agent[a].get(c, Rate(0, 0))) for a in agents) + " |")
     return lines
+
+
+def against_first(results: list[EpisodeResult], key: str, agent: str) -> dict[str, Paired]:
+    """Each value of the variation `key` but the first (the training condition: green cloth,
+    easy light, training objects) against the first, for one agent, episode by episode on
+    the same task and seed: what the variation costs, paired."""
+    cats = _ordered(list(dict.fromkeys(value_of(r, key) for r in results)), VARIATION_ORDER.get(key, ()))
+    by = {c: {(r.task, r.seed): bool(r.success) for r in results if r.agent == agent and value_of(r, key) == c}
+          for c in cats}
+    out = {}
+    for c in cats[1:]:
+        both = by[cats[0]].keys() & by[c].keys()
+        out[c] = Paired(len(both), sum(by[c][k] and not by[cats[0]][k] for k in both),
+                        sum(by[cats[0]][k] and not by[c][k] for k in both))
+    return out
+
+
+def _against_first_table(results: list[EpisodeResult], key: str, agents: list[str]) -> list[str]:
+    cats = _ordered(list(dict.fromkeys(value_of(r, key) for r in results)), VARIATION_ORDER.get(key, ()))
+    if len(cats) < 2:
+        return []
+    per_agent = {a: against_first(results, key, a) for a in agents}
+    lines = [f"Against {cats[0]} on the same task and seed (gained / lost, sign test p):", "",
+             f"| {key.replace('_', ' ')} | " + " | ".join(agents) + " |", "|---" * (len(agents) + 1) + "|"]
+    for c in cats[1:]:
+        pairs = [per_agent[a][c] for a in agents]
+        lines.append(f"| {c} | " + " | ".join(f"{p.gained} / {p.lost}, p = {p.p:.2f}" if p.episodes else "-"
+                                                 for p in pairs) + " |")
+    return [*lines, ""]
 
 
 def _chart(results: list[EpisodeResult], key: str, agents: list[str], out: Path, name: str) -> str:
@@ -206,7 +235,7 @@ def render_report(out_dir: str | Path, videos_per_kind: int = 3) -> Path:
         if not rs:
             continue
         md += [f"## {TITLES[key]} (experiment `{exp}`)", "", _chart(rs, key, agents, out, exp), ""]
-        md += [*_rate_table(rs, key, agents), ""]
+        md += [*_rate_table(rs, key, agents), "", *_against_first_table(rs, key, agents)]
     vids = _videos(results, out, videos_per_kind)
     if vids:
         md += ["## Rollout videos", "", *vids, ""]
