@@ -1,4 +1,8 @@
-"""What the cloth groups share: the pinch that ties a vertex to closed fingers."""
+"""What the cloth groups share: the pinch that ties a vertex to closed fingers, and the
+two-handed swing, labelled local while the cloth is held."""
+
+import numpy as np
+import pytest
 
 from daa.sim.tasks import cloth
 
@@ -12,3 +16,18 @@ def test_a_vertex_is_pinched_by_closed_fingers_around_it_until_they_open():
     assert not cloth.pinch_state(False, near, ajar)  # not yet closed enough to take hold
     assert cloth.pinch_state(True, far, ajar)  # held: it follows the hand until it opens
     assert not cloth.pinch_state(True, near, open_)
+
+
+@pytest.mark.parametrize("group", ["fold", "t-shirt"])
+def test_every_frame_from_the_descent_on_is_labelled_local(group):
+    """The hands stay in the fovea: frames labelled global while the cloth is held would
+    draw reaching noise (`--noise`) there, which raised the fold into a tent (t-shirt: 24
+    of 29 kept; fold: 24 of 33)."""
+    from daa.data.schema import DUAL_ACTION
+    from daa.sim.experts import run_expert_episode
+
+    frames, _, meta, success = run_expert_episode(group, 3, height=36, width=64, depth=False)
+    labels = frames[DUAL_ACTION][:, 0]
+    first_local = int(np.argmax(labels == 1))
+    assert success and meta.success
+    assert first_local > 0 and labels[first_local:].all()

@@ -49,15 +49,3 @@ def test_a_laid_flat_shirt_is_not_folded_and_distractors_keep_off_it():
     finally:
         env.close()
 
-
-def test_every_frame_from_the_descent_on_is_labelled_local():
-    """The hands stay in the fovea: frames labelled global while the hem is held would draw
-    reaching noise (`--noise`) there, which raised the fold into a tent (24 of 29 kept)."""
-    from daa.data.schema import DUAL_ACTION
-    from daa.sim.experts import run_expert_episode
-
-    frames, _, meta, success = run_expert_episode("t-shirt", 3, height=36, width=64, depth=False)
-    labels = frames[DUAL_ACTION][:, 0]
-    first_local = int(np.argmax(labels == 1))
-    assert success and meta.success
-    assert first_local > 0 and labels[first_local:].all()

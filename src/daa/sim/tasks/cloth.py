@@ -106,8 +106,8 @@ class SwingFoldExpert(Expert):
     lets go there, and both rise.
 
     A group names its flex and the spec pose it lies at (`flex`, `pose`), its near corners
-    and middle row (`near_corners`, `middle_row`: vertex indices) and its attention points,
-    and may reshape the swing below."""
+    and middle row (`near_corners`, `middle_row`: vertex indices) and its attention points
+    (`near`, `middle`: the fold line, `far`), and may reshape the swing below."""
 
     flex: str
     """The cloth's MuJoCo flex name."""
@@ -136,8 +136,11 @@ class SwingFoldExpert(Expert):
     """Control steps the opened fingers wait before rising, and the steps of their first 2 cm."""
     pinch_attend, fold_attend = "near", "far"
     """The attention points looked at while pinching and while folding."""
-    swing_attend: str | None = None
-    """The attention point looked at over the swing's first half (None: `fold_attend`)."""
+    swing_attend: str | None = "middle"
+    """The attention point looked at over the swing's first half (None: `fold_attend`):
+    the fold line, where both held corners stay in the fovea; looking at the far edge as
+    the swing began left them out of it for 4-7 frames, labelled global while the cloth was
+    held (docs/simulator.md)."""
 
     def near_corners(self) -> dict[str, int]:
         """The vertex each hand pinches: the near edge's corner on its side."""

@@ -154,7 +154,8 @@ class FoldExpert(SwingFoldExpert):
 
     def attention_points(self):
         c = corners(self.view.scene.flex_vertices("cloth"))
-        return {"near": (c["near left"] + c["near right"]) / 2, "far": (c["far left"] + c["far right"]) / 2}
+        return {"near": (c["near left"] + c["near right"]) / 2, "far": (c["far left"] + c["far right"]) / 2,
+                "middle": self.fold_line()}
 
     def near_corners(self):
         return {"left": CORNER_INDEX["near left"], "right": CORNER_INDEX["near right"]}

@@ -183,7 +183,7 @@ class TShirtExpert(SwingFoldExpert):
     the collar's corner, let go there, rise (`SwingFoldExpert`, as fold's handkerchief)."""
 
     flex, pose = "shirt", "shirt"
-    overshoot, spread, swing_attend = OVERSHOOT, SPREAD, "middle"
+    overshoot, spread = OVERSHOOT, SPREAD
 
     def attention_points(self):
         v = self.view.scene.flex_vertices("shirt")
