@@ -41,6 +41,12 @@ def _ordered(keys: Sequence[str], order: Sequence[str] = ()) -> list[str]:
     return [k for k in order if k in keys] + [k for k in keys if k not in order]
 
 
+def _categories(results: Sequence[EpisodeResult], key: str) -> list[str]:
+    """The values of `key` the results hold, in the variation's order (its training
+    condition first)."""
+    return _ordered(list(dict.fromkeys(value_of(r, key) for r in results)), VARIATION_ORDER.get(key, ()))
+
+
 def bar_chart(
     rates: dict[str, dict[str, Rate]], categories: list[str], title: str, path: Path
 ) -> Path:
@@ -92,7 +98,7 @@ def bar_chart(
 
 def _rate_table(results: list[EpisodeResult], key: str, agents: list[str]) -> list[str]:
     per_agent = {a: group_rates([r for r in results if r.agent == a], key) for a in agents}
-    cats = _ordered(list(dict.fromkeys(value_of(r, key) for r in results)), VARIATION_ORDER.get(key, ()))
+    cats = _categories(results, key)
     lines = [f"| {key.replace('_', ' ')} | " + " | ".join(agents) + " |"]
     lines.append("|---" * (len(agents) + 1) + "|")
     for c in cats:
@@ -104,7 +110,7 @@ def against_first(results: list[EpisodeResult], key: str, agent: str) -> dict[st
     """Each value of the variation `key` but the first (the training condition: green cloth,
     easy light, training objects) against the first, for one agent, episode by episode on
     the same task and seed: what the variation costs, paired."""
-    cats = _ordered(list(dict.fromkeys(value_of(r, key) for r in results)), VARIATION_ORDER.get(key, ()))
+    cats = _categories(results, key)
     by = {c: {(r.task, r.seed): bool(r.success) for r in results if r.agent == agent and value_of(r, key) == c}
           for c in cats}
     out = {}
@@ -116,7 +122,7 @@ def against_first(results: list[EpisodeResult], key: str, agent: str) -> dict[st
 
 
 def _against_first_table(results: list[EpisodeResult], key: str, agents: list[str]) -> list[str]:
-    cats = _ordered(list(dict.fromkeys(value_of(r, key) for r in results)), VARIATION_ORDER.get(key, ()))
+    cats = _categories(results, key)
     if len(cats) < 2:
         return []
     per_agent = {a: against_first(results, key, a) for a in agents}
@@ -131,7 +137,7 @@ def _against_first_table(results: list[EpisodeResult], key: str, agents: list[st
 
 def _chart(results: list[EpisodeResult], key: str, agents: list[str], out: Path, name: str) -> str:
     per_agent = {a: group_rates([r for r in results if r.agent == a], key) for a in agents}
-    cats = _ordered(list(dict.fromkeys(value_of(r, key) for r in results)), VARIATION_ORDER.get(key, ()))
+    cats = _categories(results, key)
     rel = f"{FIGURES_DIR}/{name}.png"
     bar_chart(per_agent, cats, TITLES.get(key, key), out / rel)
     return f"![{TITLES.get(key, key)}]({rel})"
