@@ -18,15 +18,16 @@ def test_a_vertex_is_pinched_by_closed_fingers_around_it_until_they_open():
     assert not cloth.pinch_state(True, near, open_)
 
 
-@pytest.mark.parametrize("group", ["fold", "t-shirt"])
-def test_every_frame_from_the_descent_on_is_labelled_local(group):
+@pytest.mark.parametrize(("group", "seed"), [("fold", 3), ("t-shirt", 153)])
+def test_every_frame_from_the_descent_on_is_labelled_local(group, seed):
     """The hands stay in the fovea: frames labelled global while the cloth is held would
     draw reaching noise (`--noise`) there, which raised the fold into a tent (t-shirt: 24
-    of 29 kept; fold: 24 of 33)."""
+    of 29 kept; fold: 24 of 33). The shirt's seed is one whose hem a cloth without bending
+    stiffness left arched 5.4 cm high."""
     from daa.data.schema import DUAL_ACTION
     from daa.sim.experts import run_expert_episode
 
-    frames, _, meta, success = run_expert_episode(group, 3, height=36, width=64, depth=False)
+    frames, _, meta, success = run_expert_episode(group, seed, height=36, width=64, depth=False)
     labels = frames[DUAL_ACTION][:, 0]
     first_local = int(np.argmax(labels == 1))
     assert success and meta.success

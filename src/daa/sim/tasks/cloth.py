@@ -37,10 +37,15 @@ PINCH_CLOSED, PINCH_OPEN = 0.5, 0.7
 """Measured gripper openings at which a pinch takes hold and lets go (hysteresis)."""
 
 
-def add_physics(flex: ET.Element) -> ET.Element:
+def add_physics(flex: ET.Element, bending: tuple[float, float] | None = None) -> ET.Element:
     """A flexcomp element with a cloth's physics: edges that keep their length, contacts
-    with friction and self-collision."""
+    with friction and self-collision, and, given `bending` (Young's modulus in Pa, thickness
+    in m), a resistance to bending (MuJoCo flex `elasticity`, `elastic2d="bend"`)."""
     ET.SubElement(flex, "edge", equality="true", damping="0.001")
+    if bending is not None:
+        young, thickness = bending
+        ET.SubElement(flex, "elasticity", young=f"{young:g}", poisson="0", thickness=f"{thickness:g}",
+                      elastic2d="bend")
     ET.SubElement(flex, "contact", condim="3", solref="0.003 1", selfcollide=SELFCOLLIDE,
                   friction=f"{FRICTION:g} 0.005 0.0001")
     return flex

@@ -37,6 +37,9 @@ SLEEVE_COLS, SLEEVE_SPACING = 2, 0.025
 (m): a 5 cm sleeve."""
 MASS = 0.03
 """The shirt's mass (kg)."""
+BENDING = (1e4, 0.002)
+"""Young's modulus (Pa) and thickness (m) of the shirt's resistance to bending (fold's
+handkerchief has none). Without it the laid layer kept any tent that friction held up."""
 SHIRT_X, SHIRT_Y, SHIRT_YAW = (-0.03, 0.02), (-0.03, 0.03), 0.15
 """Ranges of the shirt's centre (m) and yaw (rad), in front of both arms."""
 OVERSHOOT, SPREAD = 0.03, 0.004
@@ -124,7 +127,7 @@ def shirt_element(spec: EpisodeSpec) -> ET.Element:
     flex = ET.Element("flexcomp", name="shirt", type="direct", dim="2", point=fmt(rest_shape()[0]),
                       element=" ".join(str(i) for t in triangles() for i in t), pos=fmt(pos), quat=fmt(quat),
                       radius=f"{RADIUS:g}", mass=f"{MASS:g}", rgba=fmt(rgba(c["colour"])))
-    return add_physics(flex)
+    return add_physics(flex, BENDING)
 
 
 class TShirt(TaskGroup):
