@@ -50,7 +50,8 @@ class SimConfig:
     """Stiffness of the arms' operational-space controller."""
     physics_timestep: float = 0.002
     """MuJoCo timestep (s), robosuite's default. 0.004 would halve the controller cost per
-    10 Hz step, but the Robotiq linkage then blows up when it opens on a held object."""
+    10 Hz step, but the Robotiq linkage then blows up when it opens on a held object, and
+    the t-shirt's fold fails (6 of 20 folded; docs/simulator.md)."""
     torque_every: int = 2
     """Physics substeps per recomputation of the arms' OSC torques (robosuite: 1, i.e.
     500 Hz; 2 = 250 Hz halves the Python controller cost per step)."""
