@@ -12,7 +12,7 @@ seen/novel comparison and the lighting and tablecloth robustness tables.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, field
 
 from daa.errors import ConfigError
@@ -223,10 +223,11 @@ class Paired:
         return {"episodes": self.episodes, "gained": self.gained, "lost": self.lost, "p": self.p}
 
 
-def paired(a: Iterable[EpisodeResult], b: Iterable[EpisodeResult]) -> Paired:
-    """B's episodes against A's, matched by `episode_key`."""
-    first = {episode_key(r): bool(r.success) for r in a}
-    second = {episode_key(r): bool(r.success) for r in b}
+def paired(a: Iterable[EpisodeResult], b: Iterable[EpisodeResult],
+           key: Callable[[EpisodeResult], tuple] = episode_key) -> Paired:
+    """B's episodes against A's, matched by `key` (the same episode: `episode_key`)."""
+    first = {key(r): bool(r.success) for r in a}
+    second = {key(r): bool(r.success) for r in b}
     both = first.keys() & second.keys()
     return Paired(len(both), sum(second[k] and not first[k] for k in both),
                   sum(first[k] and not second[k] for k in both))

@@ -12,7 +12,16 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from daa.eval.metrics import EpisodeResult, Paired, Rate, agents_of, group_rates, rate_of, value_of
+from daa.eval.metrics import (
+    EpisodeResult,
+    Paired,
+    Rate,
+    agents_of,
+    group_rates,
+    paired,
+    rate_of,
+    value_of,
+)
 from daa.eval.results import load_results
 from daa.eval.stages import StageSettings, failure_stages, stage_table
 
@@ -111,14 +120,8 @@ def against_first(results: list[EpisodeResult], key: str, agent: str) -> dict[st
     easy light, training objects) against the first, for one agent, episode by episode on
     the same task and seed: what the variation costs, paired."""
     cats = _categories(results, key)
-    by = {c: {(r.task, r.seed): bool(r.success) for r in results if r.agent == agent and value_of(r, key) == c}
-          for c in cats}
-    out = {}
-    for c in cats[1:]:
-        both = by[cats[0]].keys() & by[c].keys()
-        out[c] = Paired(len(both), sum(by[c][k] and not by[cats[0]][k] for k in both),
-                        sum(by[cats[0]][k] and not by[c][k] for k in both))
-    return out
+    by = {c: [r for r in results if r.agent == agent and value_of(r, key) == c] for c in cats}
+    return {c: paired(by[cats[0]], by[c], key=lambda r: (r.task, r.seed)) for c in cats[1:]}
 
 
 def _against_first_table(results: list[EpisodeResult], key: str, agents: list[str]) -> list[str]:
